@@ -1,0 +1,265 @@
+//! Criterion benchmarks of the spatiogram core (results in BENCHMARKS.md).
+//!
+//! `cargo bench --bench spatiogram`
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use landmark_registry::spatiogram::{
+    build_spatiogram, fuse, top_k, top_k_exhaustive, Aspect, Bin, BuildParams, Channel, Component,
+    FusionParams, Gaussian, Mixture, Prepared, RotatedQuery, SimilarityParams, Spatiogram,
+    TopKParams, YawSearchParams,
+};
+use landmark_registry::synth::cloud::{CloudObject, ViewSampling, DEBRIS_PALETTE};
+
+fn sampling(seed: u64) -> ViewSampling {
+    ViewSampling {
+        samples: 4000,
+        seed,
+        ..ViewSampling::default()
+    }
+}
+
+/// A landmark fused from views at the given azimuths (degrees).
+fn fused(object: &CloudObject, azimuths: &[f64], seed: u64) -> Spatiogram {
+    let views: Vec<(Spatiogram, f64)> = azimuths
+        .iter()
+        .enumerate()
+        .map(|(i, &deg)| {
+            let view = object.view(deg.to_radians(), &sampling(seed * 31 + i as u64));
+            (
+                view.spatiogram(&BuildParams::default()).unwrap(),
+                deg.to_radians(),
+            )
+        })
+        .collect();
+    let aspects: Vec<Aspect> = views
+        .iter()
+        .map(|(s, y)| Aspect {
+            spatiogram: s,
+            yaw: *y,
+        })
+        .collect();
+    fuse(&aspects, &FusionParams::default()).unwrap()
+}
+
+/// The same landmark as stored at another site: means moved by a few cm,
+/// spreads and bin fractions varied — what one kind of debris pile looks like
+/// in several places.
+fn perturbed(base: &Spatiogram, seed: u64) -> Spatiogram {
+    let mut state = seed;
+    let mut next = move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let channels = base
+        .channels()
+        .iter()
+        .map(|c| {
+            let bins = c
+                .bins()
+                .iter()
+                .map(|b| {
+                    let comps = b
+                        .mixture()
+                        .components()
+                        .iter()
+                        .map(|comp| {
+                            let m = comp.gaussian.mean_array();
+                            let k = 0.8 + 0.45 * next();
+                            let cov = comp.gaussian.cov_upper().map(|v| v * k);
+                            let mean = m.map(|v| v + 0.06 * (next() - 0.5));
+                            Component {
+                                weight: comp.weight,
+                                gaussian: Gaussian::new(mean, cov).unwrap(),
+                            }
+                        })
+                        .collect();
+                    (
+                        b.index(),
+                        b.n() * (0.7 + 0.6 * next()),
+                        Mixture::new(comps).unwrap(),
+                    )
+                })
+                .collect::<Vec<_>>();
+            let total: f64 = bins.iter().map(|b| b.1).sum();
+            Channel::new(
+                bins.into_iter()
+                    .map(|(i, n, m)| Bin::new(i, n / total, m).unwrap())
+                    .collect(),
+            )
+            .unwrap()
+        })
+        .collect();
+    Spatiogram::new(base.scheme().clone(), base.points(), channels).unwrap()
+}
+
+/// 10k stored landmarks: 2,500 random debris objects fused from four views,
+/// each stored at four sites (perturbed copies).
+fn registry(count: usize) -> (Vec<CloudObject>, Vec<Prepared>) {
+    let bases = count / 4;
+    let objects: Vec<CloudObject> = (0..bases as u64)
+        .map(|i| CloudObject::random(i, &DEBRIS_PALETTE))
+        .collect();
+    let fused: Vec<Spatiogram> = {
+        use rayon::prelude::*;
+        objects
+            .par_iter()
+            .enumerate()
+            .map(|(i, o)| fused(o, &[0.0, 90.0, 180.0, 270.0], i as u64))
+            .collect()
+    };
+    let stored = fused
+        .iter()
+        .enumerate()
+        .flat_map(|(i, f)| (0..4).map(move |k| Prepared::new(&perturbed(f, (i * 4 + k) as u64))))
+        .collect();
+    (objects, stored)
+}
+
+fn bench_build(c: &mut Criterion) {
+    // 100k points whose colours cover all 32 bins of every channel.
+    let object = CloudObject::random(5, &DEBRIS_PALETTE);
+    let mut view = object.view(
+        0.3,
+        &ViewSampling {
+            samples: 300_000,
+            ..ViewSampling::default()
+        },
+    );
+    view.positions.truncate(100_000);
+    view.colours.truncate(100_000);
+    for (i, colour) in view.colours.iter_mut().enumerate() {
+        let t = (i % 997) as f64 / 997.0;
+        *colour = [
+            (40.0 + 200.0 * t) as u8,
+            (220.0 - 180.0 * t) as u8,
+            (20.0 + 230.0 * (1.0 - t) * t * 4.0) as u8,
+        ];
+    }
+    let values = view.rgy_values();
+    let params = BuildParams::default();
+    let mut group = c.benchmark_group("build");
+    group
+        .sample_size(20)
+        .measurement_time(Duration::from_secs(8));
+    group.bench_function("100k_points_3_channels_m4_2_threads", |b| {
+        b.iter(|| {
+            build_spatiogram(black_box(&view.positions), black_box(&values), &params).unwrap()
+        })
+    });
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    group.bench_function("100k_points_3_channels_m4_1_thread", |b| {
+        b.iter(|| {
+            one.install(|| {
+                build_spatiogram(black_box(&view.positions), black_box(&values), &params).unwrap()
+            })
+        })
+    });
+    group.finish();
+}
+
+fn bench_similarity(c: &mut Criterion) {
+    let object = CloudObject::random(11, &DEBRIS_PALETTE);
+    let entry = Prepared::new(&fused(
+        &object,
+        &[0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0],
+        3,
+    ));
+    let query = Prepared::new(
+        &object
+            .view(1.0, &sampling(77))
+            .spatiogram(&BuildParams::default())
+            .unwrap(),
+    );
+    eprintln!(
+        "8-aspect entry: {} components; query: {} components",
+        entry.component_count(),
+        query.component_count()
+    );
+    let p = SimilarityParams::default();
+    let mut group = c.benchmark_group("similarity");
+    group.bench_function("rho_mm_view_vs_8_aspect_entry", |b| {
+        b.iter(|| black_box(&query).similarity(black_box(&entry), p))
+    });
+    group.bench_function("upper_bound_cs", |b| {
+        b.iter(|| black_box(&query).upper_bound_cs(black_box(&entry), p))
+    });
+    group.bench_function("upper_bound_pairwise", |b| {
+        b.iter(|| black_box(&query).upper_bound(black_box(&entry), p))
+    });
+    let grid = RotatedQuery::new(&query, YawSearchParams::default()).unwrap();
+    let mut scratch = grid.scratch();
+    group.bench_function("yaw_search_per_candidate", |b| {
+        b.iter(|| grid.search(black_box(&entry), p, false, &mut scratch))
+    });
+    group.finish();
+}
+
+fn bench_top_k(c: &mut Criterion) {
+    let (objects, stored) = registry(10_000);
+    let candidates: Vec<(u32, &Prepared)> = stored
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (i as u32, p))
+        .collect();
+    let comps: usize = stored.iter().map(|p| p.component_count()).sum();
+    eprintln!(
+        "10k registry: {:.1} components per landmark",
+        comps as f64 / stored.len() as f64
+    );
+    // Query views of a few landmarks from unseen azimuths, another sampling and light.
+    let queries: Vec<Prepared> = [17usize, 801, 1999]
+        .iter()
+        .map(|&i| {
+            let s = ViewSampling {
+                gain: 0.8,
+                ..sampling(4242 + i as u64)
+            };
+            Prepared::new(
+                &objects[i]
+                    .view(2.2, &s)
+                    .spatiogram(&BuildParams::default())
+                    .unwrap(),
+            )
+        })
+        .collect();
+    let params = TopKParams {
+        k: 10,
+        ..TopKParams::default()
+    };
+    for q in &queries {
+        let (fast, stats) = top_k(q, &candidates, &params).unwrap();
+        let slow = top_k_exhaustive(q, &candidates, &params).unwrap();
+        assert_eq!(fast, slow, "pruned search must equal exhaustive search");
+        eprintln!(
+            "top-10 stats: {stats:?}; best id {} sim {:.3}",
+            fast[0].id, fast[0].similarity
+        );
+    }
+    let mut group = c.benchmark_group("top_k");
+    group
+        .sample_size(20)
+        .measurement_time(Duration::from_secs(10));
+    let mut i = 0;
+    group.bench_function("top10_of_10k_with_yaw", |b| {
+        b.iter(|| {
+            i += 1;
+            top_k(&queries[i % queries.len()], black_box(&candidates), &params).unwrap()
+        })
+    });
+    group.sample_size(10);
+    group.bench_function("exhaustive_top10_of_10k_with_yaw", |b| {
+        b.iter(|| top_k_exhaustive(&queries[0], black_box(&candidates), &params).unwrap())
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_build, bench_similarity, bench_top_k);
+criterion_main!(benches);

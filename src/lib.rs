@@ -1,0 +1,14 @@
+//! # landmark-registry
+//!
+//! A base-station service that lets a team of robots share the landmarks they see,
+//! described as mixture-of-Gaussians terrain spatiograms (colour histograms whose
+//! bins carry 3-D Gaussians of where each colour sits in the landmark's frame).
+//!
+//! ## Layout
+//! - [`spatiogram`]: the pure core (model, similarity, orientation, fusion, top-k).
+//! - [`synth`]: synthetic landmarks for tests, benchmarks and the demo.
+//!
+//! See ARCHITECTURE.md for the bird's-eye view and the invariants.
+
+pub mod spatiogram;
+pub mod synth;

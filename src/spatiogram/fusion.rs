@@ -1,0 +1,246 @@
+//! Fusion of aspects into one landmark entry (SPEC §7, paper §IV.B and §V.C–D).
+//!
+//! Both strategies start the same way: each aspect's Gaussians are rotated into
+//! the landmark frame by the aspect's yaw and pooled per bin, weighted by how many
+//! of the aspect's points they stand for.
+//!
+//! - `Aspects` (the paper's fusion): the pooled Gaussians are the entry's mixture.
+//! - `Cluster` (the paper's multi-view clustering): the pool is re-clustered into
+//!   `m` components by the paper's k-means run over the pooled Gaussians instead of
+//!   over raw points. A cluster of whole components is then merged with its moments
+//!   preserved, which gives exactly the mean and covariance the raw points of those
+//!   components would have had. We chose this form because the entry can then be
+//!   rebuilt from stored aspects alone (prebuilt aspects carry no points, and frame
+//!   aspects would otherwise need every 3-D point kept).
+//!
+//! Bounded growth: a bin never holds more than `max_components_per_bin`; beyond
+//! that the pair whose merge loses least (Runnalls' KL-divergence bound) is merged,
+//! moments preserved, until it fits.
+//!
+//! Order independence: aspects are sorted into a canonical order (by yaw and
+//! content fingerprint) before anything else, so fusing the same aspects in any
+//! order gives bit-for-bit the same entry.
+
+use std::collections::BTreeMap;
+use std::f64::consts::TAU;
+
+use super::builder::KMeansParams;
+use super::error::{Result, SpatiogramError};
+use super::model::{Bin, Channel, Component, Gaussian, Mixture, Spatiogram};
+use super::rng::SplitMix64;
+use super::sym3::{self, Vec3};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FusionStrategy {
+    /// Each aspect's rotated bins become mixture members (*default*).
+    #[default]
+    Aspects,
+    /// Re-cluster each bin's pooled, rotated Gaussians into `cluster_components`.
+    Cluster,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FusionParams {
+    pub strategy: FusionStrategy,
+    /// Cap on components per bin of a fused entry (*default* 16).
+    pub max_components_per_bin: usize,
+    /// m of the `Cluster` strategy (*default* 4).
+    pub cluster_components: usize,
+    /// Stopping rule and seed of the `Cluster` strategy's k-means.
+    pub kmeans: KMeansParams,
+}
+
+impl Default for FusionParams {
+    fn default() -> Self {
+        Self {
+            strategy: FusionStrategy::Aspects,
+            max_components_per_bin: 16,
+            cluster_components: 4,
+            kmeans: KMeansParams::default(),
+        }
+    }
+}
+
+impl FusionParams {
+    pub fn validate(&self) -> Result<()> {
+        if self.max_components_per_bin == 0 || self.max_components_per_bin > 256 {
+            return Err(SpatiogramError::invalid(
+                "fusion.max_components_per_bin",
+                "must be in 1..=256",
+            ));
+        }
+        if self.cluster_components == 0 || self.cluster_components > self.max_components_per_bin {
+            return Err(SpatiogramError::invalid(
+                "fusion.cluster_components",
+                "must be in 1..=max_components_per_bin",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// One view of a landmark: its spatiogram and the yaw that maps it into the
+/// landmark frame (`p_L = R_y(yaw) p_V`, radians).
+#[derive(Debug, Clone, Copy)]
+pub struct Aspect<'a> {
+    pub spatiogram: &'a Spatiogram,
+    pub yaw: f64,
+}
+
+/// Fuse aspects into one entry. The result depends only on the set of aspects.
+pub fn fuse(aspects: &[Aspect<'_>], params: &FusionParams) -> Result<Spatiogram> {
+    params.validate()?;
+    let first = aspects
+        .first()
+        .ok_or_else(|| SpatiogramError::invalid("aspects", "at least one aspect is required"))?;
+    for (i, a) in aspects.iter().enumerate() {
+        first
+            .spatiogram
+            .scheme()
+            .ensure_same(a.spatiogram.scheme())?;
+        if !a.yaw.is_finite() {
+            return Err(SpatiogramError::invalid(
+                format!("aspects[{i}].yaw"),
+                "must be finite",
+            ));
+        }
+    }
+
+    let mut ordered: Vec<(f64, u64, &Aspect<'_>)> = aspects
+        .iter()
+        .map(|a| (a.yaw.rem_euclid(TAU), a.spatiogram.fingerprint(), a))
+        .collect();
+    ordered.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+
+    let scheme = first.spatiogram.scheme().clone();
+    let total_points: u64 = ordered.iter().map(|(_, _, a)| a.spatiogram.points()).sum();
+    let mut channels = Vec::with_capacity(scheme.channels().len());
+    for c in 0..scheme.channels().len() {
+        // bin index → (Σ points·n, pooled weighted Gaussians in landmark frame)
+        let mut pooled: BTreeMap<u16, (f64, Vec<(f64, Gaussian)>)> = BTreeMap::new();
+        for &(yaw, _, aspect) in &ordered {
+            let points = aspect.spatiogram.points() as f64;
+            for bin in aspect.spatiogram.channels()[c].bins() {
+                let entry = pooled.entry(bin.index()).or_default();
+                let mass = points * bin.n();
+                entry.0 += mass;
+                for comp in bin.mixture().components() {
+                    entry
+                        .1
+                        .push((mass * comp.weight, comp.gaussian.rotated_yaw(yaw)));
+                }
+            }
+        }
+        let bins = pooled
+            .into_iter()
+            .map(|(index, (mass, members))| {
+                let seed =
+                    SplitMix64::mix(params.kmeans.seed ^ ((c as u64) << 32 | u64::from(index)));
+                let reduced = match params.strategy {
+                    FusionStrategy::Aspects => {
+                        reduce_runnalls(members, params.max_components_per_bin)
+                    }
+                    FusionStrategy::Cluster => {
+                        cluster_gaussians(members, params.cluster_components, &params.kmeans, seed)
+                    }
+                };
+                let components = reduced
+                    .into_iter()
+                    .map(|(weight, gaussian)| Component { weight, gaussian })
+                    .collect();
+                Bin::from_parts(index, mass, Mixture::renormalised(components))
+            })
+            .collect();
+        // Aspects with an empty channel (all-black views) simply do not count in it.
+        channels.push(Channel::renormalised(bins));
+    }
+    Ok(Spatiogram::from_parts(scheme, total_points, channels))
+}
+
+fn ln_det(g: &Gaussian) -> f64 {
+    sym3::det(&g.cov_upper()).ln()
+}
+
+/// Runnalls' upper bound on the KL divergence caused by merging two components.
+fn merge_cost(a: (f64, &Gaussian, f64), b: (f64, &Gaussian, f64)) -> f64 {
+    let (_, merged) = Gaussian::merge(&[(a.0, a.1), (b.0, b.1)]);
+    0.5 * ((a.0 + b.0) * ln_det(&merged) - a.0 * a.2 - b.0 * b.2)
+}
+
+/// Greedily merge the cheapest pair until at most `max` components remain.
+/// Deterministic: ties go to the lowest index pair of the canonical order.
+fn reduce_runnalls(mut comps: Vec<(f64, Gaussian)>, max: usize) -> Vec<(f64, Gaussian)> {
+    if comps.len() <= max {
+        return comps;
+    }
+    let total: f64 = comps.iter().map(|c| c.0).sum();
+    for c in &mut comps {
+        c.0 /= total;
+    }
+    let n = comps.len();
+    let mut logdet: Vec<f64> = comps.iter().map(|c| ln_det(&c.1)).collect();
+    let mut alive = vec![true; n];
+    let mut cost = vec![f64::INFINITY; n * n];
+    for i in 0..n {
+        for j in i + 1..n {
+            cost[i * n + j] = merge_cost(
+                (comps[i].0, &comps[i].1, logdet[i]),
+                (comps[j].0, &comps[j].1, logdet[j]),
+            );
+        }
+    }
+    for _ in 0..n - max {
+        let mut best = (usize::MAX, usize::MAX, f64::INFINITY);
+        for i in (0..n).filter(|&i| alive[i]) {
+            for j in (i + 1..n).filter(|&j| alive[j]) {
+                if cost[i * n + j] < best.2 {
+                    best = (i, j, cost[i * n + j]);
+                }
+            }
+        }
+        let (i, j, _) = best;
+        let merged = Gaussian::merge(&[(comps[i].0, &comps[i].1), (comps[j].0, &comps[j].1)]);
+        comps[i] = merged;
+        logdet[i] = ln_det(&comps[i].1);
+        alive[j] = false;
+        for k in (0..n).filter(|&k| alive[k] && k != i) {
+            let (lo, hi) = (k.min(i), k.max(i));
+            cost[lo * n + hi] = merge_cost(
+                (comps[lo].0, &comps[lo].1, logdet[lo]),
+                (comps[hi].0, &comps[hi].1, logdet[hi]),
+            );
+        }
+    }
+    comps
+        .into_iter()
+        .zip(alive)
+        .filter_map(|(c, keep)| keep.then_some(c))
+        .collect()
+}
+
+/// The paper's k-means over weighted Gaussians (their means stand for their points,
+/// their weights for how many), then a moment-preserving merge of each cluster.
+fn cluster_gaussians(
+    comps: Vec<(f64, Gaussian)>,
+    m: usize,
+    params: &KMeansParams,
+    seed: u64,
+) -> Vec<(f64, Gaussian)> {
+    if comps.len() <= m {
+        return comps;
+    }
+    let means: Vec<Vec3> = comps.iter().map(|c| c.1.mean_array()).collect();
+    let weights: Vec<f64> = comps.iter().map(|c| c.0).collect();
+    let (assignment, k) = super::builder::kmeans(&means, Some(&weights), m, params, seed);
+    (0..k)
+        .filter_map(|j| {
+            let members: Vec<(f64, &Gaussian)> = comps
+                .iter()
+                .zip(&assignment)
+                .filter(|(_, &a)| a == j)
+                .map(|((w, g), _)| (*w, g))
+                .collect();
+            (!members.is_empty()).then(|| Gaussian::merge(&members))
+        })
+        .collect()
+}

@@ -1,0 +1,34 @@
+//! The spatiogram core: model, similarity, orientation, building, fusion, top-k.
+//!
+//! Pure: no I/O, no async, no serialisation. Slices and nalgebra types in, values
+//! or a [`SpatiogramError`] naming the offending field out. A robot could embed it.
+//!
+//! - [`model`]: validated types ([`Gaussian`], [`Mixture`], [`Bin`], [`Channel`], [`Spatiogram`]).
+//! - [`scheme`]: binning schemes (`rgY32` default), rgY of a pixel.
+//! - [`similarity`]: ψ, ψᵐᵐ, ρ_c, ρ, ρ̂ and rotation-free upper bounds, on [`Prepared`].
+//! - [`orientation`]: yaw search (coarse grid + golden-section refinement).
+//! - [`builder`]: single-Gaussian and k-means mixture spatiograms from points.
+//! - [`fusion`]: the `aspects` and `cluster` strategies with bounded growth.
+//! - [`search`]: pruned, parallel top-k with yaw, exact w.r.t. exhaustive search.
+
+pub mod builder;
+pub mod error;
+pub mod fusion;
+pub mod model;
+pub mod orientation;
+pub(crate) mod rng;
+pub mod scheme;
+pub mod search;
+pub mod similarity;
+pub(crate) mod sym3;
+
+pub use builder::{build_spatiogram, BinModel, BuildParams, KMeansParams};
+pub use error::SpatiogramError;
+pub use fusion::{fuse, Aspect, FusionParams, FusionStrategy};
+pub use model::{Bin, Channel, Component, CovarianceFloor, Gaussian, Mixture, Spatiogram};
+pub use orientation::{estimate_yaw, Peak, RotatedQuery, YawEstimate, YawSearchParams};
+pub use scheme::{rgy_of_rgb, ChannelSpec, Scheme};
+pub use search::{top_k, top_k_exhaustive, Match, SearchStats, TopKParams};
+pub use similarity::{
+    rho_channels, similarity, upper_bound, Combine, Measure, Prepared, SimilarityParams,
+};

@@ -1,0 +1,419 @@
+//! Similarity of spatiograms (SPEC §5): ψ, ψᵐᵐ, ρ_c, ρ, ρ̂ and the rotation-free
+//! upper bounds used to prune top-k search.
+//!
+//! Everything is evaluated on [`Prepared`], a flat copy of a spatiogram with the
+//! per-component terms (|Σ|^¼, eigen-bounds) computed once. There is one kernel for
+//! ψ; the public functions on [`Spatiogram`] prepare their arguments and call it.
+
+use super::error::Result;
+use super::model::Spatiogram;
+use super::scheme::Scheme;
+use super::sym3::{self, Sym3, Vec3};
+
+/// Below `exp(-46) ≈ 1e-20` a term is under one ulp of any similarity that can
+/// matter for ranking; skipping the `exp` there saves most of the kernel's time on
+/// far-apart components. Applied identically everywhere, so results stay consistent.
+const EXP_CUTOFF: f64 = -46.0;
+
+/// Relative inflation of the bounds so round-off can never put them below the exact value.
+const BOUND_SLACK: f64 = 1e-9;
+
+/// How per-channel similarities ρ_c combine into ρ.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Combine {
+    /// Mean over the scheme's channels (*default*).
+    #[default]
+    Mean,
+    /// Product over channels (stricter: every channel must agree).
+    Product,
+}
+
+/// Which similarity ranks: ρ itself, or ρ̂ = ρ(h,h')/√(ρ(h,h)ρ(h',h')).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Measure {
+    /// ρ̂: 1 for identical spatiograms also when bins are mixtures (*default*).
+    #[default]
+    Normalized,
+    /// ρ as the paper defines it.
+    Raw,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SimilarityParams {
+    pub measure: Measure,
+    pub combine: Combine,
+}
+
+/// One mixture component in kernel form.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PComp {
+    pub w: f64,
+    pub mu: Vec3,
+    pub cov: Sym3,
+    /// |Σ|^¼
+    pub det4: f64,
+}
+
+/// Rotation-invariant facts about a component, used only by the bounds.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PBoundTerms {
+    /// |Σ|^⅙, so that √(|Σ|^⅓ |Σ'|^⅓) is a product.
+    det6: f64,
+    /// |Σ|^⅓
+    det3: f64,
+    /// Largest eigenvalue of Σ (slightly inflated).
+    lambda_max: f64,
+    /// Σ_yy, unchanged by a yaw rotation.
+    cov_yy: f64,
+    /// Height and horizontal distance from the yaw axis of the mean.
+    height: f64,
+    radius: f64,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PBin {
+    pub index: u16,
+    pub sqrt_n: f64,
+    /// √(n · ψᵐᵐ(m, m)): this bin's factor in the Cauchy–Schwarz bound.
+    pub sqrt_n_self: f64,
+    pub start: u32,
+    pub end: u32,
+}
+
+#[derive(Debug, Clone, Default)]
+pub(crate) struct PChannel {
+    pub bins: Vec<PBin>,
+    pub comps: Vec<PComp>,
+    pub bounds: Vec<PBoundTerms>,
+    /// ρ_c(h, h)
+    pub self_rho: f64,
+}
+
+/// A spatiogram compiled for fast repeated comparison.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    scheme: Scheme,
+    points: u64,
+    pub(crate) channels: Vec<PChannel>,
+}
+
+fn kernel_comp(w: f64, mu: Vec3, cov: Sym3) -> PComp {
+    PComp {
+        w,
+        mu,
+        cov,
+        det4: sym3::det(&cov).max(0.0).powf(0.25),
+    }
+}
+
+/// ψ of two kernel components, in [0, 1].
+#[inline(always)]
+pub(crate) fn psi_kernel(a: &PComp, b: &PComp) -> f64 {
+    let s: Sym3 = std::array::from_fn(|i| 0.5 * (a.cov[i] + b.cov[i]));
+    let (adj, det) = sym3::adjugate_det(&s);
+    if det <= 0.0 || !det.is_finite() {
+        return 0.0;
+    }
+    let d = [a.mu[0] - b.mu[0], a.mu[1] - b.mu[1], a.mu[2] - b.mu[2]];
+    let exponent = -0.125 * sym3::quadratic_form(&adj, &d) / det;
+    if exponent < EXP_CUTOFF {
+        return 0.0;
+    }
+    // |Σ|^¼|Σ'|^¼/|S|^½ ≤ 1 by Minkowski's determinant inequality; clamp round-off.
+    (a.det4 * b.det4 / det.sqrt() * exponent.exp()).min(1.0)
+}
+
+/// ψ(N(μa, Σa), N(μb, Σb)) for covariances in upper-triangle form.
+pub(crate) fn psi(mu_a: &Vec3, cov_a: &Sym3, mu_b: &Vec3, cov_b: &Sym3) -> f64 {
+    psi_kernel(
+        &kernel_comp(1.0, *mu_a, *cov_a),
+        &kernel_comp(1.0, *mu_b, *cov_b),
+    )
+}
+
+/// ψᵐᵐ of two bins' component ranges: Σ_i Σ_j α_i α'_j ψ(p_i, p'_j).
+#[inline]
+fn psi_mm(a: &[PComp], b: &[PComp]) -> f64 {
+    let mut total = 0.0;
+    for ca in a {
+        let mut row = 0.0;
+        for cb in b {
+            row += cb.w * psi_kernel(ca, cb);
+        }
+        total += ca.w * row;
+    }
+    total
+}
+
+/// Rotation-free bound on ψ(R p, p') for every yaw R (see `Prepared::upper_bound`).
+#[inline]
+fn psi_bound(a: &PBoundTerms, b: &PBoundTerms) -> f64 {
+    let ratio = 2.0 * a.det6 * b.det6 / (a.det3 + b.det3);
+    let prefactor = ratio * ratio.sqrt();
+    let dy2 = (a.height - b.height).powi(2);
+    let dr2 = (a.radius - b.radius).powi(2);
+    let exponent = 0.25
+        * f64::max(
+            (dy2 + dr2) / (a.lambda_max + b.lambda_max),
+            dy2 / (a.cov_yy + b.cov_yy),
+        );
+    if -exponent < EXP_CUTOFF {
+        return 0.0;
+    }
+    (prefactor * (-exponent).exp()).min(1.0)
+}
+
+impl Prepared {
+    pub fn new(h: &Spatiogram) -> Self {
+        let channels = h
+            .channels()
+            .iter()
+            .map(|channel| {
+                let mut out = PChannel::default();
+                for bin in channel.bins() {
+                    let start = out.comps.len() as u32;
+                    for c in bin.mixture().components() {
+                        let (mu, cov) = (c.gaussian.mean_array(), c.gaussian.cov_upper());
+                        let k = kernel_comp(c.weight, mu, cov);
+                        out.comps.push(k);
+                        let det = sym3::det(&cov).max(f64::MIN_POSITIVE);
+                        out.bounds.push(PBoundTerms {
+                            det6: det.powf(1.0 / 6.0),
+                            det3: det.cbrt(),
+                            lambda_max: sym3::eigenvalues(&cov)[0] * (1.0 + BOUND_SLACK),
+                            cov_yy: cov[sym3::YY],
+                            height: mu[1],
+                            radius: mu[0].hypot(mu[2]),
+                        });
+                    }
+                    let end = out.comps.len() as u32;
+                    let comps = &out.comps[start as usize..end as usize];
+                    let self_psi = psi_mm(comps, comps);
+                    out.self_rho += bin.n() * self_psi;
+                    out.bins.push(PBin {
+                        index: bin.index(),
+                        sqrt_n: bin.n().sqrt(),
+                        sqrt_n_self: (bin.n() * self_psi).sqrt(),
+                        start,
+                        end,
+                    });
+                }
+                out
+            })
+            .collect();
+        Self {
+            scheme: h.scheme().clone(),
+            points: h.points(),
+            channels,
+        }
+    }
+
+    pub fn scheme(&self) -> &Scheme {
+        &self.scheme
+    }
+
+    pub fn points(&self) -> u64 {
+        self.points
+    }
+
+    /// Number of Gaussian components over all bins (a measure of evaluation cost).
+    pub fn component_count(&self) -> usize {
+        self.channels.iter().map(|c| c.comps.len()).sum()
+    }
+
+    /// Approximate heap bytes held (for the registry's memory accounting).
+    pub fn heap_bytes(&self) -> usize {
+        self.channels
+            .iter()
+            .map(|c| {
+                c.bins.capacity() * std::mem::size_of::<PBin>()
+                    + c.comps.capacity() * std::mem::size_of::<PComp>()
+                    + c.bounds.capacity() * std::mem::size_of::<PBoundTerms>()
+            })
+            .sum::<usize>()
+            + self.channels.capacity() * std::mem::size_of::<PChannel>()
+    }
+
+    /// A copy rotated by `R_y(yaw)`.
+    pub fn rotated(&self, yaw: f64) -> Prepared {
+        let mut out = self.clone();
+        self.rotate_into(yaw, &mut out);
+        out
+    }
+
+    /// Write `R_y(yaw)·self` into `out`, which must be a copy of `self` (same layout);
+    /// lets yaw search reuse one buffer instead of allocating per evaluation.
+    pub(crate) fn rotate_into(&self, yaw: f64, out: &mut Prepared) {
+        let (s, c) = yaw.sin_cos();
+        for (src, dst) in self.channels.iter().zip(&mut out.channels) {
+            for (a, b) in src.comps.iter().zip(&mut dst.comps) {
+                b.mu = sym3::rotate_yaw_vec(&a.mu, c, s);
+                b.cov = sym3::rotate_yaw(&a.cov, c, s);
+            }
+        }
+    }
+
+    /// ρ_c(self, other) for every channel, written into `out`.
+    pub(crate) fn rho_channels_into(&self, other: &Prepared, out: &mut [f64]) {
+        for ((a, b), slot) in self
+            .channels
+            .iter()
+            .zip(&other.channels)
+            .zip(out.iter_mut())
+        {
+            *slot = merge_join(a, b, |ba, bb| {
+                ba.sqrt_n
+                    * bb.sqrt_n
+                    * psi_mm(
+                        &a.comps[ba.start as usize..ba.end as usize],
+                        &b.comps[bb.start as usize..bb.end as usize],
+                    )
+            });
+        }
+    }
+
+    /// Self-similarity ρ(h, h) under a combiner (rotation invariant).
+    pub fn self_similarity(&self, combine: Combine) -> f64 {
+        combine_channels(combine, self.channels.iter().map(|c| c.self_rho))
+    }
+
+    /// ρ or ρ̂ of `self` against `other` as they stand (no rotation). Schemes must
+    /// match; callers that hold `Prepared` values of one scheme skip the check.
+    pub fn similarity(&self, other: &Prepared, params: SimilarityParams) -> f64 {
+        let mut rho_c = [0.0; MAX_CHANNELS];
+        let rho_c = &mut rho_c[..self.channels.len()];
+        self.rho_channels_into(other, rho_c);
+        let rho = combine_channels(params.combine, rho_c.iter().copied());
+        self.finish(other, rho, params)
+    }
+
+    /// Turn a combined ρ into the requested measure.
+    pub(crate) fn finish(&self, other: &Prepared, rho: f64, params: SimilarityParams) -> f64 {
+        match params.measure {
+            Measure::Raw => rho,
+            Measure::Normalized => {
+                let norm = (self.self_similarity(params.combine)
+                    * other.self_similarity(params.combine))
+                .sqrt();
+                if norm > 0.0 {
+                    (rho / norm).min(1.0)
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
+    /// Cauchy–Schwarz bound of SPEC §5: for every yaw R,
+    /// `ρ_c(R h, h') ≤ Σ_b √(n_b n'_b) √(ψᵐᵐ_b(m,m) ψᵐᵐ_b(m',m'))`. O(bins).
+    pub fn upper_bound_cs(&self, other: &Prepared, params: SimilarityParams) -> f64 {
+        let mut per_channel = [0.0; MAX_CHANNELS];
+        for ((a, b), slot) in self
+            .channels
+            .iter()
+            .zip(&other.channels)
+            .zip(per_channel.iter_mut())
+        {
+            *slot = merge_join(a, b, |ba, bb| ba.sqrt_n_self * bb.sqrt_n_self);
+        }
+        let rho = combine_channels(
+            params.combine,
+            per_channel[..self.channels.len()].iter().copied(),
+        );
+        self.finish(other, rho * (1.0 + BOUND_SLACK), params)
+    }
+
+    /// A tighter rotation-free bound: per component pair, ψ(R p, p') ≤
+    /// (GM/AM of |Σ|^⅓, |Σ'|^⅓)^{3/2} · exp(−¼ max(‖Δ‖²/(λmax+λ'max), Δy²/(Σyy+Σ'yy)))
+    /// with ‖Δ‖² ≥ Δy² + (r − r')² for any yaw (r = distance of the mean from the
+    /// yaw axis); per bin the smaller of this and the Cauchy–Schwarz term is kept.
+    /// Costs about one ρ evaluation without the 3×3 solves.
+    pub fn upper_bound(&self, other: &Prepared, params: SimilarityParams) -> f64 {
+        let mut per_channel = [0.0; MAX_CHANNELS];
+        for ((a, b), slot) in self
+            .channels
+            .iter()
+            .zip(&other.channels)
+            .zip(per_channel.iter_mut())
+        {
+            *slot = merge_join(a, b, |ba, bb| {
+                let cs = ba.sqrt_n_self * bb.sqrt_n_self;
+                let (ra, rb) = (
+                    ba.start as usize..ba.end as usize,
+                    bb.start as usize..bb.end as usize,
+                );
+                let mut pairs = 0.0;
+                for (ca, ta) in a.comps[ra.clone()].iter().zip(&a.bounds[ra.clone()]) {
+                    let mut row = 0.0;
+                    for (cb, tb) in b.comps[rb.clone()].iter().zip(&b.bounds[rb.clone()]) {
+                        row += cb.w * psi_bound(ta, tb);
+                    }
+                    pairs += ca.w * row;
+                }
+                cs.min(ba.sqrt_n * bb.sqrt_n * pairs)
+            });
+        }
+        let rho = combine_channels(
+            params.combine,
+            per_channel[..self.channels.len()].iter().copied(),
+        );
+        self.finish(other, rho * (1.0 + BOUND_SLACK), params)
+    }
+}
+
+/// Upper limit on channels per scheme, so per-channel scratch lives on the stack.
+pub(crate) const MAX_CHANNELS: usize = 8;
+
+/// Sum `f` over the bins both channels occupy (bins are sorted by index).
+#[inline]
+fn merge_join(a: &PChannel, b: &PChannel, mut f: impl FnMut(&PBin, &PBin) -> f64) -> f64 {
+    let (mut i, mut j, mut total) = (0, 0, 0.0);
+    while i < a.bins.len() && j < b.bins.len() {
+        let (ba, bb) = (&a.bins[i], &b.bins[j]);
+        match ba.index.cmp(&bb.index) {
+            std::cmp::Ordering::Less => i += 1,
+            std::cmp::Ordering::Greater => j += 1,
+            std::cmp::Ordering::Equal => {
+                total += f(ba, bb);
+                i += 1;
+                j += 1;
+            }
+        }
+    }
+    total
+}
+
+pub(crate) fn combine_channels(
+    combine: Combine,
+    values: impl ExactSizeIterator<Item = f64>,
+) -> f64 {
+    let n = values.len();
+    if n == 0 {
+        return 0.0;
+    }
+    match combine {
+        Combine::Mean => values.sum::<f64>() / n as f64,
+        Combine::Product => values.product(),
+    }
+}
+
+/// ρ_c(a, b) per channel, as given (no rotation).
+pub fn rho_channels(a: &Spatiogram, b: &Spatiogram) -> Result<Vec<f64>> {
+    a.scheme().ensure_same(b.scheme())?;
+    let (pa, pb) = (Prepared::new(a), Prepared::new(b));
+    let mut out = vec![0.0; a.channels().len()];
+    pa.rho_channels_into(&pb, &mut out);
+    Ok(out)
+}
+
+/// ρ or ρ̂ of two spatiograms as given (no rotation).
+pub fn similarity(a: &Spatiogram, b: &Spatiogram, params: SimilarityParams) -> Result<f64> {
+    a.scheme().ensure_same(b.scheme())?;
+    Ok(Prepared::new(a).similarity(&Prepared::new(b), params))
+}
+
+/// The rotation-free upper bound on `max over yaw of similarity(R a, b)`.
+pub fn upper_bound(a: &Spatiogram, b: &Spatiogram, params: SimilarityParams) -> Result<f64> {
+    a.scheme().ensure_same(b.scheme())?;
+    Ok(Prepared::new(a).upper_bound(&Prepared::new(b), params))
+}

@@ -1,0 +1,7 @@
+//! Integration tests: one binary for the whole crate (builds once).
+
+mod spatiogram_claims;
+mod spatiogram_golden;
+mod spatiogram_props;
+mod spatiogram_search;
+mod support;
