@@ -8,8 +8,8 @@ use std::time::Duration;
 use criterion::{criterion_group, criterion_main, Criterion};
 use landmark_registry::spatiogram::{
     build_spatiogram, fuse, top_k, top_k_exhaustive, Aspect, Bin, BuildParams, Channel, Component,
-    FusionParams, Gaussian, Mixture, Prepared, RotatedQuery, SimilarityParams, Spatiogram,
-    TopKParams, YawSearchParams,
+    FusionParams, Gaussian, Mixture, Prepared, SimilarityParams, Spatiogram, TopKParams, YawSearch,
+    YawSearchParams,
 };
 use landmark_registry::synth::cloud::{CloudObject, ViewSampling, DEBRIS_PALETTE};
 
@@ -194,10 +194,9 @@ fn bench_similarity(c: &mut Criterion) {
     group.bench_function("upper_bound_pairwise", |b| {
         b.iter(|| black_box(&query).upper_bound(black_box(&entry), p))
     });
-    let grid = RotatedQuery::new(&query, YawSearchParams::default()).unwrap();
-    let mut scratch = grid.scratch();
+    let grid = YawSearch::new(&query, YawSearchParams::default()).unwrap();
     group.bench_function("yaw_search_per_candidate", |b| {
-        b.iter(|| grid.search(black_box(&entry), p, false, &mut scratch))
+        b.iter(|| grid.search(black_box(&entry), p, false))
     });
     group.finish();
 }
@@ -253,6 +252,13 @@ fn bench_top_k(c: &mut Criterion) {
             i += 1;
             top_k(&queries[i % queries.len()], black_box(&candidates), &params).unwrap()
         })
+    });
+    let no_yaw = TopKParams {
+        yaw: None,
+        ..params
+    };
+    group.bench_function("top10_of_10k_as_given_no_yaw", |b| {
+        b.iter(|| top_k(&queries[0], black_box(&candidates), &no_yaw).unwrap())
     });
     group.sample_size(10);
     group.bench_function("exhaustive_top10_of_10k_with_yaw", |b| {

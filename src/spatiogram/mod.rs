@@ -14,6 +14,7 @@
 pub mod builder;
 pub mod error;
 pub mod fusion;
+pub(crate) mod kernel;
 pub mod model;
 pub mod orientation;
 pub(crate) mod rng;
@@ -25,8 +26,9 @@ pub(crate) mod sym3;
 pub use builder::{build_spatiogram, BinModel, BuildParams, KMeansParams};
 pub use error::SpatiogramError;
 pub use fusion::{fuse, Aspect, FusionParams, FusionStrategy};
+pub use kernel::{kernel_path, KernelPath};
 pub use model::{Bin, Channel, Component, CovarianceFloor, Gaussian, Mixture, Spatiogram};
-pub use orientation::{estimate_yaw, Peak, RotatedQuery, YawEstimate, YawSearchParams};
+pub use orientation::{estimate_yaw, Peak, YawEstimate, YawSearch, YawSearchParams};
 pub use scheme::{rgy_of_rgb, ChannelSpec, Scheme};
 pub use search::{top_k, top_k_exhaustive, Match, SearchStats, TopKParams};
 pub use similarity::{

@@ -1,12 +1,16 @@
 //! Orientation search (SPEC §6): `yaw(h_q, h_L) = argmax_θ ρ(R_y(θ) h_q, h_L)`.
 //!
-//! A coarse grid over [0, 360°) finds the peaks; golden-section search refines the
-//! best few to the requested tolerance. The query's grid rotations are computed once
-//! ([`RotatedQuery`]) and shared by every candidate of a top-k search.
+//! A coarse grid over [0, 360°) finds the peaks; each of the best few is refined by
+//! zooming: eight samples spaced h/4 on either side of the current best, then h/4
+//! becomes the new h, until the spacing pins the peak to the tolerance. Samples are
+//! evaluated eight yaws at a time by the vectorised kernel, so a zoom stage costs
+//! about one scalar evaluation. The grid batches are built once per query
+//! ([`YawSearch`]) and shared by every candidate of a top-k search.
 
 use std::f64::consts::TAU;
 
 use super::error::{Result, SpatiogramError};
+use super::kernel::{YawBatch, LANES};
 use super::similarity::{Prepared, SimilarityParams};
 
 /// Orientation search parameters (SPEC §6 defaults).
@@ -14,7 +18,7 @@ use super::similarity::{Prepared, SimilarityParams};
 pub struct YawSearchParams {
     /// Coarse grid step in degrees (*default* 10); rounded so the grid closes.
     pub coarse_step_deg: f64,
-    /// Width of the final refinement bracket in degrees (*default* 0.5).
+    /// The refined peak is pinned to within this many degrees (*default* 0.5).
     pub tolerance_deg: f64,
     /// A second peak must be at least this far from the best (*default* 30°).
     pub min_separation_deg: f64,
@@ -92,36 +96,81 @@ pub struct YawEstimate {
     pub curve: Vec<Peak>,
 }
 
-/// The query rotated to every coarse grid yaw, computed once per query.
+/// A query ready for orientation search against many targets.
 #[derive(Debug, Clone)]
-pub struct RotatedQuery {
-    base: Prepared,
+pub struct YawSearch {
+    query: Prepared,
     params: YawSearchParams,
     yaws: Vec<f64>,
-    rotations: Vec<Prepared>,
+    batches: Vec<YawBatch>,
 }
 
-impl RotatedQuery {
+impl YawSearch {
     pub fn new(query: &Prepared, params: YawSearchParams) -> Result<Self> {
         params.validate()?;
         let n = params.grid_len();
         let yaws: Vec<f64> = (0..n).map(|i| TAU * i as f64 / n as f64).collect();
-        let rotations = yaws.iter().map(|&y| query.rotated(y)).collect();
+        let batches = yaws.chunks(LANES).map(YawBatch::new).collect();
         Ok(Self {
-            base: query.clone(),
+            query: query.clone(),
             params,
             yaws,
-            rotations,
+            batches,
         })
     }
 
-    pub fn base(&self) -> &Prepared {
-        &self.base
+    pub fn query(&self) -> &Prepared {
+        &self.query
     }
 
-    /// A buffer with the query's layout for [`RotatedQuery::search`].
-    pub fn scratch(&self) -> Prepared {
-        self.base.clone()
+    /// The coarse similarity-versus-yaw curve against `target`.
+    fn grid(&self, target: &Prepared, similarity: SimilarityParams) -> Vec<f64> {
+        let mut grid = Vec::with_capacity(self.yaws.len());
+        for batch in &self.batches {
+            let values = self.query.similarity_lanes(target, batch, similarity);
+            grid.extend_from_slice(&values[..batch.len]);
+        }
+        grid
+    }
+
+    /// Zoom in on a grid peak until its position is known to the tolerance.
+    fn refine(
+        &self,
+        target: &Prepared,
+        similarity: SimilarityParams,
+        start: Peak,
+        step: f64,
+    ) -> Peak {
+        let tolerance = self.params.tolerance_deg.to_radians();
+        let mut best = start;
+        let mut half = step;
+        loop {
+            let spacing = half / 4.0;
+            let centre = best.yaw;
+            let offsets: [f64; LANES] = std::array::from_fn(|l| {
+                let k = (l / 2 + 1) as f64;
+                if l % 2 == 0 {
+                    -k * spacing
+                } else {
+                    k * spacing
+                }
+            });
+            let yaws: [f64; LANES] = offsets.map(|o| centre + o);
+            let values = self
+                .query
+                .similarity_lanes(target, &YawBatch::new(&yaws), similarity);
+            for (&yaw, &s) in yaws.iter().zip(&values) {
+                if s > best.similarity {
+                    best = Peak { yaw, similarity: s };
+                }
+            }
+            if 2.0 * spacing <= tolerance {
+                break;
+            }
+            half = spacing;
+        }
+        best.yaw = best.yaw.rem_euclid(TAU);
+        best
     }
 
     /// Orientation of the query against `target`. Deterministic: the same inputs
@@ -131,13 +180,8 @@ impl RotatedQuery {
         target: &Prepared,
         similarity: SimilarityParams,
         want_curve: bool,
-        scratch: &mut Prepared,
     ) -> YawEstimate {
-        let grid: Vec<f64> = self
-            .rotations
-            .iter()
-            .map(|q| q.similarity(target, similarity))
-            .collect();
+        let grid = self.grid(target, similarity);
         let n = grid.len();
         let step = TAU / n as f64;
 
@@ -150,15 +194,14 @@ impl RotatedQuery {
         }
         peaks.sort_by(|&a, &b| grid[b].total_cmp(&grid[a]).then(a.cmp(&b)));
 
-        let mut evaluate = |yaw: f64| {
-            self.base.rotate_into(yaw, scratch);
-            scratch.similarity(target, similarity)
+        let at = |i: usize| Peak {
+            yaw: self.yaws[i],
+            similarity: grid[i],
         };
-        let tolerance = self.params.tolerance_deg.to_radians();
         let refined: Vec<Peak> = peaks
             .iter()
             .take(self.params.peaks_to_refine)
-            .map(|&i| golden_max(&mut evaluate, self.yaws[i], grid[i], step, tolerance))
+            .map(|&i| self.refine(target, similarity, at(i), step))
             .collect();
         let best = *refined
             .iter()
@@ -170,22 +213,16 @@ impl RotatedQuery {
         let unrefined = peaks
             .iter()
             .skip(self.params.peaks_to_refine)
-            .map(|&i| Peak {
-                yaw: self.yaws[i],
-                similarity: grid[i],
-            });
+            .map(|&i| at(i));
         let runner_up = refined
             .iter()
             .copied()
             .chain(unrefined)
             .filter(|p| far(p.yaw))
             .reduce(|a, b| if b.similarity > a.similarity { b } else { a });
-        let second = self
-            .yaws
-            .iter()
-            .zip(&grid)
-            .filter(|(y, _)| far(**y))
-            .map(|(_, s)| *s)
+        let second = (0..n)
+            .filter(|&i| far(self.yaws[i]))
+            .map(|i| grid[i])
             .chain(runner_up.map(|p| p.similarity))
             .fold(0.0, f64::max);
         let confidence = if best.similarity > 0.0 {
@@ -194,11 +231,7 @@ impl RotatedQuery {
             0.0
         };
         let curve = if want_curve {
-            self.yaws
-                .iter()
-                .zip(&grid)
-                .map(|(&yaw, &similarity)| Peak { yaw, similarity })
-                .collect()
+            (0..n).map(at).collect()
         } else {
             Vec::new()
         };
@@ -209,53 +242,6 @@ impl RotatedQuery {
             curve,
         }
     }
-}
-
-/// Golden-section maximisation of `f` on `[centre − half, centre + half]` until the
-/// bracket is at most `tolerance` wide; returns the best point evaluated (never
-/// worse than the grid point it started from).
-fn golden_max(
-    f: &mut impl FnMut(f64) -> f64,
-    centre: f64,
-    centre_value: f64,
-    half: f64,
-    tolerance: f64,
-) -> Peak {
-    const INV_PHI: f64 = 0.618_033_988_749_894_9;
-    let (mut a, mut b) = (centre - half, centre + half);
-    let mut c = b - INV_PHI * (b - a);
-    let mut d = a + INV_PHI * (b - a);
-    let (mut fc, mut fd) = (f(c), f(d));
-    let mut best = Peak {
-        yaw: centre,
-        similarity: centre_value,
-    };
-    let consider = |yaw: f64, s: f64, best: &mut Peak| {
-        if s > best.similarity {
-            *best = Peak { yaw, similarity: s };
-        }
-    };
-    consider(c, fc, &mut best);
-    consider(d, fd, &mut best);
-    while b - a > tolerance {
-        if fc >= fd {
-            b = d;
-            d = c;
-            fd = fc;
-            c = b - INV_PHI * (b - a);
-            fc = f(c);
-            consider(c, fc, &mut best);
-        } else {
-            a = c;
-            c = d;
-            fc = fd;
-            d = a + INV_PHI * (b - a);
-            fd = f(d);
-            consider(d, fd, &mut best);
-        }
-    }
-    best.yaw = best.yaw.rem_euclid(TAU);
-    best
 }
 
 /// Angular distance on the circle, in [0, π].
@@ -273,7 +259,6 @@ pub fn estimate_yaw(
     want_curve: bool,
 ) -> Result<YawEstimate> {
     query.scheme().ensure_same(target.scheme())?;
-    let grid = RotatedQuery::new(&Prepared::new(query), params)?;
-    let mut scratch = grid.scratch();
-    Ok(grid.search(&Prepared::new(target), similarity, want_curve, &mut scratch))
+    let search = YawSearch::new(&Prepared::new(query), params)?;
+    Ok(search.search(&Prepared::new(target), similarity, want_curve))
 }

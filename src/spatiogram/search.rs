@@ -13,7 +13,7 @@
 use rayon::prelude::*;
 
 use super::error::Result;
-use super::orientation::{RotatedQuery, YawEstimate, YawSearchParams};
+use super::orientation::{YawEstimate, YawSearch, YawSearchParams};
 use super::similarity::{Prepared, SimilarityParams};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -64,17 +64,14 @@ const BATCH_PER_THREAD: usize = 4;
 const PARALLEL_MIN: usize = 64;
 
 struct Scorer {
-    grid: Option<RotatedQuery>,
+    grid: Option<YawSearch>,
     query: Prepared,
     params: TopKParams,
 }
 
 impl Scorer {
     fn new(query: &Prepared, params: &TopKParams) -> Result<Self> {
-        let grid = params
-            .yaw
-            .map(|p| RotatedQuery::new(query, p))
-            .transpose()?;
+        let grid = params.yaw.map(|p| YawSearch::new(query, p)).transpose()?;
         Ok(Self {
             grid,
             query: query.clone(),
@@ -82,14 +79,10 @@ impl Scorer {
         })
     }
 
-    fn scratch(&self) -> Prepared {
-        self.query.clone()
-    }
-
-    fn score<Id: Copy>(&self, id: Id, candidate: &Prepared, scratch: &mut Prepared) -> Match<Id> {
+    fn score<Id: Copy>(&self, id: Id, candidate: &Prepared) -> Match<Id> {
         match &self.grid {
             Some(grid) => {
-                let estimate = grid.search(candidate, self.params.similarity, false, scratch);
+                let estimate = grid.search(candidate, self.params.similarity, false);
                 Match {
                     id,
                     similarity: estimate.best.similarity,
@@ -168,23 +161,19 @@ where
         let chunk = &order[next..(next + batch).min(order.len())];
         next += chunk.len();
         // Outcome per candidate: Ok(match), Err(false) = CS-pruned, Err(true) = pair-pruned.
-        let visit = |scratch: &mut Prepared, &(cs, id, cand): &(f64, Id, &Prepared)| {
+        let visit = |&(cs, id, cand): &(f64, Id, &Prepared)| {
             if cs < threshold {
                 return Err(false);
             }
             if query.upper_bound(cand, sim) < threshold {
                 return Err(true);
             }
-            Ok(scorer.score(id, cand, scratch))
+            Ok(scorer.score(id, cand))
         };
         let outcomes: Vec<std::result::Result<Match<Id>, bool>> = if parallel {
-            chunk
-                .par_iter()
-                .map_init(|| scorer.scratch(), visit)
-                .collect()
+            chunk.par_iter().map(visit).collect()
         } else {
-            let mut scratch = scorer.scratch();
-            chunk.iter().map(|c| visit(&mut scratch, c)).collect()
+            chunk.iter().map(visit).collect()
         };
         for outcome in outcomes {
             match outcome {
@@ -215,10 +204,7 @@ where
     let mut all: Vec<Match<Id>> = candidates
         .par_iter()
         .filter(|(_, c)| c.scheme() == query.scheme())
-        .map_init(
-            || scorer.scratch(),
-            |scratch, (id, c)| scorer.score(*id, c, scratch),
-        )
+        .map(|(id, c)| scorer.score(*id, c))
         .collect();
     all.sort_by(rank);
     all.truncate(params.k);

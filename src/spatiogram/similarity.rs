@@ -6,14 +6,12 @@
 //! ψ; the public functions on [`Spatiogram`] prepare their arguments and call it.
 
 use super::error::Result;
+use super::kernel::{
+    self, merge_join, psi_mm, PBin, PBoundTerms, PChannel, PComp, YawBatch, EXP_CUTOFF, LANES,
+};
 use super::model::Spatiogram;
 use super::scheme::Scheme;
 use super::sym3::{self, Sym3, Vec3};
-
-/// Below `exp(-46) ≈ 1e-20` a term is under one ulp of any similarity that can
-/// matter for ranking; skipping the `exp` there saves most of the kernel's time on
-/// far-apart components. Applied identically everywhere, so results stay consistent.
-const EXP_CUTOFF: f64 = -46.0;
 
 /// Relative inflation of the bounds so round-off can never put them below the exact value.
 const BOUND_SLACK: f64 = 1e-9;
@@ -44,51 +42,6 @@ pub struct SimilarityParams {
     pub combine: Combine,
 }
 
-/// One mixture component in kernel form.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct PComp {
-    pub w: f64,
-    pub mu: Vec3,
-    pub cov: Sym3,
-    /// |Σ|^¼
-    pub det4: f64,
-}
-
-/// Rotation-invariant facts about a component, used only by the bounds.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct PBoundTerms {
-    /// |Σ|^⅙, so that √(|Σ|^⅓ |Σ'|^⅓) is a product.
-    det6: f64,
-    /// |Σ|^⅓
-    det3: f64,
-    /// Largest eigenvalue of Σ (slightly inflated).
-    lambda_max: f64,
-    /// Σ_yy, unchanged by a yaw rotation.
-    cov_yy: f64,
-    /// Height and horizontal distance from the yaw axis of the mean.
-    height: f64,
-    radius: f64,
-}
-
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct PBin {
-    pub index: u16,
-    pub sqrt_n: f64,
-    /// √(n · ψᵐᵐ(m, m)): this bin's factor in the Cauchy–Schwarz bound.
-    pub sqrt_n_self: f64,
-    pub start: u32,
-    pub end: u32,
-}
-
-#[derive(Debug, Clone, Default)]
-pub(crate) struct PChannel {
-    pub bins: Vec<PBin>,
-    pub comps: Vec<PComp>,
-    pub bounds: Vec<PBoundTerms>,
-    /// ρ_c(h, h)
-    pub self_rho: f64,
-}
-
 /// A spatiogram compiled for fast repeated comparison.
 #[derive(Debug, Clone)]
 pub struct Prepared {
@@ -97,52 +50,12 @@ pub struct Prepared {
     pub(crate) channels: Vec<PChannel>,
 }
 
-fn kernel_comp(w: f64, mu: Vec3, cov: Sym3) -> PComp {
-    PComp {
-        w,
-        mu,
-        cov,
-        det4: sym3::det(&cov).max(0.0).powf(0.25),
-    }
-}
-
-/// ψ of two kernel components, in [0, 1].
-#[inline(always)]
-pub(crate) fn psi_kernel(a: &PComp, b: &PComp) -> f64 {
-    let s: Sym3 = std::array::from_fn(|i| 0.5 * (a.cov[i] + b.cov[i]));
-    let (adj, det) = sym3::adjugate_det(&s);
-    if det <= 0.0 || !det.is_finite() {
-        return 0.0;
-    }
-    let d = [a.mu[0] - b.mu[0], a.mu[1] - b.mu[1], a.mu[2] - b.mu[2]];
-    let exponent = -0.125 * sym3::quadratic_form(&adj, &d) / det;
-    if exponent < EXP_CUTOFF {
-        return 0.0;
-    }
-    // |Σ|^¼|Σ'|^¼/|S|^½ ≤ 1 by Minkowski's determinant inequality; clamp round-off.
-    (a.det4 * b.det4 / det.sqrt() * exponent.exp()).min(1.0)
-}
-
 /// ψ(N(μa, Σa), N(μb, Σb)) for covariances in upper-triangle form.
 pub(crate) fn psi(mu_a: &Vec3, cov_a: &Sym3, mu_b: &Vec3, cov_b: &Sym3) -> f64 {
-    psi_kernel(
-        &kernel_comp(1.0, *mu_a, *cov_a),
-        &kernel_comp(1.0, *mu_b, *cov_b),
+    psi_mm(
+        &[PComp::new(1.0, *mu_a, *cov_a)],
+        &[PComp::new(1.0, *mu_b, *cov_b)],
     )
-}
-
-/// ψᵐᵐ of two bins' component ranges: Σ_i Σ_j α_i α'_j ψ(p_i, p'_j).
-#[inline]
-fn psi_mm(a: &[PComp], b: &[PComp]) -> f64 {
-    let mut total = 0.0;
-    for ca in a {
-        let mut row = 0.0;
-        for cb in b {
-            row += cb.w * psi_kernel(ca, cb);
-        }
-        total += ca.w * row;
-    }
-    total
 }
 
 /// Rotation-free bound on ψ(R p, p') for every yaw R (see `Prepared::upper_bound`).
@@ -174,8 +87,7 @@ impl Prepared {
                     let start = out.comps.len() as u32;
                     for c in bin.mixture().components() {
                         let (mu, cov) = (c.gaussian.mean_array(), c.gaussian.cov_upper());
-                        let k = kernel_comp(c.weight, mu, cov);
-                        out.comps.push(k);
+                        out.comps.push(PComp::new(c.weight, mu, cov));
                         let det = sym3::det(&cov).max(f64::MIN_POSITIVE);
                         out.bounds.push(PBoundTerms {
                             det6: det.powf(1.0 / 6.0),
@@ -234,42 +146,25 @@ impl Prepared {
             + self.channels.capacity() * std::mem::size_of::<PChannel>()
     }
 
-    /// A copy rotated by `R_y(yaw)`.
-    pub fn rotated(&self, yaw: f64) -> Prepared {
-        let mut out = self.clone();
-        self.rotate_into(yaw, &mut out);
-        out
+    /// `out[c][l] = ρ_c(R_l self, other)` for the batch's yaws.
+    pub(crate) fn rho_lanes(&self, other: &Prepared, batch: &YawBatch, out: &mut [[f64; LANES]]) {
+        kernel::rho_lanes(&self.channels, &other.channels, batch, out);
     }
 
-    /// Write `R_y(yaw)·self` into `out`, which must be a copy of `self` (same layout);
-    /// lets yaw search reuse one buffer instead of allocating per evaluation.
-    pub(crate) fn rotate_into(&self, yaw: f64, out: &mut Prepared) {
-        let (s, c) = yaw.sin_cos();
-        for (src, dst) in self.channels.iter().zip(&mut out.channels) {
-            for (a, b) in src.comps.iter().zip(&mut dst.comps) {
-                b.mu = sym3::rotate_yaw_vec(&a.mu, c, s);
-                b.cov = sym3::rotate_yaw(&a.cov, c, s);
-            }
-        }
-    }
-
-    /// ρ_c(self, other) for every channel, written into `out`.
-    pub(crate) fn rho_channels_into(&self, other: &Prepared, out: &mut [f64]) {
-        for ((a, b), slot) in self
-            .channels
-            .iter()
-            .zip(&other.channels)
-            .zip(out.iter_mut())
-        {
-            *slot = merge_join(a, b, |ba, bb| {
-                ba.sqrt_n
-                    * bb.sqrt_n
-                    * psi_mm(
-                        &a.comps[ba.start as usize..ba.end as usize],
-                        &b.comps[bb.start as usize..bb.end as usize],
-                    )
-            });
-        }
+    /// Similarity of `R_l self` against `other` for each yaw of the batch.
+    pub(crate) fn similarity_lanes(
+        &self,
+        other: &Prepared,
+        batch: &YawBatch,
+        params: SimilarityParams,
+    ) -> [f64; LANES] {
+        let mut rho_c = [[0.0; LANES]; MAX_CHANNELS];
+        let rho_c = &mut rho_c[..self.channels.len()];
+        self.rho_lanes(other, batch, rho_c);
+        std::array::from_fn(|l| {
+            let rho = combine_channels(params.combine, rho_c.iter().map(|c| c[l]));
+            self.finish(other, rho, params)
+        })
     }
 
     /// Self-similarity ρ(h, h) under a combiner (rotation invariant).
@@ -280,11 +175,12 @@ impl Prepared {
     /// ρ or ρ̂ of `self` against `other` as they stand (no rotation). Schemes must
     /// match; callers that hold `Prepared` values of one scheme skip the check.
     pub fn similarity(&self, other: &Prepared, params: SimilarityParams) -> f64 {
-        let mut rho_c = [0.0; MAX_CHANNELS];
-        let rho_c = &mut rho_c[..self.channels.len()];
-        self.rho_channels_into(other, rho_c);
-        let rho = combine_channels(params.combine, rho_c.iter().copied());
-        self.finish(other, rho, params)
+        self.similarity_lanes(other, &YawBatch::identity(), params)[0]
+    }
+
+    /// Similarity of `R_y(yaw)·self` against `other`.
+    pub fn similarity_at(&self, other: &Prepared, yaw: f64, params: SimilarityParams) -> f64 {
+        self.similarity_lanes(other, &YawBatch::new(&[yaw]), params)[0]
     }
 
     /// Turn a combined ρ into the requested measure.
@@ -314,7 +210,7 @@ impl Prepared {
             .zip(&other.channels)
             .zip(per_channel.iter_mut())
         {
-            *slot = merge_join(a, b, |ba, bb| ba.sqrt_n_self * bb.sqrt_n_self);
+            merge_join(a, b, |ba, bb| *slot += ba.sqrt_n_self * bb.sqrt_n_self);
         }
         let rho = combine_channels(
             params.combine,
@@ -336,7 +232,7 @@ impl Prepared {
             .zip(&other.channels)
             .zip(per_channel.iter_mut())
         {
-            *slot = merge_join(a, b, |ba, bb| {
+            merge_join(a, b, |ba, bb| {
                 let cs = ba.sqrt_n_self * bb.sqrt_n_self;
                 let (ra, rb) = (
                     ba.start as usize..ba.end as usize,
@@ -350,7 +246,7 @@ impl Prepared {
                     }
                     pairs += ca.w * row;
                 }
-                cs.min(ba.sqrt_n * bb.sqrt_n * pairs)
+                *slot += cs.min(ba.sqrt_n * bb.sqrt_n * pairs);
             });
         }
         let rho = combine_channels(
@@ -363,25 +259,6 @@ impl Prepared {
 
 /// Upper limit on channels per scheme, so per-channel scratch lives on the stack.
 pub(crate) const MAX_CHANNELS: usize = 8;
-
-/// Sum `f` over the bins both channels occupy (bins are sorted by index).
-#[inline]
-fn merge_join(a: &PChannel, b: &PChannel, mut f: impl FnMut(&PBin, &PBin) -> f64) -> f64 {
-    let (mut i, mut j, mut total) = (0, 0, 0.0);
-    while i < a.bins.len() && j < b.bins.len() {
-        let (ba, bb) = (&a.bins[i], &b.bins[j]);
-        match ba.index.cmp(&bb.index) {
-            std::cmp::Ordering::Less => i += 1,
-            std::cmp::Ordering::Greater => j += 1,
-            std::cmp::Ordering::Equal => {
-                total += f(ba, bb);
-                i += 1;
-                j += 1;
-            }
-        }
-    }
-    total
-}
 
 pub(crate) fn combine_channels(
     combine: Combine,
@@ -401,9 +278,9 @@ pub(crate) fn combine_channels(
 pub fn rho_channels(a: &Spatiogram, b: &Spatiogram) -> Result<Vec<f64>> {
     a.scheme().ensure_same(b.scheme())?;
     let (pa, pb) = (Prepared::new(a), Prepared::new(b));
-    let mut out = vec![0.0; a.channels().len()];
-    pa.rho_channels_into(&pb, &mut out);
-    Ok(out)
+    let mut out = vec![[0.0; LANES]; a.channels().len()];
+    pa.rho_lanes(&pb, &YawBatch::identity(), &mut out);
+    Ok(out.iter().map(|c| c[0]).collect())
 }
 
 /// ρ or ρ̂ of two spatiograms as given (no rotation).

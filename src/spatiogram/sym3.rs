@@ -37,16 +37,19 @@ pub fn outer(d: &Vec3) -> Sym3 {
 }
 
 /// Cofactors (the adjugate, symmetric) and the determinant.
-#[inline]
+///
+/// Fused multiply-adds are exactly rounded everywhere (hardware or libm), so the
+/// vectorised kernel and scalar callers agree to the bit.
+#[inline(always)]
 pub fn adjugate_det(s: &Sym3) -> (Sym3, f64) {
     let [xx, xy, xz, yy, yz, zz] = *s;
-    let c_xx = yy * zz - yz * yz;
-    let c_xy = xz * yz - xy * zz;
-    let c_xz = xy * yz - xz * yy;
-    let c_yy = xx * zz - xz * xz;
-    let c_yz = xy * xz - xx * yz;
-    let c_zz = xx * yy - xy * xy;
-    let det = xx * c_xx + xy * c_xy + xz * c_xz;
+    let c_xx = yy.mul_add(zz, -(yz * yz));
+    let c_xy = xz.mul_add(yz, -(xy * zz));
+    let c_xz = xy.mul_add(yz, -(xz * yy));
+    let c_yy = xx.mul_add(zz, -(xz * xz));
+    let c_yz = xy.mul_add(xz, -(xx * yz));
+    let c_zz = xx.mul_add(yy, -(xy * xy));
+    let det = xx.mul_add(c_xx, xy.mul_add(c_xy, xz * c_xz));
     ([c_xx, c_xy, c_xz, c_yy, c_yz, c_zz], det)
 }
 
@@ -56,16 +59,16 @@ pub fn det(s: &Sym3) -> f64 {
 }
 
 /// `dᵀ A d` for symmetric `A`.
-#[inline]
+#[inline(always)]
 pub fn quadratic_form(a: &Sym3, d: &Vec3) -> f64 {
-    a[XX] * d[0] * d[0]
-        + a[YY] * d[1] * d[1]
-        + a[ZZ] * d[2] * d[2]
-        + 2.0 * (a[XY] * d[0] * d[1] + a[XZ] * d[0] * d[2] + a[YZ] * d[1] * d[2])
+    let x = a[XX].mul_add(d[0], 2.0 * a[XY].mul_add(d[1], a[XZ] * d[2]));
+    let y = a[YY].mul_add(d[1], 2.0 * a[YZ] * d[2]);
+    let z = a[ZZ] * d[2];
+    x.mul_add(d[0], y.mul_add(d[1], z * d[2]))
 }
 
 /// `R_y(θ) Σ R_y(θ)ᵀ` with `(cos θ, sin θ) = (c, s)`, expanded by hand (SPEC §2).
-#[inline]
+#[inline(always)]
 pub fn rotate_yaw(a: &Sym3, c: f64, s: f64) -> Sym3 {
     let [xx, xy, xz, yy, yz, zz] = *a;
     [
@@ -79,7 +82,7 @@ pub fn rotate_yaw(a: &Sym3, c: f64, s: f64) -> Sym3 {
 }
 
 /// `R_y(θ) μ`.
-#[inline]
+#[inline(always)]
 pub fn rotate_yaw_vec(v: &Vec3, c: f64, s: f64) -> Vec3 {
     [c * v[0] + s * v[2], v[1], c * v[2] - s * v[0]]
 }
