@@ -17,7 +17,7 @@ pub mod fusion;
 pub(crate) mod kernel;
 pub mod model;
 pub mod orientation;
-pub(crate) mod rng;
+pub mod rng;
 pub mod scheme;
 pub mod search;
 pub mod similarity;

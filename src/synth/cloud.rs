@@ -85,25 +85,6 @@ impl ViewCloud {
     }
 }
 
-struct Rng(SplitMix64);
-
-impl Rng {
-    fn uniform(&mut self) -> f64 {
-        self.0.next_f64()
-    }
-
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.uniform()
-    }
-
-    /// Box–Muller; one of the pair is discarded for simplicity.
-    fn normal(&mut self) -> f64 {
-        let u1 = self.uniform().max(1e-300);
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    }
-}
-
 impl Shape {
     fn area(&self) -> f64 {
         match *self {
@@ -120,11 +101,11 @@ impl Shape {
     }
 
     /// A uniform surface point (relative to the centre) and its outward normal.
-    fn sample(&self, rng: &mut Rng) -> ([f64; 3], [f64; 3]) {
+    fn sample(&self, rng: &mut SplitMix64) -> ([f64; 3], [f64; 3]) {
         match *self {
             Shape::Cuboid { half } => {
                 let areas = [half[1] * half[2], half[0] * half[2], half[0] * half[1]];
-                let pick = rng.uniform() * (areas[0] + areas[1] + areas[2]);
+                let pick = rng.next_f64() * (areas[0] + areas[1] + areas[2]);
                 let axis = if pick < areas[0] {
                     0
                 } else if pick < areas[0] + areas[1] {
@@ -132,7 +113,7 @@ impl Shape {
                 } else {
                     2
                 };
-                let sign = if rng.uniform() < 0.5 { -1.0 } else { 1.0 };
+                let sign = if rng.next_f64() < 0.5 { -1.0 } else { 1.0 };
                 let mut p = [0.0; 3];
                 let mut n = [0.0; 3];
                 for (i, (pi, ni)) in p.iter_mut().zip(n.iter_mut()).enumerate() {
@@ -151,7 +132,7 @@ impl Shape {
             } => {
                 let side = std::f64::consts::TAU * radius * 2.0 * half_height;
                 let top = std::f64::consts::PI * radius * radius;
-                if rng.uniform() * (side + top) < side {
+                if rng.next_f64() * (side + top) < side {
                     let a = rng.range(0.0, std::f64::consts::TAU);
                     let (s, c) = a.sin_cos();
                     (
@@ -159,7 +140,7 @@ impl Shape {
                         [c, 0.0, s],
                     )
                 } else {
-                    let r = radius * rng.uniform().sqrt();
+                    let r = radius * rng.next_f64().sqrt();
                     let a = rng.range(0.0, std::f64::consts::TAU);
                     ([r * a.cos(), half_height, r * a.sin()], [0.0, 1.0, 0.0])
                 }
@@ -178,7 +159,7 @@ impl Shape {
 impl CloudObject {
     /// The points seen from `azimuth` (radians), in that view's frame.
     pub fn view(&self, azimuth: f64, sampling: &ViewSampling) -> ViewCloud {
-        let mut rng = Rng(SplitMix64::new(sampling.seed));
+        let mut rng = SplitMix64::new(sampling.seed);
         let total_area: f64 = self.parts.iter().map(|p| p.shape.area()).sum();
         let (s, c) = azimuth.sin_cos();
         let towards_camera = [s, 0.0, c];
@@ -196,9 +177,9 @@ impl CloudObject {
                     continue;
                 }
                 let world = [
-                    part.centre[0] + p[0] + sampling.position_noise * rng.normal(),
-                    part.centre[1] + p[1] + sampling.position_noise * rng.normal(),
-                    part.centre[2] + p[2] + sampling.position_noise * rng.normal(),
+                    part.centre[0] + p[0] + sampling.position_noise * rng.next_normal(),
+                    part.centre[1] + p[1] + sampling.position_noise * rng.next_normal(),
+                    part.centre[2] + p[2] + sampling.position_noise * rng.next_normal(),
                 ];
                 // p_V = R_y(−θ) p_L
                 let view = [
@@ -207,7 +188,7 @@ impl CloudObject {
                     s * world[0] + c * world[2],
                 ];
                 let colour = part.colour.map(|v| {
-                    (f64::from(v) * sampling.gain + sampling.colour_noise * rng.normal())
+                    (f64::from(v) * sampling.gain + sampling.colour_noise * rng.next_normal())
                         .round()
                         .clamp(0.0, 255.0) as u8
                 });
@@ -221,14 +202,14 @@ impl CloudObject {
     /// A random stack of 2–5 parts coloured from `palette`: the kind of debris
     /// landmark the paper used. Deterministic in `seed`.
     pub fn random(seed: u64, palette: &[[u8; 3]]) -> Self {
-        let mut rng = Rng(SplitMix64::new(SplitMix64::mix(seed)));
-        let parts_count = 2 + (rng.uniform() * 4.0) as usize;
+        let mut rng = SplitMix64::new(SplitMix64::mix(seed));
+        let parts_count = 2 + (rng.next_f64() * 4.0) as usize;
         let mut parts = Vec::with_capacity(parts_count);
         let mut base = 0.0;
         for _ in 0..parts_count {
-            let colour = palette[(rng.uniform() * palette.len() as f64) as usize % palette.len()];
+            let colour = palette[(rng.next_f64() * palette.len() as f64) as usize % palette.len()];
             let offset = [rng.range(-0.4, 0.4), 0.0, rng.range(-0.3, 0.3)];
-            let shape = match (rng.uniform() * 3.0) as u32 {
+            let shape = match (rng.next_f64() * 3.0) as u32 {
                 0 => Shape::Cuboid {
                     half: [
                         rng.range(0.1, 0.5),
