@@ -6,9 +6,11 @@
 //!
 //! ## Layout
 //! - [`spatiogram`]: the pure core (model, similarity, orientation, fusion, top-k).
-//! - [`synth`]: synthetic landmarks for tests, benchmarks and the demo.
+//! - [`vision`]: frames to spatiograms (decoding, camera model, stereo, pipeline).
+//! - [`synth`]: synthetic landmarks and stereo scenes for tests, benchmarks and the demo.
 //!
 //! See ARCHITECTURE.md for the bird's-eye view and the invariants.
 
 pub mod spatiogram;
 pub mod synth;
+pub mod vision;

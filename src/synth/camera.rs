@@ -3,8 +3,7 @@
 use super::error::{self, Result};
 use super::math::{Mat3, RigidTransform, Vec3};
 
-/// Largest accepted image side, so a typo cannot request gigabytes.
-pub const MAX_IMAGE_SIDE: u32 = 8192;
+pub use crate::vision::MAX_IMAGE_SIDE;
 
 /// A rectified stereo pair with identical pinhole intrinsics; the right camera is the
 /// left one moved by `baseline` metres along its +X axis. Pixel centres sit at integer
@@ -21,6 +20,20 @@ pub struct StereoRig {
 }
 
 impl StereoRig {
+    /// The vision pipeline's camera model for this rig (renders have no doffs).
+    pub fn camera(&self) -> crate::vision::Camera {
+        crate::vision::Camera {
+            fx: self.fx,
+            fy: self.fy,
+            cx: self.cx,
+            cy: self.cy,
+            baseline_m: self.baseline,
+            doffs: 0.0,
+            width: self.width,
+            height: self.height,
+        }
+    }
+
     /// Square pixels (fx = fy = `focal`) and the principal point at the image centre.
     pub fn centred(focal: f64, baseline: f64, width: u32, height: u32) -> StereoRig {
         StereoRig {

@@ -15,6 +15,7 @@ use super::material::{Material, Rgb};
 use super::math::{RigidTransform, Vec3};
 use super::rng::pixel_normals;
 use super::scene::{Background, Primitive, Scene};
+pub use crate::vision::{RgbImage, Window};
 
 /// What the camera's sensor does to scene radiance before quantisation:
 /// `value = 255 · radiance · gain · colour_cast + N(0, noise_sigma²)`, rounded and
@@ -77,63 +78,6 @@ impl Default for RenderOptions {
             shadows: true,
             sensor: Sensor::default(),
         }
-    }
-}
-
-/// An 8-bit RGB image, interleaved, row-major: pixel (u, v) starts at `3·(v·width + u)`.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct RgbImage {
-    pub width: u32,
-    pub height: u32,
-    pub data: Vec<u8>,
-}
-
-impl RgbImage {
-    /// The pixel at column `u`, row `v`; `None` outside the image.
-    pub fn pixel(&self, u: u32, v: u32) -> Option<[u8; 3]> {
-        if u >= self.width || v >= self.height {
-            return None;
-        }
-        let i = 3 * (v as usize * self.width as usize + u as usize);
-        Some([self.data[i], self.data[i + 1], self.data[i + 2]])
-    }
-}
-
-/// A pixel rectangle: columns `x..x+w`, rows `y..y+h`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Window {
-    pub x: u32,
-    pub y: u32,
-    pub w: u32,
-    pub h: u32,
-}
-
-impl Window {
-    /// The tightest window around the `true` entries of a row-major mask.
-    pub fn bounding(mask: &[bool], width: u32) -> Option<Window> {
-        let width = width as usize;
-        if width == 0 {
-            return None;
-        }
-        let mut bounds: Option<(usize, usize, usize, usize)> = None;
-        for (i, _) in mask.iter().enumerate().filter(|(_, &m)| m) {
-            let (u, v) = (i % width, i / width);
-            bounds = Some(match bounds {
-                None => (u, v, u, v),
-                Some((u0, v0, u1, v1)) => (u0.min(u), v0.min(v), u1.max(u), v1.max(v)),
-            });
-        }
-        // Coordinates come from a mask of at most MAX_IMAGE_SIDE² entries: they fit u32.
-        bounds.map(|(u0, v0, u1, v1)| Window {
-            x: u0 as u32,
-            y: v0 as u32,
-            w: (u1 - u0 + 1) as u32,
-            h: (v1 - v0 + 1) as u32,
-        })
-    }
-
-    pub fn contains(&self, u: u32, v: u32) -> bool {
-        (self.x..self.x + self.w).contains(&u) && (self.y..self.y + self.h).contains(&v)
     }
 }
 

@@ -5,3 +5,4 @@ mod spatiogram_golden;
 mod spatiogram_props;
 mod spatiogram_search;
 mod support;
+mod vision_pipeline;

@@ -1,0 +1,19 @@
+//! Frames to spatiograms: decoding, the camera model, stereo matching and the
+//! paper's landmark pipeline.
+//!
+//! Pure: no async and no I/O beyond decoding bytes handed to it.
+
+pub mod camera;
+pub mod decode;
+pub mod error;
+pub mod image;
+pub mod pipeline;
+
+pub use camera::{Camera, MAX_IMAGE_SIDE};
+pub use decode::{decode_depth, decode_disparity, decode_rgb, DecodeLimits};
+pub use error::{Result, VisionError};
+pub use image::{RgbImage, Window};
+pub use pipeline::{
+    landmark_points, landmark_spatiogram, CentreStatistic, DepthInput, FrameInput, GroundFilter,
+    LandmarkPoints, PipelineParams, PointReport,
+};
