@@ -128,77 +128,62 @@ fn decode_f32(field: &str, bytes: &[u8], width: u32, height: u32) -> Result<Vec<
         .collect())
 }
 
-/// Decode a disparity map for a `width × height` left image (px, NaN = invalid).
-pub fn decode_disparity(
-    field: &str,
-    bytes: &[u8],
-    width: u32,
-    height: u32,
-    limits: &DecodeLimits,
-) -> Result<Vec<f32>> {
-    decode_map(
-        field,
-        bytes,
-        width,
-        height,
-        limits,
-        |v| v as f32 / 256.0,
-        |d| {
-            if d.is_finite() && d != 0.0 {
-                d
-            } else {
-                f32::NAN
-            }
-        },
-    )
+/// The two per-pixel maps of SPEC §2 and how their encodings read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MapKind {
+    /// Pixels; PNG holds `d·256`; float32 0, NaN and ±inf are invalid.
+    Disparity,
+    /// Metres; PNG holds millimetres; float32 non-finite or ≤ 0 is invalid.
+    Depth,
 }
 
-/// Decode a depth map for a `width × height` left image (metres, NaN = invalid).
-pub fn decode_depth(
-    field: &str,
-    bytes: &[u8],
-    width: u32,
-    height: u32,
-    limits: &DecodeLimits,
-) -> Result<Vec<f32>> {
-    decode_map(
-        field,
-        bytes,
-        width,
-        height,
-        limits,
-        |v| v as f32 / 1000.0,
-        |z| {
-            if z.is_finite() && z > 0.0 {
-                z
-            } else {
-                f32::NAN
+impl MapKind {
+    fn png_scale(self) -> f32 {
+        match self {
+            MapKind::Disparity => 1.0 / 256.0,
+            MapKind::Depth => 1.0 / 1000.0,
+        }
+    }
+
+    fn valid(self, v: f32) -> bool {
+        v.is_finite()
+            && match self {
+                // a negative disparity can be valid with doffs: the camera decides
+                MapKind::Disparity => v != 0.0,
+                MapKind::Depth => v > 0.0,
             }
-        },
-    )
+    }
 }
 
-fn decode_map(
+/// Decode a map for a `width × height` left image: 16-bit PNG or raw float32,
+/// told apart by the PNG signature. Invalid pixels come back as NaN.
+pub fn decode_map(
+    kind: MapKind,
     field: &str,
     bytes: &[u8],
     width: u32,
     height: u32,
     limits: &DecodeLimits,
-    from_png: impl Fn(u16) -> f32,
-    from_f32: impl Fn(f32) -> f32,
 ) -> Result<Vec<f32>> {
     if bytes.starts_with(PNG_MAGIC) {
         let (w, h, raw) = decode_png16(field, bytes, limits)?;
         ensure_size(field, w, h, width, height)?;
+        let scale = kind.png_scale();
         Ok(raw
             .into_iter()
-            .map(|v| if v == 0 { f32::NAN } else { from_png(v) })
+            .map(|v| {
+                if v == 0 {
+                    f32::NAN
+                } else {
+                    f32::from(v) * scale
+                }
+            })
             .collect())
     } else {
         limits.check(field, u64::from(width), u64::from(height))?;
         Ok(decode_f32(field, bytes, width, height)?
             .into_iter()
-            .map(from_f32)
+            .map(|v| if kind.valid(v) { v } else { f32::NAN })
             .collect())
     }
 }
@@ -250,30 +235,59 @@ mod tests {
     #[test]
     fn disparity_png16_is_kitti_scaled_and_zero_is_invalid() {
         let bytes = png16(4, 2, |x, _| (x * 256 + 128) as u16);
-        let d = decode_disparity("disparity", &bytes, 4, 2, &DecodeLimits::default()).unwrap();
+        let d = decode_map(
+            MapKind::Disparity,
+            "disparity",
+            &bytes,
+            4,
+            2,
+            &DecodeLimits::default(),
+        )
+        .unwrap();
         assert!(d[0] == 0.5 && d[3] == 3.5);
         let bytes = png16(4, 2, |_, _| 0);
-        assert!(
-            decode_disparity("disparity", &bytes, 4, 2, &DecodeLimits::default())
-                .unwrap()
-                .iter()
-                .all(|v| v.is_nan())
-        );
+        assert!(decode_map(
+            MapKind::Disparity,
+            "disparity",
+            &bytes,
+            4,
+            2,
+            &DecodeLimits::default()
+        )
+        .unwrap()
+        .iter()
+        .all(|v| v.is_nan()));
     }
 
     #[test]
     fn raw_float_maps_mark_invalid_values() {
         let values = [1.5f32, 0.0, f32::NAN, f32::INFINITY, -2.0, 3.0];
         let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
-        let d = decode_disparity("disparity", &bytes, 3, 2, &DecodeLimits::default()).unwrap();
+        let d = decode_map(
+            MapKind::Disparity,
+            "disparity",
+            &bytes,
+            3,
+            2,
+            &DecodeLimits::default(),
+        )
+        .unwrap();
         assert_eq!(d[0], 1.5);
         assert!(d[1].is_nan() && d[2].is_nan() && d[3].is_nan());
-        assert_eq!(d[4], -2.0); // a negative disparity can be valid with doffs; the camera decides
-        let z = decode_depth("depth", &bytes, 3, 2, &DecodeLimits::default()).unwrap();
+        assert_eq!(d[4], -2.0);
+        let z = decode_map(
+            MapKind::Depth,
+            "depth",
+            &bytes,
+            3,
+            2,
+            &DecodeLimits::default(),
+        )
+        .unwrap();
         assert_eq!(z[0], 1.5);
         assert!(z[1].is_nan() && z[4].is_nan());
         let mm = png16(2, 1, |x, _| if x == 0 { 0 } else { 2500 });
-        let z = decode_depth("depth", &mm, 2, 1, &DecodeLimits::default()).unwrap();
+        let z = decode_map(MapKind::Depth, "depth", &mm, 2, 1, &DecodeLimits::default()).unwrap();
         assert!(z[0].is_nan() && (z[1] - 2.5).abs() < 1e-6);
     }
 
@@ -302,11 +316,27 @@ mod tests {
             decode_rgb("left", &png_rgb(32, 8), &small),
             Err(VisionError::TooLarge { .. })
         ));
-        let e = decode_disparity("disparity", &png16(3, 3, |_, _| 1), 4, 3, &limits).unwrap_err();
+        let e = decode_map(
+            MapKind::Disparity,
+            "disparity",
+            &png16(3, 3, |_, _| 1),
+            4,
+            3,
+            &limits,
+        )
+        .unwrap_err();
         assert_eq!(e.field(), Some("disparity"));
-        let e = decode_disparity("disparity", &png_rgb(4, 3), 4, 3, &limits).unwrap_err();
+        let e = decode_map(
+            MapKind::Disparity,
+            "disparity",
+            &png_rgb(4, 3),
+            4,
+            3,
+            &limits,
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("16-bit"), "{e}");
-        let e = decode_depth("depth", &[0u8; 7], 4, 3, &limits).unwrap_err();
+        let e = decode_map(MapKind::Depth, "depth", &[0u8; 7], 4, 3, &limits).unwrap_err();
         assert_eq!(e.field(), Some("depth"));
     }
 }

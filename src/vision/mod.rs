@@ -10,7 +10,7 @@ pub mod image;
 pub mod pipeline;
 
 pub use camera::{Camera, MAX_IMAGE_SIDE};
-pub use decode::{decode_depth, decode_disparity, decode_rgb, DecodeLimits};
+pub use decode::{decode_map, decode_rgb, DecodeLimits, MapKind};
 pub use error::{Result, VisionError};
 pub use image::{RgbImage, Window};
 pub use pipeline::{

@@ -5,8 +5,8 @@ use landmark_registry::synth::{
     landmark, render_stereo, CameraPreset, RenderOptions, Scene, Sensor, Site, StereoFrame, Vec3,
 };
 use landmark_registry::vision::{
-    landmark_points, landmark_spatiogram, DepthInput, FrameInput, GroundFilter, LandmarkPoints,
-    PipelineParams,
+    landmark_points, landmark_spatiogram, Camera, DepthInput, FrameInput, GroundFilter,
+    LandmarkPoints, PipelineParams,
 };
 
 /// Robot A at half resolution (fast in debug builds), noiseless unless asked.
@@ -26,30 +26,25 @@ pub fn render(name: &str, azimuth_deg: f64, sensor: Sensor) -> (StereoFrame, Cam
     )
 }
 
-pub fn points(frame: &StereoFrame, params: &PipelineParams) -> LandmarkPoints {
-    let camera = frame.rig.camera();
-    let input = FrameInput {
+fn input<'a>(frame: &'a StereoFrame, camera: &'a Camera) -> FrameInput<'a> {
+    FrameInput {
         left: &frame.left,
         depth: DepthInput::Depth(&frame.depth),
-        camera: &camera,
+        camera,
         window: frame.window.unwrap(),
         pitch_rad: frame.pitch_rad,
         roll_rad: 0.0,
-    };
-    landmark_points(&input, params).unwrap()
+    }
+}
+
+pub fn points(frame: &StereoFrame, params: &PipelineParams) -> LandmarkPoints {
+    landmark_points(&input(frame, &frame.rig.camera()), params).unwrap()
 }
 
 fn spatiogram(frame: &StereoFrame, params: &PipelineParams) -> Spatiogram {
-    let camera = frame.rig.camera();
-    let input = FrameInput {
-        left: &frame.left,
-        depth: DepthInput::Depth(&frame.depth),
-        camera: &camera,
-        window: frame.window.unwrap(),
-        pitch_rad: frame.pitch_rad,
-        roll_rad: 0.0,
-    };
-    landmark_spatiogram(&input, params).unwrap().0
+    landmark_spatiogram(&input(frame, &frame.rig.camera()), params)
+        .unwrap()
+        .0
 }
 
 fn on_landmark(frame: &StereoFrame, pts: &LandmarkPoints) -> f64 {
