@@ -7,10 +7,15 @@
 //! ## Layout
 //! - [`spatiogram`]: the pure core (model, similarity, orientation, fusion, top-k).
 //! - [`vision`]: frames to spatiograms (decoding, camera model, stereo, pipeline).
+//! - [`wire`]: the protobuf types (`landmark.v1`) and domain conversions.
 //! - [`synth`]: synthetic landmarks and stereo scenes for tests, benchmarks and the demo.
 //!
 //! See ARCHITECTURE.md for the bird's-eye view and the invariants.
 
+pub mod domain;
+pub mod registry;
 pub mod spatiogram;
+pub mod store;
 pub mod synth;
 pub mod vision;
+pub mod wire;

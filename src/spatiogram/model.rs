@@ -18,6 +18,12 @@ pub const MIN_EIGENVALUE: f64 = 1e-12;
 /// are renormalised exactly (clients round, e.g. to 4 decimals in JSON).
 pub const SUM_TOLERANCE: f64 = 1e-3;
 
+/// Sums within round-off of 1 are left alone, so values that were normalised once
+/// (e.g. read back from storage) keep their exact bits.
+fn already_normalised(total: f64) -> bool {
+    (total - 1.0).abs() <= 1e-12
+}
+
 /// A 3-D Gaussian with a symmetric positive-definite covariance (metres).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Gaussian {
@@ -194,8 +200,10 @@ impl Mixture {
     /// Weights proportional to the given ones (which must sum to > 0).
     pub(crate) fn renormalised(mut components: Vec<Component>) -> Self {
         let total: f64 = components.iter().map(|c| c.weight).sum();
-        for c in &mut components {
-            c.weight /= total;
+        if !already_normalised(total) {
+            for c in &mut components {
+                c.weight /= total;
+            }
         }
         Self { components }
     }
@@ -288,8 +296,10 @@ impl Channel {
                     format!("bin fractions n must sum to 1, got {total}"),
                 ));
             }
-            for b in &mut bins {
-                b.n /= total;
+            if !already_normalised(total) {
+                for b in &mut bins {
+                    b.n /= total;
+                }
             }
         }
         bins.sort_by_key(|b| b.index);
@@ -299,8 +309,10 @@ impl Channel {
     /// Bins whose fractions are proportional to the given ones (internal builders).
     pub(crate) fn renormalised(mut bins: Vec<Bin>) -> Self {
         let total: f64 = bins.iter().map(|b| b.n).sum();
-        for b in &mut bins {
-            b.n /= total;
+        if !already_normalised(total) {
+            for b in &mut bins {
+                b.n /= total;
+            }
         }
         bins.sort_by_key(|b| b.index);
         Self { bins }

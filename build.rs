@@ -1,0 +1,28 @@
+//! Generates the protobuf and gRPC code from `proto/` without a system `protoc`:
+//! protox (a pure-Rust protobuf compiler) parses the files into a descriptor set,
+//! which tonic-prost-build turns into Rust. The descriptor set is also written to
+//! OUT_DIR for gRPC reflection.
+
+use std::path::PathBuf;
+
+const PROTOS: &[&str] = &[
+    "proto/landmark/v1/spatiogram.proto",
+    "proto/landmark/v1/registry.proto",
+];
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    for proto in PROTOS {
+        println!("cargo:rerun-if-changed={proto}");
+    }
+    let descriptors = protox::compile(PROTOS, ["proto"])?;
+    let out = PathBuf::from(std::env::var("OUT_DIR")?);
+    std::fs::write(
+        out.join("landmark_descriptor.bin"),
+        prost::Message::encode_to_vec(&descriptors),
+    )?;
+    tonic_prost_build::configure()
+        .build_server(true)
+        .build_client(true)
+        .compile_fds(descriptors)?;
+    Ok(())
+}

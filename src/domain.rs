@@ -1,0 +1,174 @@
+//! Plain types shared by the registry and the store (no behaviour beyond parsing).
+
+use std::fmt;
+
+/// Robot pose in the map frame (x, y horizontal, z up; metres). Orientation is a
+/// heading (degrees, counter-clockwise from +x) or a full quaternion (w, x, y, z).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Pose {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub yaw_deg: Option<f64>,
+    pub quaternion: Option<[f64; 4]>,
+}
+
+impl Pose {
+    /// The heading in radians, from the yaw or the quaternion's rotation about z.
+    pub fn heading(&self) -> Option<f64> {
+        if let Some(y) = self.yaw_deg {
+            return Some(y.to_radians());
+        }
+        self.quaternion
+            .map(|[w, x, y, z]| (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z)))
+    }
+}
+
+/// How an aspect's yaw in the landmark frame was obtained (SPEC §7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum YawSource {
+    Given,
+    Pose,
+    Estimated,
+}
+
+impl YawSource {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            YawSource::Given => "given",
+            YawSource::Pose => "pose",
+            YawSource::Estimated => "estimated",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "given" => Some(Self::Given),
+            "pose" => Some(Self::Pose),
+            "estimated" => Some(Self::Estimated),
+            _ => None,
+        }
+    }
+}
+
+impl fmt::Display for YawSource {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Whether an aspect came from a frame processed here or a prebuilt spatiogram.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AspectSource {
+    Frame,
+    Prebuilt,
+}
+
+impl AspectSource {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            AspectSource::Frame => "frame",
+            AspectSource::Prebuilt => "prebuilt",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "frame" => Some(Self::Frame),
+            "prebuilt" => Some(Self::Prebuilt),
+            _ => None,
+        }
+    }
+}
+
+/// Who saw an aspect, with what, from where, when.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Provenance {
+    pub robot_id: String,
+    pub sensor_id: String,
+    pub pose: Option<Pose>,
+    /// Unix milliseconds, UTC.
+    pub captured_at_ms: i64,
+}
+
+/// Kinds of change-feed events.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EventKind {
+    Created,
+    Fused,
+    Deleted,
+    Rebuilt,
+}
+
+impl EventKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            EventKind::Created => "created",
+            EventKind::Fused => "fused",
+            EventKind::Deleted => "deleted",
+            EventKind::Rebuilt => "rebuilt",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "created" => Some(Self::Created),
+            "fused" => Some(Self::Fused),
+            "deleted" => Some(Self::Deleted),
+            "rebuilt" => Some(Self::Rebuilt),
+            _ => None,
+        }
+    }
+}
+
+/// One change-feed event as committed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LandmarkEvent {
+    pub sequence: i64,
+    pub kind: EventKind,
+    pub landmark_id: String,
+    pub aspect_id: Option<String>,
+    pub version: i64,
+    pub at_ms: i64,
+}
+
+/// RFC 3339 (UTC, milliseconds) of Unix milliseconds.
+pub fn format_time(ms: i64) -> String {
+    let t = time::OffsetDateTime::from_unix_timestamp_nanos(i128::from(ms) * 1_000_000)
+        .unwrap_or(time::OffsetDateTime::UNIX_EPOCH);
+    t.format(&time::format_description::well_known::Rfc3339)
+        .unwrap_or_else(|_| ms.to_string())
+}
+
+/// Unix milliseconds of an RFC 3339 time, or `None` if it does not parse.
+pub fn parse_time(s: &str) -> Option<i64> {
+    let t = time::OffsetDateTime::parse(s, &time::format_description::well_known::Rfc3339).ok()?;
+    i64::try_from(t.unix_timestamp_nanos() / 1_000_000).ok()
+}
+
+pub fn now_ms() -> i64 {
+    (time::OffsetDateTime::now_utc().unix_timestamp_nanos() / 1_000_000) as i64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn times_round_trip_in_rfc3339() {
+        let ms = parse_time("2026-12-13T21:36:29.250Z").unwrap();
+        assert_eq!(format_time(ms), "2026-12-13T21:36:29.25Z");
+        assert_eq!(parse_time("2026-12-13T22:36:29.250+01:00"), Some(ms));
+        assert_eq!(parse_time("yesterday"), None);
+    }
+
+    #[test]
+    fn heading_from_a_quaternion() {
+        let half = 0.5f64.to_radians() * 60.0;
+        let pose = Pose {
+            quaternion: Some([half.cos(), 0.0, 0.0, half.sin()]),
+            ..Pose::default()
+        };
+        assert!((pose.heading().unwrap() - 60f64.to_radians()).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,144 @@
+//! The one transport-neutral error of the application layer. `api/` maps it
+//! exhaustively to HTTP status + JSON and to gRPC status.
+
+use crate::spatiogram::SpatiogramError;
+use crate::store::StoreError;
+use crate::vision::VisionError;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RegistryError {
+    /// Malformed input (400 / INVALID_ARGUMENT); `field` names it.
+    #[error("{field}: {message}")]
+    InvalidArgument { field: String, message: String },
+    /// Well-formed input that cannot be processed, e.g. a window with no valid
+    /// depth (422 / INVALID_ARGUMENT).
+    #[error("{field}: {message}")]
+    Unprocessable { field: String, message: String },
+    /// Input above a configured size limit (413 / RESOURCE_EXHAUSTED).
+    #[error("{field}: {message}")]
+    TooLarge { field: String, message: String },
+    #[error("{what} {id} not found")]
+    NotFound { what: &'static str, id: String },
+    /// The same observation id with a different payload, or an id that exists
+    /// (409 / ALREADY_EXISTS).
+    #[error("{message}")]
+    Conflict { field: String, message: String },
+    #[error("{0}")]
+    Unauthenticated(String),
+    #[error("{0}")]
+    PermissionDenied(String),
+    /// Shutting down, or a dependency is not ready (503 / UNAVAILABLE).
+    #[error("{0}")]
+    Unavailable(String),
+    /// Anything else; logged with its cause, reported to clients without details.
+    #[error("internal error")]
+    Internal(#[source] Box<dyn std::error::Error + Send + Sync>),
+}
+
+pub type Result<T, E = RegistryError> = std::result::Result<T, E>;
+
+impl RegistryError {
+    pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self::InvalidArgument {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    pub fn internal(e: impl std::error::Error + Send + Sync + 'static) -> Self {
+        Self::Internal(Box::new(e))
+    }
+
+    /// The offending input field, when there is one.
+    pub fn field(&self) -> Option<&str> {
+        match self {
+            Self::InvalidArgument { field, .. }
+            | Self::Unprocessable { field, .. }
+            | Self::TooLarge { field, .. }
+            | Self::Conflict { field, .. } => Some(field),
+            _ => None,
+        }
+    }
+
+    /// A stable machine-readable code (the JSON error's `code`).
+    pub fn code(&self) -> &'static str {
+        match self {
+            Self::InvalidArgument { .. } => "invalid_argument",
+            Self::Unprocessable { .. } => "unprocessable",
+            Self::TooLarge { .. } => "too_large",
+            Self::NotFound { .. } => "not_found",
+            Self::Conflict { .. } => "conflict",
+            Self::Unauthenticated(_) => "unauthenticated",
+            Self::PermissionDenied(_) => "permission_denied",
+            Self::Unavailable(_) => "unavailable",
+            Self::Internal(_) => "internal",
+        }
+    }
+
+    /// Prefix the field path (e.g. `frame` + `window` → `frame.window`).
+    pub fn within(self, prefix: &str) -> Self {
+        let join = |field: String| {
+            if field.is_empty() {
+                prefix.to_string()
+            } else {
+                format!("{prefix}.{field}")
+            }
+        };
+        match self {
+            Self::InvalidArgument { field, message } => Self::InvalidArgument {
+                field: join(field),
+                message,
+            },
+            Self::Unprocessable { field, message } => Self::Unprocessable {
+                field: join(field),
+                message,
+            },
+            Self::TooLarge { field, message } => Self::TooLarge {
+                field: join(field),
+                message,
+            },
+            other => other,
+        }
+    }
+}
+
+impl From<SpatiogramError> for RegistryError {
+    fn from(e: SpatiogramError) -> Self {
+        let field = e.field().unwrap_or("spatiogram").to_string();
+        let message = match &e {
+            SpatiogramError::Invalid { reason, .. } => reason.clone(),
+            other => other.to_string(),
+        };
+        Self::InvalidArgument { field, message }
+    }
+}
+
+impl From<VisionError> for RegistryError {
+    fn from(e: VisionError) -> Self {
+        match e {
+            VisionError::Invalid { field, reason } if field == "window" => Self::Unprocessable {
+                field,
+                message: reason,
+            },
+            VisionError::Invalid { field, reason } => Self::InvalidArgument {
+                field,
+                message: reason,
+            },
+            VisionError::Decode { field, reason } => Self::InvalidArgument {
+                field,
+                message: format!("cannot decode: {reason}"),
+            },
+            e @ VisionError::TooLarge { .. } => Self::TooLarge {
+                field: e.field().unwrap_or_default().to_string(),
+                message: e.to_string(),
+            },
+            VisionError::Spatiogram(e) => e.into(),
+        }
+    }
+}
+
+impl From<StoreError> for RegistryError {
+    fn from(e: StoreError) -> Self {
+        Self::internal(e)
+    }
+}

@@ -1,0 +1,197 @@
+//! Requests and results of the application layer, transport-neutral. Enumerated
+//! strings (mode, measure, statistic) arrive raw and are parsed by the registry, so
+//! every transport gets the same validation and the same error messages.
+
+use crate::domain::{Pose, YawSource};
+use crate::spatiogram::{Measure, Spatiogram};
+use crate::vision::{Camera, Window};
+
+/// Where a frame's depth comes from (encoded bytes, decoded by the registry).
+#[derive(Debug, Clone, PartialEq)]
+pub enum DepthSource {
+    /// The right image of the rectified pair: the service runs stereo matching.
+    Right(Vec<u8>),
+    /// 16-bit PNG `d·256` or raw little-endian float32.
+    Disparity(Vec<u8>),
+    /// 16-bit PNG millimetres or raw little-endian float32 metres.
+    Depth(Vec<u8>),
+}
+
+/// Overrides of the pipeline defaults (SPEC §8 `params`).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ParamOverrides {
+    pub bins: Option<u32>,
+    pub m: Option<u32>,
+    pub z_th: Option<f64>,
+    pub patch: Option<u32>,
+    /// "median" | "mean"
+    pub statistic: Option<String>,
+}
+
+/// One frame as a client sends it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// PNG or JPEG bytes of the left image.
+    pub left: Vec<u8>,
+    pub depth: DepthSource,
+    pub camera: Camera,
+    pub window: Window,
+    pub pitch_deg: f64,
+    pub roll_deg: f64,
+    pub params: ParamOverrides,
+}
+
+/// Provenance as a client sends it; `captured_at` is RFC 3339 (absent = now).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ProvenanceInput {
+    pub robot_id: String,
+    pub sensor_id: String,
+    pub pose: Option<Pose>,
+    pub captured_at: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct IngestFrameRequest {
+    pub frame: Frame,
+    pub provenance: ProvenanceInput,
+    /// "create" | "fuse" | "auto" (absent = auto)
+    pub mode: Option<String>,
+    pub landmark_id: Option<String>,
+    pub label: Option<String>,
+    /// Absent on fuse/auto means "estimate it".
+    pub view_yaw_deg: Option<f64>,
+    pub observation_id: Option<String>,
+}
+
+/// The outcome of an ingest (frame or prebuilt), also what a retry returns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IngestResult {
+    pub landmark_id: String,
+    pub aspect_id: String,
+    pub created: bool,
+    pub view_yaw_deg: f64,
+    pub yaw_source: YawSource,
+    /// Similarity to the entry the aspect was fused into, when it was estimated.
+    pub similarity: Option<f64>,
+    pub points: u64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct CreateLandmarkRequest {
+    pub label: Option<String>,
+    pub spatiogram: Spatiogram,
+    pub provenance: ProvenanceInput,
+    pub view_yaw_deg: Option<f64>,
+    pub observation_id: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct AddAspectRequest {
+    pub landmark_id: String,
+    pub spatiogram: Spatiogram,
+    pub provenance: ProvenanceInput,
+    pub view_yaw_deg: Option<f64>,
+    pub observation_id: Option<String>,
+}
+
+/// A region of the map (x, y in metres).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Region {
+    pub min_x: f64,
+    pub min_y: f64,
+    pub max_x: f64,
+    pub max_y: f64,
+}
+
+/// Query filters: a landmark passes when it has an aspect matching all of robot,
+/// sensor and time range, and its label and map position match.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct QueryFilter {
+    pub robot_id: Option<String>,
+    pub sensor_id: Option<String>,
+    pub label: Option<String>,
+    pub since: Option<String>,
+    pub until: Option<String>,
+    pub region: Option<Region>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum Probe {
+    Spatiogram(Spatiogram),
+    Frame(Box<Frame>),
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct QueryRequest {
+    pub probe: Probe,
+    pub k: Option<u32>,
+    /// Absent = true.
+    pub estimate_yaw: Option<bool>,
+    /// "normalized" | "raw" (absent = the configured default)
+    pub measure: Option<String>,
+    pub filter: QueryFilter,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Match {
+    pub landmark_id: String,
+    pub label: String,
+    pub similarity: f64,
+    pub yaw_deg: Option<f64>,
+    pub yaw_confidence: Option<f64>,
+    pub runner_up_yaw_deg: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct QueryResult {
+    pub matches: Vec<Match>,
+    pub measure: Measure,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum SpatiogramRef {
+    Spatiogram(Spatiogram),
+    Landmark(String),
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct CompareRequest {
+    pub a: SpatiogramRef,
+    pub b: SpatiogramRef,
+    pub estimate_yaw: Option<bool>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct CompareResult {
+    /// ρ(R_y(yaw)·a, b)
+    pub similarity: f64,
+    /// ρ̂ at the same yaw
+    pub normalized_similarity: f64,
+    pub yaw_deg: f64,
+    /// (yaw_deg, similarity) over the coarse grid; empty without yaw estimation.
+    pub curve: Vec<(f64, f64)>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct LandmarkSummary {
+    pub landmark_id: String,
+    pub label: String,
+    pub aspects: u32,
+    pub updated_at_ms: i64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct LandmarkDetail {
+    pub summary: LandmarkSummary,
+    pub spatiogram: Spatiogram,
+    pub version: i64,
+    pub created_at_ms: i64,
+    pub position: Option<[f64; 3]>,
+}
+
+/// One page of a listing; `next_cursor` is absent on the last page.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Page<T> {
+    pub items: Vec<T>,
+    pub next_cursor: Option<String>,
+}

@@ -1,0 +1,740 @@
+//! SQLite storage (sqlx): landmarks, aspects with provenance, idempotency records,
+//! robots, sensors and the event log. The source of truth; the registry's
+//! in-memory index is rebuilt from it at start-up.
+//!
+//! Durability: WAL journal with `synchronous = FULL`, so a transaction is on disk
+//! (WAL fsynced) before `commit` returns — an acknowledged write survives a killed
+//! process and a power cut. Writers are serialised by the caller (one registry per
+//! database file); readers run concurrently with them (WAL).
+
+use std::path::Path;
+use std::str::FromStr;
+use std::time::Duration;
+
+use sqlx::sqlite::{
+    SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteRow, SqliteSynchronous,
+};
+use sqlx::{Row, SqlitePool};
+
+use crate::domain::{AspectSource, EventKind, LandmarkEvent, Pose, Provenance, YawSource};
+use crate::spatiogram::Spatiogram;
+use crate::wire::{decode_spatiogram_blob, encode_spatiogram_blob};
+
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    #[error("database error: {0}")]
+    Database(#[from] sqlx::Error),
+    #[error("migration failed: {0}")]
+    Migration(#[from] sqlx::migrate::MigrateError),
+    /// A row that cannot be read back (corrupt descriptor, unknown enum value).
+    #[error("corrupt row {table}/{id}: {reason}")]
+    Corrupt {
+        table: &'static str,
+        id: String,
+        reason: String,
+    },
+    /// The (robot, observation id) pair is already recorded.
+    #[error("observation already recorded")]
+    DuplicateObservation,
+    /// The landmark changed (or vanished) since it was read: optimistic check failed.
+    #[error("landmark {0} changed concurrently")]
+    VersionConflict(String),
+    #[error("landmark {0} already exists")]
+    DuplicateLandmark(String),
+}
+
+pub type Result<T, E = StoreError> = std::result::Result<T, E>;
+
+/// A landmark entry as stored.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LandmarkRow {
+    pub id: String,
+    pub label: String,
+    pub position: Option<[f64; 3]>,
+    pub map_aligned: bool,
+    pub version: i64,
+    pub aspect_count: i64,
+    pub descriptor: Spatiogram,
+    pub created_at_ms: i64,
+    pub updated_at_ms: i64,
+}
+
+/// One aspect (view) of a landmark: everything but its spatiogram.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AspectInfo {
+    pub id: String,
+    pub landmark_id: String,
+    pub provenance: Provenance,
+    pub view_yaw_deg: f64,
+    pub yaw_source: YawSource,
+    pub source: AspectSource,
+    pub points: u64,
+    pub observation_id: Option<String>,
+    pub created_at_ms: i64,
+}
+
+/// An aspect with its own spatiogram (in its view frame).
+#[derive(Debug, Clone, PartialEq)]
+pub struct AspectRow {
+    pub info: AspectInfo,
+    pub spatiogram: Spatiogram,
+}
+
+/// Provenance summary of one aspect, enough for query filters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AspectMeta {
+    pub robot_id: String,
+    pub sensor_id: String,
+    pub captured_at_ms: i64,
+}
+
+/// The first result of an idempotent request.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObservationRow {
+    pub robot_id: String,
+    pub observation_id: String,
+    pub request_hash: Vec<u8>,
+    pub landmark_id: String,
+    pub aspect_id: String,
+    pub created: bool,
+    pub view_yaw_deg: f64,
+    pub yaw_source: YawSource,
+    pub similarity: Option<f64>,
+    pub points: u64,
+}
+
+/// A sensor's intrinsics as last seen.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorRow {
+    pub id: String,
+    pub robot_id: String,
+    pub camera: Option<crate::vision::Camera>,
+    pub mount_height_m: Option<f64>,
+}
+
+/// Row counts, for tests and metrics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Counts {
+    pub landmarks: i64,
+    pub aspects: i64,
+    pub observations: i64,
+    pub events: i64,
+}
+
+#[derive(Debug, Clone)]
+pub struct Store {
+    pool: SqlitePool,
+}
+
+fn corrupt(table: &'static str, id: &str, reason: impl Into<String>) -> StoreError {
+    StoreError::Corrupt {
+        table,
+        id: id.to_string(),
+        reason: reason.into(),
+    }
+}
+
+fn is_unique_violation(e: &sqlx::Error) -> bool {
+    matches!(e, sqlx::Error::Database(db) if db.is_unique_violation())
+}
+
+impl Store {
+    /// Open (creating if needed) the database file and apply migrations.
+    pub async fn open(path: &Path) -> Result<Store> {
+        let options = SqliteConnectOptions::new()
+            .filename(path)
+            .create_if_missing(true)
+            .journal_mode(SqliteJournalMode::Wal)
+            .synchronous(SqliteSynchronous::Full)
+            .foreign_keys(true)
+            .busy_timeout(Duration::from_secs(10));
+        Self::connect(options).await
+    }
+
+    /// Open from a `sqlite:` URL (e.g. `sqlite::memory:` is not supported: the
+    /// registry needs one shared database, so use a file).
+    pub async fn open_url(url: &str) -> Result<Store> {
+        let options = SqliteConnectOptions::from_str(url)?
+            .create_if_missing(true)
+            .journal_mode(SqliteJournalMode::Wal)
+            .synchronous(SqliteSynchronous::Full)
+            .foreign_keys(true)
+            .busy_timeout(Duration::from_secs(10));
+        Self::connect(options).await
+    }
+
+    async fn connect(options: SqliteConnectOptions) -> Result<Store> {
+        let pool = SqlitePoolOptions::new()
+            .max_connections(8)
+            .connect_with(options)
+            .await?;
+        sqlx::migrate!("./migrations").run(&pool).await?;
+        Ok(Store { pool })
+    }
+
+    pub async fn close(&self) {
+        self.pool.close().await;
+    }
+
+    /// Fold the WAL into the main file (on shutdown; also keeps the WAL small).
+    pub async fn checkpoint(&self) -> Result<()> {
+        sqlx::query("PRAGMA wal_checkpoint(TRUNCATE)")
+            .execute(&self.pool)
+            .await?;
+        Ok(())
+    }
+
+    /// A consistent copy of the whole database, taken online (`VACUUM INTO`).
+    pub async fn backup_to(&self, path: &Path) -> Result<()> {
+        sqlx::query("VACUUM INTO ?")
+            .bind(path.to_string_lossy().into_owned())
+            .execute(&self.pool)
+            .await?;
+        Ok(())
+    }
+
+    pub async fn counts(&self) -> Result<Counts> {
+        let row = sqlx::query(
+            "SELECT (SELECT COUNT(*) FROM landmarks), (SELECT COUNT(*) FROM aspects), \
+             (SELECT COUNT(*) FROM observations), (SELECT COUNT(*) FROM events)",
+        )
+        .fetch_one(&self.pool)
+        .await?;
+        Ok(Counts {
+            landmarks: row.get(0),
+            aspects: row.get(1),
+            observations: row.get(2),
+            events: row.get(3),
+        })
+    }
+
+    // ---- reads ----
+
+    fn landmark_from_row(row: &SqliteRow) -> Result<LandmarkRow> {
+        let id: String = row.get("id");
+        let blob: Vec<u8> = row.get("descriptor");
+        let descriptor =
+            decode_spatiogram_blob(&blob).map_err(|e| corrupt("landmarks", &id, e.to_string()))?;
+        let position = match (
+            row.get::<Option<f64>, _>("map_x"),
+            row.get::<Option<f64>, _>("map_y"),
+            row.get::<Option<f64>, _>("map_z"),
+        ) {
+            (Some(x), Some(y), Some(z)) => Some([x, y, z]),
+            _ => None,
+        };
+        Ok(LandmarkRow {
+            label: row.get("label"),
+            position,
+            map_aligned: row.get::<i64, _>("map_aligned") != 0,
+            version: row.get("version"),
+            aspect_count: row.get("aspect_count"),
+            descriptor,
+            created_at_ms: row.get("created_at"),
+            updated_at_ms: row.get("updated_at"),
+            id,
+        })
+    }
+
+    fn aspect_info_from_row(row: &SqliteRow) -> Result<AspectInfo> {
+        let id: String = row.get("id");
+        let yaw_source = YawSource::parse(row.get("yaw_source"))
+            .ok_or_else(|| corrupt("aspects", &id, "yaw_source"))?;
+        let source = AspectSource::parse(row.get("source"))
+            .ok_or_else(|| corrupt("aspects", &id, "source"))?;
+        let pose = match (
+            row.get::<Option<f64>, _>("pose_x"),
+            row.get::<Option<f64>, _>("pose_y"),
+        ) {
+            (Some(x), Some(y)) => {
+                let q = [
+                    row.get::<Option<f64>, _>("pose_qw"),
+                    row.get::<Option<f64>, _>("pose_qx"),
+                    row.get::<Option<f64>, _>("pose_qy"),
+                    row.get::<Option<f64>, _>("pose_qz"),
+                ];
+                Some(Pose {
+                    x,
+                    y,
+                    z: row.get::<Option<f64>, _>("pose_z").unwrap_or(0.0),
+                    yaw_deg: row.get("pose_yaw_deg"),
+                    quaternion: match q {
+                        [Some(w), Some(x), Some(y), Some(z)] => Some([w, x, y, z]),
+                        _ => None,
+                    },
+                })
+            }
+            _ => None,
+        };
+        Ok(AspectInfo {
+            landmark_id: row.get("landmark_id"),
+            provenance: Provenance {
+                robot_id: row.get("robot_id"),
+                sensor_id: row.get("sensor_id"),
+                pose,
+                captured_at_ms: row.get("captured_at"),
+            },
+            view_yaw_deg: row.get("view_yaw_deg"),
+            yaw_source,
+            source,
+            points: row.get::<i64, _>("points") as u64,
+            observation_id: row.get("observation_id"),
+            created_at_ms: row.get("created_at"),
+            id,
+        })
+    }
+
+    fn aspect_from_row(row: &SqliteRow) -> Result<AspectRow> {
+        let info = Self::aspect_info_from_row(row)?;
+        let blob: Vec<u8> = row.get("spatiogram");
+        let spatiogram = decode_spatiogram_blob(&blob)
+            .map_err(|e| corrupt("aspects", &info.id, e.to_string()))?;
+        Ok(AspectRow { info, spatiogram })
+    }
+
+    pub async fn landmark(&self, id: &str) -> Result<Option<LandmarkRow>> {
+        let row = sqlx::query("SELECT * FROM landmarks WHERE id = ?")
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?;
+        row.as_ref().map(Self::landmark_from_row).transpose()
+    }
+
+    /// Every landmark with its aspects' provenance, for building the index.
+    pub async fn load_index(&self) -> Result<Vec<(LandmarkRow, Vec<AspectMeta>)>> {
+        let landmarks = sqlx::query("SELECT * FROM landmarks ORDER BY id")
+            .fetch_all(&self.pool)
+            .await?;
+        let metas = sqlx::query("SELECT landmark_id, robot_id, sensor_id, captured_at FROM aspects ORDER BY landmark_id")
+            .fetch_all(&self.pool)
+            .await?;
+        let mut by_landmark: std::collections::HashMap<String, Vec<AspectMeta>> =
+            std::collections::HashMap::new();
+        for m in metas {
+            by_landmark
+                .entry(m.get("landmark_id"))
+                .or_default()
+                .push(AspectMeta {
+                    robot_id: m.get("robot_id"),
+                    sensor_id: m.get("sensor_id"),
+                    captured_at_ms: m.get("captured_at"),
+                });
+        }
+        landmarks
+            .iter()
+            .map(|row| {
+                let lm = Self::landmark_from_row(row)?;
+                let meta = by_landmark.remove(&lm.id).unwrap_or_default();
+                Ok((lm, meta))
+            })
+            .collect()
+    }
+
+    /// All aspects of a landmark with their spatiograms (for fusion and rebuild).
+    pub async fn aspects_of(&self, landmark_id: &str) -> Result<Vec<AspectRow>> {
+        let rows = sqlx::query("SELECT * FROM aspects WHERE landmark_id = ? ORDER BY id")
+            .bind(landmark_id)
+            .fetch_all(&self.pool)
+            .await?;
+        rows.iter().map(Self::aspect_from_row).collect()
+    }
+
+    /// A page of landmarks in id order (ids are time-ordered UUIDv7s).
+    pub async fn list_landmarks(
+        &self,
+        limit: u32,
+        after: Option<&str>,
+    ) -> Result<Vec<LandmarkRow>> {
+        let rows = sqlx::query("SELECT * FROM landmarks WHERE id > ? ORDER BY id LIMIT ?")
+            .bind(after.unwrap_or(""))
+            .bind(i64::from(limit))
+            .fetch_all(&self.pool)
+            .await?;
+        rows.iter().map(Self::landmark_from_row).collect()
+    }
+
+    /// A page of a landmark's aspects (without their spatiograms).
+    pub async fn list_aspects(
+        &self,
+        landmark_id: &str,
+        limit: u32,
+        after: Option<&str>,
+    ) -> Result<Vec<AspectInfo>> {
+        let rows = sqlx::query(
+            "SELECT id, landmark_id, robot_id, sensor_id, pose_x, pose_y, pose_z, pose_yaw_deg, pose_qw, pose_qx, \
+             pose_qy, pose_qz, view_yaw_deg, yaw_source, source, captured_at, points, observation_id, created_at \
+             FROM aspects WHERE landmark_id = ? AND id > ? ORDER BY id LIMIT ?",
+        )
+        .bind(landmark_id)
+        .bind(after.unwrap_or(""))
+        .bind(i64::from(limit))
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter().map(Self::aspect_info_from_row).collect()
+    }
+
+    pub async fn observation(
+        &self,
+        robot_id: &str,
+        observation_id: &str,
+    ) -> Result<Option<ObservationRow>> {
+        let row =
+            sqlx::query("SELECT * FROM observations WHERE robot_id = ? AND observation_id = ?")
+                .bind(robot_id)
+                .bind(observation_id)
+                .fetch_optional(&self.pool)
+                .await?;
+        row.map(|r| {
+            let landmark_id: String = r.get("landmark_id");
+            Ok(ObservationRow {
+                robot_id: r.get("robot_id"),
+                observation_id: r.get("observation_id"),
+                request_hash: r.get("request_hash"),
+                yaw_source: YawSource::parse(r.get("yaw_source"))
+                    .ok_or_else(|| corrupt("observations", &landmark_id, "yaw_source"))?,
+                aspect_id: r.get("aspect_id"),
+                created: r.get::<i64, _>("created") != 0,
+                view_yaw_deg: r.get("view_yaw_deg"),
+                similarity: r.get("similarity"),
+                points: r.get::<i64, _>("points") as u64,
+                landmark_id,
+            })
+        })
+        .transpose()
+    }
+
+    pub async fn sensor(&self, id: &str) -> Result<Option<SensorRow>> {
+        let row = sqlx::query("SELECT * FROM sensors WHERE id = ?")
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?;
+        Ok(row.map(|r| {
+            let camera = match (
+                r.get::<Option<f64>, _>("fx"),
+                r.get::<Option<i64>, _>("width"),
+            ) {
+                (Some(fx), Some(width)) => Some(crate::vision::Camera {
+                    fx,
+                    fy: r.get::<Option<f64>, _>("fy").unwrap_or(fx),
+                    cx: r.get::<Option<f64>, _>("cx").unwrap_or(0.0),
+                    cy: r.get::<Option<f64>, _>("cy").unwrap_or(0.0),
+                    baseline_m: r.get::<Option<f64>, _>("baseline_m").unwrap_or(0.0),
+                    doffs: r.get::<Option<f64>, _>("doffs").unwrap_or(0.0),
+                    width: width as u32,
+                    height: r.get::<Option<i64>, _>("height").unwrap_or(0) as u32,
+                }),
+                _ => None,
+            };
+            SensorRow {
+                id: r.get("id"),
+                robot_id: r.get("robot_id"),
+                camera,
+                mount_height_m: r.get("mount_height_m"),
+            }
+        }))
+    }
+
+    /// Events after `sequence`, oldest first (for watchers catching up).
+    pub async fn events_after(&self, sequence: i64, limit: u32) -> Result<Vec<LandmarkEvent>> {
+        let rows = sqlx::query("SELECT * FROM events WHERE seq > ? ORDER BY seq LIMIT ?")
+            .bind(sequence)
+            .bind(i64::from(limit))
+            .fetch_all(&self.pool)
+            .await?;
+        rows.iter()
+            .map(|r| {
+                let seq: i64 = r.get("seq");
+                Ok(LandmarkEvent {
+                    sequence: seq,
+                    kind: EventKind::parse(r.get("kind"))
+                        .ok_or_else(|| corrupt("events", &seq.to_string(), "kind"))?,
+                    landmark_id: r.get("landmark_id"),
+                    aspect_id: r.get("aspect_id"),
+                    version: r.get("version"),
+                    at_ms: r.get("at"),
+                })
+            })
+            .collect()
+    }
+
+    // ---- writes (each one transaction; the caller serialises writers) ----
+
+    /// A new landmark with its first aspect (and idempotency record).
+    pub async fn insert_landmark(
+        &self,
+        landmark: &LandmarkRow,
+        aspect: &AspectRow,
+        observation: Option<&ObservationRow>,
+    ) -> Result<LandmarkEvent> {
+        let mut tx = self.pool.begin().await?;
+        if let Some(obs) = observation {
+            insert_observation(&mut tx, obs).await?;
+        }
+        upsert_provenance(&mut tx, &aspect.info.provenance, aspect.info.created_at_ms).await?;
+        sqlx::query(
+            "INSERT INTO landmarks (id, label, map_x, map_y, map_z, map_aligned, version, aspect_count, scheme, \
+             descriptor, created_at, updated_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+        )
+        .bind(&landmark.id)
+        .bind(&landmark.label)
+        .bind(landmark.position.map(|p| p[0]))
+        .bind(landmark.position.map(|p| p[1]))
+        .bind(landmark.position.map(|p| p[2]))
+        .bind(i64::from(landmark.map_aligned))
+        .bind(landmark.version)
+        .bind(landmark.aspect_count)
+        .bind(landmark.descriptor.scheme().name())
+        .bind(encode_spatiogram_blob(&landmark.descriptor))
+        .bind(landmark.created_at_ms)
+        .bind(landmark.updated_at_ms)
+        .execute(&mut *tx)
+        .await
+        .map_err(|e| {
+            if is_unique_violation(&e) {
+                StoreError::DuplicateLandmark(landmark.id.clone())
+            } else {
+                e.into()
+            }
+        })?;
+        insert_aspect(&mut tx, aspect).await?;
+        let event = insert_event(
+            &mut tx,
+            EventKind::Created,
+            &landmark.id,
+            Some(&aspect.info.id),
+            landmark.version,
+            landmark.updated_at_ms,
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(event)
+    }
+
+    /// A new aspect and the landmark's recomputed entry, if the landmark is still at
+    /// `expected_version` (optimistic check: a concurrent change is never overwritten).
+    pub async fn append_aspect(
+        &self,
+        landmark: &LandmarkRow,
+        expected_version: i64,
+        aspect: &AspectRow,
+        observation: Option<&ObservationRow>,
+    ) -> Result<LandmarkEvent> {
+        let mut tx = self.pool.begin().await?;
+        if let Some(obs) = observation {
+            insert_observation(&mut tx, obs).await?;
+        }
+        upsert_provenance(&mut tx, &aspect.info.provenance, aspect.info.created_at_ms).await?;
+        update_landmark(&mut tx, landmark, expected_version).await?;
+        insert_aspect(&mut tx, aspect).await?;
+        let event = insert_event(
+            &mut tx,
+            EventKind::Fused,
+            &landmark.id,
+            Some(&aspect.info.id),
+            landmark.version,
+            landmark.updated_at_ms,
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(event)
+    }
+
+    /// Replace a landmark's entry (rebuild from its aspects).
+    pub async fn replace_entry(
+        &self,
+        landmark: &LandmarkRow,
+        expected_version: i64,
+    ) -> Result<LandmarkEvent> {
+        let mut tx = self.pool.begin().await?;
+        update_landmark(&mut tx, landmark, expected_version).await?;
+        let event = insert_event(
+            &mut tx,
+            EventKind::Rebuilt,
+            &landmark.id,
+            None,
+            landmark.version,
+            landmark.updated_at_ms,
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(event)
+    }
+
+    /// Delete a landmark and its aspects; `None` if it does not exist.
+    pub async fn delete_landmark(&self, id: &str, at_ms: i64) -> Result<Option<LandmarkEvent>> {
+        let mut tx = self.pool.begin().await?;
+        let version: Option<i64> = sqlx::query_scalar("SELECT version FROM landmarks WHERE id = ?")
+            .bind(id)
+            .fetch_optional(&mut *tx)
+            .await?;
+        let Some(version) = version else {
+            return Ok(None);
+        };
+        sqlx::query("DELETE FROM landmarks WHERE id = ?")
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
+        let event = insert_event(&mut tx, EventKind::Deleted, id, None, version + 1, at_ms).await?;
+        tx.commit().await?;
+        Ok(Some(event))
+    }
+
+    /// Record a sensor's intrinsics and mount (from a frame or an admin call).
+    pub async fn upsert_sensor(&self, sensor: &SensorRow, at_ms: i64) -> Result<()> {
+        let c = sensor.camera;
+        sqlx::query(
+            "INSERT INTO sensors (id, robot_id, fx, fy, cx, cy, baseline_m, doffs, width, height, mount_height_m, updated_at) \
+             VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) ON CONFLICT (id) DO UPDATE SET robot_id = excluded.robot_id, \
+             fx = coalesce(excluded.fx, fx), fy = coalesce(excluded.fy, fy), cx = coalesce(excluded.cx, cx), \
+             cy = coalesce(excluded.cy, cy), baseline_m = coalesce(excluded.baseline_m, baseline_m), \
+             doffs = coalesce(excluded.doffs, doffs), width = coalesce(excluded.width, width), \
+             height = coalesce(excluded.height, height), \
+             mount_height_m = coalesce(excluded.mount_height_m, mount_height_m), updated_at = excluded.updated_at",
+        )
+        .bind(&sensor.id)
+        .bind(&sensor.robot_id)
+        .bind(c.map(|c| c.fx))
+        .bind(c.map(|c| c.fy))
+        .bind(c.map(|c| c.cx))
+        .bind(c.map(|c| c.cy))
+        .bind(c.map(|c| c.baseline_m))
+        .bind(c.map(|c| c.doffs))
+        .bind(c.map(|c| i64::from(c.width)))
+        .bind(c.map(|c| i64::from(c.height)))
+        .bind(sensor.mount_height_m)
+        .bind(at_ms)
+        .execute(&self.pool)
+        .await?;
+        Ok(())
+    }
+}
+
+type Tx<'a> = sqlx::Transaction<'a, sqlx::Sqlite>;
+
+async fn insert_observation(tx: &mut Tx<'_>, obs: &ObservationRow) -> Result<()> {
+    sqlx::query(
+        "INSERT INTO observations (robot_id, observation_id, request_hash, landmark_id, aspect_id, created, \
+         view_yaw_deg, yaw_source, similarity, points, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+    )
+    .bind(&obs.robot_id)
+    .bind(&obs.observation_id)
+    .bind(&obs.request_hash)
+    .bind(&obs.landmark_id)
+    .bind(&obs.aspect_id)
+    .bind(i64::from(obs.created))
+    .bind(obs.view_yaw_deg)
+    .bind(obs.yaw_source.as_str())
+    .bind(obs.similarity)
+    .bind(obs.points as i64)
+    .bind(crate::domain::now_ms())
+    .execute(&mut **tx)
+    .await
+    .map_err(|e| if is_unique_violation(&e) { StoreError::DuplicateObservation } else { e.into() })?;
+    Ok(())
+}
+
+async fn upsert_provenance(tx: &mut Tx<'_>, p: &Provenance, at_ms: i64) -> Result<()> {
+    sqlx::query("INSERT INTO robots (id, created_at) VALUES (?, ?) ON CONFLICT (id) DO NOTHING")
+        .bind(&p.robot_id)
+        .bind(at_ms)
+        .execute(&mut **tx)
+        .await?;
+    sqlx::query("INSERT INTO sensors (id, robot_id, updated_at) VALUES (?, ?, ?) ON CONFLICT (id) DO NOTHING")
+        .bind(&p.sensor_id)
+        .bind(&p.robot_id)
+        .bind(at_ms)
+        .execute(&mut **tx)
+        .await?;
+    Ok(())
+}
+
+async fn update_landmark(
+    tx: &mut Tx<'_>,
+    landmark: &LandmarkRow,
+    expected_version: i64,
+) -> Result<()> {
+    let done = sqlx::query(
+        "UPDATE landmarks SET label = ?, map_x = ?, map_y = ?, map_z = ?, map_aligned = ?, version = ?, \
+         aspect_count = ?, scheme = ?, descriptor = ?, updated_at = ? WHERE id = ? AND version = ?",
+    )
+    .bind(&landmark.label)
+    .bind(landmark.position.map(|p| p[0]))
+    .bind(landmark.position.map(|p| p[1]))
+    .bind(landmark.position.map(|p| p[2]))
+    .bind(i64::from(landmark.map_aligned))
+    .bind(landmark.version)
+    .bind(landmark.aspect_count)
+    .bind(landmark.descriptor.scheme().name())
+    .bind(encode_spatiogram_blob(&landmark.descriptor))
+    .bind(landmark.updated_at_ms)
+    .bind(&landmark.id)
+    .bind(expected_version)
+    .execute(&mut **tx)
+    .await?;
+    if done.rows_affected() == 1 {
+        Ok(())
+    } else {
+        Err(StoreError::VersionConflict(landmark.id.clone()))
+    }
+}
+
+async fn insert_aspect(tx: &mut Tx<'_>, row: &AspectRow) -> Result<()> {
+    let a = &row.info;
+    let pose = a.provenance.pose;
+    let q = pose.and_then(|p| p.quaternion);
+    sqlx::query(
+        "INSERT INTO aspects (id, landmark_id, robot_id, sensor_id, pose_x, pose_y, pose_z, pose_yaw_deg, pose_qw, \
+         pose_qx, pose_qy, pose_qz, view_yaw_deg, yaw_source, source, captured_at, points, spatiogram, \
+         observation_id, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+    )
+    .bind(&a.id)
+    .bind(&a.landmark_id)
+    .bind(&a.provenance.robot_id)
+    .bind(&a.provenance.sensor_id)
+    .bind(pose.map(|p| p.x))
+    .bind(pose.map(|p| p.y))
+    .bind(pose.map(|p| p.z))
+    .bind(pose.and_then(|p| p.yaw_deg))
+    .bind(q.map(|q| q[0]))
+    .bind(q.map(|q| q[1]))
+    .bind(q.map(|q| q[2]))
+    .bind(q.map(|q| q[3]))
+    .bind(a.view_yaw_deg)
+    .bind(a.yaw_source.as_str())
+    .bind(a.source.as_str())
+    .bind(a.provenance.captured_at_ms)
+    .bind(a.points as i64)
+    .bind(encode_spatiogram_blob(&row.spatiogram))
+    .bind(&a.observation_id)
+    .bind(a.created_at_ms)
+    .execute(&mut **tx)
+    .await?;
+    Ok(())
+}
+
+async fn insert_event(
+    tx: &mut Tx<'_>,
+    kind: EventKind,
+    landmark_id: &str,
+    aspect_id: Option<&str>,
+    version: i64,
+    at_ms: i64,
+) -> Result<LandmarkEvent> {
+    let seq: i64 =
+        sqlx::query_scalar("INSERT INTO events (kind, landmark_id, aspect_id, version, at) VALUES (?, ?, ?, ?, ?) RETURNING seq")
+            .bind(kind.as_str())
+            .bind(landmark_id)
+            .bind(aspect_id)
+            .bind(version)
+            .bind(at_ms)
+            .fetch_one(&mut **tx)
+            .await?;
+    Ok(LandmarkEvent {
+        sequence: seq,
+        kind,
+        landmark_id: landmark_id.to_string(),
+        aspect_id: aspect_id.map(str::to_string),
+        version,
+        at_ms,
+    })
+}

@@ -1,0 +1,344 @@
+//! The registry on a temp-file database: round trips, restart, concurrency,
+//! idempotency, rejected input, the change feed, rebuild and backup.
+
+use std::sync::Arc;
+
+use landmark_registry::domain::{EventKind, YawSource};
+use landmark_registry::registry::{
+    AddAspectRequest, CreateLandmarkRequest, Probe, ProvenanceInput, QueryFilter, QueryRequest,
+    Registry, RegistryConfig, RegistryError,
+};
+use landmark_registry::spatiogram::{fuse, Aspect, Spatiogram};
+use landmark_registry::synth::cloud::{CloudObject, ViewSampling, DEBRIS_PALETTE};
+
+pub fn view(object: u64, azimuth_deg: f64, seed: u64) -> Spatiogram {
+    CloudObject::random(object, &DEBRIS_PALETTE)
+        .view(
+            azimuth_deg.to_radians(),
+            &ViewSampling {
+                samples: 3000,
+                seed,
+                ..ViewSampling::default()
+            },
+        )
+        .spatiogram(&Default::default())
+        .unwrap()
+}
+
+pub fn provenance(robot: &str) -> ProvenanceInput {
+    ProvenanceInput {
+        robot_id: robot.into(),
+        sensor_id: format!("{robot}-stereo"),
+        pose: None,
+        captured_at: Some("2026-12-13T10:00:00Z".into()),
+    }
+}
+
+pub async fn open(dir: &tempfile::TempDir) -> Registry {
+    Registry::open_path(&dir.path().join("landmarks.db"), RegistryConfig::default())
+        .await
+        .unwrap()
+}
+
+fn create(label: &str, s: Spatiogram, yaw: Option<f64>) -> CreateLandmarkRequest {
+    CreateLandmarkRequest {
+        label: Some(label.into()),
+        spatiogram: s,
+        provenance: provenance("r1"),
+        view_yaw_deg: yaw,
+        observation_id: None,
+    }
+}
+
+fn add(id: &str, s: Spatiogram, yaw: Option<f64>, robot: &str) -> AddAspectRequest {
+    AddAspectRequest {
+        landmark_id: id.into(),
+        spatiogram: s,
+        provenance: provenance(robot),
+        view_yaw_deg: yaw,
+        observation_id: None,
+    }
+}
+
+fn query(s: Spatiogram, k: u32) -> QueryRequest {
+    QueryRequest {
+        probe: Probe::Spatiogram(s),
+        k: Some(k),
+        estimate_yaw: None,
+        measure: None,
+        filter: QueryFilter::default(),
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn ingest_fuse_query_delete_and_restart() {
+    let dir = tempfile::tempdir().unwrap();
+    let reg = open(&dir).await;
+    let mut ids = Vec::new();
+    for object in 0..6u64 {
+        let made = reg
+            .create_landmark(create(
+                &format!("pile-{object}"),
+                view(object, 0.0, 1),
+                None,
+            ))
+            .await
+            .unwrap();
+        assert!(made.created);
+        for (k, az) in [90.0, 180.0, 270.0].into_iter().enumerate() {
+            let fused = reg
+                .add_aspect(add(
+                    &made.landmark_id,
+                    view(object, az, 2 + k as u64),
+                    Some(az),
+                    "r2",
+                ))
+                .await
+                .unwrap();
+            assert_eq!(fused.yaw_source, YawSource::Given);
+            assert!(!fused.created);
+        }
+        ids.push(made.landmark_id);
+    }
+    // A view of object 3 from an unseen azimuth finds it, with its yaw.
+    let found = reg.query(query(view(3, 135.0, 99), 3)).await.unwrap();
+    assert_eq!(found.matches[0].landmark_id, ids[3]);
+    assert_eq!(found.matches.len(), 3);
+    let yaw = found.matches[0].yaw_deg.unwrap();
+    assert!((yaw - 135.0).abs() < 15.0, "yaw {yaw}");
+
+    let detail = reg.get_landmark(&ids[3]).await.unwrap();
+    assert_eq!(detail.summary.aspects, 4);
+    assert_eq!(detail.version, 4);
+    let page = reg.list_landmarks(Some(4), None).await.unwrap();
+    assert_eq!(page.items.len(), 4);
+    let rest = reg
+        .list_landmarks(Some(4), page.next_cursor.clone())
+        .await
+        .unwrap();
+    assert_eq!(rest.items.len(), 2);
+    assert!(rest.next_cursor.is_none());
+    let all: Vec<String> = page
+        .items
+        .iter()
+        .chain(&rest.items)
+        .map(|l| l.landmark_id.clone())
+        .collect();
+    assert_eq!(all, ids, "pages are in creation order and complete");
+    let aspects = reg.list_aspects(&ids[3], Some(3), None).await.unwrap();
+    assert_eq!(aspects.items.len(), 3);
+    assert_eq!(
+        reg.list_aspects(&ids[3], Some(3), aspects.next_cursor)
+            .await
+            .unwrap()
+            .items
+            .len(),
+        1
+    );
+
+    reg.delete_landmark(&ids[5]).await.unwrap();
+    assert!(matches!(
+        reg.get_landmark(&ids[5]).await,
+        Err(RegistryError::NotFound { .. })
+    ));
+    assert!(matches!(
+        reg.delete_landmark(&ids[5]).await,
+        Err(RegistryError::NotFound { .. })
+    ));
+    let counts = reg.counts().await.unwrap();
+    assert_eq!((counts.landmarks, counts.aspects), (5, 20));
+
+    // Restart on the same file: the same answers.
+    let before = reg.query(query(view(1, 200.0, 7), 5)).await.unwrap();
+    reg.shutdown().await.unwrap();
+    drop(reg);
+    let reg = open(&dir).await;
+    let after = reg.query(query(view(1, 200.0, 7), 5)).await.unwrap();
+    assert_eq!(before, after);
+    assert_eq!(reg.get_landmark(&ids[3]).await.unwrap(), detail);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sixteen_concurrent_fusions_lose_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let reg = Arc::new(open(&dir).await);
+    let made = reg
+        .create_landmark(create("busy", view(42, 0.0, 1), None))
+        .await
+        .unwrap();
+    let mut tasks = Vec::new();
+    for t in 0..16u64 {
+        let reg = reg.clone();
+        let id = made.landmark_id.clone();
+        tasks.push(tokio::spawn(async move {
+            let az = (t * 23) as f64;
+            reg.add_aspect(add(
+                &id,
+                view(42, az, 100 + t),
+                Some(az),
+                &format!("robot-{t}"),
+            ))
+            .await
+            .unwrap()
+        }));
+    }
+    for t in tasks {
+        t.await.unwrap();
+    }
+    let detail = reg.get_landmark(&made.landmark_id).await.unwrap();
+    assert_eq!(detail.summary.aspects, 17);
+    assert_eq!(detail.version, 17);
+    let stored = reg.store().aspects_of(&made.landmark_id).await.unwrap();
+    assert_eq!(stored.len(), 17);
+    let aspects: Vec<Aspect> = stored
+        .iter()
+        .map(|a| Aspect {
+            spatiogram: &a.spatiogram,
+            yaw: a.info.view_yaw_deg.to_radians(),
+        })
+        .collect();
+    let expected = fuse(&aspects, &reg.config().fusion).unwrap();
+    assert_eq!(
+        detail.spatiogram, expected,
+        "the entry is the fusion of all its stored aspects"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn retries_are_idempotent_and_reuse_is_a_conflict() {
+    let dir = tempfile::tempdir().unwrap();
+    let reg = open(&dir).await;
+    let mut req = create("door", view(7, 0.0, 1), None);
+    req.observation_id = Some("obs-1".into());
+    let first = reg.create_landmark(req.clone()).await.unwrap();
+    let again = reg.create_landmark(req.clone()).await.unwrap();
+    assert_eq!(first, again);
+    let mut add_req = add(&first.landmark_id, view(7, 90.0, 2), None, "r1");
+    add_req.observation_id = Some("obs-2".into());
+    let fused = reg.add_aspect(add_req.clone()).await.unwrap();
+    assert_eq!(fused.yaw_source, YawSource::Estimated);
+    assert_eq!(reg.add_aspect(add_req.clone()).await.unwrap(), fused);
+    let counts = reg.counts().await.unwrap();
+    assert_eq!(
+        (counts.landmarks, counts.aspects, counts.observations),
+        (1, 2, 2)
+    );
+
+    // the same id with another payload
+    let mut other = req.clone();
+    other.spatiogram = view(8, 0.0, 1);
+    let err = reg.create_landmark(other).await.unwrap_err();
+    assert!(
+        matches!(err, RegistryError::Conflict { ref field, .. } if field == "observation_id"),
+        "{err}"
+    );
+    // ids are per robot: another robot may use the same observation id
+    let mut other_robot = req.clone();
+    other_robot.provenance = provenance("r9");
+    assert!(reg.create_landmark(other_robot).await.unwrap().created);
+    assert_eq!(reg.counts().await.unwrap().aspects, 3);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn rejected_inputs_change_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let reg = open(&dir).await;
+    let made = reg
+        .create_landmark(create("keep", view(1, 0.0, 1), None))
+        .await
+        .unwrap();
+    let before = reg.counts().await.unwrap();
+
+    let mut bad_robot = add(&made.landmark_id, view(1, 90.0, 2), None, "r1");
+    bad_robot.provenance.robot_id = String::new();
+    let mut bad_time = add(&made.landmark_id, view(1, 90.0, 2), None, "r1");
+    bad_time.provenance.captured_at = Some("tomorrow".into());
+    let mut bad_yaw = add(&made.landmark_id, view(1, 90.0, 2), None, "r1");
+    bad_yaw.view_yaw_deg = Some(f64::NAN);
+    let unknown = add(
+        "00000000-0000-7000-8000-000000000000",
+        view(1, 90.0, 2),
+        None,
+        "r1",
+    );
+    let mut other_scheme = add(&made.landmark_id, view(1, 90.0, 2), None, "r1");
+    other_scheme.spatiogram = {
+        let params = landmark_registry::spatiogram::BuildParams {
+            scheme: landmark_registry::spatiogram::Scheme::rgy(16).unwrap(),
+            ..Default::default()
+        };
+        CloudObject::random(1, &DEBRIS_PALETTE)
+            .view(0.0, &ViewSampling::default())
+            .spatiogram(&params)
+            .unwrap()
+    };
+    let cases = [
+        (bad_robot, "robot_id"),
+        (bad_time, "captured_at"),
+        (bad_yaw, "view_yaw_deg"),
+        (other_scheme, "scheme"),
+    ];
+    for (req, field) in cases {
+        let err = reg.add_aspect(req).await.unwrap_err();
+        assert_eq!(err.field(), Some(field), "{err}");
+    }
+    assert!(matches!(
+        reg.add_aspect(unknown).await,
+        Err(RegistryError::NotFound { .. })
+    ));
+    let mut bad_label = create("x", view(2, 0.0, 1), None);
+    bad_label.label = Some("a\nb".into());
+    assert_eq!(
+        reg.create_landmark(bad_label).await.unwrap_err().field(),
+        Some("label")
+    );
+    assert_eq!(
+        reg.query(query(view(1, 0.0, 1), 0))
+            .await
+            .unwrap_err()
+            .field(),
+        Some("k")
+    );
+    assert_eq!(reg.counts().await.unwrap(), before);
+    assert_eq!(
+        reg.get_landmark(&made.landmark_id).await.unwrap().version,
+        1
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn watchers_see_created_fused_deleted_and_rebuild_and_backup_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let reg = open(&dir).await;
+    let mut feed = reg.subscribe();
+    let made = reg
+        .create_landmark(create("tower", view(3, 0.0, 1), None))
+        .await
+        .unwrap();
+    reg.add_aspect(add(&made.landmark_id, view(3, 90.0, 2), Some(90.0), "r1"))
+        .await
+        .unwrap();
+    let rebuilt = reg.rebuild(&made.landmark_id).await.unwrap();
+    assert_eq!(rebuilt.version, 3);
+    let backup = dir.path().join("backup.db");
+    reg.backup(&backup).await.unwrap();
+    assert!(reg.backup(&backup).await.is_err(), "never overwrites");
+    reg.delete_landmark(&made.landmark_id).await.unwrap();
+    let kinds: Vec<EventKind> = (0..4).map(|_| feed.try_recv().unwrap().kind).collect();
+    assert_eq!(
+        kinds,
+        [
+            EventKind::Created,
+            EventKind::Fused,
+            EventKind::Rebuilt,
+            EventKind::Deleted
+        ]
+    );
+
+    // the backup is a working database holding the landmark as it was
+    let copy = Registry::open_path(&backup, RegistryConfig::default())
+        .await
+        .unwrap();
+    let restored = copy.get_landmark(&made.landmark_id).await.unwrap();
+    assert_eq!(restored.spatiogram, rebuilt.spatiogram);
+}
