@@ -91,6 +91,14 @@ struct NewAspect {
     pitch_rad: f64,
 }
 
+/// The common part of CreateLandmark and AddAspect.
+struct Prebuilt {
+    spatiogram: Spatiogram,
+    provenance: ProvenanceInput,
+    view_yaw_deg: Option<f64>,
+    observation_id: Option<String>,
+}
+
 /// Idempotency key and request fingerprint.
 struct Observation {
     id: String,
@@ -517,45 +525,48 @@ impl Registry {
 
     /// A new landmark from a prebuilt spatiogram.
     pub async fn create_landmark(&self, req: CreateLandmarkRequest) -> Result<IngestResult> {
-        let provenance = validate_provenance(&req.provenance)?;
-        let view_yaw = validate_yaw("view_yaw_deg", req.view_yaw_deg)?;
         let label = req.label.clone().unwrap_or_default();
         validate_label(&label)?;
-        self.check_limits("spatiogram", &req.spatiogram)?;
-        let observation = self
-            .observation_for(&provenance, req.observation_id.as_deref(), || {
-                Fingerprint::new("create")
-                    .str(req.label.as_deref())
-                    .spatiogram(&req.spatiogram)
-                    .provenance(&req.provenance)
-                    .num(req.view_yaw_deg)
-                    .finish()
-            })
-            .await?;
-        let observation = match observation {
-            Ok(obs) => obs,
-            Err(done) => return Ok(done),
-        };
-        let aspect = NewAspect {
+        let mut print = Fingerprint::new("create");
+        print.str(req.label.as_deref());
+        let prebuilt = Prebuilt {
             spatiogram: req.spatiogram,
-            source: AspectSource::Prebuilt,
-            provenance,
-            origin_camera: None,
-            pitch_rad: 0.0,
+            provenance: req.provenance,
+            view_yaw_deg: req.view_yaw_deg,
+            observation_id: req.observation_id,
         };
-        self.ingest(aspect, Target::Create { label }, view_yaw, observation)
+        self.ingest_prebuilt(prebuilt, print, Target::Create { label })
             .await
     }
 
     /// Fuse a prebuilt spatiogram into a landmark.
     pub async fn add_aspect(&self, req: AddAspectRequest) -> Result<IngestResult> {
+        let mut print = Fingerprint::new("add");
+        print.str(Some(&req.landmark_id));
+        let prebuilt = Prebuilt {
+            spatiogram: req.spatiogram,
+            provenance: req.provenance,
+            view_yaw_deg: req.view_yaw_deg,
+            observation_id: req.observation_id,
+        };
+        let target = Target::Fuse {
+            landmark_id: req.landmark_id,
+        };
+        self.ingest_prebuilt(prebuilt, print, target).await
+    }
+
+    async fn ingest_prebuilt(
+        &self,
+        req: Prebuilt,
+        mut print: Fingerprint,
+        target: Target,
+    ) -> Result<IngestResult> {
         let provenance = validate_provenance(&req.provenance)?;
         let view_yaw = validate_yaw("view_yaw_deg", req.view_yaw_deg)?;
         self.check_limits("spatiogram", &req.spatiogram)?;
         let observation = self
             .observation_for(&provenance, req.observation_id.as_deref(), || {
-                Fingerprint::new("add")
-                    .str(Some(&req.landmark_id))
+                print
                     .spatiogram(&req.spatiogram)
                     .provenance(&req.provenance)
                     .num(req.view_yaw_deg)
@@ -572,9 +583,6 @@ impl Registry {
             provenance,
             origin_camera: None,
             pitch_rad: 0.0,
-        };
-        let target = Target::Fuse {
-            landmark_id: req.landmark_id,
         };
         self.ingest(aspect, target, view_yaw, observation).await
     }
