@@ -2,6 +2,7 @@
 
 mod crash;
 mod registry;
+mod registry_frames;
 mod spatiogram_claims;
 mod spatiogram_golden;
 mod spatiogram_props;
