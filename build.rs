@@ -20,7 +20,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         out.join("landmark_descriptor.bin"),
         prost::Message::encode_to_vec(&descriptors),
     )?;
-    tonic_prost_build::configure()
+    // The spatiogram messages double as the JSON shape of SPEC §8 (REST, export).
+    let mut config = tonic_prost_build::configure();
+    for message in ["Spatiogram", "Channel", "Bin", "Component"] {
+        config = config.type_attribute(
+            format!("landmark.v1.{message}"),
+            "#[derive(serde::Serialize, serde::Deserialize)] #[serde(default, deny_unknown_fields)]",
+        );
+    }
+    config
         .build_server(true)
         .build_client(true)
         .compile_fds(descriptors)?;

@@ -29,6 +29,7 @@ use crate::store::{
     AspectInfo, AspectMeta, AspectRow, Counts, LandmarkRow, ObservationRow, Store, StoreError,
 };
 use crate::vision::{DecodeLimits, PipelineParams, PointReport};
+use crate::wire::json::{self, ExportDocument};
 
 pub use error::{RegistryError, Result};
 pub use frames::effective_params;
@@ -1218,6 +1219,107 @@ impl Registry {
             });
         }
         Ok(self.store.backup_to(path).await?)
+    }
+}
+
+/// What an import did.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ImportReport {
+    pub imported: Vec<String>,
+    /// Ids that already exist here (import is idempotent: they are left as they are).
+    pub skipped_existing: Vec<String>,
+}
+
+impl Registry {
+    /// Every landmark with its aspects, in the export document format.
+    pub async fn export(&self) -> Result<ExportDocument> {
+        let mut landmarks = Vec::new();
+        let mut after: Option<String> = None;
+        loop {
+            let page = self.store.list_landmarks(500, after.as_deref()).await?;
+            let Some(last) = page.last() else { break };
+            after = Some(last.id.clone());
+            for row in &page {
+                let aspects = self.store.aspects_of(&row.id).await?;
+                landmarks.push(json::export_landmark(row, &aspects));
+            }
+        }
+        Ok(ExportDocument {
+            format: json::EXPORT_FORMAT.into(),
+            exported_at: domain::format_time(domain::now_ms()),
+            landmarks,
+        })
+    }
+
+    /// Import a document: everything is validated before anything is written;
+    /// entries are recomputed from the aspects with this registry's fusion.
+    pub async fn import(&self, doc: ExportDocument) -> Result<ImportReport> {
+        if doc.format != json::EXPORT_FORMAT {
+            return Err(RegistryError::invalid(
+                "format",
+                format!("expected {:?}, got {:?}", json::EXPORT_FORMAT, doc.format),
+            ));
+        }
+        let mut parsed = Vec::with_capacity(doc.landmarks.len());
+        let mut seen = std::collections::HashSet::new();
+        for (i, l) in doc.landmarks.iter().enumerate() {
+            let at = format!("landmarks[{i}]");
+            validate_id(&format!("{at}.landmark_id"), &l.landmark_id)?;
+            validate_label(&l.label).map_err(|e| e.within(&at))?;
+            let imported = json::import_landmark(&at, l)?;
+            for (k, a) in imported.aspects.iter().enumerate() {
+                let here = format!("{at}.aspects[{k}]");
+                validate_id(&format!("{here}.aspect_id"), &a.info.id)?;
+                if !seen.insert(a.info.id.clone()) {
+                    return Err(RegistryError::Conflict {
+                        field: format!("{here}.aspect_id"),
+                        message: format!("aspect id {} appears twice in the document", a.info.id),
+                    });
+                }
+                validate_id(&format!("{here}.robot_id"), &a.info.provenance.robot_id)?;
+                validate_id(&format!("{here}.sensor_id"), &a.info.provenance.sensor_id)?;
+                self.check_limits(&format!("{here}.spatiogram"), &a.spatiogram)?;
+                a.spatiogram
+                    .scheme()
+                    .ensure_same(imported.aspects[0].spatiogram.scheme())?;
+            }
+            parsed.push(imported);
+        }
+        let mut report = ImportReport::default();
+        for l in parsed {
+            let lock = self.landmark_lock(&l.id);
+            let _guard = lock.lock().await;
+            if self.store.landmark(&l.id).await?.is_some() {
+                report.skipped_existing.push(l.id);
+                continue;
+            }
+            let (descriptor, rows) = self.fuse_rows(l.aspects).await?;
+            let landmark = LandmarkRow {
+                id: l.id.clone(),
+                label: l.label,
+                position: l.position,
+                map_aligned: l.map_aligned,
+                version: 1,
+                aspect_count: rows.len() as i64,
+                descriptor,
+                created_at_ms: l.created_at_ms,
+                updated_at_ms: domain::now_ms(),
+            };
+            let _write = self.write_lock.lock().await;
+            let event = match self.store.insert_imported(&landmark, &rows).await {
+                Ok(event) => event,
+                Err(StoreError::DuplicateLandmark(id)) => {
+                    report.skipped_existing.push(id);
+                    continue;
+                }
+                Err(e) => return Err(e.into()),
+            };
+            let meta = rows.iter().map(|r| meta_of(&r.info)).collect();
+            self.reindex(landmark, meta).await?;
+            let _ = self.events.send(event);
+            report.imported.push(l.id);
+        }
+        Ok(report)
     }
 }
 

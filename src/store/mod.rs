@@ -471,37 +471,40 @@ impl Store {
             insert_observation(&mut tx, obs).await?;
         }
         upsert_provenance(&mut tx, &aspect.info.provenance, aspect.info.created_at_ms).await?;
-        sqlx::query(
-            "INSERT INTO landmarks (id, label, map_x, map_y, map_z, map_aligned, version, aspect_count, scheme, \
-             descriptor, created_at, updated_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-        )
-        .bind(&landmark.id)
-        .bind(&landmark.label)
-        .bind(landmark.position.map(|p| p[0]))
-        .bind(landmark.position.map(|p| p[1]))
-        .bind(landmark.position.map(|p| p[2]))
-        .bind(i64::from(landmark.map_aligned))
-        .bind(landmark.version)
-        .bind(landmark.aspect_count)
-        .bind(landmark.descriptor.scheme().name())
-        .bind(encode_spatiogram_blob(&landmark.descriptor))
-        .bind(landmark.created_at_ms)
-        .bind(landmark.updated_at_ms)
-        .execute(&mut *tx)
-        .await
-        .map_err(|e| {
-            if is_unique_violation(&e) {
-                StoreError::DuplicateLandmark(landmark.id.clone())
-            } else {
-                e.into()
-            }
-        })?;
+        insert_landmark_row(&mut tx, landmark).await?;
         insert_aspect(&mut tx, aspect).await?;
         let event = insert_event(
             &mut tx,
             EventKind::Created,
             &landmark.id,
             Some(&aspect.info.id),
+            landmark.version,
+            landmark.updated_at_ms,
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(event)
+    }
+
+    /// A landmark with all its aspects at once (import).
+    pub async fn insert_imported(
+        &self,
+        landmark: &LandmarkRow,
+        aspects: &[AspectRow],
+    ) -> Result<LandmarkEvent> {
+        let mut tx = self.pool.begin().await?;
+        for a in aspects {
+            upsert_provenance(&mut tx, &a.info.provenance, a.info.created_at_ms).await?;
+        }
+        insert_landmark_row(&mut tx, landmark).await?;
+        for a in aspects {
+            insert_aspect(&mut tx, a).await?;
+        }
+        let event = insert_event(
+            &mut tx,
+            EventKind::Created,
+            &landmark.id,
+            None,
             landmark.version,
             landmark.updated_at_ms,
         )
@@ -645,6 +648,35 @@ async fn upsert_provenance(tx: &mut Tx<'_>, p: &Provenance, at_ms: i64) -> Resul
         .bind(at_ms)
         .execute(&mut **tx)
         .await?;
+    Ok(())
+}
+
+async fn insert_landmark_row(tx: &mut Tx<'_>, landmark: &LandmarkRow) -> Result<()> {
+    sqlx::query(
+        "INSERT INTO landmarks (id, label, map_x, map_y, map_z, map_aligned, version, aspect_count, scheme, \
+         descriptor, created_at, updated_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+    )
+    .bind(&landmark.id)
+    .bind(&landmark.label)
+    .bind(landmark.position.map(|p| p[0]))
+    .bind(landmark.position.map(|p| p[1]))
+    .bind(landmark.position.map(|p| p[2]))
+    .bind(i64::from(landmark.map_aligned))
+    .bind(landmark.version)
+    .bind(landmark.aspect_count)
+    .bind(landmark.descriptor.scheme().name())
+    .bind(encode_spatiogram_blob(&landmark.descriptor))
+    .bind(landmark.created_at_ms)
+    .bind(landmark.updated_at_ms)
+    .execute(&mut **tx)
+    .await
+    .map_err(|e| {
+        if is_unique_violation(&e) {
+            StoreError::DuplicateLandmark(landmark.id.clone())
+        } else {
+            e.into()
+        }
+    })?;
     Ok(())
 }
 

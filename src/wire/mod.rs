@@ -10,6 +10,7 @@ pub mod pb {
 /// The encoded descriptor set, for gRPC reflection.
 pub const FILE_DESCRIPTOR_SET: &[u8] = tonic::include_file_descriptor_set!("landmark_descriptor");
 
+pub mod json;
 mod spatiogram;
 
 pub use spatiogram::{

@@ -342,3 +342,71 @@ async fn watchers_see_created_fused_deleted_and_rebuild_and_backup_work() {
     let restored = copy.get_landmark(&made.landmark_id).await.unwrap();
     assert_eq!(restored.spatiogram, rebuilt.spatiogram);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn export_then_import_reproduces_the_registry() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = open(&dir).await;
+    for object in 0..3u64 {
+        let made = a
+            .create_landmark(create(
+                &format!("pile-{object}"),
+                view(object, 0.0, 1),
+                None,
+            ))
+            .await
+            .unwrap();
+        a.add_aspect(add(
+            &made.landmark_id,
+            view(object, 120.0, 2),
+            Some(120.0),
+            "r2",
+        ))
+        .await
+        .unwrap();
+    }
+    let doc = a.export().await.unwrap();
+    // serde_json's float_roundtrip feature makes this exact, so entries match bit for bit
+    let text = serde_json::to_string_pretty(&doc).unwrap();
+    assert!(text.contains("\"scheme\": \"rgY32\"") && text.contains("\"cov\""));
+
+    let other = tempfile::tempdir().unwrap();
+    let b = open(&other).await;
+    let parsed: landmark_registry::wire::json::ExportDocument =
+        serde_json::from_str(&text).unwrap();
+    let report = b.import(parsed.clone()).await.unwrap();
+    assert_eq!(report.imported.len(), 3);
+    for l in &doc.landmarks {
+        let (x, y) = (
+            a.get_landmark(&l.landmark_id).await.unwrap(),
+            b.get_landmark(&l.landmark_id).await.unwrap(),
+        );
+        assert_eq!(x.spatiogram, y.spatiogram);
+        assert_eq!(x.summary.aspects, y.summary.aspects);
+    }
+    assert_eq!(
+        a.query(query(view(2, 60.0, 9), 3)).await.unwrap(),
+        b.query(query(view(2, 60.0, 9), 3)).await.unwrap()
+    );
+    // importing again changes nothing
+    let again = b.import(parsed.clone()).await.unwrap();
+    assert_eq!((again.imported.len(), again.skipped_existing.len()), (0, 3));
+
+    // a bad document is rejected as a whole, naming the field
+    let mut bad = parsed;
+    for l in &mut bad.landmarks {
+        l.landmark_id = format!("{}-copy", l.landmark_id);
+        for a in &mut l.aspects {
+            a.aspect_id = format!("{}-copy", a.aspect_id);
+        }
+    }
+    bad.landmarks[2].aspects[1].spatiogram.channels[0].bins[0].components[0].cov = vec![0.0; 6];
+    let before = b.counts().await.unwrap();
+    let err = b.import(bad).await.unwrap_err();
+    assert_eq!(
+        err.field(),
+        Some("landmarks[2].aspects[1].spatiogram.channels[0].bins[0].components[0].cov"),
+        "{err}"
+    );
+    assert_eq!(b.counts().await.unwrap(), before);
+}
