@@ -7,117 +7,17 @@ use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use landmark_registry::spatiogram::{
-    build_spatiogram, fuse, top_k, top_k_exhaustive, Aspect, Bin, BuildParams, Channel, Component,
-    FusionParams, Gaussian, Mixture, Prepared, SimilarityParams, Spatiogram, TopKParams, YawSearch,
-    YawSearchParams,
+    build_spatiogram, top_k, top_k_exhaustive, BuildParams, Prepared, SimilarityParams, TopKParams,
+    YawSearch, YawSearchParams,
 };
 use landmark_registry::synth::cloud::{CloudObject, ViewSampling, DEBRIS_PALETTE};
-
-fn sampling(seed: u64) -> ViewSampling {
-    ViewSampling {
-        samples: 4000,
-        seed,
-        ..ViewSampling::default()
-    }
-}
-
-/// A landmark fused from views at the given azimuths (degrees).
-fn fused(object: &CloudObject, azimuths: &[f64], seed: u64) -> Spatiogram {
-    let views: Vec<(Spatiogram, f64)> = azimuths
-        .iter()
-        .enumerate()
-        .map(|(i, &deg)| {
-            let view = object.view(deg.to_radians(), &sampling(seed * 31 + i as u64));
-            (
-                view.spatiogram(&BuildParams::default()).unwrap(),
-                deg.to_radians(),
-            )
-        })
-        .collect();
-    let aspects: Vec<Aspect> = views
-        .iter()
-        .map(|(s, y)| Aspect {
-            spatiogram: s,
-            yaw: *y,
-        })
-        .collect();
-    fuse(&aspects, &FusionParams::default()).unwrap()
-}
-
-/// The same landmark as stored at another site: means moved by a few cm,
-/// spreads and bin fractions varied — what one kind of debris pile looks like
-/// in several places.
-fn perturbed(base: &Spatiogram, seed: u64) -> Spatiogram {
-    let mut state = seed;
-    let mut next = move || {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let channels = base
-        .channels()
-        .iter()
-        .map(|c| {
-            let bins = c
-                .bins()
-                .iter()
-                .map(|b| {
-                    let comps = b
-                        .mixture()
-                        .components()
-                        .iter()
-                        .map(|comp| {
-                            let m = comp.gaussian.mean_array();
-                            let k = 0.8 + 0.45 * next();
-                            let cov = comp.gaussian.cov_upper().map(|v| v * k);
-                            let mean = m.map(|v| v + 0.06 * (next() - 0.5));
-                            Component {
-                                weight: comp.weight,
-                                gaussian: Gaussian::new(mean, cov).unwrap(),
-                            }
-                        })
-                        .collect();
-                    (
-                        b.index(),
-                        b.n() * (0.7 + 0.6 * next()),
-                        Mixture::new(comps).unwrap(),
-                    )
-                })
-                .collect::<Vec<_>>();
-            let total: f64 = bins.iter().map(|b| b.1).sum();
-            Channel::new(
-                bins.into_iter()
-                    .map(|(i, n, m)| Bin::new(i, n / total, m).unwrap())
-                    .collect(),
-            )
-            .unwrap()
-        })
-        .collect();
-    Spatiogram::new(base.scheme().clone(), base.points(), channels).unwrap()
-}
+use landmark_registry::synth::population::{fused_views, population, query_view, sampling};
 
 /// 10k stored landmarks: 2,500 random debris objects fused from four views,
-/// each stored at four sites (perturbed copies).
+/// each stored at four "sites" as perturbed copies.
 fn registry(count: usize) -> (Vec<CloudObject>, Vec<Prepared>) {
-    let bases = count / 4;
-    let objects: Vec<CloudObject> = (0..bases as u64)
-        .map(|i| CloudObject::random(i, &DEBRIS_PALETTE))
-        .collect();
-    let fused: Vec<Spatiogram> = {
-        use rayon::prelude::*;
-        objects
-            .par_iter()
-            .enumerate()
-            .map(|(i, o)| fused(o, &[0.0, 90.0, 180.0, 270.0], i as u64))
-            .collect()
-    };
-    let stored = fused
-        .iter()
-        .enumerate()
-        .flat_map(|(i, f)| (0..4).map(move |k| Prepared::new(&perturbed(f, (i * 4 + k) as u64))))
-        .collect();
-    (objects, stored)
+    let (objects, entries) = population(count / 4, 4);
+    (objects, entries.iter().map(Prepared::new).collect())
 }
 
 fn bench_build(c: &mut Criterion) {
@@ -167,7 +67,7 @@ fn bench_build(c: &mut Criterion) {
 
 fn bench_similarity(c: &mut Criterion) {
     let object = CloudObject::random(11, &DEBRIS_PALETTE);
-    let entry = Prepared::new(&fused(
+    let entry = Prepared::new(&fused_views(
         &object,
         &[0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0],
         3,
@@ -216,18 +116,7 @@ fn bench_top_k(c: &mut Criterion) {
     // Query views of a few landmarks from unseen azimuths, another sampling and light.
     let queries: Vec<Prepared> = [17usize, 801, 1999]
         .iter()
-        .map(|&i| {
-            let s = ViewSampling {
-                gain: 0.8,
-                ..sampling(4242 + i as u64)
-            };
-            Prepared::new(
-                &objects[i]
-                    .view(2.2, &s)
-                    .spatiogram(&BuildParams::default())
-                    .unwrap(),
-            )
-        })
+        .map(|&i| Prepared::new(&query_view(&objects[i], 2.2f64.to_degrees(), i as u64)))
         .collect();
     let params = TopKParams {
         k: 10,

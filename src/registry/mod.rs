@@ -119,6 +119,8 @@ pub struct Registry {
 use index::Index;
 
 const ID_MAX_LEN: usize = 128;
+/// Landmarks per import transaction: large enough to amortise the fsync.
+const IMPORT_BATCH: usize = 256;
 const LABEL_MAX_LEN: usize = 256;
 
 fn validate_id(field: &str, value: &str) -> Result<()> {
@@ -313,6 +315,18 @@ impl Fingerprint {
     fn finish(&mut self) -> Vec<u8> {
         std::mem::take(&mut self.0).finalize().to_vec()
     }
+}
+
+/// The entry of a landmark: the fusion of its stored aspects at their yaws.
+fn fuse_aspect_rows(rows: &[AspectRow], params: &FusionParams) -> Result<Spatiogram> {
+    let aspects: Vec<Aspect> = rows
+        .iter()
+        .map(|r| Aspect {
+            spatiogram: &r.spatiogram,
+            yaw: r.info.view_yaw_deg.to_radians(),
+        })
+        .collect();
+    Ok(fuse(&aspects, params)?)
 }
 
 fn meta_of(a: &AspectInfo) -> AspectMeta {
@@ -734,19 +748,7 @@ impl Registry {
 
     async fn fuse_rows(&self, rows: Vec<AspectRow>) -> Result<(Spatiogram, Vec<AspectRow>)> {
         let params = self.config.fusion;
-        blocking(move || {
-            let aspects: Vec<Aspect> = rows
-                .iter()
-                .map(|r| Aspect {
-                    spatiogram: &r.spatiogram,
-                    yaw: r.info.view_yaw_deg.to_radians(),
-                })
-                .collect();
-            let fused = fuse(&aspects, &params)?;
-            drop(aspects);
-            Ok((fused, rows))
-        })
-        .await
+        blocking(move || Ok((fuse_aspect_rows(&rows, &params)?, rows))).await
     }
 
     async fn create(
@@ -1286,38 +1288,76 @@ impl Registry {
             parsed.push(imported);
         }
         let mut report = ImportReport::default();
+        let mut fresh = Vec::with_capacity(parsed.len());
         for l in parsed {
-            let lock = self.landmark_lock(&l.id);
-            let _guard = lock.lock().await;
             if self.store.landmark(&l.id).await?.is_some() {
                 report.skipped_existing.push(l.id);
-                continue;
+            } else {
+                fresh.push(l);
             }
-            let (descriptor, rows) = self.fuse_rows(l.aspects).await?;
-            let landmark = LandmarkRow {
-                id: l.id.clone(),
-                label: l.label,
-                position: l.position,
-                map_aligned: l.map_aligned,
-                version: 1,
-                aspect_count: rows.len() as i64,
-                descriptor,
-                created_at_ms: l.created_at_ms,
-                updated_at_ms: domain::now_ms(),
-            };
+        }
+        let fusion = self.config.fusion;
+        let built: Vec<(LandmarkRow, Vec<AspectRow>)> = blocking(move || {
+            use rayon::prelude::*;
+            fresh
+                .into_par_iter()
+                .map(|l| {
+                    let descriptor = fuse_aspect_rows(&l.aspects, &fusion)?;
+                    let landmark = LandmarkRow {
+                        id: l.id,
+                        label: l.label,
+                        position: l.position,
+                        map_aligned: l.map_aligned,
+                        version: 1,
+                        aspect_count: l.aspects.len() as i64,
+                        descriptor,
+                        created_at_ms: l.created_at_ms,
+                        updated_at_ms: domain::now_ms(),
+                    };
+                    Ok((landmark, l.aspects))
+                })
+                .collect()
+        })
+        .await?;
+        for batch in built.chunks(IMPORT_BATCH) {
             let _write = self.write_lock.lock().await;
-            let event = match self.store.insert_imported(&landmark, &rows).await {
-                Ok(event) => event,
-                Err(StoreError::DuplicateLandmark(id)) => {
-                    report.skipped_existing.push(id);
-                    continue;
+            let events = match self.store.insert_imported(batch).await {
+                Ok(events) => events,
+                // a concurrent import got there first: fall back to one at a time
+                Err(StoreError::DuplicateLandmark(_)) => {
+                    let mut events = Vec::new();
+                    for one in batch {
+                        match self.store.insert_imported(std::slice::from_ref(one)).await {
+                            Ok(mut e) => events.append(&mut e),
+                            Err(StoreError::DuplicateLandmark(id)) => {
+                                report.skipped_existing.push(id)
+                            }
+                            Err(e) => return Err(e.into()),
+                        }
+                    }
+                    events
                 }
                 Err(e) => return Err(e.into()),
             };
-            let meta = rows.iter().map(|r| meta_of(&r.info)).collect();
-            self.reindex(landmark, meta).await?;
-            let _ = self.events.send(event);
-            report.imported.push(l.id);
+            let written: Vec<(LandmarkRow, Vec<AspectMeta>)> = batch
+                .iter()
+                .filter(|(l, _)| events.iter().any(|e| e.landmark_id == l.id))
+                .map(|(l, rows)| (l.clone(), rows.iter().map(|r| meta_of(&r.info)).collect()))
+                .collect();
+            let mut index = self.index.clone().write_owned().await;
+            let ids = blocking(move || {
+                let mut ids = Vec::with_capacity(written.len());
+                for (l, meta) in &written {
+                    index.upsert(l, meta);
+                    ids.push(l.id.clone());
+                }
+                Ok(ids)
+            })
+            .await?;
+            report.imported.extend(ids);
+            for e in events {
+                let _ = self.events.send(e);
+            }
         }
         Ok(report)
     }

@@ -486,31 +486,36 @@ impl Store {
         Ok(event)
     }
 
-    /// A landmark with all its aspects at once (import).
+    /// Landmarks with all their aspects, in one transaction (import, bulk load).
+    /// All or nothing: a duplicate id fails the whole batch.
     pub async fn insert_imported(
         &self,
-        landmark: &LandmarkRow,
-        aspects: &[AspectRow],
-    ) -> Result<LandmarkEvent> {
+        batch: &[(LandmarkRow, Vec<AspectRow>)],
+    ) -> Result<Vec<LandmarkEvent>> {
         let mut tx = self.pool.begin().await?;
-        for a in aspects {
-            upsert_provenance(&mut tx, &a.info.provenance, a.info.created_at_ms).await?;
+        let mut events = Vec::with_capacity(batch.len());
+        for (landmark, aspects) in batch {
+            for a in aspects {
+                upsert_provenance(&mut tx, &a.info.provenance, a.info.created_at_ms).await?;
+            }
+            insert_landmark_row(&mut tx, landmark).await?;
+            for a in aspects {
+                insert_aspect(&mut tx, a).await?;
+            }
+            events.push(
+                insert_event(
+                    &mut tx,
+                    EventKind::Created,
+                    &landmark.id,
+                    None,
+                    landmark.version,
+                    landmark.updated_at_ms,
+                )
+                .await?,
+            );
         }
-        insert_landmark_row(&mut tx, landmark).await?;
-        for a in aspects {
-            insert_aspect(&mut tx, a).await?;
-        }
-        let event = insert_event(
-            &mut tx,
-            EventKind::Created,
-            &landmark.id,
-            None,
-            landmark.version,
-            landmark.updated_at_ms,
-        )
-        .await?;
         tx.commit().await?;
-        Ok(event)
+        Ok(events)
     }
 
     /// A new aspect and the landmark's recomputed entry, if the landmark is still at

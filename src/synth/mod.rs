@@ -11,6 +11,7 @@
 //! - `catalog`, `sites`, `fleet`: named landmarks, site presets, robot camera presets.
 //! - [`cloud`]: coloured primitive objects sampled directly as view-frame point
 //!   clouds (no camera model), for exercising the spatiogram core quickly.
+//! - [`population`]: many stored entries (fused, perturbed copies) for benchmarks.
 //!
 //! The module is pure (no I/O) and deterministic: the same inputs give the same
 //! bytes, whatever the rayon thread count. Bad inputs give a [`SynthError`] naming
@@ -24,6 +25,7 @@ mod fleet;
 mod geometry;
 mod material;
 mod math;
+pub mod population;
 mod render;
 mod rng;
 mod scene;
