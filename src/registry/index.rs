@@ -68,6 +68,12 @@ impl Index {
 
     /// Insert or replace the entry of a stored landmark.
     pub fn upsert(&mut self, row: &LandmarkRow, provenance: &[AspectMeta]) {
+        self.insert(row, provenance, Prepared::new(&row.descriptor));
+    }
+
+    /// Insert or replace, with the descriptor already prepared (bulk loads prepare
+    /// in parallel).
+    pub fn insert(&mut self, row: &LandmarkRow, provenance: &[AspectMeta], prepared: Prepared) {
         let provenance = provenance
             .iter()
             .map(|m| AspectKey {
@@ -81,7 +87,7 @@ impl Index {
             id: id.clone(),
             label: row.label.clone(),
             position: row.position,
-            prepared: Prepared::new(&row.descriptor),
+            prepared,
             provenance,
         };
         self.entries.insert(id, Arc::new(entry));

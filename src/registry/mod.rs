@@ -372,9 +372,14 @@ impl Registry {
         config.yaw.validate()?;
         let rows = store.load_index().await?;
         let index = blocking(move || {
+            use rayon::prelude::*;
+            let prepared: Vec<Prepared> = rows
+                .par_iter()
+                .map(|(row, _)| Prepared::new(&row.descriptor))
+                .collect();
             let mut index = Index::default();
-            for (row, meta) in &rows {
-                index.upsert(row, meta);
+            for ((row, meta), p) in rows.iter().zip(prepared) {
+                index.insert(row, meta, p);
             }
             Ok(index)
         })
@@ -1346,9 +1351,14 @@ impl Registry {
                 .collect();
             let mut index = self.index.clone().write_owned().await;
             let ids = blocking(move || {
+                use rayon::prelude::*;
+                let prepared: Vec<Prepared> = written
+                    .par_iter()
+                    .map(|(l, _)| Prepared::new(&l.descriptor))
+                    .collect();
                 let mut ids = Vec::with_capacity(written.len());
-                for (l, meta) in &written {
-                    index.upsert(l, meta);
+                for ((l, meta), p) in written.iter().zip(prepared) {
+                    index.insert(l, meta, p);
                     ids.push(l.id.clone());
                 }
                 Ok(ids)

@@ -66,15 +66,6 @@ impl YawBatch {
             len: yaws.len(),
         }
     }
-
-    /// Yaw 0 exactly (cos = 1, sin = 0 leave every coordinate unchanged).
-    pub fn identity() -> Self {
-        Self {
-            cos: [1.0; LANES],
-            sin: [0.0; LANES],
-            len: 1,
-        }
-    }
 }
 
 /// `exp(x)` for x ≤ 0, lane-wise, relative error ≈ 2e-16: Cody–Waite reduction
@@ -120,55 +111,113 @@ fn exp_lanes(x: [f64; LANES]) -> [f64; LANES] {
     out
 }
 
+/// One query component per lane: mean, half covariance and |Σ|^¼.
+struct Lanes {
+    mu: [[f64; LANES]; 3],
+    half_cov: [[f64; LANES]; 6],
+    det4: [f64; LANES],
+}
+
+impl Lanes {
+    /// `q` rotated to every yaw of the batch.
+    #[inline(always)]
+    fn rotations(q: &PComp, batch: &YawBatch) -> Self {
+        let mut out = Self {
+            mu: [[0.0; LANES]; 3],
+            half_cov: [[0.0; LANES]; 6],
+            det4: [q.det4; LANES],
+        };
+        for l in 0..LANES {
+            let (c, s) = (batch.cos[l], batch.sin[l]);
+            for (dst, v) in out.mu.iter_mut().zip(sym3::rotate_yaw_vec(&q.mu, c, s)) {
+                dst[l] = v;
+            }
+            for (dst, v) in out.half_cov.iter_mut().zip(sym3::rotate_yaw(&q.cov, c, s)) {
+                dst[l] = 0.5 * v;
+            }
+        }
+        out
+    }
+
+    /// Up to LANES different components as they stand; spare lanes repeat the first.
+    #[inline(always)]
+    fn components(q: &[PComp]) -> Self {
+        let mut out = Self {
+            mu: [[0.0; LANES]; 3],
+            half_cov: [[0.0; LANES]; 6],
+            det4: [0.0; LANES],
+        };
+        for l in 0..LANES {
+            let c = &q[if l < q.len() { l } else { 0 }];
+            for (dst, v) in out.mu.iter_mut().zip(c.mu) {
+                dst[l] = v;
+            }
+            for (dst, v) in out.half_cov.iter_mut().zip(c.cov) {
+                dst[l] = 0.5 * v;
+            }
+            out.det4[l] = c.det4;
+        }
+        out
+    }
+}
+
+/// `row[l] = Σ_j α'_j ψ(q_l, p'_j)`.
+#[inline(always)]
+fn rows(q: &Lanes, e: &[PComp]) -> [f64; LANES] {
+    let mut row = [0.0; LANES];
+    for ej in e {
+        let mut exponent = [0.0; LANES];
+        let mut prefactor = [0.0; LANES];
+        for l in 0..LANES {
+            let s: Sym3 = std::array::from_fn(|k| ej.cov[k].mul_add(0.5, q.half_cov[k][l]));
+            let (adj, det) = sym3::adjugate_det(&s);
+            // SPD sums have det > 0; the floor only keeps garbage finite.
+            let det = det.max(f64::MIN_POSITIVE);
+            let d = [
+                q.mu[0][l] - ej.mu[0],
+                q.mu[1][l] - ej.mu[1],
+                q.mu[2][l] - ej.mu[2],
+            ];
+            let inv_sqrt_det = 1.0 / det.sqrt();
+            let inv_det = inv_sqrt_det * inv_sqrt_det;
+            exponent[l] = -0.125 * sym3::quadratic_form(&adj, &d) * inv_det;
+            prefactor[l] = q.det4[l] * ej.det4 * inv_sqrt_det;
+        }
+        let e = exp_lanes(exponent);
+        for l in 0..LANES {
+            // |Σ|^¼|Σ'|^¼/|S|^½ ≤ 1 (Minkowski): the clamp only removes round-off.
+            let v = (prefactor[l] * e[l]).min(1.0);
+            let v = if exponent[l] < EXP_CUTOFF { 0.0 } else { v };
+            row[l] = ej.w.mul_add(v, row[l]);
+        }
+    }
+    row
+}
+
 /// `acc[l] += Σ_i Σ_j α_i α'_j ψ(R_l p_i, p'_j)` over the components of one bin.
 #[inline(always)]
 fn bin_body(q: &[PComp], e: &[PComp], batch: &YawBatch, acc: &mut [f64; LANES]) {
     for qi in q {
-        // The query component rotated to every lane's yaw (SPEC §2), covariance halved.
-        let mut mu = [[0.0; LANES]; 3];
-        let mut half_cov = [[0.0; LANES]; 6];
-        for l in 0..LANES {
-            let (c, s) = (batch.cos[l], batch.sin[l]);
-            let m = sym3::rotate_yaw_vec(&qi.mu, c, s);
-            let r = sym3::rotate_yaw(&qi.cov, c, s);
-            for k in 0..3 {
-                mu[k][l] = m[k];
-            }
-            for k in 0..6 {
-                half_cov[k][l] = 0.5 * r[k];
-            }
-        }
-        let mut row = [0.0; LANES];
-        for ej in e {
-            let mut exponent = [0.0; LANES];
-            let mut prefactor = [0.0; LANES];
-            for l in 0..LANES {
-                let s: Sym3 = std::array::from_fn(|k| ej.cov[k].mul_add(0.5, half_cov[k][l]));
-                let (adj, det) = sym3::adjugate_det(&s);
-                // SPD sums have det > 0; the floor only keeps garbage finite.
-                let det = det.max(f64::MIN_POSITIVE);
-                let d = [
-                    mu[0][l] - ej.mu[0],
-                    mu[1][l] - ej.mu[1],
-                    mu[2][l] - ej.mu[2],
-                ];
-                let inv_sqrt_det = 1.0 / det.sqrt();
-                let inv_det = inv_sqrt_det * inv_sqrt_det;
-                exponent[l] = -0.125 * sym3::quadratic_form(&adj, &d) * inv_det;
-                prefactor[l] = qi.det4 * ej.det4 * inv_sqrt_det;
-            }
-            let e = exp_lanes(exponent);
-            for l in 0..LANES {
-                // |Σ|^¼|Σ'|^¼/|S|^½ ≤ 1 (Minkowski): the clamp only removes round-off.
-                let v = (prefactor[l] * e[l]).min(1.0);
-                let v = if exponent[l] < EXP_CUTOFF { 0.0 } else { v };
-                row[l] = ej.w.mul_add(v, row[l]);
-            }
-        }
+        let row = rows(&Lanes::rotations(qi, batch), e);
         for l in 0..LANES {
             acc[l] = qi.w.mul_add(row[l], acc[l]);
         }
     }
+}
+
+/// `Σ_i Σ_j α_i α'_j ψ(p_i, p'_j)` at yaw 0, eight query components at a time.
+/// Same operations in the same order as lane 0 of [`bin_body`] at yaw 0, so the two
+/// agree to the bit (a rotation by cos = 1, sin = 0 is exact).
+#[inline(always)]
+fn bin_single(q: &[PComp], e: &[PComp]) -> f64 {
+    let mut total = 0.0;
+    for chunk in q.chunks(LANES) {
+        let row = rows(&Lanes::components(chunk), e);
+        for (qi, r) in chunk.iter().zip(row) {
+            total = qi.w.mul_add(r, total);
+        }
+    }
+    total
 }
 
 /// Rotation-invariant facts about a component, used only by the bounds.
@@ -258,6 +307,52 @@ fn rho_body(a: &[PChannel], b: &[PChannel], batch: &YawBatch, out: &mut [[f64; L
     }
 }
 
+/// `out[c] = ρ_c(a, b)` at yaw 0.
+#[inline(always)]
+fn rho_single_body(a: &[PChannel], b: &[PChannel], out: &mut [f64]) {
+    for ((ca, cb), slot) in a.iter().zip(b).zip(out.iter_mut()) {
+        *slot = 0.0;
+        let (mut i, mut j) = (0, 0);
+        while i < ca.bins.len() && j < cb.bins.len() {
+            let (x, y) = (&ca.bins[i], &cb.bins[j]);
+            if x.index < y.index {
+                i += 1;
+            } else if x.index > y.index {
+                j += 1;
+            } else {
+                let weight = x.sqrt_n * y.sqrt_n;
+                *slot += weight * bin_single(ca.comps_of(x), cb.comps_of(y));
+                i += 1;
+                j += 1;
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn rho_single_avx512(a: &[PChannel], b: &[PChannel], out: &mut [f64]) {
+    rho_single_body(a, b, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn rho_single_avx2(a: &[PChannel], b: &[PChannel], out: &mut [f64]) {
+    rho_single_body(a, b, out)
+}
+
+/// `out[c] = ρ_c(a, b)` as given (yaw 0), on the fastest path.
+pub(crate) fn rho_single(a: &[PChannel], b: &[PChannel], out: &mut [f64]) {
+    match kernel_path() {
+        // SAFETY: the feature was detected on this CPU.
+        #[cfg(target_arch = "x86_64")]
+        KernelPath::Avx512 => unsafe { rho_single_avx512(a, b, out) },
+        #[cfg(target_arch = "x86_64")]
+        KernelPath::Avx2 => unsafe { rho_single_avx2(a, b, out) },
+        _ => rho_single_body(a, b, out),
+    }
+}
+
 type RhoFn = fn(&[PChannel], &[PChannel], &YawBatch, &mut [[f64; LANES]]);
 
 #[cfg(target_arch = "x86_64")]
@@ -319,11 +414,30 @@ pub(crate) fn rho_lanes(
     f(a, b, batch, out)
 }
 
-/// ψᵐᵐ of two component lists at yaw 0 (self-similarities, single Gaussians).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn single_avx512(a: &[PComp], b: &[PComp]) -> f64 {
+    bin_single(a, b)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn single_avx2(a: &[PComp], b: &[PComp]) -> f64 {
+    bin_single(a, b)
+}
+
+/// ψᵐᵐ of two component lists at yaw 0 (self-similarities, single Gaussians), on
+/// the dispatched code (the baseline build would call a software fused
+/// multiply-add in its inner loop).
 pub(crate) fn psi_mm(a: &[PComp], b: &[PComp]) -> f64 {
-    let mut acc = [0.0; LANES];
-    bin_body(a, b, &YawBatch::identity(), &mut acc);
-    acc[0]
+    match kernel_path() {
+        // SAFETY: the feature was detected on this CPU.
+        #[cfg(target_arch = "x86_64")]
+        KernelPath::Avx512 => unsafe { single_avx512(a, b) },
+        #[cfg(target_arch = "x86_64")]
+        KernelPath::Avx2 => unsafe { single_avx2(a, b) },
+        _ => bin_single(a, b),
+    }
 }
 
 #[cfg(test)]
@@ -341,6 +455,24 @@ mod tests {
         }
         assert!(worst < 1e-15, "worst relative error {worst:e}");
         assert_eq!(exp_lanes([0.0; LANES])[0], 1.0);
+    }
+
+    #[test]
+    fn the_single_yaw_path_equals_lane_zero_of_a_batch() {
+        let comps: Vec<PComp> = (0..11)
+            .map(|i| {
+                let f = i as f64;
+                PComp::new(
+                    1.0 / 11.0,
+                    [0.05 * f, 0.2, -0.03 * f],
+                    [0.02, 0.001 * f, 0.0, 0.015, 0.0, 0.03 + 0.002 * f],
+                )
+            })
+            .collect();
+        let mut acc = [0.0; LANES];
+        bin_body(&comps, &comps[3..], &YawBatch::new(&[0.0]), &mut acc);
+        assert_eq!(bin_single(&comps, &comps[3..]), acc[0]);
+        assert_eq!(psi_mm(&comps, &comps[3..]), acc[0]);
     }
 
     #[test]

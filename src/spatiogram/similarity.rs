@@ -110,6 +110,10 @@ impl Prepared {
                         end,
                     });
                 }
+                // long-lived (the registry's index holds one per landmark): no slack
+                out.bins.shrink_to_fit();
+                out.comps.shrink_to_fit();
+                out.bounds.shrink_to_fit();
                 out
             })
             .collect();
@@ -175,7 +179,11 @@ impl Prepared {
     /// ρ or ρ̂ of `self` against `other` as they stand (no rotation). Schemes must
     /// match; callers that hold `Prepared` values of one scheme skip the check.
     pub fn similarity(&self, other: &Prepared, params: SimilarityParams) -> f64 {
-        self.similarity_lanes(other, &YawBatch::identity(), params)[0]
+        let mut rho_c = [0.0; MAX_CHANNELS];
+        let rho_c = &mut rho_c[..self.channels.len()];
+        kernel::rho_single(&self.channels, &other.channels, rho_c);
+        let rho = combine_channels(params.combine, rho_c.iter().copied());
+        self.finish(other, rho, params)
     }
 
     /// Similarity of `R_y(yaw)·self` against `other`.
@@ -278,9 +286,9 @@ pub(crate) fn combine_channels(
 pub fn rho_channels(a: &Spatiogram, b: &Spatiogram) -> Result<Vec<f64>> {
     a.scheme().ensure_same(b.scheme())?;
     let (pa, pb) = (Prepared::new(a), Prepared::new(b));
-    let mut out = vec![[0.0; LANES]; a.channels().len()];
-    pa.rho_lanes(&pb, &YawBatch::identity(), &mut out);
-    Ok(out.iter().map(|c| c[0]).collect())
+    let mut out = vec![0.0; a.channels().len()];
+    kernel::rho_single(&pa.channels, &pb.channels, &mut out);
+    Ok(out)
 }
 
 /// ρ or ρ̂ of two spatiograms as given (no rotation).

@@ -320,14 +320,23 @@ impl Store {
                     captured_at_ms: m.get("captured_at"),
                 });
         }
-        landmarks
-            .iter()
-            .map(|row| {
-                let lm = Self::landmark_from_row(row)?;
+        // Decoding re-validates every descriptor: spread it over the cores.
+        let decoded = tokio::task::spawn_blocking(move || {
+            use rayon::prelude::*;
+            landmarks
+                .par_iter()
+                .map(Self::landmark_from_row)
+                .collect::<Result<Vec<_>>>()
+        })
+        .await
+        .map_err(|e| corrupt("landmarks", "*", format!("decoding task failed: {e}")))??;
+        Ok(decoded
+            .into_iter()
+            .map(|lm| {
                 let meta = by_landmark.remove(&lm.id).unwrap_or_default();
-                Ok((lm, meta))
+                (lm, meta)
             })
-            .collect()
+            .collect())
     }
 
     /// All aspects of a landmark with their spatiograms (for fusion and rebuild).

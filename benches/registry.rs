@@ -1,0 +1,264 @@
+//! Registry benchmarks (results in BENCHMARKS.md): ingest throughput of prebuilt
+//! spatiograms against SQLite alone, query latency at 1k/10k/100k landmarks,
+//! start-up time and memory per landmark.
+//!
+//! `cargo bench --bench registry` (add `-- --quick` for 1k and 10k only)
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use landmark_registry::domain::format_time;
+use landmark_registry::registry::{
+    CreateLandmarkRequest, Probe, ProvenanceInput, QueryFilter, QueryRequest, Registry,
+    RegistryConfig,
+};
+use landmark_registry::spatiogram::Spatiogram;
+use landmark_registry::synth::population::{population, query_view};
+use landmark_registry::wire::json::{
+    ExportDocument, ExportedAspect, ExportedLandmark, EXPORT_FORMAT,
+};
+use landmark_registry::wire::{encode_spatiogram_blob, spatiogram_to_pb};
+
+fn provenance(robot: &str) -> ProvenanceInput {
+    ProvenanceInput {
+        robot_id: robot.into(),
+        sensor_id: format!("{robot}-stereo"),
+        pose: None,
+        captured_at: Some("2026-12-13T10:00:00Z".into()),
+    }
+}
+
+fn percentile(sorted: &[Duration], p: f64) -> Duration {
+    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
+}
+
+fn rss_bytes() -> u64 {
+    std::fs::read_to_string("/proc/self/statm")
+        .ok()
+        .and_then(|s| {
+            s.split_whitespace()
+                .nth(1)
+                .and_then(|v| v.parse::<u64>().ok())
+        })
+        .map_or(0, |pages| pages * 4096)
+}
+
+fn document(entries: &[Spatiogram]) -> ExportDocument {
+    let now = format_time(0);
+    ExportDocument {
+        format: EXPORT_FORMAT.into(),
+        exported_at: now.clone(),
+        landmarks: entries
+            .iter()
+            .enumerate()
+            .map(|(i, s)| ExportedLandmark {
+                landmark_id: format!("bench-{i:07}"),
+                label: format!("pile-{}", i / 4),
+                position: None,
+                map_aligned: false,
+                created_at: now.clone(),
+                updated_at: now.clone(),
+                spatiogram: None,
+                aspects: vec![ExportedAspect {
+                    aspect_id: format!("bench-{i:07}-a"),
+                    robot_id: "surveyor".into(),
+                    sensor_id: "surveyor-stereo".into(),
+                    pose: None,
+                    view_yaw_deg: 0.0,
+                    yaw_source: "given".into(),
+                    source: "prebuilt".into(),
+                    captured_at: now.clone(),
+                    observation_id: None,
+                    spatiogram: spatiogram_to_pb(s),
+                }],
+            })
+            .collect(),
+    }
+}
+
+async fn ingest_throughput(entries: &[Spatiogram]) {
+    let n = 300.min(entries.len());
+    let dir = tempfile::tempdir().unwrap();
+    let reg = Arc::new(
+        Registry::open_path(&dir.path().join("ingest.db"), RegistryConfig::default())
+            .await
+            .unwrap(),
+    );
+    let t = Instant::now();
+    for s in &entries[..n] {
+        reg.create_landmark(CreateLandmarkRequest {
+            label: Some("x".into()),
+            spatiogram: s.clone(),
+            provenance: provenance("r1"),
+            view_yaw_deg: None,
+            observation_id: None,
+        })
+        .await
+        .unwrap();
+    }
+    let sequential = n as f64 / t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    let mut tasks = Vec::new();
+    for w in 0..8 {
+        let reg = reg.clone();
+        let chunk: Vec<Spatiogram> = entries[..n].iter().skip(w).step_by(8).cloned().collect();
+        tasks.push(tokio::spawn(async move {
+            for s in chunk {
+                reg.create_landmark(CreateLandmarkRequest {
+                    label: None,
+                    spatiogram: s,
+                    provenance: provenance(&format!("r{w}")),
+                    view_yaw_deg: None,
+                    observation_id: None,
+                })
+                .await
+                .unwrap();
+            }
+        }));
+    }
+    for t in tasks {
+        t.await.unwrap();
+    }
+    let concurrent = n as f64 / t.elapsed().as_secs_f64();
+
+    // The ceiling: the same rows (landmark + aspect + event, same blobs) written by
+    // SQLite alone, one transaction each, with the registry's durability settings.
+    use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqliteSynchronous};
+    let options = SqliteConnectOptions::new()
+        .filename(dir.path().join("raw.db"))
+        .create_if_missing(true)
+        .journal_mode(SqliteJournalMode::Wal)
+        .synchronous(SqliteSynchronous::Full);
+    let pool = sqlx::SqlitePool::connect_with(options).await.unwrap();
+    sqlx::query("CREATE TABLE l (id TEXT PRIMARY KEY, d BLOB)")
+        .execute(&pool)
+        .await
+        .unwrap();
+    sqlx::query("CREATE TABLE a (id TEXT PRIMARY KEY, l TEXT, d BLOB)")
+        .execute(&pool)
+        .await
+        .unwrap();
+    sqlx::query("CREATE TABLE e (seq INTEGER PRIMARY KEY AUTOINCREMENT, l TEXT)")
+        .execute(&pool)
+        .await
+        .unwrap();
+    let blobs: Vec<Vec<u8>> = entries[..n].iter().map(encode_spatiogram_blob).collect();
+    let t = Instant::now();
+    for (i, b) in blobs.iter().enumerate() {
+        let mut tx = pool.begin().await.unwrap();
+        let id = format!("l{i}");
+        sqlx::query("INSERT INTO l VALUES (?, ?)")
+            .bind(&id)
+            .bind(b)
+            .execute(&mut *tx)
+            .await
+            .unwrap();
+        sqlx::query("INSERT INTO a VALUES (?, ?, ?)")
+            .bind(format!("a{i}"))
+            .bind(&id)
+            .bind(b)
+            .execute(&mut *tx)
+            .await
+            .unwrap();
+        sqlx::query("INSERT INTO e (l) VALUES (?)")
+            .bind(&id)
+            .execute(&mut *tx)
+            .await
+            .unwrap();
+        tx.commit().await.unwrap();
+    }
+    let ceiling = n as f64 / t.elapsed().as_secs_f64();
+    println!(
+        "| ingest prebuilt, sequential | {sequential:.0} landmarks/s | {:.2} of SQLite alone |",
+        sequential / ceiling
+    );
+    println!("| ingest prebuilt, 8 concurrent clients | {concurrent:.0} landmarks/s | {:.2} of SQLite alone |", concurrent / ceiling);
+    println!(
+        "| SQLite alone, same rows, one transaction each | {ceiling:.0} rows-sets/s | ceiling |"
+    );
+}
+
+async fn query_latency(size: usize) {
+    let t = Instant::now();
+    let (objects, entries) = population(size / 4, 4);
+    let built = t.elapsed();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("query.db");
+    let reg = Registry::open_path(&path, RegistryConfig::default())
+        .await
+        .unwrap();
+    let t = Instant::now();
+    let report = reg.import(document(&entries)).await.unwrap();
+    assert_eq!(report.imported.len(), size);
+    let imported = t.elapsed();
+    let queries: Vec<Spatiogram> = (0..20u64)
+        .map(|q| {
+            let object = (q as usize * 7919) % objects.len();
+            query_view(&objects[object], (q * 47 % 360) as f64, q)
+        })
+        .collect();
+    let mut latencies = Vec::new();
+    let mut correct = 0;
+    for (q, s) in queries.iter().enumerate() {
+        let t = Instant::now();
+        let result = reg
+            .query(QueryRequest {
+                probe: Probe::Spatiogram(s.clone()),
+                k: Some(10),
+                estimate_yaw: None,
+                measure: None,
+                filter: QueryFilter::default(),
+            })
+            .await
+            .unwrap();
+        latencies.push(t.elapsed());
+        let object = (q * 7919) % objects.len();
+        let top: usize = result.matches[0].landmark_id[6..].parse().unwrap();
+        correct += usize::from(top / 4 == object);
+    }
+    latencies.sort();
+    println!(
+        "| query top-10 with yaw, {size} landmarks | p50 {:.1} ms, p99 {:.1} ms | top-1 correct {correct}/20; population built in {:.1} s, imported in {:.1} s |",
+        percentile(&latencies, 0.5).as_secs_f64() * 1e3,
+        percentile(&latencies, 0.99).as_secs_f64() * 1e3,
+        built.as_secs_f64(),
+        imported.as_secs_f64(),
+    );
+    reg.shutdown().await.unwrap();
+    drop(reg);
+
+    let before = rss_bytes();
+    let t = Instant::now();
+    let reg = Registry::open_path(&path, RegistryConfig::default())
+        .await
+        .unwrap();
+    let startup = t.elapsed();
+    let after = rss_bytes();
+    let (count, bytes) = reg.index_stats().await;
+    println!(
+        "| start-up with {count} landmarks | {:.2} s | index {:.1} KiB per landmark (descriptors), RSS +{:.1} KiB per landmark |",
+        startup.as_secs_f64(),
+        bytes as f64 / count as f64 / 1024.0,
+        after.saturating_sub(before) as f64 / count as f64 / 1024.0,
+    );
+}
+
+fn main() {
+    let quick = std::env::args().any(|a| a == "--quick");
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    rt.block_on(async {
+        println!("| what | result | notes |\n|---|---|---|");
+        let (_, entries) = population(100, 4);
+        ingest_throughput(&entries).await;
+        for size in [1_000, 10_000, 100_000] {
+            if quick && size > 10_000 {
+                continue;
+            }
+            query_latency(size).await;
+        }
+    });
+}
