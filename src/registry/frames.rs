@@ -4,8 +4,9 @@
 
 use crate::spatiogram::{BinModel, Scheme, Spatiogram};
 use crate::vision::{
-    decode_map, decode_rgb, landmark_spatiogram, CentreStatistic, DecodeLimits, DepthInput,
-    FrameInput, LandmarkPoints, MapKind, PipelineParams,
+    decode_map, decode_rgb, landmark_spatiogram, match_pair, rgb_to_gray, CentreStatistic,
+    DecodeLimits, DepthInput, FrameInput, GrayImage, LandmarkPoints, MapKind, PipelineParams,
+    RgbImage, SgmParams, StereoError,
 };
 
 use super::error::{RegistryError, Result};
@@ -53,9 +54,22 @@ pub fn effective_params(base: &PipelineParams, o: &ParamOverrides) -> Result<Pip
 }
 
 /// Decode and process one frame (blocking).
+/// Semi-global matching of a rectified pair (left image disparity, NaN = invalid).
+fn disparity_of_pair(left: &RgbImage, right: &RgbImage, params: &SgmParams) -> Result<Vec<f32>> {
+    let stereo = |e: StereoError| RegistryError::invalid("right", e.to_string());
+    let (w, h) = (left.width as usize, left.height as usize);
+    let lg = rgb_to_gray(&left.data, w, h).map_err(stereo)?;
+    let rg = rgb_to_gray(&right.data, w, h).map_err(stereo)?;
+    let l = GrayImage::new(w, h, &lg).map_err(stereo)?;
+    let r = GrayImage::new(w, h, &rg).map_err(stereo)?;
+    Ok(match_pair(&l, &r, params).map_err(stereo)?.data)
+}
+
+/// Decode and process one frame (blocking).
 pub fn process_frame(
     frame: &Frame,
     base: &PipelineParams,
+    stereo: &SgmParams,
     limits: &DecodeLimits,
 ) -> Result<ProcessedFrame> {
     let params = effective_params(base, &frame.params)?;
@@ -76,10 +90,7 @@ pub fn process_frame(
         DepthSource::Right(bytes) => {
             let right = decode_rgb("right", bytes, limits)?;
             crate::vision::decode::ensure_size("right", right.width, right.height, w, h)?;
-            return Err(RegistryError::Unavailable(
-                "right: stereo matching of raw pairs is not available yet; send disparity or depth"
-                    .into(),
-            ));
+            (disparity_of_pair(&left, &right, stereo)?, true)
         }
     };
     let pitch_rad = finite_angle("pitch_deg", frame.pitch_deg)?;

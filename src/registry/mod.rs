@@ -28,7 +28,7 @@ use crate::spatiogram::{
 use crate::store::{
     AspectInfo, AspectMeta, AspectRow, Counts, LandmarkRow, ObservationRow, Store, StoreError,
 };
-use crate::vision::{DecodeLimits, PipelineParams, PointReport};
+use crate::vision::{DecodeLimits, PipelineParams, PointReport, SgmParams};
 use crate::wire::json::{self, ExportDocument};
 
 pub use error::{RegistryError, Result};
@@ -39,6 +39,8 @@ pub use types::*;
 #[derive(Debug, Clone, PartialEq)]
 pub struct RegistryConfig {
     pub pipeline: PipelineParams,
+    /// Stereo matching of raw pairs (disparity range, penalties, checks).
+    pub stereo: SgmParams,
     pub decode: DecodeLimits,
     pub fusion: FusionParams,
     /// Ranking measure (normalized by default) and channel combination.
@@ -60,6 +62,7 @@ impl Default for RegistryConfig {
     fn default() -> Self {
         Self {
             pipeline: PipelineParams::default(),
+            stereo: SgmParams::default(),
             decode: DecodeLimits::default(),
             fusion: FusionParams::default(),
             similarity: SimilarityParams::default(),
@@ -370,6 +373,10 @@ impl Registry {
         config.pipeline.validate()?;
         config.fusion.validate()?;
         config.yaw.validate()?;
+        config
+            .stereo
+            .validate()
+            .map_err(|e| RegistryError::invalid("stereo", e.to_string()))?;
         let rows = store.load_index().await?;
         let index = blocking(move || {
             use rayon::prelude::*;
@@ -474,9 +481,10 @@ impl Registry {
 
     async fn frame_spatiogram(&self, frame: Frame) -> Result<frames::ProcessedFrame> {
         let params = self.config.pipeline.clone();
+        let stereo = self.config.stereo.clone();
         let limits = self.config.decode;
         blocking(move || {
-            frames::process_frame(&frame, &params, &limits).map_err(|e| e.within("frame"))
+            frames::process_frame(&frame, &params, &stereo, &limits).map_err(|e| e.within("frame"))
         })
         .await
     }

@@ -21,17 +21,6 @@ impl RgbImage {
     pub fn pixel_count(&self) -> usize {
         self.width as usize * self.height as usize
     }
-
-    /// BT.601 luma, rounded, as the stereo matcher wants it.
-    pub fn to_gray(&self) -> Vec<u8> {
-        self.data
-            .chunks_exact(3)
-            .map(|p| {
-                let y = 0.299 * f32::from(p[0]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[2]);
-                y.round().clamp(0.0, 255.0) as u8
-            })
-            .collect()
-    }
 }
 
 /// A pixel rectangle: columns `x..x+w`, rows `y..y+h`.

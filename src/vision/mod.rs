@@ -8,6 +8,7 @@ pub mod decode;
 pub mod error;
 pub mod image;
 pub mod pipeline;
+pub mod stereo;
 
 pub use camera::{Camera, MAX_IMAGE_SIDE};
 pub use decode::{decode_map, decode_rgb, DecodeLimits, MapKind};
@@ -16,4 +17,7 @@ pub use image::{RgbImage, Window};
 pub use pipeline::{
     landmark_points, landmark_spatiogram, CentreStatistic, DepthInput, FrameInput, GroundFilter,
     LandmarkPoints, PipelineParams, PointReport,
+};
+pub use stereo::{
+    match_pair, rgb_to_gray, DisparityMap, GrayImage, SgmMatcher, SgmParams, StereoError,
 };

@@ -9,3 +9,4 @@ mod spatiogram_props;
 mod spatiogram_search;
 mod support;
 mod vision_pipeline;
+mod vision_stereo;

@@ -208,3 +208,37 @@ async fn bad_frames_are_rejected_by_field() {
     assert_eq!(reg.counts().await.unwrap().aspects, 0);
     assert!(reg.ingest_frame(good).await.unwrap().created);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_raw_stereo_pair_is_matched_by_the_service() {
+    let dir = tempfile::tempdir().unwrap();
+    let reg = open(&dir).await;
+    let mut req = frame_request("barrels", 0.0, "create", false);
+    let (frame, _) = render("barrels", 0.0, Sensor::default());
+    let img = image::RgbImage::from_raw(
+        frame.right.width,
+        frame.right.height,
+        frame.right.data.clone(),
+    )
+    .unwrap();
+    let mut right = Vec::new();
+    img.write_to(&mut Cursor::new(&mut right), image::ImageFormat::Png)
+        .unwrap();
+    req.frame.depth = DepthSource::Right(right);
+    let made = reg.ingest_frame(req).await.unwrap();
+    assert!(made.created && made.points > 1000, "{made:?}");
+    // the same view with true disparity is recognised as that landmark
+    let probe = frame_request("barrels", 0.0, "auto", false).frame;
+    let found = reg
+        .query(QueryRequest {
+            probe: Probe::Frame(Box::new(probe)),
+            k: Some(1),
+            estimate_yaw: Some(false),
+            measure: None,
+            filter: QueryFilter::default(),
+        })
+        .await
+        .unwrap();
+    assert_eq!(found.matches[0].landmark_id, made.landmark_id);
+    assert!(found.matches[0].similarity > 0.75);
+}
