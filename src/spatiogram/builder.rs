@@ -319,6 +319,148 @@ pub(crate) fn nearest_centre(p: &Vec3, centres: &[Vec3]) -> (usize, f64) {
     best
 }
 
+/// Points in structure-of-arrays form, with weights (1 for raw points).
+struct Soa {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    z: Vec<f64>,
+    w: Vec<f64>,
+}
+
+const KL: usize = 8;
+
+/// One Lloyd assignment step: nearest centre of every point (lowest index on ties),
+/// `Σ w·distance`, and per cluster `[Σ w·x, Σ w·y, Σ w·z, Σ w]`, for exactly `K`
+/// centres. Eight points per step in fixed-size lanes (cluster indices as f64 so
+/// every lane operation has one width); with `K` known the per-cluster lane sums
+/// stay in registers. The tail runs the same formulas one point at a time.
+#[inline(always)]
+fn assign_fixed<const K: usize>(
+    p: &Soa,
+    centres: &[Vec3],
+    assignment: &mut [u8],
+    sums: &mut [[f64; 4]],
+) -> f64 {
+    let n = p.x.len();
+    let full = n / KL * KL;
+    let ctr: [Vec3; K] = std::array::from_fn(|c| centres[c]);
+    let mut lane_dist = [0.0; KL];
+    let mut lane_sums = [[[0.0; KL]; 4]; K];
+    for base in (0..full).step_by(KL) {
+        let x: [f64; KL] = std::array::from_fn(|l| p.x[base + l]);
+        let y: [f64; KL] = std::array::from_fn(|l| p.y[base + l]);
+        let z: [f64; KL] = std::array::from_fn(|l| p.z[base + l]);
+        let w: [f64; KL] = std::array::from_fn(|l| p.w[base + l]);
+        let mut best = [0.0f64; KL];
+        let mut best_d2 = [f64::INFINITY; KL];
+        for (c, q) in ctr.iter().enumerate() {
+            for l in 0..KL {
+                let d2 = (x[l] - q[0]).powi(2) + (y[l] - q[1]).powi(2) + (z[l] - q[2]).powi(2);
+                let closer = d2 < best_d2[l];
+                best_d2[l] = if closer { d2 } else { best_d2[l] };
+                best[l] = if closer { c as f64 } else { best[l] };
+            }
+        }
+        for l in 0..KL {
+            lane_dist[l] += w[l] * best_d2[l].sqrt();
+        }
+        for (c, acc) in lane_sums.iter_mut().enumerate() {
+            for l in 0..KL {
+                let own = if best[l] == c as f64 { w[l] } else { 0.0 };
+                acc[0][l] += own * x[l];
+                acc[1][l] += own * y[l];
+                acc[2][l] += own * z[l];
+                acc[3][l] += own;
+            }
+        }
+        for (a, b) in assignment[base..base + KL].iter_mut().zip(best) {
+            *a = b as u8;
+        }
+    }
+    let mut distance: f64 = lane_dist.iter().sum();
+    for (s, acc) in sums.iter_mut().zip(&lane_sums) {
+        for (v, lanes) in s.iter_mut().zip(acc) {
+            *v = lanes.iter().sum();
+        }
+    }
+    for (i, a) in assignment.iter_mut().enumerate().take(n).skip(full) {
+        let q = [p.x[i], p.y[i], p.z[i]];
+        let (j, d2) = nearest_centre(&q, centres);
+        let w = p.w[i];
+        *a = j as u8;
+        distance += w * d2.sqrt();
+        let s = &mut sums[j];
+        s[0] += w * q[0];
+        s[1] += w * q[1];
+        s[2] += w * q[2];
+        s[3] += w;
+    }
+    distance
+}
+
+/// [`assign_fixed`] for any number of centres: fixed code for the common small
+/// counts, point-at-a-time beyond.
+#[inline(always)]
+fn assign_body(p: &Soa, centres: &[Vec3], assignment: &mut [u8], sums: &mut [[f64; 4]]) -> f64 {
+    match centres.len() {
+        1 => assign_fixed::<1>(p, centres, assignment, sums),
+        2 => assign_fixed::<2>(p, centres, assignment, sums),
+        3 => assign_fixed::<3>(p, centres, assignment, sums),
+        4 => assign_fixed::<4>(p, centres, assignment, sums),
+        _ => {
+            let mut distance = 0.0;
+            sums.iter_mut().for_each(|s| *s = [0.0; 4]);
+            for (i, a) in assignment.iter_mut().enumerate() {
+                let q = [p.x[i], p.y[i], p.z[i]];
+                let (j, d2) = nearest_centre(&q, centres);
+                let w = p.w[i];
+                *a = j as u8;
+                distance += w * d2.sqrt();
+                let s = &mut sums[j];
+                s[0] += w * q[0];
+                s[1] += w * q[1];
+                s[2] += w * q[2];
+                s[3] += w;
+            }
+            distance
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn assign_avx512(
+    p: &Soa,
+    centres: &[Vec3],
+    assignment: &mut [u8],
+    sums: &mut [[f64; 4]],
+) -> f64 {
+    assign_body(p, centres, assignment, sums)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn assign_avx2(
+    p: &Soa,
+    centres: &[Vec3],
+    assignment: &mut [u8],
+    sums: &mut [[f64; 4]],
+) -> f64 {
+    assign_body(p, centres, assignment, sums)
+}
+
+fn assign(p: &Soa, centres: &[Vec3], assignment: &mut [u8], sums: &mut [[f64; 4]]) -> f64 {
+    use super::kernel::{kernel_path, KernelPath};
+    match kernel_path() {
+        // SAFETY: the feature was detected on this CPU.
+        #[cfg(target_arch = "x86_64")]
+        KernelPath::Avx512 => unsafe { assign_avx512(p, centres, assignment, sums) },
+        #[cfg(target_arch = "x86_64")]
+        KernelPath::Avx2 => unsafe { assign_avx2(p, centres, assignment, sums) },
+        _ => assign_body(p, centres, assignment, sums),
+    }
+}
+
 /// The paper's k-means over points with optional weights (a weight counts as
 /// that many coincident points); returns each point's cluster and the number of
 /// clusters. Farthest-point initialisation ignores weights, as in the paper.
@@ -329,27 +471,26 @@ pub(crate) fn kmeans(
     params: &KMeansParams,
     seed: u64,
 ) -> (Vec<usize>, usize) {
-    let weight = |i: usize| weights.map_or(1.0, |w| w[i]);
-    let total: f64 = (0..points.len()).map(weight).sum();
-    let mut centres = farthest_point_centres(points, m, seed);
+    let soa = Soa {
+        x: points.iter().map(|p| p[0]).collect(),
+        y: points.iter().map(|p| p[1]).collect(),
+        z: points.iter().map(|p| p[2]).collect(),
+        w: weights.map_or_else(|| vec![1.0; points.len()], <[f64]>::to_vec),
+    };
+    let total: f64 = soa.w.iter().sum();
+    let mut centres = farthest_point_centres(points, m.min(usize::from(u8::MAX)), seed);
     let k = centres.len();
-    let mut assignment = vec![0usize; points.len()];
+    let mut assignment = vec![0u8; points.len()];
+    let mut sums = vec![[0.0f64; 4]; k];
     let mut previous = f64::INFINITY;
     for iteration in 0.. {
-        let mut distance = 0.0;
-        let mut sums = vec![[0.0f64; 4]; k];
-        for (i, (p, a)) in points.iter().zip(assignment.iter_mut()).enumerate() {
-            let (j, d2) = nearest_centre(p, &centres);
-            let w = weight(i);
-            *a = j;
-            distance += w * d2.sqrt();
-            let s = &mut sums[j];
-            s[0] += w * p[0];
-            s[1] += w * p[1];
-            s[2] += w * p[2];
-            s[3] += w;
+        let mean_distance = assign(&soa, &centres, &mut assignment, &mut sums) / total;
+        if std::env::var("KM_DEBUG").is_ok() && iteration > 0 {
+            eprintln!(
+                "it {iteration} n {} d {mean_distance:.5} prev {previous:.5}",
+                points.len()
+            );
         }
-        let mean_distance = distance / total;
         if (previous - mean_distance).abs() <= params.epsilon
             || iteration + 1 >= params.max_iterations
         {
@@ -363,5 +504,5 @@ pub(crate) fn kmeans(
             }
         }
     }
-    (assignment, k)
+    (assignment.into_iter().map(usize::from).collect(), k)
 }
