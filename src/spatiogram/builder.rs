@@ -383,7 +383,20 @@ fn assign_fixed<const K: usize>(
             *v = lanes.iter().sum();
         }
     }
-    for (i, a) in assignment.iter_mut().enumerate().take(n).skip(full) {
+    distance + assign_points(p, full, centres, assignment, sums)
+}
+
+/// Points `from..` one at a time, adding into `sums`; returns their `Σ w·distance`.
+#[inline(always)]
+fn assign_points(
+    p: &Soa,
+    from: usize,
+    centres: &[Vec3],
+    assignment: &mut [u8],
+    sums: &mut [[f64; 4]],
+) -> f64 {
+    let mut distance = 0.0;
+    for (i, a) in assignment.iter_mut().enumerate().skip(from) {
         let q = [p.x[i], p.y[i], p.z[i]];
         let (j, d2) = nearest_centre(&q, centres);
         let w = p.w[i];
@@ -408,21 +421,8 @@ fn assign_body(p: &Soa, centres: &[Vec3], assignment: &mut [u8], sums: &mut [[f6
         3 => assign_fixed::<3>(p, centres, assignment, sums),
         4 => assign_fixed::<4>(p, centres, assignment, sums),
         _ => {
-            let mut distance = 0.0;
             sums.iter_mut().for_each(|s| *s = [0.0; 4]);
-            for (i, a) in assignment.iter_mut().enumerate() {
-                let q = [p.x[i], p.y[i], p.z[i]];
-                let (j, d2) = nearest_centre(&q, centres);
-                let w = p.w[i];
-                *a = j as u8;
-                distance += w * d2.sqrt();
-                let s = &mut sums[j];
-                s[0] += w * q[0];
-                s[1] += w * q[1];
-                s[2] += w * q[2];
-                s[3] += w;
-            }
-            distance
+            assign_points(p, 0, centres, assignment, sums)
         }
     }
 }
