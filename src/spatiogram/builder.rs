@@ -377,7 +377,7 @@ fn assign_fixed<const K: usize>(
             *a = b as u8;
         }
     }
-    let mut distance: f64 = lane_dist.iter().sum();
+    let distance: f64 = lane_dist.iter().sum();
     for (s, acc) in sums.iter_mut().zip(&lane_sums) {
         for (v, lanes) in s.iter_mut().zip(acc) {
             *v = lanes.iter().sum();
