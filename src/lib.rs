@@ -12,6 +12,7 @@
 //!
 //! See ARCHITECTURE.md for the bird's-eye view and the invariants.
 
+pub mod api;
 pub mod domain;
 pub mod registry;
 pub mod spatiogram;

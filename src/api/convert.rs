@@ -1,0 +1,187 @@
+//! Shared field-level conversions between wire messages and registry requests.
+//! Both transports carry the same messages (REST multipart `meta` is the JSON form
+//! of the same fields), so both go through these functions.
+
+use crate::domain::{self, LandmarkEvent, Pose};
+use crate::registry::{
+    DepthSource, Frame, IngestResult, LandmarkSummary, Match, ParamOverrides, ProvenanceInput,
+    QueryFilter, RegistryError,
+};
+use crate::store::AspectInfo;
+use crate::vision::{Camera, Window};
+use crate::wire::pb;
+
+/// An empty string means "absent" (proto3 strings have no presence).
+pub fn non_empty(s: &str) -> Option<String> {
+    (!s.is_empty()).then(|| s.to_string())
+}
+
+pub fn camera(c: &pb::Camera) -> Camera {
+    Camera {
+        fx: c.fx,
+        fy: c.fy,
+        cx: c.cx,
+        cy: c.cy,
+        baseline_m: c.baseline_m,
+        doffs: c.doffs,
+        width: c.width,
+        height: c.height,
+    }
+}
+
+pub fn window(w: &pb::Window) -> Window {
+    Window {
+        x: w.x,
+        y: w.y,
+        w: w.w,
+        h: w.h,
+    }
+}
+
+pub fn pose(p: &pb::Pose) -> Pose {
+    Pose {
+        x: p.x,
+        y: p.y,
+        z: p.z,
+        yaw_deg: p.yaw_deg,
+        quaternion: p.orientation.as_ref().map(|q| [q.w, q.x, q.y, q.z]),
+    }
+}
+
+pub fn pose_to_pb(p: &Pose) -> pb::Pose {
+    pb::Pose {
+        x: p.x,
+        y: p.y,
+        z: p.z,
+        yaw_deg: p.yaw_deg,
+        orientation: p
+            .quaternion
+            .map(|[w, x, y, z]| pb::Quaternion { w, x, y, z }),
+    }
+}
+
+pub fn params(p: Option<&pb::PipelineParams>) -> ParamOverrides {
+    p.map(|p| ParamOverrides {
+        bins: p.bins,
+        m: p.m,
+        z_th: p.z_th,
+        patch: p.patch,
+        statistic: p.statistic.clone(),
+    })
+    .unwrap_or_default()
+}
+
+pub fn frame(f: pb::Frame) -> Result<Frame, RegistryError> {
+    use pb::frame::DepthSource as D;
+    let depth = match f.depth_source {
+        Some(D::Right(b)) => DepthSource::Right(b),
+        Some(D::Disparity(b)) => DepthSource::Disparity(b),
+        Some(D::Depth(b)) => DepthSource::Depth(b),
+        None => {
+            return Err(RegistryError::invalid(
+                "frame.depth_source",
+                "one of right, disparity or depth is required",
+            ))
+        }
+    };
+    Ok(Frame {
+        left: f.left,
+        depth,
+        camera: camera(
+            f.camera
+                .as_ref()
+                .ok_or_else(|| RegistryError::invalid("frame.camera", "is required"))?,
+        ),
+        window: window(
+            f.window
+                .as_ref()
+                .ok_or_else(|| RegistryError::invalid("frame.window", "is required"))?,
+        ),
+        pitch_deg: f.pitch_deg,
+        roll_deg: f.roll_deg,
+        params: params(f.params.as_ref()),
+    })
+}
+
+pub fn provenance(
+    robot_id: &str,
+    sensor_id: &str,
+    p: Option<&pb::Pose>,
+    captured_at: &str,
+) -> ProvenanceInput {
+    ProvenanceInput {
+        robot_id: robot_id.to_string(),
+        sensor_id: sensor_id.to_string(),
+        pose: p.map(pose),
+        captured_at: non_empty(captured_at),
+    }
+}
+
+pub fn filter(f: Option<&pb::QueryFilter>) -> QueryFilter {
+    f.map(|f| QueryFilter {
+        robot_id: non_empty(&f.robot_id),
+        sensor_id: non_empty(&f.sensor_id),
+        label: non_empty(&f.label),
+        since: non_empty(&f.since),
+        until: non_empty(&f.until),
+        region: None,
+    })
+    .unwrap_or_default()
+}
+
+pub fn ingest_result(r: &IngestResult) -> pb::IngestFrameResponse {
+    pb::IngestFrameResponse {
+        landmark_id: r.landmark_id.clone(),
+        aspect_id: r.aspect_id.clone(),
+        created: r.created,
+        view_yaw_deg: r.view_yaw_deg,
+        yaw_source: r.yaw_source.as_str().to_string(),
+        similarity: r.similarity,
+        points: r.points,
+    }
+}
+
+pub fn matched(m: &Match) -> pb::Match {
+    pb::Match {
+        landmark_id: m.landmark_id.clone(),
+        label: m.label.clone(),
+        similarity: m.similarity,
+        yaw_deg: m.yaw_deg,
+        yaw_confidence: m.yaw_confidence,
+        runner_up_yaw_deg: m.runner_up_yaw_deg,
+    }
+}
+
+pub fn summary(s: &LandmarkSummary) -> pb::LandmarkSummary {
+    pb::LandmarkSummary {
+        landmark_id: s.landmark_id.clone(),
+        label: s.label.clone(),
+        aspects: s.aspects,
+        updated_at: domain::format_time(s.updated_at_ms),
+    }
+}
+
+pub fn aspect(a: &AspectInfo) -> pb::Aspect {
+    pb::Aspect {
+        aspect_id: a.id.clone(),
+        robot_id: a.provenance.robot_id.clone(),
+        sensor_id: a.provenance.sensor_id.clone(),
+        pose: a.provenance.pose.as_ref().map(pose_to_pb),
+        view_yaw_deg: a.view_yaw_deg,
+        yaw_source: a.yaw_source.as_str().to_string(),
+        captured_at: domain::format_time(a.provenance.captured_at_ms),
+        points: a.points,
+        observation_id: a.observation_id.clone().unwrap_or_default(),
+    }
+}
+
+pub fn event(e: &LandmarkEvent) -> pb::LandmarkEvent {
+    pb::LandmarkEvent {
+        sequence: e.sequence as u64,
+        kind: e.kind.as_str().to_string(),
+        landmark_id: e.landmark_id.clone(),
+        aspect_id: e.aspect_id.clone().unwrap_or_default(),
+        version: e.version as u64,
+        at: domain::format_time(e.at_ms),
+    }
+}

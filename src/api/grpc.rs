@@ -1,0 +1,364 @@
+//! The gRPC adapter: decode, one registry call, encode.
+
+use std::pin::Pin;
+use std::sync::Arc;
+
+use futures_util::{Stream, StreamExt};
+use tokio_stream::wrappers::BroadcastStream;
+use tonic::{Request, Response, Status, Streaming};
+
+use super::convert::{self, non_empty};
+use super::error::to_status;
+use super::metrics::{observe, Transport};
+use crate::registry::{
+    AddAspectRequest, CompareRequest, CreateLandmarkRequest, IngestFrameRequest, Probe,
+    QueryRequest, Registry, RegistryError, SpatiogramRef,
+};
+use crate::wire::pb::landmark_registry_server::LandmarkRegistry;
+use crate::wire::{pb, spatiogram_from_pb, spatiogram_to_pb};
+
+pub struct GrpcApi {
+    registry: Arc<Registry>,
+}
+
+impl GrpcApi {
+    pub fn new(registry: Arc<Registry>) -> Self {
+        Self { registry }
+    }
+}
+
+fn required_spatiogram(
+    field: &str,
+    s: Option<&pb::Spatiogram>,
+) -> Result<crate::spatiogram::Spatiogram, RegistryError> {
+    let s = s.ok_or_else(|| RegistryError::invalid(field, "is required"))?;
+    Ok(spatiogram_from_pb(field, s)?)
+}
+
+fn ingest_request(r: pb::IngestFrameRequest) -> Result<IngestFrameRequest, RegistryError> {
+    let frame = convert::frame(
+        r.frame
+            .ok_or_else(|| RegistryError::invalid("frame", "is required"))?,
+    )?;
+    Ok(IngestFrameRequest {
+        frame,
+        provenance: convert::provenance(&r.robot_id, &r.sensor_id, r.pose.as_ref(), &r.captured_at),
+        mode: non_empty(&r.mode),
+        landmark_id: non_empty(&r.landmark_id),
+        label: non_empty(&r.label),
+        view_yaw_deg: r.view_yaw_deg,
+        observation_id: non_empty(&r.observation_id),
+    })
+}
+
+fn spatiogram_ref(
+    field: &str,
+    r: Option<pb::SpatiogramRef>,
+) -> Result<SpatiogramRef, RegistryError> {
+    use pb::spatiogram_ref::Target;
+    match r.and_then(|r| r.target) {
+        Some(Target::Spatiogram(s)) => Ok(SpatiogramRef::Spatiogram(spatiogram_from_pb(
+            &format!("{field}.spatiogram"),
+            &s,
+        )?)),
+        Some(Target::LandmarkId(id)) => Ok(SpatiogramRef::Landmark(id)),
+        None => Err(RegistryError::invalid(
+            field,
+            "a spatiogram or a landmark_id is required",
+        )),
+    }
+}
+
+type EventStream = Pin<Box<dyn Stream<Item = Result<pb::LandmarkEvent, Status>> + Send>>;
+
+#[tonic::async_trait]
+impl LandmarkRegistry for GrpcApi {
+    async fn build_spatiogram(
+        &self,
+        req: Request<pb::BuildSpatiogramRequest>,
+    ) -> Result<Response<pb::Spatiogram>, Status> {
+        observe(Transport::Grpc, "build_spatiogram", async {
+            let frame = req
+                .into_inner()
+                .frame
+                .ok_or_else(|| RegistryError::invalid("frame", "is required"))?;
+            let (s, _) = self
+                .registry
+                .build_spatiogram(convert::frame(frame)?)
+                .await?;
+            Ok(Response::new(spatiogram_to_pb(&s)))
+        })
+        .await
+        .map_err(to_status)
+    }
+
+    async fn ingest_frame(
+        &self,
+        req: Request<pb::IngestFrameRequest>,
+    ) -> Result<Response<pb::IngestFrameResponse>, Status> {
+        observe(Transport::Grpc, "ingest_frame", async {
+            let result = self
+                .registry
+                .ingest_frame(ingest_request(req.into_inner())?)
+                .await?;
+            Ok(Response::new(convert::ingest_result(&result)))
+        })
+        .await
+        .map_err(to_status)
+    }
+
+    async fn ingest_frames(
+        &self,
+        req: Request<Streaming<pb::IngestFrameRequest>>,
+    ) -> Result<Response<pb::IngestFramesResponse>, Status> {
+        let mut stream = req.into_inner();
+        let mut results = Vec::new();
+        while let Some(next) = stream.next().await {
+            let message = next?;
+            let outcome = observe(Transport::Grpc, "ingest_frame", async {
+                self.registry.ingest_frame(ingest_request(message)?).await
+            })
+            .await;
+            results.push(pb::IngestFrameResult {
+                outcome: Some(match outcome {
+                    Ok(r) => pb::ingest_frame_result::Outcome::Ok(convert::ingest_result(&r)),
+                    Err(e) => {
+                        let status = to_status(e);
+                        pb::ingest_frame_result::Outcome::Error(pb::Error {
+                            code: format!("{:?}", status.code()),
+                            message: status.message().to_string(),
+                            details: Default::default(),
+                        })
+                    }
+                }),
+            });
+        }
+        Ok(Response::new(pb::IngestFramesResponse { results }))
+    }
+
+    async fn create_landmark(
+        &self,
+        req: Request<pb::CreateLandmarkRequest>,
+    ) -> Result<Response<pb::CreateLandmarkResponse>, Status> {
+        observe(Transport::Grpc, "create_landmark", async {
+            let r = req.into_inner();
+            let result = self
+                .registry
+                .create_landmark(CreateLandmarkRequest {
+                    label: non_empty(&r.label),
+                    spatiogram: required_spatiogram("spatiogram", r.spatiogram.as_ref())?,
+                    provenance: convert::provenance(
+                        &r.robot_id,
+                        &r.sensor_id,
+                        r.pose.as_ref(),
+                        &r.captured_at,
+                    ),
+                    view_yaw_deg: r.view_yaw_deg,
+                    observation_id: non_empty(&r.observation_id),
+                })
+                .await?;
+            Ok(Response::new(pb::CreateLandmarkResponse {
+                landmark_id: result.landmark_id,
+                aspect_id: result.aspect_id,
+            }))
+        })
+        .await
+        .map_err(to_status)
+    }
+
+    async fn add_aspect(
+        &self,
+        req: Request<pb::AddAspectRequest>,
+    ) -> Result<Response<pb::AddAspectResponse>, Status> {
+        observe(Transport::Grpc, "add_aspect", async {
+            let r = req.into_inner();
+            let result = self
+                .registry
+                .add_aspect(AddAspectRequest {
+                    landmark_id: r.landmark_id.clone(),
+                    spatiogram: required_spatiogram("spatiogram", r.spatiogram.as_ref())?,
+                    provenance: convert::provenance(
+                        &r.robot_id,
+                        &r.sensor_id,
+                        r.pose.as_ref(),
+                        &r.captured_at,
+                    ),
+                    view_yaw_deg: r.view_yaw_deg,
+                    observation_id: non_empty(&r.observation_id),
+                })
+                .await?;
+            Ok(Response::new(pb::AddAspectResponse {
+                landmark_id: result.landmark_id,
+                aspect_id: result.aspect_id,
+                view_yaw_deg: result.view_yaw_deg,
+                yaw_source: result.yaw_source.as_str().to_string(),
+            }))
+        })
+        .await
+        .map_err(to_status)
+    }
+
+    async fn query(
+        &self,
+        req: Request<pb::QueryRequest>,
+    ) -> Result<Response<pb::QueryResponse>, Status> {
+        observe(Transport::Grpc, "query", async {
+            use pb::query_request::Probe as P;
+            let r = req.into_inner();
+            let probe = match r.probe {
+                Some(P::Spatiogram(s)) => Probe::Spatiogram(spatiogram_from_pb("spatiogram", &s)?),
+                Some(P::Frame(f)) => Probe::Frame(Box::new(convert::frame(f)?)),
+                None => {
+                    return Err(RegistryError::invalid(
+                        "probe",
+                        "a spatiogram or a frame is required",
+                    ))
+                }
+            };
+            let result = self
+                .registry
+                .query(QueryRequest {
+                    probe,
+                    k: (r.k != 0).then_some(r.k),
+                    estimate_yaw: r.estimate_yaw,
+                    measure: non_empty(&r.measure),
+                    filter: convert::filter(r.filter.as_ref()),
+                })
+                .await?;
+            Ok(Response::new(pb::QueryResponse {
+                matches: result.matches.iter().map(convert::matched).collect(),
+                measure: crate::registry::measure_name(result.measure).to_string(),
+            }))
+        })
+        .await
+        .map_err(to_status)
+    }
+
+    async fn compare(
+        &self,
+        req: Request<pb::CompareRequest>,
+    ) -> Result<Response<pb::CompareResponse>, Status> {
+        observe(Transport::Grpc, "compare", async {
+            let r = req.into_inner();
+            let result = self
+                .registry
+                .compare(CompareRequest {
+                    a: spatiogram_ref("a", r.a)?,
+                    b: spatiogram_ref("b", r.b)?,
+                    estimate_yaw: r.estimate_yaw,
+                })
+                .await?;
+            Ok(Response::new(pb::CompareResponse {
+                similarity: result.similarity,
+                normalized_similarity: result.normalized_similarity,
+                yaw_deg: result.yaw_deg,
+                curve: result
+                    .curve
+                    .iter()
+                    .map(|&(yaw_deg, similarity)| pb::CurvePoint {
+                        yaw_deg,
+                        similarity,
+                    })
+                    .collect(),
+            }))
+        })
+        .await
+        .map_err(to_status)
+    }
+
+    async fn get_landmark(
+        &self,
+        req: Request<pb::GetLandmarkRequest>,
+    ) -> Result<Response<pb::Landmark>, Status> {
+        observe(Transport::Grpc, "get_landmark", async {
+            let d = self
+                .registry
+                .get_landmark(&req.into_inner().landmark_id)
+                .await?;
+            let s = convert::summary(&d.summary);
+            Ok(Response::new(pb::Landmark {
+                landmark_id: s.landmark_id,
+                label: s.label,
+                aspects: s.aspects,
+                updated_at: s.updated_at,
+                spatiogram: Some(spatiogram_to_pb(&d.spatiogram)),
+            }))
+        })
+        .await
+        .map_err(to_status)
+    }
+
+    async fn list_landmarks(
+        &self,
+        req: Request<pb::ListLandmarksRequest>,
+    ) -> Result<Response<pb::ListLandmarksResponse>, Status> {
+        observe(Transport::Grpc, "list_landmarks", async {
+            let r = req.into_inner();
+            let page = self
+                .registry
+                .list_landmarks((r.limit != 0).then_some(r.limit), non_empty(&r.cursor))
+                .await?;
+            Ok(Response::new(pb::ListLandmarksResponse {
+                landmarks: page.items.iter().map(convert::summary).collect(),
+                next_cursor: page.next_cursor.unwrap_or_default(),
+            }))
+        })
+        .await
+        .map_err(to_status)
+    }
+
+    async fn list_aspects(
+        &self,
+        req: Request<pb::ListAspectsRequest>,
+    ) -> Result<Response<pb::ListAspectsResponse>, Status> {
+        observe(Transport::Grpc, "list_aspects", async {
+            let r = req.into_inner();
+            let page = self
+                .registry
+                .list_aspects(
+                    &r.landmark_id,
+                    (r.limit != 0).then_some(r.limit),
+                    non_empty(&r.cursor),
+                )
+                .await?;
+            Ok(Response::new(pb::ListAspectsResponse {
+                aspects: page.items.iter().map(convert::aspect).collect(),
+                next_cursor: page.next_cursor.unwrap_or_default(),
+            }))
+        })
+        .await
+        .map_err(to_status)
+    }
+
+    async fn delete_landmark(
+        &self,
+        req: Request<pb::DeleteLandmarkRequest>,
+    ) -> Result<Response<pb::DeleteLandmarkResponse>, Status> {
+        observe(Transport::Grpc, "delete_landmark", async {
+            let id = req.into_inner().landmark_id;
+            self.registry.delete_landmark(&id).await?;
+            Ok(Response::new(pb::DeleteLandmarkResponse {
+                landmark_id: id,
+            }))
+        })
+        .await
+        .map_err(to_status)
+    }
+
+    type WatchLandmarksStream = EventStream;
+
+    async fn watch_landmarks(
+        &self,
+        _req: Request<pb::WatchLandmarksRequest>,
+    ) -> Result<Response<EventStream>, Status> {
+        let stream = BroadcastStream::new(self.registry.subscribe()).map(|item| match item {
+            Ok(event) => Ok(convert::event(&event)),
+            Err(tokio_stream::wrappers::errors::BroadcastStreamRecvError::Lagged(n)) => {
+                Err(Status::resource_exhausted(format!(
+                    "watcher fell {n} events behind; resubscribe and re-read the listing"
+                )))
+            }
+        });
+        Ok(Response::new(Box::pin(stream)))
+    }
+}

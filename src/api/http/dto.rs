@@ -1,0 +1,314 @@
+//! REST/JSON shapes of SPEC §8. Field names are part of the contract.
+
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use crate::wire::pb;
+
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CameraJson {
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    #[serde(default)]
+    pub baseline_m: f64,
+    #[serde(default)]
+    pub doffs: f64,
+    pub width: u32,
+    pub height: u32,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct WindowJson {
+    pub x: u32,
+    pub y: u32,
+    pub w: u32,
+    pub h: u32,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, ToSchema, Default)]
+#[serde(deny_unknown_fields)]
+pub struct PoseJson {
+    pub x: f64,
+    pub y: f64,
+    #[serde(default)]
+    pub z: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub yaw_deg: Option<f64>,
+    /// Unit quaternion [w, x, y, z], instead of `yaw_deg`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub orientation: Option<[f64; 4]>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema, Default)]
+#[serde(deny_unknown_fields)]
+pub struct ParamsJson {
+    pub bins: Option<u32>,
+    pub m: Option<u32>,
+    pub z_th: Option<f64>,
+    pub patch: Option<u32>,
+    /// "median" | "mean"
+    pub statistic: Option<String>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema, Default)]
+#[serde(deny_unknown_fields)]
+pub struct FilterJson {
+    pub robot_id: Option<String>,
+    pub sensor_id: Option<String>,
+    pub label: Option<String>,
+    /// RFC 3339
+    pub since: Option<String>,
+    /// RFC 3339
+    pub until: Option<String>,
+    /// Map region `[min_x, min_y, max_x, max_y]` (metres).
+    pub region: Option<[f64; 4]>,
+}
+
+/// The `meta` part of a multipart frame upload (ingest, build, or query).
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct FrameMeta {
+    pub camera: CameraJson,
+    pub window: WindowJson,
+    #[serde(default)]
+    pub pitch_deg: f64,
+    #[serde(default)]
+    pub roll_deg: f64,
+    #[serde(default)]
+    pub robot_id: String,
+    #[serde(default)]
+    pub sensor_id: String,
+    #[serde(default)]
+    pub pose: Option<PoseJson>,
+    #[serde(default)]
+    pub captured_at: Option<String>,
+    /// "create" | "fuse" | "auto"
+    #[serde(default)]
+    pub mode: Option<String>,
+    #[serde(default)]
+    pub landmark_id: Option<String>,
+    #[serde(default)]
+    pub label: Option<String>,
+    #[serde(default)]
+    pub view_yaw_deg: Option<f64>,
+    #[serde(default)]
+    pub observation_id: Option<String>,
+    #[serde(default)]
+    pub params: Option<ParamsJson>,
+    // query-only fields, when a frame is the probe
+    #[serde(default)]
+    pub k: Option<u32>,
+    #[serde(default)]
+    pub estimate_yaw: Option<bool>,
+    #[serde(default)]
+    pub measure: Option<String>,
+    #[serde(default)]
+    pub filter: Option<FilterJson>,
+}
+
+/// Multipart frame upload (documentation of the parts).
+#[derive(ToSchema)]
+#[allow(dead_code)]
+pub struct FrameUpload {
+    /// Left image, PNG or JPEG.
+    #[schema(value_type = String, format = Binary)]
+    left: Vec<u8>,
+    /// Right image of the rectified pair (the service runs stereo matching), or
+    #[schema(value_type = Option<String>, format = Binary)]
+    right: Option<Vec<u8>>,
+    /// disparity: 16-bit PNG holding d·256, or raw little-endian float32, or
+    #[schema(value_type = Option<String>, format = Binary)]
+    disparity: Option<Vec<u8>>,
+    /// depth: 16-bit PNG millimetres, or raw little-endian float32 metres.
+    #[schema(value_type = Option<String>, format = Binary)]
+    depth: Option<Vec<u8>>,
+    /// JSON [`FrameMeta`].
+    meta: FrameMeta,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct IngestResponse {
+    pub landmark_id: String,
+    pub aspect_id: String,
+    pub created: bool,
+    pub view_yaw_deg: f64,
+    /// "given" | "pose" | "estimated"
+    pub yaw_source: String,
+    pub similarity: Option<f64>,
+    pub points: u64,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CreateLandmarkBody {
+    #[serde(default)]
+    pub label: Option<String>,
+    pub spatiogram: pb::Spatiogram,
+    pub robot_id: String,
+    pub sensor_id: String,
+    #[serde(default)]
+    pub pose: Option<PoseJson>,
+    #[serde(default)]
+    pub captured_at: Option<String>,
+    #[serde(default)]
+    pub view_yaw_deg: Option<f64>,
+    #[serde(default)]
+    pub observation_id: Option<String>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct CreateLandmarkResponse {
+    pub landmark_id: String,
+    pub aspect_id: String,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct AddAspectBody {
+    pub spatiogram: pb::Spatiogram,
+    pub robot_id: String,
+    pub sensor_id: String,
+    #[serde(default)]
+    pub pose: Option<PoseJson>,
+    #[serde(default)]
+    pub captured_at: Option<String>,
+    #[serde(default)]
+    pub view_yaw_deg: Option<f64>,
+    #[serde(default)]
+    pub observation_id: Option<String>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct AddAspectResponse {
+    pub landmark_id: String,
+    pub aspect_id: String,
+    pub view_yaw_deg: f64,
+    pub yaw_source: String,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct QueryBody {
+    pub spatiogram: pb::Spatiogram,
+    #[serde(default)]
+    pub k: Option<u32>,
+    #[serde(default)]
+    pub estimate_yaw: Option<bool>,
+    /// "normalized" | "raw"
+    #[serde(default)]
+    pub measure: Option<String>,
+    #[serde(default)]
+    pub filter: Option<FilterJson>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema, PartialEq)]
+pub struct MatchJson {
+    pub landmark_id: String,
+    pub label: String,
+    pub similarity: f64,
+    pub yaw_deg: Option<f64>,
+    pub yaw_confidence: Option<f64>,
+    pub runner_up_yaw_deg: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct QueryResponse {
+    pub matches: Vec<MatchJson>,
+    pub measure: String,
+}
+
+/// A spatiogram given inline, or a stored landmark's entry.
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
+#[serde(untagged)]
+pub enum SpatiogramRefJson {
+    Landmark { landmark_id: String },
+    Inline(pb::Spatiogram),
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CompareBody {
+    pub a: SpatiogramRefJson,
+    pub b: SpatiogramRefJson,
+    #[serde(default)]
+    pub estimate_yaw: Option<bool>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct CurvePointJson {
+    pub yaw_deg: f64,
+    pub similarity: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct CompareResponse {
+    pub similarity: f64,
+    pub normalized_similarity: f64,
+    pub yaw_deg: f64,
+    pub curve: Vec<CurvePointJson>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct LandmarkSummaryJson {
+    pub landmark_id: String,
+    pub label: String,
+    pub aspects: u32,
+    pub updated_at: String,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct LandmarkListResponse {
+    pub landmarks: Vec<LandmarkSummaryJson>,
+    pub next_cursor: Option<String>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct LandmarkJson {
+    pub landmark_id: String,
+    pub label: String,
+    pub aspects: u32,
+    pub updated_at: String,
+    pub created_at: String,
+    pub version: i64,
+    pub position: Option<[f64; 3]>,
+    pub spatiogram: pb::Spatiogram,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct AspectJson {
+    pub aspect_id: String,
+    pub robot_id: String,
+    pub sensor_id: String,
+    pub pose: Option<PoseJson>,
+    pub view_yaw_deg: f64,
+    pub yaw_source: String,
+    pub captured_at: String,
+    pub points: u64,
+    pub observation_id: Option<String>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct AspectListResponse {
+    pub aspects: Vec<AspectJson>,
+    pub next_cursor: Option<String>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct EventJson {
+    pub sequence: i64,
+    /// "created" | "fused" | "deleted" | "rebuilt"
+    pub kind: String,
+    pub landmark_id: String,
+    pub aspect_id: Option<String>,
+    pub version: i64,
+    pub at: String,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct StatusJson {
+    pub status: String,
+}

@@ -1,0 +1,232 @@
+//! Request decoding with errors in the registry's terms (field names, the SPEC
+//! error shape) instead of axum's plain-text rejections.
+
+use axum::body::Bytes;
+use axum::extract::{FromRequest, Multipart, Request};
+use axum::http::{header, StatusCode};
+use serde::de::DeserializeOwned;
+
+use super::dto::{FilterJson, FrameMeta, PoseJson};
+use super::AppState;
+use crate::api::error::ApiError;
+use crate::registry::{
+    DepthSource, Frame, ParamOverrides, ProvenanceInput, QueryFilter, Region, RegistryError,
+};
+use crate::vision::{Camera, Window};
+
+fn too_large(field: &str, message: impl Into<String>) -> RegistryError {
+    RegistryError::TooLarge {
+        field: field.into(),
+        message: message.into(),
+    }
+}
+
+/// Parse JSON, naming the offending field by its path (e.g. `spatiogram.channels[0].bins`).
+pub fn parse_json<T: DeserializeOwned>(prefix: &str, bytes: &[u8]) -> Result<T, RegistryError> {
+    let mut de = serde_json::Deserializer::from_slice(bytes);
+    serde_path_to_error::deserialize(&mut de).map_err(|e| {
+        let path = e.path().to_string();
+        let field = match (prefix.is_empty(), path.as_str()) {
+            (true, ".") => "body".to_string(),
+            (true, p) => p.to_string(),
+            (false, ".") => prefix.to_string(),
+            (false, p) => format!("{prefix}.{p}"),
+        };
+        RegistryError::invalid(field, format!("invalid JSON: {}", e.inner()))
+    })
+}
+
+/// `Json<T>` with registry-shaped errors.
+pub struct ApiJson<T>(pub T);
+
+impl<T: DeserializeOwned> FromRequest<AppState> for ApiJson<T> {
+    type Rejection = ApiError;
+
+    async fn from_request(req: Request, state: &AppState) -> Result<Self, Self::Rejection> {
+        let bytes = Bytes::from_request(req, state).await.map_err(|e| {
+            if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+                ApiError(too_large(
+                    "body",
+                    "request body is larger than the configured limit",
+                ))
+            } else {
+                ApiError(RegistryError::invalid("body", e.body_text()))
+            }
+        })?;
+        Ok(Self(parse_json("", &bytes)?))
+    }
+}
+
+pub fn is_multipart(req: &Request) -> bool {
+    req.headers()
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.starts_with("multipart/form-data"))
+}
+
+/// The parts of a frame upload: `left`, one of `right` | `disparity` | `depth`, `meta`.
+pub async fn frame_upload(
+    req: Request,
+    state: &AppState,
+) -> Result<(Frame, FrameMeta), RegistryError> {
+    if !is_multipart(&req) {
+        return Err(RegistryError::invalid(
+            "body",
+            "expected multipart/form-data with parts left, right|disparity|depth and meta",
+        ));
+    }
+    let mut multipart = Multipart::from_request(req, state)
+        .await
+        .map_err(|e| RegistryError::invalid("body", e.body_text()))?;
+    let mut left = None;
+    let mut depth = None;
+    let mut meta = None;
+    loop {
+        let field = match multipart.next_field().await {
+            Ok(Some(f)) => f,
+            Ok(None) => break,
+            Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => {
+                return Err(too_large(
+                    "body",
+                    "request body is larger than the configured limit",
+                ))
+            }
+            Err(e) => return Err(RegistryError::invalid("body", e.body_text())),
+        };
+        let name = field.name().unwrap_or_default().to_string();
+        let bytes = field.bytes().await.map_err(|e| {
+            if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+                too_large(&name, "request body is larger than the configured limit")
+            } else {
+                RegistryError::invalid(name.clone(), e.body_text())
+            }
+        })?;
+        let bytes = bytes.to_vec();
+        match name.as_str() {
+            "left" => left = Some(bytes),
+            "right" | "disparity" | "depth" => {
+                if depth.is_some() {
+                    return Err(RegistryError::invalid(
+                        name,
+                        "send exactly one of right, disparity or depth",
+                    ));
+                }
+                depth = Some(match name.as_str() {
+                    "right" => DepthSource::Right(bytes),
+                    "disparity" => DepthSource::Disparity(bytes),
+                    _ => DepthSource::Depth(bytes),
+                });
+            }
+            "meta" => meta = Some(parse_json::<FrameMeta>("meta", &bytes)?),
+            other => {
+                return Err(RegistryError::invalid(
+                    other,
+                    "unknown part (expected left, right, disparity, depth, meta)",
+                ))
+            }
+        }
+    }
+    let left =
+        left.ok_or_else(|| RegistryError::invalid("left", "the left image part is required"))?;
+    let depth = depth.ok_or_else(|| {
+        RegistryError::invalid(
+            "depth",
+            "one of the parts right, disparity or depth is required",
+        )
+    })?;
+    let meta =
+        meta.ok_or_else(|| RegistryError::invalid("meta", "the meta part (JSON) is required"))?;
+    let c = &meta.camera;
+    let params = meta.params.clone().unwrap_or_default();
+    let frame = Frame {
+        left,
+        depth,
+        camera: Camera {
+            fx: c.fx,
+            fy: c.fy,
+            cx: c.cx,
+            cy: c.cy,
+            baseline_m: c.baseline_m,
+            doffs: c.doffs,
+            width: c.width,
+            height: c.height,
+        },
+        window: Window {
+            x: meta.window.x,
+            y: meta.window.y,
+            w: meta.window.w,
+            h: meta.window.h,
+        },
+        pitch_deg: meta.pitch_deg,
+        roll_deg: meta.roll_deg,
+        params: ParamOverrides {
+            bins: params.bins,
+            m: params.m,
+            z_th: params.z_th,
+            patch: params.patch,
+            statistic: params.statistic,
+        },
+    };
+    Ok((frame, meta))
+}
+
+pub fn provenance(
+    robot_id: &str,
+    sensor_id: &str,
+    pose: Option<&PoseJson>,
+    captured_at: &Option<String>,
+) -> ProvenanceInput {
+    ProvenanceInput {
+        robot_id: robot_id.to_string(),
+        sensor_id: sensor_id.to_string(),
+        pose: pose.map(super::pose_of),
+        captured_at: captured_at.clone(),
+    }
+}
+
+pub fn filter(f: Option<FilterJson>) -> Result<QueryFilter, RegistryError> {
+    let Some(f) = f else {
+        return Ok(QueryFilter::default());
+    };
+    Ok(QueryFilter {
+        robot_id: f.robot_id,
+        sensor_id: f.sensor_id,
+        label: f.label,
+        since: f.since,
+        until: f.until,
+        region: f.region.map(|[min_x, min_y, max_x, max_y]| Region {
+            min_x,
+            min_y,
+            max_x,
+            max_y,
+        }),
+    })
+}
+
+/// `limit` and `cursor` from a query string.
+pub fn page_params(query: Option<&str>) -> Result<(Option<u32>, Option<String>), RegistryError> {
+    let mut limit = None;
+    let mut cursor = None;
+    for pair in query
+        .unwrap_or_default()
+        .split('&')
+        .filter(|p| !p.is_empty())
+    {
+        let (key, value) = pair.split_once('=').unwrap_or((pair, ""));
+        match key {
+            "limit" => {
+                limit = Some(value.parse::<u32>().map_err(|_| {
+                    RegistryError::invalid("limit", format!("{value:?} is not a whole number"))
+                })?)
+            }
+            "cursor" => cursor = Some(value.to_string()),
+            other => {
+                return Err(RegistryError::invalid(
+                    other,
+                    "unknown query parameter (expected limit, cursor)",
+                ))
+            }
+        }
+    }
+    Ok((limit, cursor))
+}

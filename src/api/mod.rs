@@ -1,0 +1,9 @@
+//! The transports: gRPC (tonic) and REST (axum), thin adapters over the registry,
+//! and the one error mapping both use.
+
+pub mod convert;
+pub mod error;
+pub mod grpc;
+pub mod http;
+pub mod metrics;
+pub mod server;
