@@ -29,7 +29,7 @@ pub use fusion::{fuse, Aspect, FusionParams, FusionStrategy};
 pub use kernel::{kernel_path, KernelPath};
 pub use model::{Bin, Channel, Component, CovarianceFloor, Gaussian, Mixture, Spatiogram};
 pub use orientation::{estimate_yaw, Peak, YawEstimate, YawSearch, YawSearchParams};
-pub use scheme::{rgy_of_rgb, ChannelSpec, Scheme};
+pub use scheme::{rgy_of_rgb, ChannelSpec, Luma, Scheme, RELATIVE_LUMA_MAX};
 pub use search::{top_k, top_k_exhaustive, Match, SearchStats, TopKParams};
 pub use similarity::{
     rho_channels, similarity, upper_bound, Combine, Measure, Prepared, SimilarityParams,

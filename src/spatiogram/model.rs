@@ -402,6 +402,50 @@ impl Spatiogram {
         }
     }
 
+    /// The same spatiogram with every mean moved by `offset` (metres): the view
+    /// frame's origin moved by `−offset`. Covariances are unchanged. A non-finite
+    /// offset is an error.
+    pub fn translated(&self, offset: [f64; 3]) -> Result<Self> {
+        if !offset.iter().all(|v| v.is_finite()) {
+            return Err(SpatiogramError::invalid("offset", "must be finite"));
+        }
+        let channels = self
+            .channels
+            .iter()
+            .map(|c| Channel {
+                bins: c
+                    .bins
+                    .iter()
+                    .map(|b| Bin {
+                        index: b.index,
+                        n: b.n,
+                        mixture: Mixture {
+                            components: b
+                                .mixture
+                                .components
+                                .iter()
+                                .map(|k| Component {
+                                    weight: k.weight,
+                                    gaussian: Gaussian {
+                                        mean: std::array::from_fn(|i| {
+                                            k.gaussian.mean[i] + offset[i]
+                                        }),
+                                        cov: k.gaussian.cov,
+                                    },
+                                })
+                                .collect(),
+                        },
+                    })
+                    .collect(),
+            })
+            .collect();
+        Ok(Self {
+            scheme: self.scheme.clone(),
+            points: self.points,
+            channels,
+        })
+    }
+
     /// Most components any bin has (1 for a single-Gaussian spatiogram).
     pub fn max_components_per_bin(&self) -> usize {
         self.channels
@@ -568,5 +612,25 @@ mod tests {
             Some("components[0].weight")
         );
         assert!(Mixture::new(vec![]).is_err());
+    }
+
+    #[test]
+    fn translation_moves_means_only() {
+        let g = Gaussian::new([0.1, 0.2, 0.3], [0.04, 0.01, 0.0, 0.09, 0.0, 0.01]).unwrap();
+        let ch = Channel::new(vec![Bin::new(2, 1.0, Mixture::single(g)).unwrap()]).unwrap();
+        let s =
+            Spatiogram::new(Scheme::rgy(8).unwrap(), 5, vec![ch.clone(), ch.clone(), ch]).unwrap();
+        let t = s.translated([1.0, -0.5, 0.25]).unwrap();
+        let moved = t.channels()[1].bins()[0].mixture().components()[0].gaussian;
+        assert_eq!(moved.mean_array(), [1.1, -0.3, 0.55]);
+        assert_eq!(moved.cov_upper(), g.cov_upper());
+        assert_eq!(
+            t.translated([-1.0, 0.5, -0.25]).unwrap().channels()[0].bins()[0].n(),
+            1.0
+        );
+        assert_eq!(
+            s.translated([f64::NAN, 0.0, 0.0]).unwrap_err().field(),
+            Some("offset")
+        );
     }
 }

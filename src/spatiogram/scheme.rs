@@ -32,11 +32,27 @@ impl ChannelSpec {
     }
 }
 
+/// What the third channel of an rgY-family scheme measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Luma {
+    /// Y = 0.299R + 0.587G + 0.114B over [0, 256) (`rgY<bins>`, the paper's).
+    #[default]
+    Absolute,
+    /// Y divided by the median Y of the landmark's points, over [0, `RELATIVE_LUMA_MAX`]
+    /// (`rgYn<bins>`): invariant to sensor gain and overall light level. The pipeline
+    /// computes the values; a scheme only says which kind a spatiogram holds.
+    Relative,
+}
+
+/// Upper end of the relative-luma channel: brighter points fall into its last bin.
+pub const RELATIVE_LUMA_MAX: f64 = 2.5;
+
 /// A binning scheme. Cheap to clone (shared).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scheme {
     name: Arc<str>,
     channels: Arc<[ChannelSpec]>,
+    luma: Luma,
 }
 
 impl Default for Scheme {
@@ -49,12 +65,40 @@ impl Default for Scheme {
 impl Scheme {
     /// The rgY family: chromaticities r, g over [0, 1] and luma Y over [0, 256).
     pub fn rgy(bins: u16) -> Result<Self> {
+        Self::rgy_family(bins, Luma::Absolute)
+    }
+
+    /// The relative-luma variant `rgYn<bins>`: r, g as in rgY, and Y / median Y of
+    /// the landmark's points over [0, [`RELATIVE_LUMA_MAX`]] in the channel `Yn`.
+    pub fn rgyn(bins: u16) -> Result<Self> {
+        Self::rgy_family(bins, Luma::Relative)
+    }
+
+    fn rgy_family(bins: u16, luma: Luma) -> Result<Self> {
+        let family = match luma {
+            Luma::Absolute => "rgY",
+            Luma::Relative => "rgYn",
+        };
         if bins == 0 || bins > MAX_BINS_PER_CHANNEL {
             return Err(SpatiogramError::invalid(
                 "scheme",
-                format!("rgY needs 1..={MAX_BINS_PER_CHANNEL} bins per channel, got {bins}"),
+                format!("{family} needs 1..={MAX_BINS_PER_CHANNEL} bins per channel, got {bins}"),
             ));
         }
+        let third = match luma {
+            Luma::Absolute => ChannelSpec {
+                name: "Y",
+                bins,
+                lo: 0.0,
+                hi: 256.0,
+            },
+            Luma::Relative => ChannelSpec {
+                name: "Yn",
+                bins,
+                lo: 0.0,
+                hi: RELATIVE_LUMA_MAX,
+            },
+        };
         let unit = |name| ChannelSpec {
             name,
             bins,
@@ -62,35 +106,39 @@ impl Scheme {
             hi: 1.0,
         };
         Ok(Self {
-            name: format!("rgY{bins}").into(),
-            channels: vec![
-                unit("r"),
-                unit("g"),
-                ChannelSpec {
-                    name: "Y",
-                    bins,
-                    lo: 0.0,
-                    hi: 256.0,
-                },
-            ]
-            .into(),
+            name: format!("{family}{bins}").into(),
+            channels: vec![unit("r"), unit("g"), third].into(),
+            luma,
         })
     }
 
-    /// Parse a scheme name such as `rgY32`.
+    /// Parse a scheme name such as `rgY32` or `rgYn32`.
     pub fn parse(name: &str) -> Result<Self> {
         let unknown = || {
             SpatiogramError::invalid(
                 "scheme",
-                format!("unknown binning scheme {name:?} (expected rgY<bins>, e.g. rgY32)"),
+                format!(
+                    "unknown binning scheme {name:?} (expected rgY<bins> or rgYn<bins>, e.g. rgY32)"
+                ),
             )
         };
-        let bins = name.strip_prefix("rgY").ok_or_else(unknown)?;
+        let (luma, bins) = match name.strip_prefix("rgYn") {
+            Some(bins) => (Luma::Relative, bins),
+            None => (
+                Luma::Absolute,
+                name.strip_prefix("rgY").ok_or_else(unknown)?,
+            ),
+        };
         if bins.is_empty() || !bins.bytes().all(|b| b.is_ascii_digit()) {
             return Err(unknown());
         }
         let bins: u16 = bins.parse().map_err(|_| unknown())?;
-        Self::rgy(bins)
+        Self::rgy_family(bins, luma)
+    }
+
+    /// Which luma the third channel holds.
+    pub fn luma(&self) -> Luma {
+        self.luma
     }
 
     pub fn name(&self) -> &str {
@@ -135,7 +183,16 @@ mod tests {
     fn parses_rgy_names_and_rejects_others() {
         assert_eq!(Scheme::parse("rgY32").unwrap(), Scheme::default());
         assert_eq!(Scheme::parse("rgY16").unwrap().channels()[2].bins, 16);
-        for bad in ["", "rgY", "rgY0", "rgY300", "RGB32", "rgY-3", "rgY 32"] {
+        let relative = Scheme::parse("rgYn32").unwrap();
+        assert_eq!(relative, Scheme::rgyn(32).unwrap());
+        assert_eq!(relative.name(), "rgYn32");
+        assert_eq!(relative.luma(), Luma::Relative);
+        assert_eq!(relative.channels()[2].name, "Yn");
+        assert_eq!(Scheme::default().luma(), Luma::Absolute);
+        assert!(Scheme::default().ensure_same(&relative).is_err());
+        for bad in [
+            "", "rgY", "rgY0", "rgY300", "RGB32", "rgY-3", "rgY 32", "rgYn", "rgYn0", "rgYnn32",
+        ] {
             let err = Scheme::parse(bad).unwrap_err();
             assert_eq!(err.field(), Some("scheme"), "{bad}");
         }

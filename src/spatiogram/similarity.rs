@@ -183,6 +183,24 @@ impl Prepared {
         self.similarity_lanes(other, &YawBatch::new(&[yaw]), params)[0]
     }
 
+    /// Similarity of `R_y(yaw)·self` against `other` for each of `yaws` (radians),
+    /// evaluated by the vectorised kernel eight yaws at a time; each value equals
+    /// [`Prepared::similarity_at`] at that yaw. For searches beyond [`super::YawSearch`]
+    /// (e.g. over the origin as well as the yaw).
+    pub fn similarities_at(
+        &self,
+        other: &Prepared,
+        yaws: &[f64],
+        params: SimilarityParams,
+    ) -> Vec<f64> {
+        let mut out = Vec::with_capacity(yaws.len());
+        for chunk in yaws.chunks(LANES) {
+            let values = self.similarity_lanes(other, &YawBatch::new(chunk), params);
+            out.extend_from_slice(&values[..chunk.len()]);
+        }
+        out
+    }
+
     /// Turn a combined ρ into the requested measure.
     pub(crate) fn finish(&self, other: &Prepared, rho: f64, params: SimilarityParams) -> f64 {
         match params.measure {

@@ -150,3 +150,33 @@ fn k_zero_and_other_schemes_are_handled() {
     assert_eq!(err.field(), Some("yaw.coarse_step_deg"));
     let _ = SimilarityParams::default();
 }
+
+#[test]
+fn batched_similarities_equal_single_yaw_evaluations_bit_for_bit() {
+    let a = Prepared::new(&random_spatiogram(11, &Shape::default()));
+    let b = Prepared::new(&random_spatiogram(12, &Shape::default()));
+    let params = SimilarityParams::default();
+    // 19 yaws: two full batches of eight and a partial one.
+    let yaws: Vec<f64> = (0..19).map(|i| 0.37 * f64::from(i) - 2.0).collect();
+    let batched = a.similarities_at(&b, &yaws, params);
+    assert_eq!(batched.len(), yaws.len());
+    for (yaw, value) in yaws.iter().zip(&batched) {
+        assert_eq!(value.to_bits(), a.similarity_at(&b, *yaw, params).to_bits());
+    }
+    assert!(a.similarities_at(&b, &[], params).is_empty());
+
+    // Translating both spatiograms alike changes nothing; translating one does.
+    let (sa, sb) = (
+        random_spatiogram(11, &Shape::default()),
+        random_spatiogram(12, &Shape::default()),
+    );
+    let t = [0.3, -0.2, 0.1];
+    let (ta, tb) = (
+        Prepared::new(&sa.translated(t).unwrap()),
+        Prepared::new(&sb.translated(t).unwrap()),
+    );
+    let same = ta.similarity(&tb, params);
+    assert!((same - a.similarity(&b, params)).abs() < 1e-12);
+    let self_sim = a.similarity(&a, params);
+    assert!(ta.similarity(&a, params) < self_sim);
+}
