@@ -14,6 +14,6 @@ pub use decode::{decode_map, decode_rgb, DecodeLimits, MapKind};
 pub use error::{Result, VisionError};
 pub use image::{RgbImage, Window};
 pub use pipeline::{
-    landmark_points, landmark_spatiogram, CentreStatistic, DepthInput, FrameInput, GroundFilter,
-    LandmarkPoints, PipelineParams, PointReport,
+    landmark_points, landmark_spatiogram, CentreDepth, CentreStatistic, DepthInput, FrameInput,
+    GroundFilter, LandmarkPoints, OriginMode, PipelineParams, PointReport,
 };

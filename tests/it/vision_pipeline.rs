@@ -1,12 +1,12 @@
 //! The landmark pipeline on rendered frames with ground-truth depth.
 
-use landmark_registry::spatiogram::{rho_channels, Spatiogram};
+use landmark_registry::spatiogram::{rho_channels, Scheme, Spatiogram, RELATIVE_LUMA_MAX};
 use landmark_registry::synth::{
     landmark, render_stereo, CameraPreset, RenderOptions, Scene, Sensor, Site, StereoFrame, Vec3,
 };
 use landmark_registry::vision::{
-    landmark_points, landmark_spatiogram, Camera, DepthInput, FrameInput, GroundFilter,
-    LandmarkPoints, PipelineParams,
+    landmark_points, landmark_spatiogram, Camera, CentreDepth, DepthInput, FrameInput,
+    GroundFilter, LandmarkPoints, OriginMode, PipelineParams,
 };
 
 /// Robot A at half resolution (fast in debug builds), noiseless unless asked.
@@ -183,5 +183,167 @@ fn another_view_of_the_same_landmark_matches_and_others_do_not() {
         eprintln!("{name}: same {:.3}, best other {best_other:.3}", scores[i]);
         assert!(scores[i] > 0.6, "{name}: {scores:?}");
         assert!(scores[i] > 2.0 * best_other, "{name}: {scores:?}");
+    }
+}
+
+fn ground(preset: &CameraPreset) -> Option<GroundFilter> {
+    Some(GroundFilter {
+        camera_height_m: preset.height,
+        clearance_m: 0.03,
+    })
+}
+
+/// `bench` seen end-on: the window centre falls between the green block and the
+/// ball, on the background 10 m away, so the paper's centre patch anchors the slab
+/// there. The window's 5 % depth quantile anchors it on the landmark's front.
+#[test]
+fn window_quantile_finds_the_front_when_the_window_centre_misses() {
+    let (frame, preset) = render("bench", 0.0, Sensor::default());
+    let window = frame.window.unwrap();
+    let (uc, vc) = window.centre();
+    assert!(
+        !frame.landmark_mask[frame.index(uc.round() as u32, vc.round() as u32)],
+        "the window centre misses the bench"
+    );
+    let paper = points(&frame, &PipelineParams::default());
+    assert!(paper.centre_depth_m > 5.0, "{}", paper.centre_depth_m);
+    assert!(on_landmark(&frame, &paper) < 0.05);
+
+    let params = PipelineParams {
+        centre: CentreDepth::WindowQuantile { q: 0.05 },
+        ground: ground(&preset),
+        ..PipelineParams::default()
+    };
+    let robust = points(&frame, &params);
+    let mut front: Vec<f32> = (0..frame.depth.len())
+        .filter(|&i| frame.landmark_mask[i])
+        .map(|i| frame.depth[i])
+        .collect();
+    front.sort_by(f32::total_cmp);
+    let nearest = f64::from(front[0]);
+    // The 5 % quantile lands on the plank's front face, a little behind the ball.
+    assert!(
+        (robust.centre_depth_m - nearest).abs() < 0.25,
+        "slab anchored at {} m, the bench's nearest point is at {nearest} m",
+        robust.centre_depth_m
+    );
+    assert!(on_landmark(&frame, &robust) > 0.995);
+    assert!(robust.report.kept > 1000);
+}
+
+/// Horizontal distance of the origin from the landmark's vertical axis.
+fn axis_offset(frame: &StereoFrame, pts: &LandmarkPoints) -> f64 {
+    let [x, y, z] = pts.origin_camera;
+    let o = frame.camera_pose.transform_point(Vec3::new(x, y, z));
+    o.x.hypot(o.z)
+}
+
+#[test]
+fn axis_and_known_origins_sit_on_the_vertical_axis() {
+    let (mut front_total, mut axis_total, mut n) = (0.0, 0.0, 0.0);
+    for name in ["beacon_tower", "snowman", "cairn", "totem_red_white"] {
+        for azimuth in [0.0, 60.0, 135.0] {
+            let (frame, preset) = render(name, azimuth, Sensor::default());
+            let with = |origin| PipelineParams {
+                origin,
+                ground: ground(&preset),
+                ..PipelineParams::default()
+            };
+            let front = points(&frame, &with(OriginMode::FrontSurface));
+            let axis = points(&frame, &with(OriginMode::Axis { depth_ratio: 1.0 }));
+            let known_axis = frame.camera_pose.inverse().transform_point(Vec3::ZERO);
+            let known = points(
+                &frame,
+                &with(OriginMode::Known {
+                    axis_camera: known_axis.to_array(),
+                }),
+            );
+            let (f, a, k) = (
+                axis_offset(&frame, &front),
+                axis_offset(&frame, &axis),
+                axis_offset(&frame, &known),
+            );
+            eprintln!("{name} at {azimuth}°: origin off the axis: front {f:.3} m, estimated axis {a:.3} m, known {k:.1e} m");
+            front_total += f;
+            axis_total += a;
+            n += 1.0;
+            assert!(k < 1e-9, "{k}");
+            // Only the horizontal position moves: same height, same points.
+            assert_eq!(known.pixels, front.pixels);
+            let shift = |p: &LandmarkPoints, i: usize| {
+                [0, 1, 2].map(|c| known.positions[i][c] - p.positions[i][c])
+            };
+            let (d0, d1) = (shift(&front, 0), shift(&front, front.positions.len() - 1));
+            assert!(d0.iter().zip(d1).all(|(a, b)| (a - b).abs() < 1e-9));
+            assert!(d0[1].abs() < 1e-9, "the height of O does not change");
+        }
+    }
+    let (front_mean, axis_mean) = (front_total / n, axis_total / n);
+    eprintln!("mean offset from the axis: front surface {front_mean:.3} m, estimated axis {axis_mean:.3} m");
+    assert!(front_mean > 0.15, "{front_mean}");
+    assert!(axis_mean < 0.6 * front_mean, "{axis_mean} vs {front_mean}");
+}
+
+#[test]
+fn relative_luma_is_invariant_to_a_global_gain() {
+    let sensor = |gain| Sensor {
+        gain,
+        ..Sensor::default()
+    };
+    let mut params = PipelineParams::default();
+    params.build.scheme = Scheme::rgyn(32).unwrap();
+    let a = spatiogram(&render("kiosk", 0.0, sensor(0.9)).0, &params);
+    let b = spatiogram(&render("kiosk", 0.0, sensor(0.6)).0, &params);
+    assert_eq!(a.scheme().name(), "rgYn32");
+    let (ab, aa, bb) = (
+        rho_channels(&a, &b).unwrap(),
+        rho_channels(&a, &a).unwrap(),
+        rho_channels(&b, &b).unwrap(),
+    );
+    let luma = ab[2] / (aa[2] * bb[2]).sqrt();
+    eprintln!("gain 0.9 vs 0.6: ρ_Yn {luma:.4}");
+    // (the absolute-luma test above measures ρ_Y < 0.5 for the same pair)
+    assert!(luma > 0.9, "{luma}");
+    // The relative luma lies in [0, RELATIVE_LUMA_MAX] with the median at 1.
+    let pts = points(&render("kiosk", 0.0, sensor(0.9)).0, &params);
+    let mut y: Vec<f64> = pts.values.iter().skip(2).step_by(3).copied().collect();
+    assert!(y.iter().all(|v| (0.0..=RELATIVE_LUMA_MAX).contains(v)));
+    y.sort_by(f64::total_cmp);
+    assert!((y[y.len() / 2] - 1.0).abs() < 1e-12);
+}
+
+#[test]
+fn new_parameters_default_to_the_paper_and_are_validated_by_name() {
+    let d = PipelineParams::default();
+    assert_eq!(d.centre, CentreDepth::Patch);
+    assert_eq!(d.origin, OriginMode::FrontSurface);
+    assert_eq!(d.build.scheme.name(), "rgY32");
+    let bad = [
+        (
+            PipelineParams {
+                centre: CentreDepth::WindowQuantile { q: 0.7 },
+                ..PipelineParams::default()
+            },
+            "params.centre_quantile",
+        ),
+        (
+            PipelineParams {
+                origin: OriginMode::Axis { depth_ratio: -1.0 },
+                ..PipelineParams::default()
+            },
+            "params.origin_depth_ratio",
+        ),
+        (
+            PipelineParams {
+                origin: OriginMode::Known {
+                    axis_camera: [0.0, f64::INFINITY, 3.0],
+                },
+                ..PipelineParams::default()
+            },
+            "params.origin_axis",
+        ),
+    ];
+    for (params, field) in bad {
+        assert_eq!(params.validate().unwrap_err().field(), Some(field));
     }
 }
