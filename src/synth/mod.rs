@@ -9,6 +9,8 @@
 //! - `camera`: `StereoRig` intrinsics and `ViewPose` placement around the landmark.
 //! - `render`: the ray caster (`render_stereo`), sensor model and output types.
 //! - `catalog`, `sites`, `fleet`: named landmarks, site presets, robot camera presets.
+//! - [`recognition`]: the recognition benchmark (enrol, fuse, query, report) on
+//!   rendered multi-view data, with a colour-histogram baseline.
 //! - [`cloud`]: coloured primitive objects sampled directly as view-frame point
 //!   clouds (no camera model), for exercising the spatiogram core quickly.
 //!
@@ -24,6 +26,7 @@ mod fleet;
 mod geometry;
 mod material;
 mod math;
+pub mod recognition;
 mod render;
 mod rng;
 mod scene;

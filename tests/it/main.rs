@@ -1,5 +1,6 @@
 //! Integration tests: one binary for the whole crate (builds once).
 
+mod recognition_benchmark;
 mod spatiogram_claims;
 mod spatiogram_golden;
 mod spatiogram_props;
