@@ -58,6 +58,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if dump_outcomes {
             dump(&report);
         }
+        if recipe.name == "improved" || recipe.name == "0 paper" {
+            println!(
+                "per landmark ({}):\n{}",
+                recipe.name,
+                report.per_landmark(&report.spatiogram)
+            );
+        }
         rows.push(report.markdown_row());
     }
     println!("| recipe | top-1 | yaw error median / p90 (correct top-1) | histogram top-1 |");

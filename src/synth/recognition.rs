@@ -10,9 +10,13 @@
 //! counts as correct when either of its entries is the top match.
 //!
 //! Each query runs as a top-k search with yaw ([`top_k`] over [`Prepared`]
-//! entries, k = all entries) and, for the colour-histogram-only baseline, as a
+//! entries, k = all entries) or, when the recipe has a [`TranslationSearch`], as a
+//! search of yaw and query origin against every entry (the SPEC §6 yaw search at
+//! the best origin offset); and, for the colour-histogram-only baseline, as a
 //! ranking by the Bhattacharyya coefficient of the bin fractions (ρ with every
-//! ψ = 1, mean over channels; it cannot give a yaw).
+//! ψ = 1, mean over channels; it cannot give a yaw). Yaw errors are circular, in
+//! degrees, against the query's true azimuth, over the queries whose top-1 match
+//! is correct (and, separately, against the best-ranked correct entry for all).
 //!
 //! Frames are rendered once ([`Dataset::render`]) and any number of pipeline
 //! recipes ([`Recipe`]) are evaluated on them ([`Dataset::evaluate`]). Depth comes
@@ -435,6 +439,14 @@ impl Recipe {
         if let Some(t) = &self.translation {
             t.validate()?;
         }
+        if let Some(c) = self.ground_clearance_m {
+            if !(c.is_finite() && c >= 0.0) {
+                return Err(config_error(
+                    "ground_clearance_m",
+                    "must be a finite number ≥ 0",
+                ));
+            }
+        }
         Ok(())
     }
 
@@ -786,6 +798,7 @@ impl Dataset {
         let (mut correct, mut failed) = (0, 0);
         let mut yaw_top1 = Vec::new();
         let mut yaw_all = Vec::new();
+        let mut yaw_per_landmark: Vec<Vec<f64>> = vec![Vec::new(); n];
         for o in outcomes {
             queries_per_landmark[o.landmark] += 1;
             let ranked = ranking(o);
@@ -804,6 +817,7 @@ impl Dataset {
                 correct += 1;
                 correct_per_landmark[o.landmark] += 1;
                 yaw_top1.extend(error(top));
+                yaw_per_landmark[o.landmark].extend(error(top));
             }
             if let Some(best_true) = ranked
                 .iter()
@@ -823,7 +837,14 @@ impl Dataset {
                 correct as f64 / outcomes.len() as f64
             },
             yaw_error_top1: ErrorStats::of(&yaw_top1),
+            yaw_within_10deg: (!yaw_top1.is_empty()).then(|| {
+                yaw_top1.iter().filter(|&&e| e <= 10.0).count() as f64 / yaw_top1.len() as f64
+            }),
             yaw_error_all: ErrorStats::of(&yaw_all),
+            yaw_median_per_landmark: yaw_per_landmark
+                .iter()
+                .map(|v| ErrorStats::of(v).map(|e| e.median))
+                .collect(),
             confusion,
             correct_per_landmark,
             queries_per_landmark,
@@ -833,7 +854,7 @@ impl Dataset {
 
 /// Every candidate ranked best first (ties by entry index). Without a translation
 /// search this is [`top_k`] with yaw over all candidates; with one, each candidate
-/// gets [`pose_search`].
+/// gets the pose search of [`PoseGrid::search`].
 fn rank_with_yaw(
     query: &Spatiogram,
     candidates: &[(usize, &Prepared)],
@@ -869,7 +890,7 @@ fn rank_with_yaw(
     Ok(ranked)
 }
 
-/// A query prepared for [`pose_search`]: translated copies for every grid offset.
+/// A query prepared for the pose search: translated copies for every grid offset.
 struct PoseGrid<'q> {
     query: &'q Spatiogram,
     translation: TranslationSearch,
@@ -1136,6 +1157,8 @@ pub struct MethodReport {
     pub top1_accuracy: f64,
     /// Yaw error (degrees, circular) over the queries whose top match is correct.
     pub yaw_error_top1: Option<ErrorStats>,
+    /// Share of the correct top-1 matches whose yaw error is at most 10°.
+    pub yaw_within_10deg: Option<f64>,
     /// Yaw error (degrees) against the best-ranked entry of the right landmark, over
     /// every query with a spatiogram, whatever its rank.
     pub yaw_error_all: Option<ErrorStats>,
@@ -1144,6 +1167,8 @@ pub struct MethodReport {
     pub confusion: Vec<Vec<usize>>,
     pub correct_per_landmark: Vec<usize>,
     pub queries_per_landmark: Vec<usize>,
+    /// Median yaw error (degrees) of each landmark's correct top-1 matches.
+    pub yaw_median_per_landmark: Vec<Option<f64>>,
 }
 
 /// The outcome of one recipe on a [`Dataset`].
@@ -1218,8 +1243,11 @@ fn write_method(
     match m.yaw_error_top1 {
         Some(e) => write!(
             f,
-            "; yaw error over correct top-1: median {:.2}°, p90 {:.2}°, max {:.1}°",
-            e.median, e.p90, e.max
+            "; yaw error over correct top-1: median {:.2}°, p90 {:.2}°, max {:.1}°, {:.0} % within 10°",
+            e.median,
+            e.p90,
+            e.max,
+            100.0 * m.yaw_within_10deg.unwrap_or(0.0)
         )?,
         None => write!(f, "; no yaw")?,
     }
@@ -1241,6 +1269,22 @@ fn write_method(
         writeln!(f, "    confusions: {}", list.join(", "))?;
     }
     Ok(())
+}
+
+impl RecognitionReport {
+    /// Per landmark: correct top-1 / queries and the median yaw error, one line each.
+    pub fn per_landmark(&self, method: &MethodReport) -> String {
+        let mut out = String::new();
+        for (i, name) in self.landmark_names.iter().enumerate() {
+            let yaw =
+                method.yaw_median_per_landmark[i].map_or("–".to_owned(), |m| format!("{m:.1}°"));
+            out += &format!(
+                "{name:>24}: {:>2}/{:<2} yaw median {yaw}\n",
+                method.correct_per_landmark[i], method.queries_per_landmark[i]
+            );
+        }
+        out
+    }
 }
 
 impl fmt::Display for RecognitionReport {

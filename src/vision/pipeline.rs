@@ -15,9 +15,11 @@
 //!   misses the landmark when the window centre falls between its parts.
 //! - [`OriginMode::Axis`]: put O on an estimate of the landmark's vertical axis
 //!   instead of its front surface, so views from different sides (and different
-//!   distances) share one origin and fusion rotates them about the same point.
-//! - A relative-luma scheme (`rgYn`, [`Scheme::rgyn`]): Y divided by the median Y of
-//!   the kept points, invariant to sensor gain and overall light level.
+//!   distances) share one origin and fusion rotates them about the same point;
+//!   [`OriginMode::Known`] when the client knows where the axis is (enrolment from
+//!   known stations, or the landmark's map position).
+//! - A relative-luma scheme (`rgYn`, [`crate::spatiogram::Scheme::rgyn`]): Y divided
+//!   by the median Y of the kept points, invariant to sensor gain and light level.
 
 use crate::spatiogram::{build_spatiogram, rgy_of_rgb, BuildParams, Luma, Spatiogram};
 

@@ -7,10 +7,13 @@
 
 use landmark_registry::spatiogram::BuildParams;
 use landmark_registry::synth::cloud::{CloudObject, ViewSampling};
+use std::sync::Arc;
+
 use landmark_registry::synth::recognition::{
-    histogram_similarity, BenchmarkConfig, Dataset, ErrorStats, MethodReport, Recipe,
+    histogram_similarity, BenchmarkConfig, Dataset, DepthSource, ErrorStats, MethodReport, Recipe,
     TranslationSearch,
 };
+use landmark_registry::synth::StereoFrame;
 
 fn yaw_median(m: &MethodReport) -> f64 {
     m.yaw_error_top1
@@ -135,6 +138,21 @@ fn bad_configurations_are_rejected_by_name() {
         .unwrap_err()
         .to_string()
         .starts_with("translation.step_m"));
+    let recipe = Recipe {
+        ground_clearance_m: Some(-0.1),
+        ..Recipe::improved()
+    };
+    assert!(recipe
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .starts_with("ground_clearance_m"));
+    let mut recipe = Recipe::improved();
+    recipe.pipeline.z_threshold_m = 0.0;
+    assert_eq!(
+        recipe.validate().unwrap_err().to_string(),
+        "params.z_threshold_m: must be a finite number > 0"
+    );
 }
 
 #[test]
@@ -159,4 +177,35 @@ fn histogram_similarity_and_error_stats_follow_their_definitions() {
     let e = ErrorStats::of(&(1..=20).map(f64::from).collect::<Vec<_>>()).unwrap();
     assert_eq!((e.median, e.p90), (10.5, 18.0));
     assert!(ErrorStats::of(&[]).is_none());
+}
+
+#[test]
+fn depth_source_is_a_parameter() {
+    let mut config = BenchmarkConfig::reduced(0.25, 90.0);
+    config.landmarks.truncate(3);
+    config.second_site = None;
+    let recipe = Recipe {
+        translation: None,
+        ..Recipe::improved()
+    };
+    let run = |depth: DepthSource| {
+        let data = Dataset::render(&BenchmarkConfig {
+            depth,
+            ..config.clone()
+        })
+        .unwrap();
+        data.evaluate(&recipe).unwrap()
+    };
+    let depth = run(DepthSource::TrueDepth);
+    let disparity = run(DepthSource::TrueDisparity);
+    // A matcher is any function of the rendered frame; this one returns the truth.
+    let matcher = run(DepthSource::Disparity(Arc::new(|frame: &StereoFrame| {
+        frame.disparity.clone()
+    })));
+    assert_eq!(disparity, matcher);
+    assert_eq!(depth.spatiogram.correct, disparity.spatiogram.correct);
+    assert_eq!(depth.spatiogram.queries, 12);
+    // Depth through disparity differs only by f32 rounding.
+    let (a, b) = (depth.query_frames, disparity.query_frames);
+    assert!((a.mean_points - b.mean_points).abs() <= 0.01 * a.mean_points);
 }
