@@ -9,6 +9,8 @@
 //! - `camera`: `StereoRig` intrinsics and `ViewPose` placement around the landmark.
 //! - `render`: the ray caster (`render_stereo`), sensor model and output types.
 //! - `catalog`, `sites`, `fleet`: named landmarks, site presets, robot camera presets.
+//! - [`recognition`]: the recognition benchmark (enrol, fuse, query, report) on
+//!   rendered multi-view data, with a colour-histogram baseline.
 //! - [`cloud`]: coloured primitive objects sampled directly as view-frame point
 //!   clouds (no camera model), for exercising the spatiogram core quickly.
 //! - [`population`]: many stored entries (fused, perturbed copies) for benchmarks.
@@ -26,6 +28,7 @@ mod geometry;
 mod material;
 mod math;
 pub mod population;
+pub mod recognition;
 mod render;
 mod rng;
 mod scene;

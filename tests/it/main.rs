@@ -1,6 +1,7 @@
 //! Integration tests: one binary for the whole crate (builds once).
 
 mod crash;
+mod recognition_benchmark;
 mod registry;
 mod registry_frames;
 mod spatiogram_claims;
