@@ -351,14 +351,17 @@ impl LandmarkRegistry for GrpcApi {
         &self,
         _req: Request<pb::WatchLandmarksRequest>,
     ) -> Result<Response<EventStream>, Status> {
-        let stream = BroadcastStream::new(self.registry.subscribe()).map(|item| match item {
-            Ok(event) => Ok(convert::event(&event)),
-            Err(tokio_stream::wrappers::errors::BroadcastStreamRecvError::Lagged(n)) => {
-                Err(Status::resource_exhausted(format!(
-                    "watcher fell {n} events behind; resubscribe and re-read the listing"
-                )))
-            }
-        });
+        let closing = self.registry.closing();
+        let stream = BroadcastStream::new(self.registry.subscribe())
+            .take_until(closing)
+            .map(|item| match item {
+                Ok(event) => Ok(convert::event(&event)),
+                Err(tokio_stream::wrappers::errors::BroadcastStreamRecvError::Lagged(n)) => {
+                    Err(Status::resource_exhausted(format!(
+                        "watcher fell {n} events behind; resubscribe and re-read the listing"
+                    )))
+                }
+            });
         Ok(Response::new(Box::pin(stream)))
     }
 }

@@ -136,6 +136,8 @@ impl Server {
     /// Stop accepting, let in-flight requests finish, checkpoint the database.
     pub async fn shutdown(self) -> Result<(), ServeError> {
         self.ready.store(false, Ordering::Relaxed);
+        // Feeds never finish on their own: end them so in-flight requests can drain.
+        self.registry.begin_shutdown();
         let _ = self.stop.send(true);
         let http = self
             .http_task

@@ -117,6 +117,8 @@ pub struct Registry {
     write_lock: Mutex<()>,
     landmark_locks: StdMutex<HashMap<String, Weak<Mutex<()>>>>,
     events: broadcast::Sender<LandmarkEvent>,
+    /// Set when shutdown begins, so long-lived feeds end and let it finish.
+    closing: tokio::sync::watch::Sender<bool>,
 }
 
 use index::Index;
@@ -399,6 +401,7 @@ impl Registry {
             write_lock: Mutex::new(()),
             landmark_locks: StdMutex::new(HashMap::new()),
             events,
+            closing: tokio::sync::watch::channel(false).0,
         })
     }
 
@@ -429,6 +432,19 @@ impl Registry {
     /// Live change feed from now on.
     pub fn subscribe(&self) -> broadcast::Receiver<LandmarkEvent> {
         self.events.subscribe()
+    }
+
+    /// End the change feeds (watchers see their stream close).
+    pub fn begin_shutdown(&self) {
+        self.closing.send_replace(true);
+    }
+
+    /// Resolves once shutdown has begun.
+    pub fn closing(&self) -> impl std::future::Future<Output = ()> + Send + 'static {
+        let mut rx = self.closing.subscribe();
+        async move {
+            let _ = rx.wait_for(|closing| *closing).await;
+        }
     }
 
     /// Fold the WAL into the database (shutdown) and close the pool.

@@ -1,5 +1,6 @@
 //! Integration tests: one binary for the whole crate (builds once).
 
+mod api;
 mod crash;
 mod recognition_benchmark;
 mod registry;

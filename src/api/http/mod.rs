@@ -457,30 +457,33 @@ async fn delete_landmark(
     responses((status = 200, description = "Server-sent events: `created`, `fused`, `deleted`, `rebuilt`, data an EventJson", content_type = "text/event-stream")))]
 /// The change feed as server-sent events, from now on.
 async fn events(State(s): State<AppState>) -> Sse<impl Stream<Item = Result<Event, Infallible>>> {
-    let stream = BroadcastStream::new(s.registry.subscribe()).map(|item| {
-        Ok(match item {
-            Ok(e) => {
-                let json = EventJson {
-                    sequence: e.sequence,
-                    kind: e.kind.as_str().into(),
-                    landmark_id: e.landmark_id.clone(),
-                    aspect_id: e.aspect_id.clone(),
-                    version: e.version,
-                    at: domain::format_time(e.at_ms),
-                };
-                Event::default()
-                    .event(e.kind.as_str())
-                    .id(e.sequence.to_string())
-                    .json_data(json)
-                    .unwrap_or_else(|_| Event::default().comment("unserialisable event"))
-            }
-            Err(tokio_stream::wrappers::errors::BroadcastStreamRecvError::Lagged(n)) => {
-                Event::default()
-                    .event("lagged")
-                    .data(format!("{n} events were dropped; re-read the listing"))
-            }
-        })
-    });
+    let closing = s.registry.closing();
+    let stream = BroadcastStream::new(s.registry.subscribe())
+        .take_until(closing)
+        .map(|item| {
+            Ok(match item {
+                Ok(e) => {
+                    let json = EventJson {
+                        sequence: e.sequence,
+                        kind: e.kind.as_str().into(),
+                        landmark_id: e.landmark_id.clone(),
+                        aspect_id: e.aspect_id.clone(),
+                        version: e.version,
+                        at: domain::format_time(e.at_ms),
+                    };
+                    Event::default()
+                        .event(e.kind.as_str())
+                        .id(e.sequence.to_string())
+                        .json_data(json)
+                        .unwrap_or_else(|_| Event::default().comment("unserialisable event"))
+                }
+                Err(tokio_stream::wrappers::errors::BroadcastStreamRecvError::Lagged(n)) => {
+                    Event::default()
+                        .event("lagged")
+                        .data(format!("{n} events were dropped; re-read the listing"))
+                }
+            })
+        });
     Sse::new(stream).keep_alive(KeepAlive::default())
 }
 

@@ -1,0 +1,735 @@
+//! End to end: the real server on port 0 with a temp-file database, a real tonic
+//! client and a real HTTP client; every operation, the error paths, the feeds, and
+//! the parity of the two transports.
+
+use std::io::Cursor;
+use std::time::Duration;
+
+use futures_util::StreamExt;
+use landmark_registry::api::http::HttpConfig;
+use landmark_registry::api::server::{Server, ServerConfig};
+use landmark_registry::spatiogram::Spatiogram;
+use landmark_registry::synth::{Sensor, StereoFrame};
+use landmark_registry::wire::pb::landmark_registry_client::LandmarkRegistryClient;
+use landmark_registry::wire::{pb, spatiogram_to_pb};
+use serde_json::{json, Value};
+use tonic::transport::Channel;
+
+use crate::registry::view;
+use crate::vision_pipeline::render;
+
+pub struct App {
+    pub server: Server,
+    pub base: String,
+    pub http: reqwest::Client,
+    pub grpc: LandmarkRegistryClient<Channel>,
+    _dir: tempfile::TempDir,
+}
+
+pub async fn spawn_app_with(http: HttpConfig) -> App {
+    let dir = tempfile::tempdir().unwrap();
+    let config = ServerConfig {
+        db: dir.path().join("api.db"),
+        http_addr: "127.0.0.1:0".parse().unwrap(),
+        grpc_addr: "127.0.0.1:0".parse().unwrap(),
+        http,
+        ..ServerConfig::default()
+    };
+    let server = Server::start(config).await.unwrap();
+    let grpc = LandmarkRegistryClient::connect(format!("http://{}", server.grpc_addr))
+        .await
+        .unwrap()
+        .max_decoding_message_size(64 << 20)
+        .max_encoding_message_size(64 << 20);
+    App {
+        base: format!("http://{}", server.http_addr),
+        server,
+        http: reqwest::Client::new(),
+        grpc,
+        _dir: dir,
+    }
+}
+
+pub async fn spawn_app() -> App {
+    spawn_app_with(HttpConfig::default()).await
+}
+
+fn spatiogram_json(s: &Spatiogram) -> Value {
+    serde_json::to_value(spatiogram_to_pb(s)).unwrap()
+}
+
+fn png(width: u32, height: u32, rgb: &[u8]) -> Vec<u8> {
+    let img = image::RgbImage::from_raw(width, height, rgb.to_vec()).unwrap();
+    let mut out = Vec::new();
+    img.write_to(&mut Cursor::new(&mut out), image::ImageFormat::Png)
+        .unwrap();
+    out
+}
+
+fn disparity_f32(frame: &StereoFrame) -> Vec<u8> {
+    frame
+        .disparity
+        .iter()
+        .flat_map(|d| d.to_le_bytes())
+        .collect()
+}
+
+fn frame_meta(frame: &StereoFrame, extra: Value) -> Value {
+    let c = frame.rig.camera();
+    let w = frame.window.unwrap();
+    let mut meta = json!({
+        "camera": {"fx": c.fx, "fy": c.fy, "cx": c.cx, "cy": c.cy, "baseline_m": c.baseline_m, "doffs": 0.0,
+                   "width": c.width, "height": c.height},
+        "window": {"x": w.x, "y": w.y, "w": w.w, "h": w.h},
+        "pitch_deg": frame.pitch_rad.to_degrees(),
+        "robot_id": "robot-a", "sensor_id": "robot-a-stereo",
+    });
+    meta.as_object_mut()
+        .unwrap()
+        .extend(extra.as_object().unwrap().clone());
+    meta
+}
+
+fn frame_form(frame: &StereoFrame, meta: Value) -> reqwest::multipart::Form {
+    use reqwest::multipart::{Form, Part};
+    Form::new()
+        .part(
+            "left",
+            Part::bytes(png(frame.left.width, frame.left.height, &frame.left.data)),
+        )
+        .part("disparity", Part::bytes(disparity_f32(frame)))
+        .text("meta", meta.to_string())
+}
+
+fn pb_frame(frame: &StereoFrame) -> pb::Frame {
+    let c = frame.rig.camera();
+    let w = frame.window.unwrap();
+    pb::Frame {
+        left: png(frame.left.width, frame.left.height, &frame.left.data),
+        depth_source: Some(pb::frame::DepthSource::Disparity(disparity_f32(frame))),
+        camera: Some(pb::Camera {
+            fx: c.fx,
+            fy: c.fy,
+            cx: c.cx,
+            cy: c.cy,
+            baseline_m: c.baseline_m,
+            doffs: 0.0,
+            width: c.width,
+            height: c.height,
+        }),
+        window: Some(pb::Window {
+            x: w.x,
+            y: w.y,
+            w: w.w,
+            h: w.h,
+        }),
+        pitch_deg: frame.pitch_rad.to_degrees(),
+        roll_deg: 0.0,
+        params: None,
+    }
+}
+
+async fn post_json(app: &App, path: &str, body: Value) -> (u16, Value) {
+    let r = app
+        .http
+        .post(format!("{}{path}", app.base))
+        .json(&body)
+        .send()
+        .await
+        .unwrap();
+    let status = r.status().as_u16();
+    (status, r.json().await.unwrap_or(Value::Null))
+}
+
+async fn get_json(app: &App, path: &str) -> (u16, Value) {
+    let r = app
+        .http
+        .get(format!("{}{path}", app.base))
+        .send()
+        .await
+        .unwrap();
+    let status = r.status().as_u16();
+    (status, r.json().await.unwrap_or(Value::Null))
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_rest_operation() {
+    let app = spawn_app().await;
+    // create, add, get, list, aspects
+    let (status, made) = post_json(&app, "/v1/landmarks", json!({
+        "label": "pile", "spatiogram": spatiogram_json(&view(4, 0.0, 1)), "robot_id": "r1", "sensor_id": "s1",
+        "captured_at": "2026-12-13T10:00:00Z", "pose": {"x": 1.0, "y": 2.0, "yaw_deg": 90.0}
+    }))
+    .await;
+    assert_eq!(status, 201, "{made}");
+    let id = made["landmark_id"].as_str().unwrap().to_string();
+    let (status, added) = post_json(&app, &format!("/v1/landmarks/{id}/aspects"), json!({
+        "spatiogram": spatiogram_json(&view(4, 90.0, 2)), "robot_id": "r2", "sensor_id": "s2", "view_yaw_deg": 90.0
+    }))
+    .await;
+    assert_eq!(status, 200, "{added}");
+    assert_eq!(added["yaw_source"], "given");
+    let (status, got) = get_json(&app, &format!("/v1/landmarks/{id}")).await;
+    assert_eq!(status, 200);
+    assert_eq!(got["aspects"], 2);
+    assert_eq!(got["spatiogram"]["scheme"], "rgY32");
+    assert!(
+        got["spatiogram"]["channels"][0]["bins"][0]["components"][0]["cov"]
+            .as_array()
+            .unwrap()
+            .len()
+            == 6
+    );
+    let (_, list) = get_json(&app, "/v1/landmarks?limit=10").await;
+    assert_eq!(list["landmarks"][0]["landmark_id"], id.as_str());
+    assert!(list["next_cursor"].is_null());
+    let (_, aspects) = get_json(&app, &format!("/v1/landmarks/{id}/aspects?limit=1")).await;
+    assert_eq!(aspects["aspects"].as_array().unwrap().len(), 1);
+    assert_eq!(aspects["aspects"][0]["pose"]["yaw_deg"], 90.0);
+    let cursor = aspects["next_cursor"].as_str().unwrap();
+    let (_, rest) = get_json(
+        &app,
+        &format!("/v1/landmarks/{id}/aspects?limit=1&cursor={cursor}"),
+    )
+    .await;
+    assert_eq!(rest["aspects"][0]["robot_id"], "r2");
+
+    // query and compare
+    let (status, found) = post_json(
+        &app,
+        "/v1/query",
+        json!({"spatiogram": spatiogram_json(&view(4, 45.0, 3)), "k": 3}),
+    )
+    .await;
+    assert_eq!(status, 200, "{found}");
+    assert_eq!(found["measure"], "normalized");
+    assert_eq!(found["matches"][0]["landmark_id"], id.as_str());
+    assert!(found["matches"][0]["yaw_deg"].is_number());
+    let (status, cmp) = post_json(
+        &app,
+        "/v1/compare",
+        json!({
+            "a": spatiogram_json(&view(4, 0.0, 1).rotated_yaw(0.5)), "b": {"landmark_id": id}
+        }),
+    )
+    .await;
+    assert_eq!(status, 200, "{cmp}");
+    assert_eq!(cmp["curve"].as_array().unwrap().len(), 36);
+    let (_, plain) = post_json(&app, "/v1/compare", json!({
+        "a": spatiogram_json(&view(4, 0.0, 1)), "b": spatiogram_json(&view(4, 0.0, 1)), "estimate_yaw": false
+    }))
+    .await;
+    assert!((plain["normalized_similarity"].as_f64().unwrap() - 1.0).abs() < 1e-9);
+    assert_eq!(plain["curve"].as_array().unwrap().len(), 0);
+
+    // frames: build, ingest (multipart), query by frame
+    let (frame, _) = render("kiosk", 0.0, Sensor::default());
+    let r = app
+        .http
+        .post(format!("{}/v1/spatiograms", app.base))
+        .multipart(frame_form(&frame, frame_meta(&frame, json!({}))))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    let built: Value = r.json().await.unwrap();
+    assert_eq!(built["channels"].as_array().unwrap().len(), 3);
+    let r = app
+        .http
+        .post(format!("{}/v1/frames", app.base))
+        .multipart(frame_form(
+            &frame,
+            frame_meta(
+                &frame,
+                json!({"mode": "create", "label": "kiosk", "observation_id": "f1"}),
+            ),
+        ))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    let ingested: Value = r.json().await.unwrap();
+    assert_eq!(ingested["created"], true);
+    assert!(ingested["points"].as_u64().unwrap() > 1000);
+    let r = app
+        .http
+        .post(format!("{}/v1/query", app.base))
+        .multipart(frame_form(&frame, frame_meta(&frame, json!({"k": 1}))))
+        .send()
+        .await
+        .unwrap();
+    let by_frame: Value = r.json().await.unwrap();
+    assert_eq!(
+        by_frame["matches"][0]["landmark_id"],
+        ingested["landmark_id"]
+    );
+
+    // delete
+    let r = app
+        .http
+        .delete(format!("{}/v1/landmarks/{id}", app.base))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 204);
+    assert_eq!(get_json(&app, &format!("/v1/landmarks/{id}")).await.0, 404);
+
+    // operations endpoints
+    assert_eq!(get_json(&app, "/healthz").await.1["status"], "ok");
+    assert_eq!(get_json(&app, "/readyz").await.0, 200);
+    let metrics = app
+        .http
+        .get(format!("{}/metrics", app.base))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    for series in [
+        "landmark_requests_total",
+        "landmark_request_duration_seconds",
+        "landmark_landmarks_stored",
+        "landmark_index_bytes",
+    ] {
+        assert!(metrics.contains(series), "{series} missing from /metrics");
+    }
+    let (_, doc) = get_json(&app, "/openapi.json").await;
+    assert!(doc["openapi"].as_str().unwrap().starts_with("3."));
+    for path in [
+        "/v1/frames",
+        "/v1/landmarks",
+        "/v1/landmarks/{id}",
+        "/v1/query",
+        "/v1/compare",
+        "/v1/spatiograms",
+    ] {
+        assert!(
+            doc["paths"][path].is_object(),
+            "{path} missing from the OpenAPI document"
+        );
+    }
+    assert!(doc["components"]["schemas"]["Spatiogram"].is_object());
+    app.server.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn rest_error_paths_use_the_error_shape() {
+    let app = spawn_app_with(HttpConfig {
+        max_request_bytes: 256 * 1024,
+        ..HttpConfig::default()
+    })
+    .await;
+    let mut bad = spatiogram_json(&view(1, 0.0, 1));
+    bad["channels"][0]["bins"][0]["components"][0]["cov"] = json!([1.0, 2.0, 0.0, 1.0, 0.0, 1.0]);
+    let (status, err) = post_json(
+        &app,
+        "/v1/landmarks",
+        json!({"spatiogram": bad, "robot_id": "r", "sensor_id": "s"}),
+    )
+    .await;
+    assert_eq!(status, 400, "{err}");
+    assert_eq!(err["error"]["code"], "invalid_argument");
+    assert_eq!(
+        err["error"]["details"]["field"],
+        "spatiogram.channels[0].bins[0].components[0].cov"
+    );
+    let (status, err) = post_json(&app, "/v1/landmarks", json!({"spatiogram": {"scheme": "rgY32", "points": "many"}, "robot_id": "r", "sensor_id": "s"})).await;
+    assert_eq!(status, 400);
+    assert_eq!(
+        err["error"]["details"]["field"], "spatiogram.points",
+        "{err}"
+    );
+    let (status, err) = get_json(&app, "/v1/landmarks/00000000-0000-7000-8000-000000000000").await;
+    assert_eq!(status, 404);
+    assert_eq!(err["error"]["code"], "not_found");
+    assert_eq!(get_json(&app, "/v1/landmarks?limit=0").await.0, 400);
+    assert_eq!(
+        get_json(&app, "/v1/landmarks?limit=x").await.1["error"]["details"]["field"],
+        "limit"
+    );
+
+    let body = json!({"spatiogram": spatiogram_json(&view(1, 0.0, 1)), "robot_id": "r", "sensor_id": "s", "observation_id": "o1"});
+    assert_eq!(post_json(&app, "/v1/landmarks", body.clone()).await.0, 201);
+    assert_eq!(
+        post_json(&app, "/v1/landmarks", body.clone()).await.0,
+        201,
+        "a retry answers like the first time"
+    );
+    let mut other = body.clone();
+    other["label"] = json!("different");
+    let (status, err) = post_json(&app, "/v1/landmarks", other).await;
+    assert_eq!(status, 409, "{err}");
+    assert_eq!(err["error"]["details"]["field"], "observation_id");
+
+    // too large: a frame over the 256 KiB limit
+    let (frame, _) = render("kiosk", 0.0, Sensor::default());
+    let r = app
+        .http
+        .post(format!("{}/v1/frames", app.base))
+        .multipart(frame_form(&frame, frame_meta(&frame, json!({}))))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 413);
+    let err: Value = r.json().await.unwrap();
+    assert_eq!(err["error"]["code"], "too_large");
+    // unprocessable: no valid depth at all
+    use reqwest::multipart::{Form, Part};
+    let (w, h) = (40u32, 30u32);
+    let form = Form::new()
+        .part("left", Part::bytes(png(w, h, &vec![120u8; (w * h * 3) as usize])))
+        .part("depth", Part::bytes(vec![0u8; (w * h * 4) as usize]))
+        .text("meta", json!({"camera": {"fx": 50.0, "fy": 50.0, "cx": 20.0, "cy": 15.0, "width": w, "height": h},
+                            "window": {"x": 5, "y": 5, "w": 20, "h": 20}, "robot_id": "r", "sensor_id": "s"}).to_string());
+    let r = app
+        .http
+        .post(format!("{}/v1/frames", app.base))
+        .multipart(form)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 422);
+    let err: Value = r.json().await.unwrap();
+    assert_eq!(err["error"]["details"]["field"], "frame.window", "{err}");
+    // malformed multipart: a missing part
+    let form = Form::new().text("meta", "{}");
+    let r = app
+        .http
+        .post(format!("{}/v1/frames", app.base))
+        .multipart(form)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 400);
+    let counts = app.server.registry.counts().await.unwrap();
+    assert_eq!(
+        (counts.landmarks, counts.aspects),
+        (1, 1),
+        "rejected requests stored nothing"
+    );
+    app.server.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_grpc_operation_and_its_errors() {
+    let mut app = spawn_app().await;
+    let g = &mut app.grpc;
+    let made = g
+        .create_landmark(pb::CreateLandmarkRequest {
+            label: "pile".into(),
+            spatiogram: Some(spatiogram_to_pb(&view(5, 0.0, 1))),
+            robot_id: "r1".into(),
+            sensor_id: "s1".into(),
+            observation_id: "g1".into(),
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    let added = g
+        .add_aspect(pb::AddAspectRequest {
+            landmark_id: made.landmark_id.clone(),
+            spatiogram: Some(spatiogram_to_pb(&view(5, 120.0, 2))),
+            robot_id: "r2".into(),
+            sensor_id: "s2".into(),
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(added.yaw_source, "estimated");
+    let got = g
+        .get_landmark(pb::GetLandmarkRequest {
+            landmark_id: made.landmark_id.clone(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(got.aspects, 2);
+    let list = g
+        .list_landmarks(pb::ListLandmarksRequest {
+            limit: 5,
+            cursor: String::new(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(list.landmarks.len(), 1);
+    let aspects = g
+        .list_aspects(pb::ListAspectsRequest {
+            landmark_id: made.landmark_id.clone(),
+            limit: 10,
+            cursor: String::new(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(aspects.aspects.len(), 2);
+    let found = g
+        .query(pb::QueryRequest {
+            probe: Some(pb::query_request::Probe::Spatiogram(spatiogram_to_pb(
+                &view(5, 60.0, 3),
+            ))),
+            k: 2,
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(found.matches[0].landmark_id, made.landmark_id);
+    let cmp = g
+        .compare(pb::CompareRequest {
+            a: Some(pb::SpatiogramRef {
+                target: Some(pb::spatiogram_ref::Target::LandmarkId(
+                    made.landmark_id.clone(),
+                )),
+            }),
+            b: Some(pb::SpatiogramRef {
+                target: Some(pb::spatiogram_ref::Target::LandmarkId(
+                    made.landmark_id.clone(),
+                )),
+            }),
+            estimate_yaw: Some(true),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert!((cmp.normalized_similarity - 1.0).abs() < 1e-9);
+
+    // frames: build, unary ingest, client-streamed burst
+    let (frame, _) = render("snowman", 0.0, Sensor::default());
+    let built = g
+        .build_spatiogram(pb::BuildSpatiogramRequest {
+            frame: Some(pb_frame(&frame)),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(built.channels.len(), 3);
+    let ingest = |mode: &str| pb::IngestFrameRequest {
+        frame: Some(pb_frame(&frame)),
+        robot_id: "robot-a".into(),
+        sensor_id: "robot-a-stereo".into(),
+        mode: mode.into(),
+        ..Default::default()
+    };
+    let first = g.ingest_frame(ingest("create")).await.unwrap().into_inner();
+    assert!(first.created);
+    let mut burst = vec![ingest("auto"), ingest("auto")];
+    burst.push(pb::IngestFrameRequest {
+        frame: None,
+        ..ingest("auto")
+    });
+    let results = g
+        .ingest_frames(tokio_stream::iter(burst))
+        .await
+        .unwrap()
+        .into_inner()
+        .results;
+    assert_eq!(results.len(), 3);
+    for r in &results[..2] {
+        match r.outcome.as_ref().unwrap() {
+            pb::ingest_frame_result::Outcome::Ok(ok) => {
+                assert_eq!(ok.landmark_id, first.landmark_id)
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+    assert!(matches!(
+        results[2].outcome,
+        Some(pb::ingest_frame_result::Outcome::Error(_))
+    ));
+
+    // errors
+    let mut bad = spatiogram_to_pb(&view(1, 0.0, 1));
+    bad.channels[1].bins[0].components[0].weight = -1.0;
+    let err = g
+        .create_landmark(pb::CreateLandmarkRequest {
+            spatiogram: Some(bad),
+            robot_id: "r".into(),
+            sensor_id: "s".into(),
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(err.code(), tonic::Code::InvalidArgument);
+    use tonic_types::StatusExt;
+    let violations = err.get_details_bad_request().unwrap().field_violations;
+    assert_eq!(
+        violations[0].field,
+        "spatiogram.channels[1].bins[0].components[0].weight"
+    );
+    let err = g
+        .get_landmark(pb::GetLandmarkRequest {
+            landmark_id: "00000000-0000-7000-8000-000000000000".into(),
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(err.code(), tonic::Code::NotFound);
+    let err = g
+        .create_landmark(pb::CreateLandmarkRequest {
+            label: "other".into(),
+            spatiogram: Some(spatiogram_to_pb(&view(5, 0.0, 1))),
+            robot_id: "r1".into(),
+            sensor_id: "s1".into(),
+            observation_id: "g1".into(),
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(err.code(), tonic::Code::AlreadyExists);
+    let err = g
+        .query(pb::QueryRequest {
+            k: 5,
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(err.code(), tonic::Code::InvalidArgument);
+    g.delete_landmark(pb::DeleteLandmarkRequest {
+        landmark_id: made.landmark_id.clone(),
+    })
+    .await
+    .unwrap();
+    assert_eq!(
+        g.delete_landmark(pb::DeleteLandmarkRequest {
+            landmark_id: made.landmark_id
+        })
+        .await
+        .unwrap_err()
+        .code(),
+        tonic::Code::NotFound
+    );
+
+    // health and reflection are served
+    let channel = Channel::from_shared(format!("http://{}", app.server.grpc_addr))
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    let mut health = tonic_health::pb::health_client::HealthClient::new(channel);
+    let status = health
+        .check(tonic_health::pb::HealthCheckRequest {
+            service: "landmark.v1.LandmarkRegistry".into(),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .status;
+    assert_eq!(
+        status,
+        tonic_health::pb::health_check_response::ServingStatus::Serving as i32
+    );
+    app.server.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn feeds_deliver_events_on_both_transports() {
+    let mut app = spawn_app().await;
+    let mut stream = app
+        .grpc
+        .watch_landmarks(pb::WatchLandmarksRequest {})
+        .await
+        .unwrap()
+        .into_inner();
+    let sse = app
+        .http
+        .get(format!("{}/v1/events", app.base))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(sse.headers()["content-type"], "text/event-stream");
+    let mut sse = sse.bytes_stream();
+    let (_, made) = post_json(
+        &app,
+        "/v1/landmarks",
+        json!({"spatiogram": spatiogram_json(&view(2, 0.0, 1)), "robot_id": "r", "sensor_id": "s"}),
+    )
+    .await;
+    let id = made["landmark_id"].as_str().unwrap().to_string();
+    post_json(&app, &format!("/v1/landmarks/{id}/aspects"), json!({"spatiogram": spatiogram_json(&view(2, 90.0, 2)), "robot_id": "r", "sensor_id": "s", "view_yaw_deg": 90.0})).await;
+    app.http
+        .delete(format!("{}/v1/landmarks/{id}", app.base))
+        .send()
+        .await
+        .unwrap();
+
+    let mut kinds = Vec::new();
+    while kinds.len() < 3 {
+        let e = tokio::time::timeout(Duration::from_secs(10), stream.next())
+            .await
+            .unwrap()
+            .unwrap()
+            .unwrap();
+        assert_eq!(e.landmark_id, id);
+        kinds.push(e.kind);
+    }
+    assert_eq!(kinds, ["created", "fused", "deleted"]);
+    let mut text = String::new();
+    while !text.contains("event: deleted") {
+        let chunk = tokio::time::timeout(Duration::from_secs(10), sse.next())
+            .await
+            .unwrap()
+            .unwrap()
+            .unwrap();
+        text.push_str(&String::from_utf8_lossy(&chunk));
+    }
+    let order: Vec<&str> = text
+        .lines()
+        .filter_map(|l| l.strip_prefix("event: "))
+        .collect();
+    assert_eq!(order, ["created", "fused", "deleted"]);
+    assert!(text.contains(&format!("\"landmark_id\":\"{id}\"")));
+    app.server.shutdown().await.unwrap();
+}
+
+/// The same data and the same query through both transports: same ids, scores, yaws.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn rest_and_grpc_answer_the_same() {
+    let mut app = spawn_app().await;
+    for object in 0..5u64 {
+        let (_, made) = post_json(&app, "/v1/landmarks", json!({"label": format!("p{object}"), "spatiogram": spatiogram_json(&view(object, 0.0, 1)), "robot_id": "r", "sensor_id": "s"})).await;
+        let id = made["landmark_id"].as_str().unwrap().to_string();
+        app.grpc
+            .add_aspect(pb::AddAspectRequest {
+                landmark_id: id,
+                spatiogram: Some(spatiogram_to_pb(&view(object, 180.0, 2))),
+                robot_id: "r".into(),
+                sensor_id: "s".into(),
+                view_yaw_deg: Some(180.0),
+                ..Default::default()
+            })
+            .await
+            .unwrap();
+    }
+    let probe = view(2, 75.0, 9);
+    let (_, rest) = post_json(
+        &app,
+        "/v1/query",
+        json!({"spatiogram": spatiogram_json(&probe), "k": 4}),
+    )
+    .await;
+    let grpc = app
+        .grpc
+        .query(pb::QueryRequest {
+            probe: Some(pb::query_request::Probe::Spatiogram(spatiogram_to_pb(
+                &probe,
+            ))),
+            k: 4,
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    let rest_matches = rest["matches"].as_array().unwrap();
+    assert_eq!(rest_matches.len(), grpc.matches.len());
+    for (r, g) in rest_matches.iter().zip(&grpc.matches) {
+        assert_eq!(r["landmark_id"], g.landmark_id.as_str());
+        assert_eq!(r["similarity"].as_f64().unwrap(), g.similarity);
+        assert_eq!(r["yaw_deg"].as_f64(), g.yaw_deg);
+        assert_eq!(r["yaw_confidence"].as_f64(), g.yaw_confidence);
+    }
+    assert_eq!(rest["measure"], grpc.measure.as_str());
+    app.server.shutdown().await.unwrap();
+}
