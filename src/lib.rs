@@ -7,6 +7,7 @@
 //! ## Layout
 //! - [`spatiogram`]: the pure core (model, similarity, orientation, fusion, top-k).
 //! - [`vision`]: frames to spatiograms (decoding, camera model, stereo, pipeline).
+//! - [`svg`]: spatiogram projections and similarity matrices as SVG (dashboards, CLI).
 //! - [`wire`]: the protobuf types (`landmark.v1`) and domain conversions.
 //! - [`synth`]: synthetic landmarks and stereo scenes for tests, benchmarks and the demo.
 //!
@@ -17,6 +18,7 @@ pub mod domain;
 pub mod registry;
 pub mod spatiogram;
 pub mod store;
+pub mod svg;
 pub mod synth;
 pub mod vision;
 pub mod wire;

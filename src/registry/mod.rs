@@ -1253,6 +1253,69 @@ impl Registry {
     }
 }
 
+/// Largest similarity matrix the service computes (N² yaw searches).
+pub const MAX_MATRIX_LANDMARKS: usize = 50;
+
+impl Registry {
+    /// Pairwise similarity of landmarks (row = query, column = entry), at the best
+    /// yaw unless `estimate_yaw` is false; the diagonal is each entry against itself.
+    pub async fn similarity_matrix(
+        &self,
+        ids: &[String],
+        estimate_yaw: Option<bool>,
+    ) -> Result<(Vec<LandmarkSummary>, Vec<Vec<f64>>)> {
+        if ids.is_empty() || ids.len() > MAX_MATRIX_LANDMARKS {
+            return Err(RegistryError::invalid(
+                "landmark_ids",
+                format!("give 1..={MAX_MATRIX_LANDMARKS} landmark ids"),
+            ));
+        }
+        let mut rows = Vec::with_capacity(ids.len());
+        for (i, id) in ids.iter().enumerate() {
+            validate_id(&format!("landmark_ids[{i}]"), id)?;
+            let row = self
+                .store
+                .landmark(id)
+                .await?
+                .ok_or_else(|| RegistryError::NotFound {
+                    what: "landmark",
+                    id: id.clone(),
+                })?;
+            rows.push(row);
+        }
+        let first = rows[0].descriptor.scheme().clone();
+        for r in &rows {
+            first.ensure_same(r.descriptor.scheme())?;
+        }
+        let summaries = rows.iter().map(Self::summary).collect();
+        let (sim, yaw) = (self.config.similarity, self.config.yaw);
+        let estimate = estimate_yaw.unwrap_or(true);
+        let values = blocking(move || {
+            use rayon::prelude::*;
+            let prepared: Vec<Prepared> =
+                rows.iter().map(|r| Prepared::new(&r.descriptor)).collect();
+            prepared
+                .par_iter()
+                .map(|q| {
+                    let search = YawSearch::new(q, yaw)?;
+                    Ok(prepared
+                        .iter()
+                        .map(|e| {
+                            if estimate {
+                                search.search(e, sim, false).best.similarity
+                            } else {
+                                q.similarity(e, sim)
+                            }
+                        })
+                        .collect())
+                })
+                .collect::<Result<Vec<Vec<f64>>>>()
+        })
+        .await?;
+        Ok((summaries, values))
+    }
+}
+
 /// What an import did.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ImportReport {

@@ -733,3 +733,75 @@ async fn rest_and_grpc_answer_the_same() {
     assert_eq!(rest["measure"], grpc.measure.as_str());
     app.server.shutdown().await.unwrap();
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn visual_endpoints_draw_spatiograms_and_matrices() {
+    let app = spawn_app().await;
+    let mut ids = Vec::new();
+    for object in 0..3u64 {
+        let (_, made) = post_json(&app, "/v1/landmarks", json!({"label": format!("pile <{object}>"), "spatiogram": spatiogram_json(&view(object, 0.0, 1)), "robot_id": "r", "sensor_id": "s"})).await;
+        ids.push(made["landmark_id"].as_str().unwrap().to_string());
+    }
+    for plane in ["xy", "xz", "yz"] {
+        let r = app
+            .http
+            .get(format!(
+                "{}/v1/landmarks/{}/spatiogram.svg?plane={plane}",
+                app.base, ids[0]
+            ))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 200);
+        assert_eq!(r.headers()["content-type"], "image/svg+xml");
+        let svg = r.text().await.unwrap();
+        assert!(
+            svg.contains("<svg") && svg.matches("<ellipse").count() > 10,
+            "{plane}"
+        );
+        assert!(svg.contains("pile &lt;0&gt;"), "the label is escaped");
+    }
+    let r = app
+        .http
+        .get(format!(
+            "{}/v1/landmarks/{}/spatiogram.svg?plane=up",
+            app.base, ids[0]
+        ))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 400);
+
+    let (status, m) = post_json(&app, "/v1/similarity-matrix", json!({"landmark_ids": ids})).await;
+    assert_eq!(status, 200, "{m}");
+    let values = m["values"].as_array().unwrap();
+    assert_eq!(values.len(), 3);
+    for (i, row) in values.iter().enumerate() {
+        let row = row.as_array().unwrap();
+        assert!(
+            (row[i].as_f64().unwrap() - 1.0).abs() < 1e-6,
+            "an entry is identical to itself"
+        );
+        for (j, v) in row.iter().enumerate() {
+            if i != j {
+                assert!(v.as_f64().unwrap() < 0.99);
+            }
+        }
+    }
+    let r = app
+        .http
+        .get(format!(
+            "{}/v1/similarity-matrix.svg?ids={}",
+            app.base,
+            ids.join(",")
+        ))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    let svg = r.text().await.unwrap();
+    assert!(svg.contains("pile &lt;2&gt;") && svg.contains("1.00"));
+    let (status, _) = post_json(&app, "/v1/similarity-matrix", json!({"landmark_ids": []})).await;
+    assert_eq!(status, 400);
+    app.server.shutdown().await.unwrap();
+}

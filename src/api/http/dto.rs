@@ -312,3 +312,18 @@ pub struct EventJson {
 pub struct StatusJson {
     pub status: String,
 }
+
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SimilarityMatrixBody {
+    pub landmark_ids: Vec<String>,
+    #[serde(default)]
+    pub estimate_yaw: Option<bool>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct SimilarityMatrixResponse {
+    pub landmarks: Vec<LandmarkSummaryJson>,
+    /// `values[i][j]`: landmark i as the query against landmark j.
+    pub values: Vec<Vec<f64>>,
+}
