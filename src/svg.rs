@@ -773,6 +773,28 @@ impl fmt::Display for N3 {
     }
 }
 
+/// Every component of every occupied bin as a blob: the bin's display colour,
+/// weight `n_b · α` (the share of the channel's points it stands for).
+pub fn spatiogram_blobs(h: &crate::spatiogram::Spatiogram) -> Vec<Blob> {
+    let specs = h.scheme().channels();
+    h.channels()
+        .iter()
+        .zip(specs)
+        .enumerate()
+        .flat_map(|(c, (channel, spec))| {
+            channel.bins().iter().flat_map(move |bin| {
+                let colour = bin_colour(c, bin.index(), spec.bins);
+                bin.mixture().components().iter().map(move |comp| Blob {
+                    colour,
+                    weight: bin.n() * comp.weight,
+                    mean: comp.gaussian.mean_array(),
+                    cov: comp.gaussian.cov_upper(),
+                })
+            })
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1535,26 +1557,4 @@ mod tests {
         assert_eq!(Plane::parse("zy"), Some(Plane::Yz));
         assert_eq!(Plane::parse("xx"), None);
     }
-}
-
-/// Every component of every occupied bin as a blob: the bin's display colour,
-/// weight `n_b · α` (the share of the channel's points it stands for).
-pub fn spatiogram_blobs(h: &crate::spatiogram::Spatiogram) -> Vec<Blob> {
-    let specs = h.scheme().channels();
-    h.channels()
-        .iter()
-        .zip(specs)
-        .enumerate()
-        .flat_map(|(c, (channel, spec))| {
-            channel.bins().iter().flat_map(move |bin| {
-                let colour = bin_colour(c, bin.index(), spec.bins);
-                bin.mixture().components().iter().map(move |comp| Blob {
-                    colour,
-                    weight: bin.n() * comp.weight,
-                    mean: comp.gaussian.mean_array(),
-                    cov: comp.gaussian.cov_upper(),
-                })
-            })
-        })
-        .collect()
 }
