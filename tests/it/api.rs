@@ -805,3 +805,37 @@ async fn visual_endpoints_draw_spatiograms_and_matrices() {
     assert_eq!(status, 400);
     app.server.shutdown().await.unwrap();
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn grpc_deadlines_are_honoured() {
+    let mut app = spawn_app().await;
+    let (frame, _) = render("kiosk", 0.0, Sensor::default());
+    let mut req = tonic::Request::new(pb::BuildSpatiogramRequest {
+        frame: Some(pb_frame(&frame)),
+    });
+    req.set_timeout(Duration::from_micros(200));
+    let err = app.grpc.build_spatiogram(req).await.unwrap_err();
+    assert!(
+        matches!(
+            err.code(),
+            tonic::Code::DeadlineExceeded | tonic::Code::Cancelled
+        ),
+        "{err:?}"
+    );
+    // with time to spare the same request succeeds
+    let mut req = tonic::Request::new(pb::BuildSpatiogramRequest {
+        frame: Some(pb_frame(&frame)),
+    });
+    req.set_timeout(Duration::from_secs(30));
+    assert_eq!(
+        app.grpc
+            .build_spatiogram(req)
+            .await
+            .unwrap()
+            .into_inner()
+            .channels
+            .len(),
+        3
+    );
+    app.server.shutdown().await.unwrap();
+}
