@@ -9,6 +9,7 @@
 //! interleaving, and the index changes in commit order.
 
 mod error;
+mod export;
 mod frames;
 mod index;
 mod types;
@@ -1335,7 +1336,7 @@ impl Registry {
             after = Some(last.id.clone());
             for row in &page {
                 let aspects = self.store.aspects_of(&row.id).await?;
-                landmarks.push(json::export_landmark(row, &aspects));
+                landmarks.push(export::export_landmark(row, &aspects));
             }
         }
         Ok(ExportDocument {
@@ -1360,7 +1361,7 @@ impl Registry {
             let at = format!("landmarks[{i}]");
             validate_id(&format!("{at}.landmark_id"), &l.landmark_id)?;
             validate_label(&l.label).map_err(|e| e.within(&at))?;
-            let imported = json::import_landmark(&at, l)?;
+            let imported = export::import_landmark(&at, l)?;
             for (k, a) in imported.aspects.iter().enumerate() {
                 let here = format!("{at}.aspects[{k}]");
                 validate_id(&format!("{here}.aspect_id"), &a.info.id)?;

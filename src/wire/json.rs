@@ -1,13 +1,11 @@
 //! The export/import document: landmarks with every aspect and its provenance,
-//! spatiograms in the SPEC §8 JSON shape. Entries are not trusted on import: they
-//! are recomputed from the aspects by the importing registry.
+//! spatiograms in the SPEC §8 JSON shape. Only the shapes live here; the registry
+//! converts its rows to and from them (entries are recomputed on import).
 
 use serde::{Deserialize, Serialize};
 
-use super::{pb, spatiogram_from_pb, spatiogram_to_pb};
-use crate::domain::{self, AspectSource, Pose, Provenance, YawSource};
-use crate::spatiogram::SpatiogramError;
-use crate::store::{AspectInfo, AspectRow, LandmarkRow};
+use super::pb;
+use crate::domain::Pose;
 
 pub const EXPORT_FORMAT: &str = "landmark-registry-export/1";
 
@@ -90,109 +88,4 @@ pub struct ExportedAspect {
     #[serde(default)]
     pub observation_id: Option<String>,
     pub spatiogram: pb::Spatiogram,
-}
-
-pub fn export_landmark(row: &LandmarkRow, aspects: &[AspectRow]) -> ExportedLandmark {
-    ExportedLandmark {
-        landmark_id: row.id.clone(),
-        label: row.label.clone(),
-        position: row.position,
-        map_aligned: row.map_aligned,
-        created_at: domain::format_time(row.created_at_ms),
-        updated_at: domain::format_time(row.updated_at_ms),
-        spatiogram: Some(spatiogram_to_pb(&row.descriptor)),
-        aspects: aspects
-            .iter()
-            .map(|a| ExportedAspect {
-                aspect_id: a.info.id.clone(),
-                robot_id: a.info.provenance.robot_id.clone(),
-                sensor_id: a.info.provenance.sensor_id.clone(),
-                pose: a.info.provenance.pose.map(PoseJson::from),
-                view_yaw_deg: a.info.view_yaw_deg,
-                yaw_source: a.info.yaw_source.as_str().into(),
-                source: a.info.source.as_str().into(),
-                captured_at: domain::format_time(a.info.provenance.captured_at_ms),
-                observation_id: a.info.observation_id.clone(),
-                spatiogram: spatiogram_to_pb(&a.spatiogram),
-            })
-            .collect(),
-    }
-}
-
-/// A landmark read back from a document: its identity and validated aspects.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ImportedLandmark {
-    pub id: String,
-    pub label: String,
-    pub position: Option<[f64; 3]>,
-    pub map_aligned: bool,
-    pub created_at_ms: i64,
-    pub aspects: Vec<AspectRow>,
-}
-
-/// Validate one exported landmark; errors name the field under `at`.
-pub fn import_landmark(
-    at: &str,
-    l: &ExportedLandmark,
-) -> Result<ImportedLandmark, SpatiogramError> {
-    let time = |field: String, s: &str| {
-        domain::parse_time(s).ok_or_else(|| {
-            SpatiogramError::invalid(field, format!("{s:?} is not an RFC 3339 time"))
-        })
-    };
-    if l.aspects.is_empty() {
-        return Err(SpatiogramError::invalid(
-            format!("{at}.aspects"),
-            "a landmark needs at least one aspect",
-        ));
-    }
-    let aspects = l
-        .aspects
-        .iter()
-        .enumerate()
-        .map(|(i, a)| {
-            let here = |f: &str| format!("{at}.aspects[{i}].{f}");
-            Ok(AspectRow {
-                info: AspectInfo {
-                    id: a.aspect_id.clone(),
-                    landmark_id: l.landmark_id.clone(),
-                    provenance: Provenance {
-                        robot_id: a.robot_id.clone(),
-                        sensor_id: a.sensor_id.clone(),
-                        pose: a.pose.map(Pose::from),
-                        captured_at_ms: time(here("captured_at"), &a.captured_at)?,
-                    },
-                    view_yaw_deg: if a.view_yaw_deg.is_finite() {
-                        a.view_yaw_deg
-                    } else {
-                        return Err(SpatiogramError::invalid(
-                            here("view_yaw_deg"),
-                            "must be finite",
-                        ));
-                    },
-                    yaw_source: YawSource::parse(&a.yaw_source).ok_or_else(|| {
-                        SpatiogramError::invalid(
-                            here("yaw_source"),
-                            "must be given, pose or estimated",
-                        )
-                    })?,
-                    source: AspectSource::parse(&a.source).ok_or_else(|| {
-                        SpatiogramError::invalid(here("source"), "must be frame or prebuilt")
-                    })?,
-                    points: a.spatiogram.points,
-                    observation_id: a.observation_id.clone(),
-                    created_at_ms: domain::now_ms(),
-                },
-                spatiogram: spatiogram_from_pb(&here("spatiogram"), &a.spatiogram)?,
-            })
-        })
-        .collect::<Result<Vec<_>, SpatiogramError>>()?;
-    Ok(ImportedLandmark {
-        id: l.landmark_id.clone(),
-        label: l.label.clone(),
-        position: l.position,
-        map_aligned: l.map_aligned,
-        created_at_ms: time(format!("{at}.created_at"), &l.created_at)?,
-        aspects,
-    })
 }
