@@ -1,6 +1,7 @@
 //! The transports: gRPC (tonic) and REST (axum), thin adapters over the registry,
 //! and the one error mapping both use.
 
+pub mod admin;
 pub mod convert;
 pub mod error;
 pub mod grpc;

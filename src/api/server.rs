@@ -12,9 +12,11 @@ use tokio::sync::watch;
 use tokio::task::JoinHandle;
 use tokio_stream::wrappers::TcpListenerStream;
 
+use super::admin::AdminApi;
 use super::grpc::GrpcApi;
 use super::http::{self, AppState, HttpConfig};
 use crate::registry::{Registry, RegistryConfig, RegistryError};
+use crate::wire::pb::landmark_admin_server::LandmarkAdminServer;
 use crate::wire::pb::landmark_registry_server::LandmarkRegistryServer;
 use crate::wire::FILE_DESCRIPTOR_SET;
 
@@ -103,6 +105,9 @@ impl Server {
         let api = LandmarkRegistryServer::new(GrpcApi::new(registry.clone()))
             .max_decoding_message_size(max_message)
             .max_encoding_message_size(max_message);
+        let admin = LandmarkAdminServer::new(AdminApi::new(registry.clone()))
+            .max_decoding_message_size(max_message)
+            .max_encoding_message_size(max_message);
         let (health_reporter, health) = tonic_health::server::health_reporter();
         health_reporter
             .set_serving::<LandmarkRegistryServer<GrpcApi>>()
@@ -117,6 +122,7 @@ impl Server {
                 .add_service(health)
                 .add_service(reflection)
                 .add_service(api)
+                .add_service(admin)
                 .serve_with_incoming_shutdown(TcpListenerStream::new(grpc_listener), async move {
                     let _ = grpc_stop.wait_for(|s| *s).await;
                 })

@@ -55,6 +55,8 @@ pub struct RegistryConfig {
     pub max_components_per_bin: usize,
     pub default_page: u32,
     pub max_page: u32,
+    /// Where the Backup operation writes (file names only, never paths).
+    pub backup_dir: std::path::PathBuf,
     /// Capacity of the live change feed; slower watchers are told they lagged.
     pub event_buffer: usize,
 }
@@ -74,6 +76,7 @@ impl Default for RegistryConfig {
             max_components_per_bin: 64,
             default_page: 50,
             max_page: 1000,
+            backup_dir: std::path::PathBuf::from("backups"),
             event_buffer: 1024,
         }
     }
@@ -1240,6 +1243,28 @@ impl Registry {
             position: landmark.position,
             spatiogram: landmark.descriptor,
         })
+    }
+
+    /// A backup named `name` in the configured backup directory (created if needed).
+    pub async fn backup_named(&self, name: &str) -> Result<std::path::PathBuf> {
+        let ok = !name.is_empty()
+            && name.len() <= 128
+            && !name.starts_with('.')
+            && name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "._-".contains(c));
+        if !ok {
+            return Err(RegistryError::invalid(
+                "name",
+                "a file name of letters, digits and . _ - (no paths), not starting with a dot",
+            ));
+        }
+        tokio::fs::create_dir_all(&self.config.backup_dir)
+            .await
+            .map_err(RegistryError::internal)?;
+        let path = self.config.backup_dir.join(name);
+        self.backup(&path).await?;
+        Ok(path)
     }
 
     /// An online, consistent copy of the database at `path` (which must not exist).

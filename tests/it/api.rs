@@ -33,6 +33,10 @@ pub async fn spawn_app_with(http: HttpConfig) -> App {
         http_addr: "127.0.0.1:0".parse().unwrap(),
         grpc_addr: "127.0.0.1:0".parse().unwrap(),
         http,
+        registry: landmark_registry::registry::RegistryConfig {
+            backup_dir: dir.path().join("backups"),
+            ..Default::default()
+        },
         ..ServerConfig::default()
     };
     let server = Server::start(config).await.unwrap();
@@ -837,5 +841,78 @@ async fn grpc_deadlines_are_honoured() {
             .len(),
         3
     );
+    app.server.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn admin_operations_on_both_transports() {
+    use landmark_registry::wire::pb::landmark_admin_client::LandmarkAdminClient;
+    let app = spawn_app().await;
+    let (_, made) = post_json(
+        &app,
+        "/v1/landmarks",
+        json!({"spatiogram": spatiogram_json(&view(3, 0.0, 1)), "robot_id": "r", "sensor_id": "s"}),
+    )
+    .await;
+    let id = made["landmark_id"].as_str().unwrap().to_string();
+    let (status, rebuilt) =
+        post_json(&app, &format!("/v1/landmarks/{id}/rebuild"), json!(null)).await;
+    assert_eq!(status, 200, "{rebuilt}");
+    assert_eq!(rebuilt["version"], 2);
+    let backup_name = format!("api-test-{}.db", std::process::id());
+    let (status, b) = post_json(&app, "/v1/admin/backup", json!({"name": backup_name})).await;
+    assert_eq!(status, 200, "{b}");
+    let path = std::path::PathBuf::from(b["path"].as_str().unwrap());
+    assert!(path.exists());
+    assert_eq!(
+        post_json(&app, "/v1/admin/backup", json!({"name": backup_name}))
+            .await
+            .0,
+        409,
+        "never overwrites"
+    );
+    assert_eq!(
+        post_json(&app, "/v1/admin/backup", json!({"name": "../escape.db"}))
+            .await
+            .0,
+        400
+    );
+    std::fs::remove_file(&path).unwrap();
+    let (status, doc) = get_json(&app, "/v1/admin/export").await;
+    assert_eq!(status, 200);
+    assert_eq!(doc["landmarks"][0]["landmark_id"], id.as_str());
+
+    // the document imports into another server over gRPC
+    let other = spawn_app().await;
+    let mut admin = LandmarkAdminClient::connect(format!("http://{}", other.server.grpc_addr))
+        .await
+        .unwrap();
+    let report = admin
+        .import(pb::ImportRequest {
+            document_json: doc.to_string(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(report.imported, vec![id.clone()]);
+    let exported = admin
+        .export(pb::ExportRequest {})
+        .await
+        .unwrap()
+        .into_inner()
+        .document_json;
+    let again: Value = serde_json::from_str(&exported).unwrap();
+    assert_eq!(
+        again["landmarks"][0]["aspects"],
+        doc["landmarks"][0]["aspects"]
+    );
+    let err = admin
+        .import(pb::ImportRequest {
+            document_json: "{\"format\": 1}".into(),
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(err.code(), tonic::Code::InvalidArgument);
+    other.server.shutdown().await.unwrap();
     app.server.shutdown().await.unwrap();
 }

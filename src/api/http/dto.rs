@@ -327,3 +327,21 @@ pub struct SimilarityMatrixResponse {
     /// `values[i][j]`: landmark i as the query against landmark j.
     pub values: Vec<Vec<f64>>,
 }
+
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct BackupBody {
+    /// File name inside the server's backup directory.
+    pub name: String,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct BackupResponse {
+    pub path: String,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct ImportResponse {
+    pub imported: Vec<String>,
+    pub skipped_existing: Vec<String>,
+}

@@ -2,7 +2,7 @@
 //! multipart frame uploads, SSE for the change feed, the SPEC §8 error shape.
 
 pub mod dto;
-mod extract;
+pub(crate) mod extract;
 
 use std::convert::Infallible;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -84,6 +84,10 @@ pub fn router(state: AppState, config: &HttpConfig) -> Router {
         .route("/v1/landmarks/{id}/spatiogram.svg", get(spatiogram_svg))
         .route("/v1/similarity-matrix", post(similarity_matrix))
         .route("/v1/similarity-matrix.svg", get(similarity_matrix_svg))
+        .route("/v1/landmarks/{id}/rebuild", post(rebuild_landmark))
+        .route("/v1/admin/backup", post(backup))
+        .route("/v1/admin/export", get(export))
+        .route("/v1/admin/import", post(import))
         .route("/healthz", get(healthz))
         .route("/readyz", get(readyz))
         .route("/metrics", get(metrics_text))
@@ -393,17 +397,7 @@ async fn get_landmark(
 ) -> ApiResult<Json<LandmarkJson>> {
     http("get_landmark", async {
         let d = s.registry.get_landmark(&id).await?;
-        let summary = summary_json(&d.summary);
-        Ok(Json(LandmarkJson {
-            landmark_id: summary.landmark_id,
-            label: summary.label,
-            aspects: summary.aspects,
-            updated_at: summary.updated_at,
-            created_at: domain::format_time(d.created_at_ms),
-            version: d.version,
-            position: d.position,
-            spatiogram: spatiogram_to_pb(&d.spatiogram),
-        }))
+        Ok(Json(landmark_json(&d)))
     })
     .await
 }
@@ -488,6 +482,75 @@ async fn events(State(s): State<AppState>) -> Sse<impl Stream<Item = Result<Even
             })
         });
     Sse::new(stream).keep_alive(KeepAlive::default())
+}
+
+#[utoipa::path(post, path = "/v1/landmarks/{id}/rebuild", tag = "admin", params(("id" = String, Path)),
+    responses((status = 200, body = LandmarkJson), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+/// Recompute a landmark's entry from its stored aspects with the current fusion parameters.
+async fn rebuild_landmark(
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+) -> ApiResult<Json<LandmarkJson>> {
+    http("rebuild_landmark", async {
+        let d = s.registry.rebuild(&id).await?;
+        Ok(Json(landmark_json(&d)))
+    })
+    .await
+}
+
+#[utoipa::path(post, path = "/v1/admin/backup", tag = "admin", request_body = BackupBody,
+    responses((status = 200, body = BackupResponse), (status = 400, body = ErrorBody), (status = 409, body = ErrorBody)))]
+/// An online, consistent copy of the database into the backup directory.
+async fn backup(
+    State(s): State<AppState>,
+    ApiJson(b): ApiJson<BackupBody>,
+) -> ApiResult<Json<BackupResponse>> {
+    http("backup", async {
+        let path = s.registry.backup_named(&b.name).await?;
+        Ok(Json(BackupResponse {
+            path: path.display().to_string(),
+        }))
+    })
+    .await
+}
+
+#[utoipa::path(get, path = "/v1/admin/export", tag = "admin",
+    responses((status = 200, description = "The export document (format landmark-registry-export/1)", content_type = "application/json")))]
+/// Every landmark with its aspects and provenance, spatiograms in the SPEC shape.
+async fn export(State(s): State<AppState>) -> ApiResult<Json<crate::wire::json::ExportDocument>> {
+    http("export", async { Ok(Json(s.registry.export().await?)) }).await
+}
+
+#[utoipa::path(post, path = "/v1/admin/import", tag = "admin",
+    request_body(content = String, description = "An export document", content_type = "application/json"),
+    responses((status = 200, body = ImportResponse), (status = 400, body = ErrorBody), (status = 413, body = ErrorBody)))]
+/// Import an export document: all validated first; existing ids are skipped.
+async fn import(
+    State(s): State<AppState>,
+    ApiJson(doc): ApiJson<crate::wire::json::ExportDocument>,
+) -> ApiResult<Json<ImportResponse>> {
+    http("import", async {
+        let report = s.registry.import(doc).await?;
+        Ok(Json(ImportResponse {
+            imported: report.imported,
+            skipped_existing: report.skipped_existing,
+        }))
+    })
+    .await
+}
+
+fn landmark_json(d: &crate::registry::LandmarkDetail) -> LandmarkJson {
+    let summary = summary_json(&d.summary);
+    LandmarkJson {
+        landmark_id: summary.landmark_id,
+        label: summary.label,
+        aspects: summary.aspects,
+        updated_at: summary.updated_at,
+        created_at: domain::format_time(d.created_at_ms),
+        version: d.version,
+        position: d.position,
+        spatiogram: spatiogram_to_pb(&d.spatiogram),
+    }
 }
 
 fn query_pairs(query: Option<&str>) -> impl Iterator<Item = (&str, &str)> {
