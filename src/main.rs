@@ -1,17 +1,20 @@
-//! The `landmark-registry` binary (SPEC §9).
+//! The `landmark-registry` binary (SPEC §9): `serve`, the `demo`, and a client
+//! for a running server (over gRPC). The work is in the library (`cli`, `config`,
+//! `api::server`); this file parses arguments and reports errors.
 
-use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use landmark_registry::api::server::{termination_signal, Server, ServerConfig};
+use landmark_registry::api::server::{termination_signal, Server};
+use landmark_registry::cli::{self, client};
+use landmark_registry::config::{Config, LogFormat, Sources};
 
 #[derive(Parser)]
 #[command(
     name = "landmark-registry",
     version,
-    about = "A landmark registry for robot teams"
+    about = "A landmark registry for robot teams: mixture-of-Gaussians terrain spatiograms"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -22,50 +25,166 @@ struct Cli {
 enum Command {
     /// Run the service: REST and gRPC over the SQLite registry.
     Serve(ServeArgs),
+    /// A self-contained tour: embedded server, two robots, fused views, queries.
+    Demo(cli::demo::DemoArgs),
+    /// Ingest frames (images + meta.json) or a spatiogram JSON; a folder ingests every frame in it.
+    Ingest(client::IngestArgs),
+    /// Top-k landmarks similar to a spatiogram JSON or a frame.
+    Query(client::QueryArgs),
+    /// List landmarks.
+    List(client::ListArgs),
+    /// One landmark with its aspects.
+    Show(client::ShowArgs),
+    /// Similarity and yaw between two landmarks (ids) or spatiogram JSON files.
+    Compare(client::CompareArgs),
+    /// Export every landmark with its aspects as JSON.
+    Export(client::ExportArgs),
+    /// Import an export document.
+    Import(client::ImportArgs),
+    /// Write a landmark's spatiogram as SVG (covariance ellipses per bin).
+    Render(client::RenderArgs),
+    /// An online backup into the server's backup directory.
+    Backup(client::BackupArgs),
+    /// Manage API keys (on a running server, or directly on a database file).
+    Keys(client::KeysArgs),
+    /// Generate a private CA with server and client certificates for TLS.
+    Certs(cli::CertsArgs),
+    /// Exit 0 if the server's /healthz answers 200 (for container health checks).
+    Healthcheck(cli::HealthcheckArgs),
 }
 
 #[derive(clap::Args)]
 struct ServeArgs {
-    /// SQLite database file (created if missing).
-    #[arg(long, env = "LANDMARK_DB", default_value = "landmarks.db")]
-    db: PathBuf,
-    /// REST listen address (port 0 picks a free port).
-    #[arg(long, env = "LANDMARK_HTTP", default_value = "127.0.0.1:8080")]
-    http: SocketAddr,
-    /// gRPC listen address (port 0 picks a free port).
-    #[arg(long, env = "LANDMARK_GRPC", default_value = "127.0.0.1:50051")]
-    grpc: SocketAddr,
+    /// TOML config file (see `serve --print-config` for every key).
+    #[arg(long, env = "LANDMARK_CONFIG")]
+    config: Option<PathBuf>,
+    /// SQLite database file (created if missing) [default: landmarks.db].
+    #[arg(long)]
+    db: Option<String>,
+    /// REST listen address; port 0 picks a free port [default: 127.0.0.1:8080].
+    #[arg(long)]
+    http: Option<String>,
+    /// gRPC listen address; port 0 picks a free port [default: 127.0.0.1:50051].
+    #[arg(long)]
+    grpc: Option<String>,
+    /// Log format: text or json.
+    #[arg(long)]
+    log_format: Option<String>,
+    /// PEM certificate chain: serve TLS on both ports (with --tls-key).
+    #[arg(long)]
+    tls_cert: Option<String>,
+    #[arg(long)]
+    tls_key: Option<String>,
+    /// PEM CA: require client certificates it signed.
+    #[arg(long)]
+    tls_client_ca: Option<String>,
+    /// Require API keys even on loopback.
+    #[arg(long)]
+    require_keys: bool,
+    /// Any config key, e.g. `--set pipeline.z_threshold_m=0.8` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Print the effective configuration (defaults < file < env < flags) and exit.
+    #[arg(long)]
+    print_config: bool,
 }
 
-fn init_logging() {
-    let filter =
-        tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into());
-    tracing_subscriber::fmt()
+impl ServeArgs {
+    fn sources(&self) -> Result<Sources, String> {
+        let mut flags = Vec::new();
+        let named = [
+            ("db", &self.db),
+            ("http", &self.http),
+            ("grpc", &self.grpc),
+            ("log.format", &self.log_format),
+            ("tls.cert", &self.tls_cert),
+            ("tls.key", &self.tls_key),
+            ("tls.client_ca", &self.tls_client_ca),
+        ];
+        for (key, value) in named {
+            if let Some(v) = value {
+                flags.push((key.to_string(), v.clone()));
+            }
+        }
+        if self.require_keys {
+            flags.push(("auth.require_keys".into(), "true".into()));
+        }
+        for pair in &self.set {
+            let (k, v) = pair
+                .split_once('=')
+                .ok_or_else(|| format!("--set {pair}: expected KEY=VALUE"))?;
+            flags.push((k.trim().to_string(), v.to_string()));
+        }
+        Ok(Sources {
+            file: self.config.clone(),
+            env: Sources::process_env(),
+            flags,
+        })
+    }
+}
+
+fn init_logging(format: LogFormat, filter: &str) {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(filter));
+    let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .init();
+        .with_writer(std::io::stderr);
+    match format {
+        LogFormat::Json => builder.json().flatten_event(true).init(),
+        LogFormat::Text => builder.init(),
+    }
 }
 
-async fn serve(args: ServeArgs) -> Result<(), Box<dyn std::error::Error>> {
-    let config = ServerConfig {
-        db: args.db,
-        http_addr: args.http,
-        grpc_addr: args.grpc,
-        ..ServerConfig::default()
-    };
-    let server = Server::start(config).await?;
+type AnyError = Box<dyn std::error::Error>;
+
+async fn serve(config: Config) -> Result<(), AnyError> {
+    let server = Server::start(config.server_config()?).await?;
+    let scheme = if server.tls { " (tls)" } else { "" };
     // One line each, so scripts can find the bound ports (SPEC §9).
-    println!("http listening on {}", server.http_addr);
-    println!("grpc listening on {}", server.grpc_addr);
+    println!("http listening on {}{scheme}", server.http_addr);
+    println!("grpc listening on {}{scheme}", server.grpc_addr);
     termination_signal().await;
     tracing::info!("shutting down: finishing in-flight requests");
     server.shutdown().await?;
+    tracing::info!("stopped; database checkpointed");
     Ok(())
+}
+
+async fn run(command: Command) -> Result<(), AnyError> {
+    match command {
+        Command::Serve(args) => {
+            let config = Config::load(&args.sources()?)?;
+            if args.print_config {
+                print!("{}", config.to_toml());
+                return Ok(());
+            }
+            init_logging(config.log.format, &config.log.filter);
+            serve(config).await
+        }
+        other => {
+            init_logging(LogFormat::Text, "warn");
+            match other {
+                Command::Serve(_) => unreachable!("handled above"),
+                Command::Demo(a) => cli::demo::run(a).await.map(|_| ()),
+                Command::Ingest(a) => client::ingest(a).await,
+                Command::Query(a) => client::query(a).await,
+                Command::List(a) => client::list(a).await,
+                Command::Show(a) => client::show(a).await,
+                Command::Compare(a) => client::compare(a).await,
+                Command::Export(a) => client::export(a).await,
+                Command::Import(a) => client::import(a).await,
+                Command::Render(a) => client::render(a).await,
+                Command::Backup(a) => client::backup(a).await,
+                Command::Keys(a) => client::keys(a).await,
+                Command::Certs(a) => cli::certs(a),
+                Command::Healthcheck(a) => cli::healthcheck(a).await,
+            }
+        }
+    }
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    init_logging();
     let runtime = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()
@@ -76,12 +195,7 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    let result = runtime.block_on(async {
-        match cli.command {
-            Command::Serve(args) => serve(args).await,
-        }
-    });
-    match result {
+    match runtime.block_on(run(cli.command)) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");

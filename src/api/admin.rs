@@ -6,21 +6,62 @@ use tonic::{Request, Response, Status};
 
 use super::error::to_status;
 use super::http::extract::parse_json;
-use super::metrics::{observe, Transport};
+use super::metrics::{caller, observe, Transport};
+use crate::auth::{Authenticator, KeyInfo, NewKey, Role};
 use crate::domain;
-use crate::registry::Registry;
+use crate::registry::{Registry, RegistryError};
 use crate::wire::json::ExportDocument;
 use crate::wire::pb::landmark_admin_server::LandmarkAdmin;
 use crate::wire::{pb, spatiogram_to_pb};
 
 pub struct AdminApi {
     registry: Arc<Registry>,
+    auth: Arc<Authenticator>,
 }
 
 impl AdminApi {
-    pub fn new(registry: Arc<Registry>) -> Self {
-        Self { registry }
+    pub fn new(registry: Arc<Registry>, auth: Arc<Authenticator>) -> Self {
+        Self { registry, auth }
     }
+}
+
+fn optional_time(ms: Option<i64>) -> String {
+    ms.map(domain::format_time).unwrap_or_default()
+}
+
+/// A key as both the admin service and the offline CLI show it.
+pub fn api_key(k: &KeyInfo) -> pb::ApiKey {
+    pb::ApiKey {
+        key_id: k.key_id.clone(),
+        name: k.name.clone(),
+        role: k.role.as_str().to_string(),
+        robot_id: k.robot_id.clone().unwrap_or_default(),
+        created_at: domain::format_time(k.created_at_ms),
+        expires_at: optional_time(k.expires_at_ms),
+        revoked_at: optional_time(k.revoked_at_ms),
+    }
+}
+
+/// The key request of either transport, validated once.
+pub fn new_key(
+    name: &str,
+    role: &str,
+    robot_id: &str,
+    expires_at: &str,
+) -> Result<NewKey, RegistryError> {
+    let expires_at_ms = match expires_at.trim() {
+        "" => None,
+        t => Some(
+            domain::parse_time(t)
+                .ok_or_else(|| RegistryError::invalid("expires_at", "must be an RFC 3339 time"))?,
+        ),
+    };
+    Ok(NewKey {
+        name: name.to_string(),
+        role: Role::parse("role", role)?,
+        robot_id: (!robot_id.trim().is_empty()).then(|| robot_id.to_string()),
+        expires_at_ms,
+    })
 }
 
 #[tonic::async_trait]
@@ -29,7 +70,8 @@ impl LandmarkAdmin for AdminApi {
         &self,
         req: Request<pb::RebuildLandmarkRequest>,
     ) -> Result<Response<pb::Landmark>, Status> {
-        observe(Transport::Grpc, "rebuild_landmark", async {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "rebuild_landmark", &caller, async {
             let d = self.registry.rebuild(&req.into_inner().landmark_id).await?;
             Ok(Response::new(pb::Landmark {
                 landmark_id: d.summary.landmark_id,
@@ -47,7 +89,8 @@ impl LandmarkAdmin for AdminApi {
         &self,
         req: Request<pb::BackupRequest>,
     ) -> Result<Response<pb::BackupResponse>, Status> {
-        observe(Transport::Grpc, "backup", async {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "backup", &caller, async {
             let path = self.registry.backup_named(&req.into_inner().name).await?;
             Ok(Response::new(pb::BackupResponse {
                 path: path.display().to_string(),
@@ -59,9 +102,10 @@ impl LandmarkAdmin for AdminApi {
 
     async fn export(
         &self,
-        _req: Request<pb::ExportRequest>,
+        req: Request<pb::ExportRequest>,
     ) -> Result<Response<pb::ExportResponse>, Status> {
-        observe(Transport::Grpc, "export", async {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "export", &caller, async {
             let doc = self.registry.export().await?;
             let document_json =
                 serde_json::to_string(&doc).map_err(crate::registry::RegistryError::internal)?;
@@ -75,7 +119,8 @@ impl LandmarkAdmin for AdminApi {
         &self,
         req: Request<pb::ImportRequest>,
     ) -> Result<Response<pb::ImportResponse>, Status> {
-        observe(Transport::Grpc, "import", async {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "import", &caller, async {
             let doc: ExportDocument =
                 parse_json("document_json", req.into_inner().document_json.as_bytes())?;
             let report = self.registry.import(doc).await?;
@@ -83,6 +128,52 @@ impl LandmarkAdmin for AdminApi {
                 imported: report.imported,
                 skipped_existing: report.skipped_existing,
             }))
+        })
+        .await
+        .map_err(to_status)
+    }
+
+    async fn create_api_key(
+        &self,
+        req: Request<pb::CreateApiKeyRequest>,
+    ) -> Result<Response<pb::CreateApiKeyResponse>, Status> {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "create_api_key", &caller, async {
+            let r = req.into_inner();
+            let new = new_key(&r.name, &r.role, &r.robot_id, &r.expires_at)?;
+            let (key, secret) = self.auth.create_key(new).await?;
+            Ok(Response::new(pb::CreateApiKeyResponse {
+                key: Some(api_key(&key)),
+                secret,
+            }))
+        })
+        .await
+        .map_err(to_status)
+    }
+
+    async fn list_api_keys(
+        &self,
+        req: Request<pb::ListApiKeysRequest>,
+    ) -> Result<Response<pb::ListApiKeysResponse>, Status> {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "list_api_keys", &caller, async {
+            let keys = self.auth.list_keys().await?;
+            Ok(Response::new(pb::ListApiKeysResponse {
+                keys: keys.iter().map(api_key).collect(),
+            }))
+        })
+        .await
+        .map_err(to_status)
+    }
+
+    async fn revoke_api_key(
+        &self,
+        req: Request<pb::RevokeApiKeyRequest>,
+    ) -> Result<Response<pb::ApiKey>, Status> {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "revoke_api_key", &caller, async {
+            let key = self.auth.revoke_key(&req.into_inner().key_id).await?;
+            Ok(Response::new(api_key(&key)))
         })
         .await
         .map_err(to_status)

@@ -9,7 +9,8 @@ use tonic::{Request, Response, Status, Streaming};
 
 use super::convert::{self, non_empty};
 use super::error::to_status;
-use super::metrics::{observe, Transport};
+use super::metrics::{caller, observe, Transport};
+use crate::auth::Principal;
 use crate::registry::{
     AddAspectRequest, CompareRequest, CreateLandmarkRequest, IngestFrameRequest, Probe,
     QueryRequest, Registry, RegistryError, SpatiogramRef,
@@ -35,14 +36,22 @@ fn required_spatiogram(
     Ok(spatiogram_from_pb(field, s)?)
 }
 
-fn ingest_request(r: pb::IngestFrameRequest) -> Result<IngestFrameRequest, RegistryError> {
+fn ingest_request(
+    r: pb::IngestFrameRequest,
+    caller: &Principal,
+) -> Result<IngestFrameRequest, RegistryError> {
     let frame = convert::frame(
         r.frame
             .ok_or_else(|| RegistryError::invalid("frame", "is required"))?,
     )?;
     Ok(IngestFrameRequest {
         frame,
-        provenance: convert::provenance(&r.robot_id, &r.sensor_id, r.pose.as_ref(), &r.captured_at),
+        provenance: caller.claim(convert::provenance(
+            &r.robot_id,
+            &r.sensor_id,
+            r.pose.as_ref(),
+            &r.captured_at,
+        ))?,
         mode: non_empty(&r.mode),
         landmark_id: non_empty(&r.landmark_id),
         label: non_empty(&r.label),
@@ -77,7 +86,8 @@ impl LandmarkRegistry for GrpcApi {
         &self,
         req: Request<pb::BuildSpatiogramRequest>,
     ) -> Result<Response<pb::Spatiogram>, Status> {
-        observe(Transport::Grpc, "build_spatiogram", async {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "build_spatiogram", &caller, async {
             let frame = req
                 .into_inner()
                 .frame
@@ -96,10 +106,11 @@ impl LandmarkRegistry for GrpcApi {
         &self,
         req: Request<pb::IngestFrameRequest>,
     ) -> Result<Response<pb::IngestFrameResponse>, Status> {
-        observe(Transport::Grpc, "ingest_frame", async {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "ingest_frame", &caller, async {
             let result = self
                 .registry
-                .ingest_frame(ingest_request(req.into_inner())?)
+                .ingest_frame(ingest_request(req.into_inner(), &caller)?)
                 .await?;
             Ok(Response::new(convert::ingest_result(&result)))
         })
@@ -111,12 +122,15 @@ impl LandmarkRegistry for GrpcApi {
         &self,
         req: Request<Streaming<pb::IngestFrameRequest>>,
     ) -> Result<Response<pb::IngestFramesResponse>, Status> {
+        let caller = caller(&req);
         let mut stream = req.into_inner();
         let mut results = Vec::new();
         while let Some(next) = stream.next().await {
             let message = next?;
-            let outcome = observe(Transport::Grpc, "ingest_frame", async {
-                self.registry.ingest_frame(ingest_request(message)?).await
+            let outcome = observe(Transport::Grpc, "ingest_frame", &caller, async {
+                self.registry
+                    .ingest_frame(ingest_request(message, &caller)?)
+                    .await
             })
             .await;
             results.push(pb::IngestFrameResult {
@@ -140,19 +154,20 @@ impl LandmarkRegistry for GrpcApi {
         &self,
         req: Request<pb::CreateLandmarkRequest>,
     ) -> Result<Response<pb::CreateLandmarkResponse>, Status> {
-        observe(Transport::Grpc, "create_landmark", async {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "create_landmark", &caller, async {
             let r = req.into_inner();
             let result = self
                 .registry
                 .create_landmark(CreateLandmarkRequest {
                     label: non_empty(&r.label),
                     spatiogram: required_spatiogram("spatiogram", r.spatiogram.as_ref())?,
-                    provenance: convert::provenance(
+                    provenance: caller.claim(convert::provenance(
                         &r.robot_id,
                         &r.sensor_id,
                         r.pose.as_ref(),
                         &r.captured_at,
-                    ),
+                    ))?,
                     view_yaw_deg: r.view_yaw_deg,
                     observation_id: non_empty(&r.observation_id),
                 })
@@ -170,19 +185,20 @@ impl LandmarkRegistry for GrpcApi {
         &self,
         req: Request<pb::AddAspectRequest>,
     ) -> Result<Response<pb::AddAspectResponse>, Status> {
-        observe(Transport::Grpc, "add_aspect", async {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "add_aspect", &caller, async {
             let r = req.into_inner();
             let result = self
                 .registry
                 .add_aspect(AddAspectRequest {
                     landmark_id: r.landmark_id.clone(),
                     spatiogram: required_spatiogram("spatiogram", r.spatiogram.as_ref())?,
-                    provenance: convert::provenance(
+                    provenance: caller.claim(convert::provenance(
                         &r.robot_id,
                         &r.sensor_id,
                         r.pose.as_ref(),
                         &r.captured_at,
-                    ),
+                    ))?,
                     view_yaw_deg: r.view_yaw_deg,
                     observation_id: non_empty(&r.observation_id),
                 })
@@ -202,7 +218,8 @@ impl LandmarkRegistry for GrpcApi {
         &self,
         req: Request<pb::QueryRequest>,
     ) -> Result<Response<pb::QueryResponse>, Status> {
-        observe(Transport::Grpc, "query", async {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "query", &caller, async {
             use pb::query_request::Probe as P;
             let r = req.into_inner();
             let probe = match r.probe {
@@ -238,7 +255,8 @@ impl LandmarkRegistry for GrpcApi {
         &self,
         req: Request<pb::CompareRequest>,
     ) -> Result<Response<pb::CompareResponse>, Status> {
-        observe(Transport::Grpc, "compare", async {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "compare", &caller, async {
             let r = req.into_inner();
             let result = self
                 .registry
@@ -270,7 +288,8 @@ impl LandmarkRegistry for GrpcApi {
         &self,
         req: Request<pb::GetLandmarkRequest>,
     ) -> Result<Response<pb::Landmark>, Status> {
-        observe(Transport::Grpc, "get_landmark", async {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "get_landmark", &caller, async {
             let d = self
                 .registry
                 .get_landmark(&req.into_inner().landmark_id)
@@ -292,7 +311,8 @@ impl LandmarkRegistry for GrpcApi {
         &self,
         req: Request<pb::ListLandmarksRequest>,
     ) -> Result<Response<pb::ListLandmarksResponse>, Status> {
-        observe(Transport::Grpc, "list_landmarks", async {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "list_landmarks", &caller, async {
             let r = req.into_inner();
             let page = self
                 .registry
@@ -311,7 +331,8 @@ impl LandmarkRegistry for GrpcApi {
         &self,
         req: Request<pb::ListAspectsRequest>,
     ) -> Result<Response<pb::ListAspectsResponse>, Status> {
-        observe(Transport::Grpc, "list_aspects", async {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "list_aspects", &caller, async {
             let r = req.into_inner();
             let page = self
                 .registry
@@ -334,7 +355,8 @@ impl LandmarkRegistry for GrpcApi {
         &self,
         req: Request<pb::DeleteLandmarkRequest>,
     ) -> Result<Response<pb::DeleteLandmarkResponse>, Status> {
-        observe(Transport::Grpc, "delete_landmark", async {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "delete_landmark", &caller, async {
             let id = req.into_inner().landmark_id;
             self.registry.delete_landmark(&id).await?;
             Ok(Response::new(pb::DeleteLandmarkResponse {
@@ -349,8 +371,11 @@ impl LandmarkRegistry for GrpcApi {
 
     async fn watch_landmarks(
         &self,
-        _req: Request<pb::WatchLandmarksRequest>,
+        req: Request<pb::WatchLandmarksRequest>,
     ) -> Result<Response<EventStream>, Status> {
+        caller(&req)
+            .authorize("watch_landmarks")
+            .map_err(to_status)?;
         let closing = self.registry.closing();
         let stream = BroadcastStream::new(self.registry.subscribe())
             .take_until(closing)

@@ -7,6 +7,7 @@ use std::time::Instant;
 
 use metrics_exporter_prometheus::{PrometheusBuilder, PrometheusHandle};
 
+use crate::auth::Principal;
 use crate::registry::RegistryError;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -38,15 +39,28 @@ pub fn handle() -> &'static PrometheusHandle {
     })
 }
 
-/// Run one operation, counting it and timing it.
+/// The caller that the authentication layer attached to a gRPC request
+/// (anonymous if none: authorisation then refuses).
+pub fn caller<T>(req: &tonic::Request<T>) -> Principal {
+    req.extensions()
+        .get::<Principal>()
+        .cloned()
+        .unwrap_or_else(Principal::anonymous)
+}
+
+/// Run one operation if the caller's role allows it, counting and timing it.
 pub async fn observe<T>(
     transport: Transport,
     operation: &'static str,
+    caller: &Principal,
     work: impl Future<Output = Result<T, RegistryError>>,
 ) -> Result<T, RegistryError> {
     handle();
     let start = Instant::now();
-    let result = work.await;
+    let result = match caller.authorize(operation) {
+        Ok(()) => work.await,
+        Err(refused) => Err(refused),
+    };
     let outcome = match &result {
         Ok(_) => "ok",
         Err(e) => e.code(),

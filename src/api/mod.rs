@@ -8,3 +8,4 @@ pub mod grpc;
 pub mod http;
 pub mod metrics;
 pub mod server;
+pub mod tls;

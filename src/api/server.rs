@@ -1,11 +1,16 @@
 //! Starting and stopping the service: the registry on its SQLite file, the REST
-//! and gRPC servers on their listeners (port 0 picks a free port), graceful
-//! shutdown that lets in-flight requests finish and checkpoints SQLite.
+//! and gRPC servers on their listeners (port 0 picks a free port), optionally
+//! TLS, authentication and request ids on both, graceful shutdown that lets
+//! in-flight requests finish and checkpoints SQLite.
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use std::time::Duration;
+
+use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
+use tower_http::trace::{DefaultOnResponse, TraceLayer};
 
 use tokio::net::TcpListener;
 use tokio::sync::watch;
@@ -15,6 +20,9 @@ use tokio_stream::wrappers::TcpListenerStream;
 use super::admin::AdminApi;
 use super::grpc::GrpcApi;
 use super::http::{self, AppState, HttpConfig};
+pub use super::tls::TlsFiles;
+use super::tls::{Peer, TlsError, TlsListener, TlsMaterial};
+use crate::auth::Authenticator;
 use crate::registry::{Registry, RegistryConfig, RegistryError};
 use crate::wire::pb::landmark_admin_server::LandmarkAdminServer;
 use crate::wire::pb::landmark_registry_server::LandmarkRegistryServer;
@@ -28,6 +36,12 @@ pub struct ServerConfig {
     pub grpc_addr: SocketAddr,
     pub registry: RegistryConfig,
     pub http: HttpConfig,
+    /// TLS on both ports when set.
+    pub tls: Option<TlsFiles>,
+    /// Require API keys even on loopback while no key exists.
+    pub require_keys: bool,
+    /// How often keys changed by other processes are picked up.
+    pub key_reload: Duration,
 }
 
 impl Default for ServerConfig {
@@ -38,6 +52,9 @@ impl Default for ServerConfig {
             grpc_addr: SocketAddr::from(([127, 0, 0, 1], 50051)),
             registry: RegistryConfig::default(),
             http: HttpConfig::default(),
+            tls: None,
+            require_keys: false,
+            key_reload: Duration::from_secs(5),
         }
     }
 }
@@ -51,6 +68,14 @@ pub enum ServeError {
     },
     #[error(transparent)]
     Registry(#[from] RegistryError),
+    #[error(transparent)]
+    Tls(#[from] TlsError),
+    #[error(
+        "refusing to listen on {addr} with no API keys: anyone who can reach it could \
+         write and delete. Create an admin key first \
+         (`landmark-registry keys create --db <db> --role admin --name <you>`) or listen on loopback"
+    )]
+    Insecure { addr: SocketAddr },
     #[error("server failed: {0}")]
     Server(String),
 }
@@ -60,7 +85,11 @@ pub struct Server {
     pub http_addr: SocketAddr,
     pub grpc_addr: SocketAddr,
     pub registry: Arc<Registry>,
+    pub auth: Arc<Authenticator>,
+    /// Whether both ports speak TLS.
+    pub tls: bool,
     ready: Arc<AtomicBool>,
+    key_reload_task: JoinHandle<()>,
     stop: watch::Sender<bool>,
     http_task: JoinHandle<std::io::Result<()>>,
     grpc_task: JoinHandle<Result<(), tonic::transport::Error>>,
@@ -72,9 +101,48 @@ async fn bind(addr: SocketAddr) -> Result<TcpListener, ServeError> {
         .map_err(|source| ServeError::Bind { addr, source })
 }
 
+/// A span per request carrying its id (set from `x-request-id` or generated),
+/// so every log line of a request can be found from the id the client saw.
+fn request_span<B>(req: &axum::http::Request<B>) -> tracing::Span {
+    let id = req
+        .headers()
+        .get("x-request-id")
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("-");
+    tracing::info_span!("request", request_id = %id, method = %req.method(), path = %req.uri().path())
+}
+
+/// Keys are checked against memory; pick up changes made by other processes.
+fn spawn_key_reload(auth: Arc<Authenticator>, every: Duration) -> JoinHandle<()> {
+    tokio::spawn(async move {
+        let mut tick = tokio::time::interval(every);
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        loop {
+            tick.tick().await;
+            if let Err(e) = auth.reload().await {
+                tracing::warn!(error = %e, "reloading API keys failed; keeping the previous set");
+            }
+        }
+    })
+}
+
 impl Server {
     pub async fn start(config: ServerConfig) -> Result<Server, ServeError> {
+        let tls = config.tls.as_ref().map(TlsMaterial::load).transpose()?;
         let registry = Arc::new(Registry::open_path(&config.db, config.registry.clone()).await?);
+        let auth = Authenticator::load(registry.store().clone(), config.require_keys).await?;
+        for addr in [config.http_addr, config.grpc_addr] {
+            if !addr.ip().is_loopback() {
+                if auth.active_keys() == 0 {
+                    registry.shutdown().await?;
+                    return Err(ServeError::Insecure { addr });
+                }
+                auth.require();
+            }
+        }
+        if !auth.required() {
+            tracing::warn!("no API keys: every local caller is trusted as admin (loopback only)");
+        }
         let http_listener = bind(config.http_addr).await?;
         let grpc_listener = bind(config.grpc_addr).await?;
         let http_addr = http_listener
@@ -88,24 +156,50 @@ impl Server {
 
         let state = AppState {
             registry: registry.clone(),
+            auth: auth.clone(),
             ready: ready.clone(),
         };
-        let app = http::router(state, &config.http);
+        let app = http::router(state, &config.http).layer(
+            tower::ServiceBuilder::new()
+                .layer(SetRequestIdLayer::x_request_id(MakeRequestUuid))
+                .layer(
+                    TraceLayer::new_for_http()
+                        .make_span_with(request_span::<axum::body::Body>)
+                        .on_response(DefaultOnResponse::new().level(tracing::Level::INFO)),
+                )
+                .layer(PropagateRequestIdLayer::x_request_id()),
+        );
         let mut http_stop = stopped.clone();
-        let http_task = tokio::spawn(async move {
-            axum::serve(http_listener, app)
-                .with_graceful_shutdown(async move {
-                    let _ = http_stop.wait_for(|s| *s).await;
+        let http_shutdown = async move {
+            let _ = http_stop.wait_for(|s| *s).await;
+        };
+        let http_task = match &tls {
+            None => {
+                let service = app.into_make_service_with_connect_info::<Peer>();
+                tokio::spawn(async move {
+                    axum::serve(http_listener, service)
+                        .with_graceful_shutdown(http_shutdown)
+                        .await
                 })
-                .await
-        });
+            }
+            Some(material) => {
+                let listener = TlsListener::new(http_listener, material.rest_config()?)
+                    .map_err(|e| ServeError::Server(e.to_string()))?;
+                let service = app.into_make_service_with_connect_info::<Peer>();
+                tokio::spawn(async move {
+                    axum::serve(listener, service)
+                        .with_graceful_shutdown(http_shutdown)
+                        .await
+                })
+            }
+        };
 
         // gRPC messages carry frames: allow what REST allows, plus framing.
         let max_message = config.http.max_request_bytes + 64 * 1024;
         let api = LandmarkRegistryServer::new(GrpcApi::new(registry.clone()))
             .max_decoding_message_size(max_message)
             .max_encoding_message_size(max_message);
-        let admin = LandmarkAdminServer::new(AdminApi::new(registry.clone()))
+        let admin = LandmarkAdminServer::new(AdminApi::new(registry.clone(), auth.clone()))
             .max_decoding_message_size(max_message)
             .max_encoding_message_size(max_message);
         let (health_reporter, health) = tonic_health::server::health_reporter();
@@ -117,9 +211,37 @@ impl Server {
             .build_v1()
             .map_err(|e| ServeError::Server(e.to_string()))?;
         let mut grpc_stop = stopped;
+        let mut builder = tonic::transport::Server::builder();
+        if let Some(material) = &tls {
+            builder = builder
+                .tls_config(material.grpc_config())
+                .map_err(|e| ServeError::Tls(TlsError::Config(e.to_string())))?;
+        }
+        let interceptor_auth = auth.clone();
+        let authenticate = move |mut req: tonic::Request<()>| {
+            let credential = crate::auth::credential(|name| {
+                req.metadata().get(name).and_then(|v| v.to_str().ok())
+            })
+            .map(str::to_string);
+            let principal = interceptor_auth
+                .authenticate(credential.as_deref(), req.remote_addr())
+                .map_err(super::error::to_status)?;
+            req.extensions_mut().insert(principal);
+            Ok(req)
+        };
+        let mut grpc = builder.layer(
+            tower::ServiceBuilder::new()
+                .layer(SetRequestIdLayer::x_request_id(MakeRequestUuid))
+                .layer(
+                    TraceLayer::new_for_grpc()
+                        .make_span_with(request_span::<tonic::body::Body>)
+                        .on_response(DefaultOnResponse::new().level(tracing::Level::INFO)),
+                )
+                .layer(PropagateRequestIdLayer::x_request_id())
+                .layer(tonic::service::InterceptorLayer::new(authenticate)),
+        );
         let grpc_task = tokio::spawn(async move {
-            tonic::transport::Server::builder()
-                .add_service(health)
+            grpc.add_service(health)
                 .add_service(reflection)
                 .add_service(api)
                 .add_service(admin)
@@ -128,11 +250,15 @@ impl Server {
                 })
                 .await
         });
+        let key_reload_task = spawn_key_reload(auth.clone(), config.key_reload);
         Ok(Server {
             http_addr,
             grpc_addr,
             registry,
+            auth,
+            tls: tls.is_some(),
             ready,
+            key_reload_task,
             stop,
             http_task,
             grpc_task,
@@ -142,6 +268,7 @@ impl Server {
     /// Stop accepting, let in-flight requests finish, checkpoint the database.
     pub async fn shutdown(self) -> Result<(), ServeError> {
         self.ready.store(false, Ordering::Relaxed);
+        self.key_reload_task.abort();
         // Feeds never finish on their own: end them so in-flight requests can drain.
         self.registry.begin_shutdown();
         let _ = self.stop.send(true);

@@ -16,6 +16,9 @@ use sqlx::sqlite::{
 };
 use sqlx::{Row, SqlitePool};
 
+mod keys;
+pub use keys::KeyRow;
+
 use crate::domain::{AspectSource, EventKind, LandmarkEvent, Pose, Provenance, YawSource};
 use crate::spatiogram::Spatiogram;
 use crate::wire::{decode_spatiogram_blob, encode_spatiogram_blob};

@@ -22,6 +22,7 @@
 mod camera;
 mod catalog;
 pub mod cloud;
+pub mod encode;
 mod error;
 mod fleet;
 mod geometry;

@@ -37,6 +37,7 @@ pub async fn spawn_app_with(http: HttpConfig) -> App {
             backup_dir: dir.path().join("backups"),
             ..Default::default()
         },
+        ..ServerConfig::default()
     };
     let server = Server::start(config).await.unwrap();
     let grpc = LandmarkRegistryClient::connect(format!("http://{}", server.grpc_addr))

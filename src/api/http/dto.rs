@@ -345,3 +345,41 @@ pub struct ImportResponse {
     pub imported: Vec<String>,
     pub skipped_existing: Vec<String>,
 }
+
+/// An API key as admins see it (never the secret).
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct ApiKeyJson {
+    pub key_id: String,
+    pub name: String,
+    /// `robot`, `viewer` or `admin`.
+    pub role: String,
+    pub robot_id: Option<String>,
+    pub created_at: String,
+    pub expires_at: Option<String>,
+    pub revoked_at: Option<String>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CreateKeyBody {
+    pub name: String,
+    pub role: String,
+    /// Required for robot keys: the only robot id the key may write as.
+    #[serde(default)]
+    pub robot_id: Option<String>,
+    /// RFC 3339; absent = never expires.
+    #[serde(default)]
+    pub expires_at: Option<String>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct CreateKeyResponse {
+    pub key: ApiKeyJson,
+    /// Shown once: send it as `Authorization: Bearer <secret>`.
+    pub secret: String,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct KeysResponse {
+    pub keys: Vec<ApiKeyJson>,
+}

@@ -14,7 +14,7 @@ use axum::http::{header, HeaderValue, Method, StatusCode};
 use axum::response::sse::{Event, KeepAlive, Sse};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
-use axum::{Json, Router};
+use axum::{Extension, Json, Router};
 use futures_util::{Stream, StreamExt};
 use tokio_stream::wrappers::BroadcastStream;
 use tower_http::cors::{AllowOrigin, CorsLayer};
@@ -24,6 +24,7 @@ use self::dto::*;
 use self::extract::{frame_upload, page_params, ApiJson};
 use super::error::{ApiError, ErrorBody};
 use super::metrics::{self, observe, Transport};
+use crate::auth::{Authenticator, KeyInfo, Principal};
 use crate::domain;
 use crate::registry::{
     AddAspectRequest, CompareRequest, CreateLandmarkRequest, Probe, QueryRequest, Registry,
@@ -52,6 +53,7 @@ impl Default for HttpConfig {
 #[derive(Clone)]
 pub struct AppState {
     pub registry: Arc<Registry>,
+    pub auth: Arc<Authenticator>,
     /// False while starting or shutting down (`/readyz`).
     pub ready: Arc<AtomicBool>,
 }
@@ -59,13 +61,37 @@ pub struct AppState {
 type ApiResult<T> = Result<T, ApiError>;
 
 async fn http<T>(
+    caller: &Principal,
     operation: &'static str,
     work: impl std::future::Future<Output = Result<T, RegistryError>>,
 ) -> ApiResult<T> {
-    Ok(observe(Transport::Http, operation, work).await?)
+    Ok(observe(Transport::Http, operation, caller, work).await?)
+}
+
+/// Who is calling: the key in the headers, checked against the keys in memory.
+/// Refused credentials end here; the role check happens per operation.
+async fn authenticate(
+    State(auth): State<Arc<Authenticator>>,
+    mut req: Request,
+    next: axum::middleware::Next,
+) -> Response {
+    let peer = req
+        .extensions()
+        .get::<axum::extract::ConnectInfo<super::tls::Peer>>()
+        .map(|c| c.0 .0);
+    let headers = req.headers();
+    let credential = crate::auth::credential(|name| headers.get(name)?.to_str().ok());
+    match auth.authenticate(credential, peer) {
+        Ok(principal) => {
+            req.extensions_mut().insert(principal);
+            next.run(req).await
+        }
+        Err(e) => ApiError::from(e).into_response(),
+    }
 }
 
 pub fn router(state: AppState, config: &HttpConfig) -> Router {
+    let auth = state.auth.clone();
     let api = Router::new()
         .route("/v1/spatiograms", post(build_spatiogram))
         .route("/v1/frames", post(ingest_frame))
@@ -88,11 +114,14 @@ pub fn router(state: AppState, config: &HttpConfig) -> Router {
         .route("/v1/admin/backup", post(backup))
         .route("/v1/admin/export", get(export))
         .route("/v1/admin/import", post(import))
+        .route("/v1/admin/keys", post(create_key).get(list_keys))
+        .route("/v1/admin/keys/{id}", axum::routing::delete(revoke_key))
         .route("/healthz", get(healthz))
         .route("/readyz", get(readyz))
         .route("/metrics", get(metrics_text))
         .route("/openapi.json", get(openapi_json))
         .layer(DefaultBodyLimit::max(config.max_request_bytes))
+        .layer(axum::middleware::from_fn_with_state(auth, authenticate))
         .with_state(state);
     match cors(&config.cors_origins) {
         Some(layer) => api.layer(layer),
@@ -164,10 +193,11 @@ fn summary_json(s: &crate::registry::LandmarkSummary) -> LandmarkSummaryJson {
     responses((status = 200, body = pb::Spatiogram), (status = 400, body = ErrorBody), (status = 413, body = ErrorBody), (status = 422, body = ErrorBody)))]
 /// A frame in, its spatiogram out; nothing is stored.
 async fn build_spatiogram(
+    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     req: Request,
 ) -> ApiResult<Json<pb::Spatiogram>> {
-    http("build_spatiogram", async {
+    http(&caller, "build_spatiogram", async {
         let (frame, _) = frame_upload(req, &s).await?;
         let (spatiogram, _) = s.registry.build_spatiogram(frame).await?;
         Ok(Json(spatiogram_to_pb(&spatiogram)))
@@ -180,19 +210,23 @@ async fn build_spatiogram(
     responses((status = 200, body = IngestResponse), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody),
         (status = 409, body = ErrorBody), (status = 413, body = ErrorBody), (status = 422, body = ErrorBody)))]
 /// A frame with provenance: create a landmark, fuse into a named one, or auto.
-async fn ingest_frame(State(s): State<AppState>, req: Request) -> ApiResult<Json<IngestResponse>> {
-    http("ingest_frame", async {
+async fn ingest_frame(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    req: Request,
+) -> ApiResult<Json<IngestResponse>> {
+    http(&caller, "ingest_frame", async {
         let (frame, meta) = frame_upload(req, &s).await?;
         let result = s
             .registry
             .ingest_frame(crate::registry::IngestFrameRequest {
                 frame,
-                provenance: extract::provenance(
+                provenance: caller.claim(extract::provenance(
                     &meta.robot_id,
                     &meta.sensor_id,
                     meta.pose.as_ref(),
                     &meta.captured_at,
-                ),
+                ))?,
                 mode: meta.mode,
                 landmark_id: meta.landmark_id,
                 label: meta.label,
@@ -209,21 +243,22 @@ async fn ingest_frame(State(s): State<AppState>, req: Request) -> ApiResult<Json
     responses((status = 201, body = CreateLandmarkResponse), (status = 400, body = ErrorBody), (status = 409, body = ErrorBody), (status = 413, body = ErrorBody)))]
 /// A new landmark from a prebuilt spatiogram.
 async fn create_landmark(
+    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     ApiJson(b): ApiJson<CreateLandmarkBody>,
 ) -> ApiResult<Response> {
-    http("create_landmark", async {
+    http(&caller, "create_landmark", async {
         let result = s
             .registry
             .create_landmark(CreateLandmarkRequest {
                 label: b.label,
                 spatiogram: spatiogram_from_pb("spatiogram", &b.spatiogram)?,
-                provenance: extract::provenance(
+                provenance: caller.claim(extract::provenance(
                     &b.robot_id,
                     &b.sensor_id,
                     b.pose.as_ref(),
                     &b.captured_at,
-                ),
+                ))?,
                 view_yaw_deg: b.view_yaw_deg,
                 observation_id: b.observation_id,
             })
@@ -242,22 +277,23 @@ async fn create_landmark(
     responses((status = 200, body = AddAspectResponse), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
 /// Fuse a prebuilt spatiogram into a landmark.
 async fn add_aspect(
+    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     Path(id): Path<String>,
     ApiJson(b): ApiJson<AddAspectBody>,
 ) -> ApiResult<Json<AddAspectResponse>> {
-    http("add_aspect", async {
+    http(&caller, "add_aspect", async {
         let result = s
             .registry
             .add_aspect(AddAspectRequest {
                 landmark_id: id,
                 spatiogram: spatiogram_from_pb("spatiogram", &b.spatiogram)?,
-                provenance: extract::provenance(
+                provenance: caller.claim(extract::provenance(
                     &b.robot_id,
                     &b.sensor_id,
                     b.pose.as_ref(),
                     &b.captured_at,
-                ),
+                ))?,
                 view_yaw_deg: b.view_yaw_deg,
                 observation_id: b.observation_id,
             })
@@ -276,8 +312,12 @@ async fn add_aspect(
     responses((status = 200, body = QueryResponse), (status = 400, body = ErrorBody), (status = 413, body = ErrorBody)))]
 /// Top-k similar landmarks with the estimated yaw. JSON with a spatiogram, or
 /// multipart with a frame and the query fields in `meta`.
-async fn query(State(s): State<AppState>, req: Request) -> ApiResult<Json<QueryResponse>> {
-    http("query", async {
+async fn query(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    req: Request,
+) -> ApiResult<Json<QueryResponse>> {
+    http(&caller, "query", async {
         let (probe, k, estimate_yaw, measure, filter) = if extract::is_multipart(&req) {
             let (frame, meta) = frame_upload(req, &s).await?;
             (
@@ -340,10 +380,11 @@ fn spatiogram_ref(field: &str, r: SpatiogramRefJson) -> Result<SpatiogramRef, Re
     responses((status = 200, body = CompareResponse), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 /// Two spatiograms (or landmarks): similarity, yaw and the similarity-versus-yaw curve.
 async fn compare(
+    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     ApiJson(b): ApiJson<CompareBody>,
 ) -> ApiResult<Json<CompareResponse>> {
-    http("compare", async {
+    http(&caller, "compare", async {
         let result = s
             .registry
             .compare(CompareRequest {
@@ -374,10 +415,11 @@ async fn compare(
     responses((status = 200, body = LandmarkListResponse), (status = 400, body = ErrorBody)))]
 /// A page of landmarks, oldest first.
 async fn list_landmarks(
+    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     RawQuery(query): RawQuery,
 ) -> ApiResult<Json<LandmarkListResponse>> {
-    http("list_landmarks", async {
+    http(&caller, "list_landmarks", async {
         let (limit, cursor) = page_params(query.as_deref())?;
         let page = s.registry.list_landmarks(limit, cursor).await?;
         Ok(Json(LandmarkListResponse {
@@ -392,10 +434,11 @@ async fn list_landmarks(
     responses((status = 200, body = LandmarkJson), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 /// One landmark with its fused spatiogram.
 async fn get_landmark(
+    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     Path(id): Path<String>,
 ) -> ApiResult<Json<LandmarkJson>> {
-    http("get_landmark", async {
+    http(&caller, "get_landmark", async {
         let d = s.registry.get_landmark(&id).await?;
         Ok(Json(landmark_json(&d)))
     })
@@ -407,11 +450,12 @@ async fn get_landmark(
     responses((status = 200, body = AspectListResponse), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 /// A page of a landmark's aspects with their provenance.
 async fn list_aspects(
+    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     Path(id): Path<String>,
     RawQuery(query): RawQuery,
 ) -> ApiResult<Json<AspectListResponse>> {
-    http("list_aspects", async {
+    http(&caller, "list_aspects", async {
         let (limit, cursor) = page_params(query.as_deref())?;
         let page = s.registry.list_aspects(&id, limit, cursor).await?;
         Ok(Json(AspectListResponse {
@@ -440,10 +484,11 @@ async fn list_aspects(
     responses((status = 204), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 /// Delete a landmark and its aspects.
 async fn delete_landmark(
+    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     Path(id): Path<String>,
 ) -> ApiResult<StatusCode> {
-    http("delete_landmark", async {
+    http(&caller, "delete_landmark", async {
         s.registry.delete_landmark(&id).await?;
         Ok(StatusCode::NO_CONTENT)
     })
@@ -453,7 +498,11 @@ async fn delete_landmark(
 #[utoipa::path(get, path = "/v1/events", tag = "landmarks",
     responses((status = 200, description = "Server-sent events: `created`, `fused`, `deleted`, `rebuilt`, data an EventJson", content_type = "text/event-stream")))]
 /// The change feed as server-sent events, from now on.
-async fn events(State(s): State<AppState>) -> Sse<impl Stream<Item = Result<Event, Infallible>>> {
+async fn events(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+) -> ApiResult<Sse<impl Stream<Item = Result<Event, Infallible>>>> {
+    caller.authorize("watch_landmarks")?;
     let closing = s.registry.closing();
     let stream = BroadcastStream::new(s.registry.subscribe())
         .take_until(closing)
@@ -481,17 +530,18 @@ async fn events(State(s): State<AppState>) -> Sse<impl Stream<Item = Result<Even
                 }
             })
         });
-    Sse::new(stream).keep_alive(KeepAlive::default())
+    Ok(Sse::new(stream).keep_alive(KeepAlive::default()))
 }
 
 #[utoipa::path(post, path = "/v1/landmarks/{id}/rebuild", tag = "admin", params(("id" = String, Path)),
     responses((status = 200, body = LandmarkJson), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 /// Recompute a landmark's entry from its stored aspects with the current fusion parameters.
 async fn rebuild_landmark(
+    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     Path(id): Path<String>,
 ) -> ApiResult<Json<LandmarkJson>> {
-    http("rebuild_landmark", async {
+    http(&caller, "rebuild_landmark", async {
         let d = s.registry.rebuild(&id).await?;
         Ok(Json(landmark_json(&d)))
     })
@@ -502,10 +552,11 @@ async fn rebuild_landmark(
     responses((status = 200, body = BackupResponse), (status = 400, body = ErrorBody), (status = 409, body = ErrorBody)))]
 /// An online, consistent copy of the database into the backup directory.
 async fn backup(
+    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     ApiJson(b): ApiJson<BackupBody>,
 ) -> ApiResult<Json<BackupResponse>> {
-    http("backup", async {
+    http(&caller, "backup", async {
         let path = s.registry.backup_named(&b.name).await?;
         Ok(Json(BackupResponse {
             path: path.display().to_string(),
@@ -517,8 +568,14 @@ async fn backup(
 #[utoipa::path(get, path = "/v1/admin/export", tag = "admin",
     responses((status = 200, description = "The export document (format landmark-registry-export/1)", content_type = "application/json")))]
 /// Every landmark with its aspects and provenance, spatiograms in the SPEC shape.
-async fn export(State(s): State<AppState>) -> ApiResult<Json<crate::wire::json::ExportDocument>> {
-    http("export", async { Ok(Json(s.registry.export().await?)) }).await
+async fn export(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+) -> ApiResult<Json<crate::wire::json::ExportDocument>> {
+    http(&caller, "export", async {
+        Ok(Json(s.registry.export().await?))
+    })
+    .await
 }
 
 #[utoipa::path(post, path = "/v1/admin/import", tag = "admin",
@@ -526,10 +583,11 @@ async fn export(State(s): State<AppState>) -> ApiResult<Json<crate::wire::json::
     responses((status = 200, body = ImportResponse), (status = 400, body = ErrorBody), (status = 413, body = ErrorBody)))]
 /// Import an export document: all validated first; existing ids are skipped.
 async fn import(
+    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     ApiJson(doc): ApiJson<crate::wire::json::ExportDocument>,
 ) -> ApiResult<Json<ImportResponse>> {
-    http("import", async {
+    http(&caller, "import", async {
         let report = s.registry.import(doc).await?;
         Ok(Json(ImportResponse {
             imported: report.imported,
@@ -571,11 +629,12 @@ fn svg_response(svg: String) -> Response {
         (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 /// The fused spatiogram drawn as ellipses on a plane (paper Figs. 1c/d).
 async fn spatiogram_svg(
+    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     Path(id): Path<String>,
     RawQuery(query): RawQuery,
 ) -> ApiResult<Response> {
-    http("spatiogram_svg", async {
+    http(&caller, "spatiogram_svg", async {
         let mut plane = crate::svg::Plane::Xy;
         for (key, value) in query_pairs(query.as_deref()) {
             match key {
@@ -621,10 +680,11 @@ async fn matrix(
     responses((status = 200, body = SimilarityMatrixResponse), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 /// Pairwise similarities of a set of landmarks (paper Figs. 6–8); row = query, column = entry.
 async fn similarity_matrix(
+    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     ApiJson(b): ApiJson<SimilarityMatrixBody>,
 ) -> ApiResult<Json<SimilarityMatrixResponse>> {
-    http("similarity_matrix", async {
+    http(&caller, "similarity_matrix", async {
         Ok(Json(matrix(&s, &b.landmark_ids, b.estimate_yaw).await?))
     })
     .await
@@ -635,10 +695,11 @@ async fn similarity_matrix(
     responses((status = 200, description = "Heat map", content_type = "image/svg+xml"), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 /// The similarity matrix as an SVG heat map.
 async fn similarity_matrix_svg(
+    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     RawQuery(query): RawQuery,
 ) -> ApiResult<Response> {
-    http("similarity_matrix_svg", async {
+    http(&caller, "similarity_matrix_svg", async {
         let mut ids = Vec::new();
         let mut estimate_yaw = None;
         for (key, value) in query_pairs(query.as_deref()) {
@@ -721,6 +782,73 @@ async fn readyz(State(s): State<AppState>) -> (StatusCode, Json<StatusJson>) {
     }
 }
 
+fn key_json(k: &KeyInfo) -> ApiKeyJson {
+    ApiKeyJson {
+        key_id: k.key_id.clone(),
+        name: k.name.clone(),
+        role: k.role.as_str().into(),
+        robot_id: k.robot_id.clone(),
+        created_at: domain::format_time(k.created_at_ms),
+        expires_at: k.expires_at_ms.map(domain::format_time),
+        revoked_at: k.revoked_at_ms.map(domain::format_time),
+    }
+}
+
+#[utoipa::path(post, path = "/v1/admin/keys", tag = "admin", request_body = CreateKeyBody,
+    responses((status = 201, body = CreateKeyResponse), (status = 400, body = ErrorBody), (status = 403, body = ErrorBody)))]
+/// Create an API key; the secret is in this response only.
+async fn create_key(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    ApiJson(b): ApiJson<CreateKeyBody>,
+) -> ApiResult<Response> {
+    http(&caller, "create_api_key", async {
+        let new = super::admin::new_key(
+            &b.name,
+            &b.role,
+            b.robot_id.as_deref().unwrap_or(""),
+            b.expires_at.as_deref().unwrap_or(""),
+        )?;
+        let (key, secret) = s.auth.create_key(new).await?;
+        let body = CreateKeyResponse {
+            key: key_json(&key),
+            secret,
+        };
+        Ok((StatusCode::CREATED, Json(body)).into_response())
+    })
+    .await
+}
+
+#[utoipa::path(get, path = "/v1/admin/keys", tag = "admin",
+    responses((status = 200, body = KeysResponse), (status = 403, body = ErrorBody)))]
+/// Every API key, without secrets.
+async fn list_keys(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+) -> ApiResult<Json<KeysResponse>> {
+    http(&caller, "list_api_keys", async {
+        let keys = s.auth.list_keys().await?;
+        Ok(Json(KeysResponse {
+            keys: keys.iter().map(key_json).collect(),
+        }))
+    })
+    .await
+}
+
+#[utoipa::path(delete, path = "/v1/admin/keys/{id}", tag = "admin", params(("id" = String, Path)),
+    responses((status = 200, body = ApiKeyJson), (status = 404, body = ErrorBody)))]
+/// Revoke an API key; it stops working at once.
+async fn revoke_key(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+) -> ApiResult<Json<ApiKeyJson>> {
+    http(&caller, "revoke_api_key", async {
+        Ok(Json(key_json(&s.auth.revoke_key(&id).await?)))
+    })
+    .await
+}
+
 #[utoipa::path(get, path = "/metrics", tag = "operations", responses((status = 200, description = "Prometheus text format", content_type = "text/plain")))]
 /// Prometheus metrics.
 async fn metrics_text(State(s): State<AppState>) -> Response {
@@ -748,6 +876,9 @@ async fn metrics_text(State(s): State<AppState>) -> Response {
         list_aspects,
         delete_landmark,
         events,
+        create_key,
+        list_keys,
+        revoke_key,
         healthz,
         readyz,
         metrics_text

@@ -1,0 +1,453 @@
+//! API keys and roles, shared by both transports.
+//!
+//! A key is `lmk_<key id>_<secret>`: the id (public, logged) finds the row, the
+//! secret (256 random bits) is checked against its stored SHA-256 in constant
+//! time. Roles are ordered: `viewer` reads, `robot` also writes observations but
+//! only under its own robot id, `admin` does everything (delete, rebuild,
+//! backup, import, keys). Which role an operation needs is decided here, once,
+//! by operation name; the transports authenticate the caller and pass it on.
+
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, RwLock};
+
+use sha2::{Digest, Sha256};
+
+use crate::domain;
+use crate::registry::{ProvenanceInput, RegistryError};
+use crate::store::{KeyRow, Store};
+
+const KEY_PREFIX: &str = "lmk_";
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Role {
+    Viewer,
+    Robot,
+    Admin,
+}
+
+impl Role {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Role::Viewer => "viewer",
+            Role::Robot => "robot",
+            Role::Admin => "admin",
+        }
+    }
+
+    pub fn parse(field: &str, s: &str) -> Result<Role, RegistryError> {
+        match s {
+            "viewer" => Ok(Role::Viewer),
+            "robot" => Ok(Role::Robot),
+            "admin" => Ok(Role::Admin),
+            other => Err(RegistryError::invalid(
+                field,
+                format!("`{other}`: expected robot, viewer or admin"),
+            )),
+        }
+    }
+}
+
+/// The role an operation needs (names as in the metrics). Unknown names need
+/// `admin`, so a new operation is closed until someone decides otherwise.
+pub fn required_role(operation: &str) -> Role {
+    match operation {
+        "build_spatiogram"
+        | "query"
+        | "compare"
+        | "get_landmark"
+        | "list_landmarks"
+        | "list_aspects"
+        | "watch_landmarks"
+        | "spatiogram_svg"
+        | "similarity_matrix"
+        | "similarity_matrix_svg" => Role::Viewer,
+        "ingest_frame" | "create_landmark" | "add_aspect" => Role::Robot,
+        _ => Role::Admin,
+    }
+}
+
+/// Who is calling.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Principal {
+    /// The key's public id; `None` for the local and anonymous callers.
+    pub key_id: Option<String>,
+    pub name: String,
+    /// `None`: no credential on a server that requires one.
+    pub role: Option<Role>,
+    /// For robot keys: the only robot id this caller may write as.
+    pub robot_id: Option<String>,
+}
+
+impl Principal {
+    /// A caller on a loopback-only server without keys: trusted like an admin.
+    pub fn local() -> Self {
+        Self {
+            key_id: None,
+            name: "local".into(),
+            role: Some(Role::Admin),
+            robot_id: None,
+        }
+    }
+
+    /// No credential where one is required: may call nothing but health checks.
+    pub fn anonymous() -> Self {
+        Self {
+            key_id: None,
+            name: "anonymous".into(),
+            role: None,
+            robot_id: None,
+        }
+    }
+
+    /// May this caller run `operation`?
+    pub fn authorize(&self, operation: &str) -> Result<(), RegistryError> {
+        let needed = required_role(operation);
+        match self.role {
+            None => Err(RegistryError::Unauthenticated(
+                "an API key is required (Authorization: Bearer <key>)".into(),
+            )),
+            Some(role) if role >= needed => Ok(()),
+            Some(role) => Err(RegistryError::PermissionDenied(format!(
+                "{operation} needs the {} role; this key has {}",
+                needed.as_str(),
+                role.as_str()
+            ))),
+        }
+    }
+
+    /// A robot key writes only its own provenance; an omitted robot id is
+    /// filled in from the key.
+    pub fn claim(&self, mut provenance: ProvenanceInput) -> Result<ProvenanceInput, RegistryError> {
+        let (Some(Role::Robot), Some(own)) = (self.role, &self.robot_id) else {
+            return Ok(provenance);
+        };
+        if provenance.robot_id.is_empty() {
+            provenance.robot_id = own.clone();
+        }
+        if &provenance.robot_id != own {
+            return Err(RegistryError::PermissionDenied(format!(
+                "robot_id: this key belongs to robot `{own}` and cannot write as `{}`",
+                provenance.robot_id
+            )));
+        }
+        Ok(provenance)
+    }
+}
+
+/// A key as shown to admins (never the secret or its hash).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct KeyInfo {
+    pub key_id: String,
+    pub name: String,
+    pub role: Role,
+    pub robot_id: Option<String>,
+    pub created_at_ms: i64,
+    pub expires_at_ms: Option<i64>,
+    pub revoked_at_ms: Option<i64>,
+}
+
+impl KeyInfo {
+    fn of(row: &KeyRow) -> Result<Self, RegistryError> {
+        Ok(Self {
+            key_id: row.key_id.clone(),
+            name: row.name.clone(),
+            role: Role::parse("role", &row.role).map_err(|_| {
+                RegistryError::internal(std::io::Error::other(format!(
+                    "api_keys/{}: unknown role {}",
+                    row.key_id, row.role
+                )))
+            })?,
+            robot_id: row.robot_id.clone(),
+            created_at_ms: row.created_at_ms,
+            expires_at_ms: row.expires_at_ms,
+            revoked_at_ms: row.revoked_at_ms,
+        })
+    }
+
+    fn active(&self, now_ms: i64) -> bool {
+        self.revoked_at_ms.is_none() && self.expires_at_ms.is_none_or(|t| t > now_ms)
+    }
+}
+
+/// What a new key is for.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NewKey {
+    pub name: String,
+    pub role: Role,
+    pub robot_id: Option<String>,
+    pub expires_at_ms: Option<i64>,
+}
+
+struct Entry {
+    info: KeyInfo,
+    secret_sha256: [u8; 32],
+}
+
+/// Checks credentials against the keys in the database, kept in memory so that
+/// authenticating never touches SQLite.
+pub struct Authenticator {
+    store: Store,
+    keys: RwLock<HashMap<String, Entry>>,
+    /// Once true, stays true: a server that ever had a key, was told to require
+    /// keys, or listens beyond loopback never falls back to open access.
+    required: AtomicBool,
+}
+
+fn sha256(bytes: &[u8]) -> [u8; 32] {
+    Sha256::digest(bytes).into()
+}
+
+/// Equal-length comparison whose time does not depend on where bytes differ.
+fn constant_time_eq(a: &[u8; 32], b: &[u8; 32]) -> bool {
+    let diff = a
+        .iter()
+        .zip(b)
+        .fold(0u8, |acc, (x, y)| acc | std::hint::black_box(x ^ y));
+    std::hint::black_box(diff) == 0
+}
+
+fn random_hex(bytes: usize) -> Result<String, RegistryError> {
+    let mut buf = vec![0u8; bytes];
+    getrandom::fill(&mut buf).map_err(|e| RegistryError::internal(std::io::Error::other(e)))?;
+    Ok(buf.iter().map(|b| format!("{b:02x}")).collect())
+}
+
+fn store_error(e: crate::store::StoreError) -> RegistryError {
+    RegistryError::internal(e)
+}
+
+impl Authenticator {
+    pub async fn load(store: Store, require_keys: bool) -> Result<Arc<Self>, RegistryError> {
+        let auth = Arc::new(Self {
+            store,
+            keys: RwLock::new(HashMap::new()),
+            required: AtomicBool::new(require_keys),
+        });
+        auth.reload().await?;
+        Ok(auth)
+    }
+
+    /// Re-read the keys (picks up keys created or revoked by another process,
+    /// e.g. `keys create --db`).
+    pub async fn reload(&self) -> Result<(), RegistryError> {
+        let rows = self.store.keys().await.map_err(store_error)?;
+        let mut map = HashMap::with_capacity(rows.len());
+        for row in &rows {
+            map.insert(
+                row.key_id.clone(),
+                Entry {
+                    info: KeyInfo::of(row)?,
+                    secret_sha256: row.secret_sha256,
+                },
+            );
+        }
+        if !map.is_empty() {
+            self.required.store(true, Ordering::SeqCst);
+        }
+        *self.keys.write().unwrap_or_else(|p| p.into_inner()) = map;
+        Ok(())
+    }
+
+    pub fn require(&self) {
+        self.required.store(true, Ordering::SeqCst);
+    }
+
+    pub fn required(&self) -> bool {
+        self.required.load(Ordering::SeqCst)
+    }
+
+    /// Keys that would let someone in now.
+    pub fn active_keys(&self) -> usize {
+        let now = domain::now_ms();
+        let keys = self.keys.read().unwrap_or_else(|p| p.into_inner());
+        keys.values().filter(|e| e.info.active(now)).count()
+    }
+
+    /// The caller behind an optional credential (`peer` is for the log only).
+    pub fn authenticate(
+        &self,
+        credential: Option<&str>,
+        peer: Option<std::net::SocketAddr>,
+    ) -> Result<Principal, RegistryError> {
+        let Some(credential) = credential else {
+            return Ok(if self.required() {
+                Principal::anonymous()
+            } else {
+                Principal::local()
+            });
+        };
+        let refuse = |key_id: &str, reason: &'static str| {
+            // The key id is public; the secret never reaches the log.
+            tracing::warn!(key_id, peer = ?peer, reason, "authentication failed");
+            Err(RegistryError::Unauthenticated(format!("API key {reason}")))
+        };
+        let Some((key_id, secret)) = credential
+            .strip_prefix(KEY_PREFIX)
+            .and_then(|rest| rest.split_once('_'))
+        else {
+            return refuse("-", "is malformed");
+        };
+        let presented = sha256(secret.as_bytes());
+        let keys = self.keys.read().unwrap_or_else(|p| p.into_inner());
+        let Some(entry) = keys.get(key_id) else {
+            return refuse(key_id, "is unknown");
+        };
+        if !constant_time_eq(&presented, &entry.secret_sha256) {
+            return refuse(key_id, "is wrong");
+        }
+        if entry.info.revoked_at_ms.is_some() {
+            return refuse(key_id, "was revoked");
+        }
+        if entry
+            .info
+            .expires_at_ms
+            .is_some_and(|t| t <= domain::now_ms())
+        {
+            return refuse(key_id, "has expired");
+        }
+        Ok(Principal {
+            key_id: Some(entry.info.key_id.clone()),
+            name: entry.info.name.clone(),
+            role: Some(entry.info.role),
+            robot_id: entry.info.robot_id.clone(),
+        })
+    }
+
+    /// Create a key; the returned secret is shown once and never stored.
+    pub async fn create_key(&self, new: NewKey) -> Result<(KeyInfo, String), RegistryError> {
+        let name = new.name.trim();
+        if name.is_empty() || name.len() > 200 {
+            return Err(RegistryError::invalid(
+                "name",
+                "must be 1 to 200 characters",
+            ));
+        }
+        let robot_id = match (new.role, new.robot_id.as_deref().map(str::trim)) {
+            (Role::Robot, Some(id)) if !id.is_empty() => Some(id.to_string()),
+            (Role::Robot, _) => {
+                return Err(RegistryError::invalid(
+                    "robot_id",
+                    "a robot key needs the robot id it may write as",
+                ))
+            }
+            (_, Some(id)) if !id.is_empty() => {
+                return Err(RegistryError::invalid(
+                    "robot_id",
+                    "only robot keys are bound to a robot id",
+                ))
+            }
+            _ => None,
+        };
+        let now = domain::now_ms();
+        if new.expires_at_ms.is_some_and(|t| t <= now) {
+            return Err(RegistryError::invalid("expires_at", "is in the past"));
+        }
+        let key_id = random_hex(8)?;
+        let secret = random_hex(32)?;
+        let row = KeyRow {
+            key_id: key_id.clone(),
+            name: name.to_string(),
+            role: new.role.as_str().to_string(),
+            robot_id,
+            secret_sha256: sha256(secret.as_bytes()),
+            created_at_ms: now,
+            expires_at_ms: new.expires_at_ms,
+            revoked_at_ms: None,
+        };
+        self.store.insert_key(&row).await.map_err(store_error)?;
+        self.reload().await?;
+        let info = KeyInfo::of(&row)?;
+        tracing::info!(key_id, role = new.role.as_str(), name, "API key created");
+        Ok((info, format!("{KEY_PREFIX}{key_id}_{secret}")))
+    }
+
+    pub async fn list_keys(&self) -> Result<Vec<KeyInfo>, RegistryError> {
+        let rows = self.store.keys().await.map_err(store_error)?;
+        rows.iter().map(KeyInfo::of).collect()
+    }
+
+    pub async fn revoke_key(&self, key_id: &str) -> Result<KeyInfo, RegistryError> {
+        if !self
+            .store
+            .revoke_key(key_id, domain::now_ms())
+            .await
+            .map_err(store_error)?
+        {
+            return Err(RegistryError::NotFound {
+                what: "API key",
+                id: key_id.to_string(),
+            });
+        }
+        self.reload().await?;
+        tracing::info!(key_id, "API key revoked");
+        let keys = self.keys.read().unwrap_or_else(|p| p.into_inner());
+        Ok(keys
+            .get(key_id)
+            .map(|e| e.info.clone())
+            .expect("revoked key was just reloaded"))
+    }
+}
+
+/// The credential in request headers or gRPC metadata (`header` looks one up):
+/// `authorization: Bearer <key>`, or `x-api-key: <key>`.
+pub fn credential<'a>(header: impl Fn(&str) -> Option<&'a str>) -> Option<&'a str> {
+    if let Some(v) = header("authorization") {
+        let v = v.trim();
+        return Some(v.strip_prefix("Bearer ").unwrap_or(v).trim());
+    }
+    header("x-api-key").map(str::trim)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn roles_are_ordered_and_operations_closed_by_default() {
+        assert!(Role::Admin > Role::Robot && Role::Robot > Role::Viewer);
+        assert_eq!(required_role("query"), Role::Viewer);
+        assert_eq!(required_role("ingest_frame"), Role::Robot);
+        assert_eq!(required_role("delete_landmark"), Role::Admin);
+        assert_eq!(required_role("something_new"), Role::Admin);
+    }
+
+    #[test]
+    fn constant_time_eq_compares_all_bytes() {
+        let a = [7u8; 32];
+        let mut b = a;
+        assert!(constant_time_eq(&a, &b));
+        b[31] ^= 1;
+        assert!(!constant_time_eq(&a, &b));
+    }
+
+    #[test]
+    fn robot_keys_claim_only_their_own_provenance() {
+        let robot = Principal {
+            key_id: Some("k".into()),
+            name: "a".into(),
+            role: Some(Role::Robot),
+            robot_id: Some("robot_a".into()),
+        };
+        let p = robot.claim(ProvenanceInput::default()).unwrap();
+        assert_eq!(p.robot_id, "robot_a", "filled in from the key");
+        let other = ProvenanceInput {
+            robot_id: "robot_b".into(),
+            ..p
+        };
+        assert!(matches!(
+            robot.claim(other.clone()),
+            Err(RegistryError::PermissionDenied(_))
+        ));
+        Principal::local().claim(other).unwrap();
+        assert!(matches!(
+            Principal::anonymous().authorize("query"),
+            Err(RegistryError::Unauthenticated(_))
+        ));
+        assert!(matches!(
+            robot.authorize("backup"),
+            Err(RegistryError::PermissionDenied(_))
+        ));
+        robot.authorize("ingest_frame").unwrap();
+    }
+}

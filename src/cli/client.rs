@@ -1,0 +1,797 @@
+//! Client subcommands: each talks to a running server over gRPC and prints a
+//! readable table (or JSON / SVG to a file).
+//!
+//! A *frame directory* holds `meta.json` (the SPEC §8 frame `meta` object:
+//! camera, window, provenance, mode, …), `left.png` (or `.jpg`) and one of
+//! `right.png`, `disparity.png` (16-bit, d·256) or `depth.png` (16-bit mm).
+//! The demo leaves such directories under `<out>/frames/`.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use super::table::Table;
+use super::{status_line, ClientArgs, Error};
+use crate::api::http::dto::{FrameMeta, PoseJson};
+use crate::auth::{Authenticator, NewKey, Role};
+use crate::wire::pb;
+
+fn rpc<T>(r: Result<tonic::Response<T>, tonic::Status>) -> Result<T, Error> {
+    r.map(tonic::Response::into_inner)
+        .map_err(|s| status_line(&s).into())
+}
+
+fn read_file(path: &Path) -> Result<Vec<u8>, Error> {
+    std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()).into())
+}
+
+fn read_spatiogram(path: &Path) -> Result<pb::Spatiogram, Error> {
+    let bytes = read_file(path)?;
+    serde_json::from_slice(&bytes)
+        .map_err(|e| format!("{}: not a spatiogram JSON: {e}", path.display()).into())
+}
+
+fn pose_pb(p: &PoseJson) -> pb::Pose {
+    pb::Pose {
+        x: p.x,
+        y: p.y,
+        z: p.z,
+        yaw_deg: p.yaw_deg,
+        orientation: p
+            .orientation
+            .map(|[w, x, y, z]| pb::Quaternion { w, x, y, z }),
+    }
+}
+
+/// A frame directory as the gRPC frame plus its meta.
+pub fn read_frame_dir(dir: &Path) -> Result<(pb::Frame, FrameMeta), Error> {
+    let meta_path = dir.join("meta.json");
+    let meta: FrameMeta = serde_json::from_slice(&read_file(&meta_path)?)
+        .map_err(|e| format!("{}: {e}", meta_path.display()))?;
+    let first = |names: &[&str]| names.iter().map(|n| dir.join(n)).find(|p| p.exists());
+    let left = first(&["left.png", "left.jpg", "left.jpeg"])
+        .ok_or_else(|| format!("{}: no left.png or left.jpg", dir.display()))?;
+    use pb::frame::DepthSource as D;
+    let depth = if let Some(p) = first(&["right.png", "right.jpg"]) {
+        D::Right(read_file(&p)?)
+    } else if let Some(p) = first(&["disparity.png", "disparity.f32"]) {
+        D::Disparity(read_file(&p)?)
+    } else if let Some(p) = first(&["depth.png", "depth.f32"]) {
+        D::Depth(read_file(&p)?)
+    } else {
+        return Err(format!(
+            "{}: needs right.png, disparity.png or depth.png",
+            dir.display()
+        )
+        .into());
+    };
+    let c = &meta.camera;
+    let w = meta.window;
+    let frame = pb::Frame {
+        left: read_file(&left)?,
+        depth_source: Some(depth),
+        camera: Some(pb::Camera {
+            fx: c.fx,
+            fy: c.fy,
+            cx: c.cx,
+            cy: c.cy,
+            baseline_m: c.baseline_m,
+            doffs: c.doffs,
+            width: c.width,
+            height: c.height,
+        }),
+        window: Some(pb::Window {
+            x: w.x,
+            y: w.y,
+            w: w.w,
+            h: w.h,
+        }),
+        pitch_deg: meta.pitch_deg,
+        roll_deg: meta.roll_deg,
+        params: meta.params.as_ref().map(|p| pb::PipelineParams {
+            bins: p.bins,
+            m: p.m,
+            z_th: p.z_th,
+            patch: p.patch,
+            statistic: p.statistic.clone(),
+        }),
+    };
+    Ok((frame, meta))
+}
+
+fn ingest_request(frame: pb::Frame, meta: FrameMeta) -> pb::IngestFrameRequest {
+    pb::IngestFrameRequest {
+        frame: Some(frame),
+        robot_id: meta.robot_id,
+        sensor_id: meta.sensor_id,
+        pose: meta.pose.as_ref().map(pose_pb),
+        captured_at: meta.captured_at.unwrap_or_default(),
+        mode: meta.mode.unwrap_or_default(),
+        landmark_id: meta.landmark_id.unwrap_or_default(),
+        label: meta.label.unwrap_or_default(),
+        view_yaw_deg: meta.view_yaw_deg,
+        observation_id: meta.observation_id.unwrap_or_default(),
+    }
+}
+
+/// One line that redraws itself: `[#####.....] 12/40  3.1/s  eta 9 s`.
+pub struct Progress {
+    total: usize,
+    done: usize,
+    start: Instant,
+    enabled: bool,
+}
+
+impl Progress {
+    pub fn new(total: usize) -> Self {
+        use std::io::IsTerminal;
+        Self {
+            total,
+            done: 0,
+            start: Instant::now(),
+            enabled: std::io::stderr().is_terminal(),
+        }
+    }
+
+    pub fn step(&mut self, label: &str) {
+        self.done += 1;
+        let rate = self.done as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
+        let left = (self.total - self.done) as f64 / rate.max(1e-9);
+        let filled = (30 * self.done) / self.total.max(1);
+        let bar = format!("{}{}", "#".repeat(filled), ".".repeat(30 - filled));
+        let line = format!(
+            "[{bar}] {}/{}  {rate:.1}/s  eta {left:.0} s  {label}",
+            self.done, self.total
+        );
+        if self.enabled {
+            eprint!("\r\x1b[2K{line}");
+            if self.done == self.total {
+                eprintln!();
+            }
+        } else if self.done == self.total || self.done.is_multiple_of(10) {
+            eprintln!("{line}");
+        }
+        let _ = std::io::stderr().flush();
+    }
+}
+
+#[derive(clap::Args, Debug)]
+pub struct IngestArgs {
+    #[command(flatten)]
+    pub client: ClientArgs,
+    /// Frame directories, folders of frame directories, or spatiogram JSON files.
+    #[arg(required = true)]
+    pub paths: Vec<PathBuf>,
+    /// For spatiogram files: fuse into this landmark (default: create a new one).
+    #[arg(long)]
+    pub landmark: Option<String>,
+    /// For spatiogram files: the new landmark's label.
+    #[arg(long)]
+    pub label: Option<String>,
+    /// For spatiogram files: provenance.
+    #[arg(long, default_value = "")]
+    pub robot: String,
+    #[arg(long, default_value = "")]
+    pub sensor: String,
+    /// For spatiogram files: the view's yaw (absent: estimated on fuse).
+    #[arg(long)]
+    pub view_yaw: Option<f64>,
+}
+
+/// Expand folders of frame directories; keep spatiogram files and frame dirs.
+fn ingest_items(paths: &[PathBuf]) -> Result<Vec<PathBuf>, Error> {
+    let mut items = Vec::new();
+    for p in paths {
+        if p.is_dir() && !p.join("meta.json").exists() {
+            let mut children: Vec<PathBuf> = std::fs::read_dir(p)
+                .map_err(|e| format!("{}: {e}", p.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|c| c.join("meta.json").exists())
+                .collect();
+            children.sort();
+            if children.is_empty() {
+                return Err(format!(
+                    "{}: no frame directories (with meta.json) in it",
+                    p.display()
+                )
+                .into());
+            }
+            items.extend(children);
+        } else {
+            items.push(p.clone());
+        }
+    }
+    Ok(items)
+}
+
+pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
+    let items = ingest_items(&a.paths)?;
+    let mut c = a.client.connect().await?;
+    let mut table = Table::new([
+        "input", "landmark", "aspect", "new", "yaw°", "source", "points",
+    ]);
+    let mut failures = 0usize;
+    let mut progress = Progress::new(items.len());
+    for item in &items {
+        let name = item
+            .file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_default();
+        let outcome: Result<Vec<String>, Error> = async {
+            if item.is_dir() {
+                let (frame, meta) = read_frame_dir(item)?;
+                let r = rpc(c.registry.ingest_frame(ingest_request(frame, meta)).await)?;
+                Ok(vec![
+                    r.landmark_id,
+                    r.aspect_id,
+                    if r.created { "yes" } else { "no" }.into(),
+                    format!("{:.1}", r.view_yaw_deg),
+                    r.yaw_source,
+                    r.points.to_string(),
+                ])
+            } else {
+                let spatiogram = Some(read_spatiogram(item)?);
+                let points = spatiogram.as_ref().map(|s| s.points).unwrap_or(0);
+                match &a.landmark {
+                    Some(id) => {
+                        let r = rpc(c
+                            .registry
+                            .add_aspect(pb::AddAspectRequest {
+                                landmark_id: id.clone(),
+                                spatiogram,
+                                robot_id: a.robot.clone(),
+                                sensor_id: a.sensor.clone(),
+                                view_yaw_deg: a.view_yaw,
+                                ..Default::default()
+                            })
+                            .await)?;
+                        Ok(vec![
+                            r.landmark_id,
+                            r.aspect_id,
+                            "no".into(),
+                            format!("{:.1}", r.view_yaw_deg),
+                            r.yaw_source,
+                            points.to_string(),
+                        ])
+                    }
+                    None => {
+                        let r = rpc(c
+                            .registry
+                            .create_landmark(pb::CreateLandmarkRequest {
+                                label: a.label.clone().unwrap_or_default(),
+                                spatiogram,
+                                robot_id: a.robot.clone(),
+                                sensor_id: a.sensor.clone(),
+                                view_yaw_deg: a.view_yaw,
+                                ..Default::default()
+                            })
+                            .await)?;
+                        Ok(vec![
+                            r.landmark_id,
+                            r.aspect_id,
+                            "yes".into(),
+                            format!("{:.1}", a.view_yaw.unwrap_or(0.0)),
+                            "given".into(),
+                            points.to_string(),
+                        ])
+                    }
+                }
+            }
+        }
+        .await;
+        match outcome {
+            Ok(cells) => table.row(std::iter::once(name.clone()).chain(cells)),
+            Err(e) => {
+                failures += 1;
+                table.row([name.clone(), format!("error: {e}")]);
+            }
+        }
+        progress.step(&name);
+    }
+    print!("{}", table.render());
+    if failures > 0 {
+        return Err(format!("{failures} of {} inputs failed", items.len()).into());
+    }
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct QueryArgs {
+    #[command(flatten)]
+    pub client: ClientArgs,
+    /// A spatiogram JSON file or a frame directory.
+    pub probe: PathBuf,
+    #[arg(long, short, default_value_t = 5)]
+    pub k: u32,
+    /// Skip the yaw search (faster; yaw columns stay empty).
+    #[arg(long)]
+    pub no_yaw: bool,
+    /// `normalized` (ρ̂, default) or `raw` (ρ).
+    #[arg(long)]
+    pub measure: Option<String>,
+    #[arg(long)]
+    pub robot: Option<String>,
+    #[arg(long)]
+    pub label: Option<String>,
+}
+
+fn probe_of(path: &Path) -> Result<pb::query_request::Probe, Error> {
+    use pb::query_request::Probe;
+    Ok(if path.is_dir() {
+        Probe::Frame(read_frame_dir(path)?.0)
+    } else {
+        Probe::Spatiogram(read_spatiogram(path)?)
+    })
+}
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map(|x| format!("{x:.digits$}"))
+        .unwrap_or_else(|| "-".into())
+}
+
+pub fn matches_table(matches: &[pb::Match]) -> Table {
+    let mut t = Table::new([
+        "rank",
+        "landmark",
+        "label",
+        "similarity",
+        "yaw°",
+        "confidence",
+        "runner-up°",
+    ]);
+    for (i, m) in matches.iter().enumerate() {
+        t.row([
+            (i + 1).to_string(),
+            m.landmark_id.clone(),
+            m.label.clone(),
+            format!("{:.4}", m.similarity),
+            opt(m.yaw_deg, 1),
+            opt(m.yaw_confidence, 3),
+            opt(m.runner_up_yaw_deg, 1),
+        ]);
+    }
+    t
+}
+
+pub async fn query(a: QueryArgs) -> Result<(), Error> {
+    let probe = probe_of(&a.probe)?;
+    let mut c = a.client.connect().await?;
+    let r = rpc(c
+        .registry
+        .query(pb::QueryRequest {
+            probe: Some(probe),
+            k: a.k,
+            estimate_yaw: Some(!a.no_yaw),
+            measure: a.measure.unwrap_or_default(),
+            filter: Some(pb::QueryFilter {
+                robot_id: a.robot.unwrap_or_default(),
+                label: a.label.unwrap_or_default(),
+                ..Default::default()
+            }),
+        })
+        .await)?;
+    let t = matches_table(&r.matches);
+    if t.is_empty() {
+        println!("no landmarks match");
+    } else {
+        print!("{}", t.render());
+        println!("measure: {}", r.measure);
+    }
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ListArgs {
+    #[command(flatten)]
+    pub client: ClientArgs,
+    /// At most this many (0 = all).
+    #[arg(long, default_value_t = 0)]
+    pub limit: usize,
+}
+
+pub async fn list(a: ListArgs) -> Result<(), Error> {
+    let mut c = a.client.connect().await?;
+    let mut t = Table::new(["landmark", "label", "aspects", "updated"]);
+    let mut cursor = String::new();
+    let mut shown = 0usize;
+    loop {
+        let page = rpc(c
+            .registry
+            .list_landmarks(pb::ListLandmarksRequest {
+                limit: 500,
+                cursor: cursor.clone(),
+            })
+            .await)?;
+        for l in page.landmarks {
+            if a.limit > 0 && shown == a.limit {
+                break;
+            }
+            t.row([l.landmark_id, l.label, l.aspects.to_string(), l.updated_at]);
+            shown += 1;
+        }
+        if page.next_cursor.is_empty() || (a.limit > 0 && shown == a.limit) {
+            break;
+        }
+        cursor = page.next_cursor;
+    }
+    print!("{}", t.render());
+    println!("{shown} landmarks");
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ShowArgs {
+    #[command(flatten)]
+    pub client: ClientArgs,
+    pub landmark_id: String,
+}
+
+pub async fn show(a: ShowArgs) -> Result<(), Error> {
+    let mut c = a.client.connect().await?;
+    let l = rpc(c
+        .registry
+        .get_landmark(pb::GetLandmarkRequest {
+            landmark_id: a.landmark_id.clone(),
+        })
+        .await)?;
+    println!(
+        "landmark {}  label {:?}  aspects {}  updated {}",
+        l.landmark_id, l.label, l.aspects, l.updated_at
+    );
+    if let Some(s) = &l.spatiogram {
+        let components: usize = s
+            .channels
+            .iter()
+            .flat_map(|c| &c.bins)
+            .map(|b| b.components.len())
+            .sum();
+        println!(
+            "spatiogram {}  points {}  channels {}  components {components}",
+            s.scheme,
+            s.points,
+            s.channels.len()
+        );
+    }
+    let mut t = Table::new([
+        "aspect", "robot", "sensor", "yaw°", "source", "points", "captured",
+    ]);
+    let mut cursor = String::new();
+    loop {
+        let page = rpc(c
+            .registry
+            .list_aspects(pb::ListAspectsRequest {
+                landmark_id: a.landmark_id.clone(),
+                limit: 500,
+                cursor: cursor.clone(),
+            })
+            .await)?;
+        for x in page.aspects {
+            t.row([
+                x.aspect_id,
+                x.robot_id,
+                x.sensor_id,
+                format!("{:.1}", x.view_yaw_deg),
+                x.yaw_source,
+                x.points.to_string(),
+                x.captured_at,
+            ]);
+        }
+        if page.next_cursor.is_empty() {
+            break;
+        }
+        cursor = page.next_cursor;
+    }
+    print!("{}", t.render());
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct CompareArgs {
+    #[command(flatten)]
+    pub client: ClientArgs,
+    /// A landmark id or a spatiogram JSON file.
+    pub a: String,
+    pub b: String,
+    /// Print the similarity-versus-yaw curve.
+    #[arg(long)]
+    pub curve: bool,
+}
+
+fn reference(s: &str) -> Result<pb::SpatiogramRef, Error> {
+    use pb::spatiogram_ref::Target;
+    let path = Path::new(s);
+    Ok(pb::SpatiogramRef {
+        target: Some(if path.is_file() {
+            Target::Spatiogram(read_spatiogram(path)?)
+        } else {
+            Target::LandmarkId(s.to_string())
+        }),
+    })
+}
+
+pub async fn compare(a: CompareArgs) -> Result<(), Error> {
+    let mut c = a.client.connect().await?;
+    let r = rpc(c
+        .registry
+        .compare(pb::CompareRequest {
+            a: Some(reference(&a.a)?),
+            b: Some(reference(&a.b)?),
+            estimate_yaw: Some(true),
+        })
+        .await)?;
+    println!(
+        "similarity {:.4}  normalized {:.4}  yaw {:.1}°",
+        r.similarity, r.normalized_similarity, r.yaw_deg
+    );
+    if a.curve {
+        let mut t = Table::new(["yaw°", "similarity"]);
+        for p in &r.curve {
+            t.row([format!("{:.1}", p.yaw_deg), format!("{:.4}", p.similarity)]);
+        }
+        print!("{}", t.render());
+    }
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ExportArgs {
+    #[command(flatten)]
+    pub client: ClientArgs,
+    /// Output file (default: standard output).
+    #[arg(long, short)]
+    pub out: Option<PathBuf>,
+}
+
+pub async fn export(a: ExportArgs) -> Result<(), Error> {
+    let mut c = a.client.connect().await?;
+    let r = rpc(c.admin.export(pb::ExportRequest {}).await)?;
+    match &a.out {
+        Some(path) => {
+            std::fs::write(path, &r.document_json)
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+            eprintln!("wrote {} ({} bytes)", path.display(), r.document_json.len());
+        }
+        None => println!("{}", r.document_json),
+    }
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ImportArgs {
+    #[command(flatten)]
+    pub client: ClientArgs,
+    pub file: PathBuf,
+}
+
+pub async fn import(a: ImportArgs) -> Result<(), Error> {
+    let document_json = String::from_utf8(read_file(&a.file)?)
+        .map_err(|_| format!("{}: not UTF-8", a.file.display()))?;
+    let mut c = a.client.connect().await?;
+    let r = rpc(c.admin.import(pb::ImportRequest { document_json }).await)?;
+    println!(
+        "imported {} landmarks, skipped {} already present",
+        r.imported.len(),
+        r.skipped_existing.len()
+    );
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub client: ClientArgs,
+    pub landmark_id: String,
+    /// xy (front), xz (top) or yz (side).
+    #[arg(long, default_value = "xy")]
+    pub plane: String,
+    #[arg(long, short)]
+    pub out: PathBuf,
+}
+
+/// A landmark's fused spatiogram as SVG (the same drawing as the REST endpoint).
+pub fn landmark_svg(l: &pb::Landmark, plane: crate::svg::Plane) -> Result<String, Error> {
+    let s = l
+        .spatiogram
+        .as_ref()
+        .ok_or("the server sent no spatiogram")?;
+    let spatiogram = crate::wire::spatiogram_from_pb("spatiogram", s)?;
+    let blobs = crate::svg::spatiogram_blobs(&spatiogram);
+    let title = if l.label.is_empty() {
+        &l.landmark_id
+    } else {
+        &l.label
+    };
+    Ok(crate::svg::spatiogram_svg(
+        &crate::svg::SpatiogramPicture::new(title, &blobs, plane),
+    ))
+}
+
+pub async fn render(a: RenderArgs) -> Result<(), Error> {
+    let plane = crate::svg::Plane::parse(&a.plane).ok_or("--plane: xy, xz or yz")?;
+    let mut c = a.client.connect().await?;
+    let l = rpc(c
+        .registry
+        .get_landmark(pb::GetLandmarkRequest {
+            landmark_id: a.landmark_id,
+        })
+        .await)?;
+    std::fs::write(&a.out, landmark_svg(&l, plane)?)
+        .map_err(|e| format!("{}: {e}", a.out.display()))?;
+    println!("wrote {}", a.out.display());
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct BackupArgs {
+    #[command(flatten)]
+    pub client: ClientArgs,
+    /// File name inside the server's backup directory.
+    pub name: String,
+}
+
+pub async fn backup(a: BackupArgs) -> Result<(), Error> {
+    let mut c = a.client.connect().await?;
+    let r = rpc(c.admin.backup(pb::BackupRequest { name: a.name }).await)?;
+    println!("backup written on the server: {}", r.path);
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct KeysArgs {
+    #[command(flatten)]
+    pub client: ClientArgs,
+    /// Work on this database file directly instead of a server (to create the
+    /// first admin key; a running server picks the change up within seconds).
+    #[arg(long, global = true)]
+    pub db: Option<PathBuf>,
+    #[command(subcommand)]
+    pub action: KeysAction,
+}
+
+#[derive(clap::Subcommand, Debug)]
+pub enum KeysAction {
+    /// Create a key and print its secret (shown once).
+    Create {
+        /// Who or what the key is for.
+        #[arg(long)]
+        name: String,
+        /// robot, viewer or admin.
+        #[arg(long)]
+        role: String,
+        /// For robot keys: the robot id it may write as.
+        #[arg(long)]
+        robot: Option<String>,
+        /// Expiry as RFC 3339, e.g. 2027-06-30T00:00:00Z.
+        #[arg(long)]
+        expires_at: Option<String>,
+    },
+    /// List keys (never secrets).
+    List,
+    /// Revoke a key by id.
+    Revoke { key_id: String },
+}
+
+fn key_row(t: &mut Table, k: &pb::ApiKey) {
+    let state = if !k.revoked_at.is_empty() {
+        "revoked".to_string()
+    } else if !k.expires_at.is_empty() {
+        format!("expires {}", k.expires_at)
+    } else {
+        "active".to_string()
+    };
+    t.row([
+        k.key_id.clone(),
+        k.name.clone(),
+        k.role.clone(),
+        k.robot_id.clone(),
+        k.created_at.clone(),
+        state,
+    ]);
+}
+
+fn key_table() -> Table {
+    Table::new(["key", "name", "role", "robot", "created", "state"])
+}
+
+fn print_secret(key: &pb::ApiKey, secret: &str) {
+    println!("created {} key {} ({})", key.role, key.key_id, key.name);
+    println!("secret (shown once, store it now):");
+    println!("{secret}");
+}
+
+pub async fn keys(a: KeysArgs) -> Result<(), Error> {
+    if let Some(db) = &a.db {
+        let store = crate::store::Store::open(db).await?;
+        let auth = Authenticator::load(store.clone(), false).await?;
+        let result = keys_offline(&auth, a.action).await;
+        store.close().await;
+        return result;
+    }
+    let mut c = a.client.connect().await?;
+    match a.action {
+        KeysAction::Create {
+            name,
+            role,
+            robot,
+            expires_at,
+        } => {
+            let r = rpc(c
+                .admin
+                .create_api_key(pb::CreateApiKeyRequest {
+                    name,
+                    role,
+                    robot_id: robot.unwrap_or_default(),
+                    expires_at: expires_at.unwrap_or_default(),
+                })
+                .await)?;
+            print_secret(&r.key.unwrap_or_default(), &r.secret);
+        }
+        KeysAction::List => {
+            let r = rpc(c.admin.list_api_keys(pb::ListApiKeysRequest {}).await)?;
+            let mut t = key_table();
+            r.keys.iter().for_each(|k| key_row(&mut t, k));
+            print!("{}", t.render());
+        }
+        KeysAction::Revoke { key_id } => {
+            let k = rpc(c
+                .admin
+                .revoke_api_key(pb::RevokeApiKeyRequest { key_id })
+                .await)?;
+            println!("revoked {} ({})", k.key_id, k.name);
+        }
+    }
+    Ok(())
+}
+
+async fn keys_offline(auth: &Authenticator, action: KeysAction) -> Result<(), Error> {
+    match action {
+        KeysAction::Create {
+            name,
+            role,
+            robot,
+            expires_at,
+        } => {
+            let new = crate::api::admin::new_key(
+                &name,
+                &role,
+                robot.as_deref().unwrap_or(""),
+                expires_at.as_deref().unwrap_or(""),
+            )?;
+            let (key, secret) = auth.create_key(new).await?;
+            print_secret(&crate::api::admin::api_key(&key), &secret);
+        }
+        KeysAction::List => {
+            let mut t = key_table();
+            for k in auth.list_keys().await? {
+                key_row(&mut t, &crate::api::admin::api_key(&k));
+            }
+            print!("{}", t.render());
+        }
+        KeysAction::Revoke { key_id } => {
+            let k = auth.revoke_key(&key_id).await?;
+            println!("revoked {} ({})", k.key_id, k.name);
+        }
+    }
+    Ok(())
+}
+
+/// A key for tests and the demo without going through the CLI parser.
+pub async fn create_key_on(
+    db: &Path,
+    name: &str,
+    role: Role,
+    robot: Option<&str>,
+) -> Result<String, Error> {
+    let store = crate::store::Store::open(db).await?;
+    let auth = Authenticator::load(store.clone(), false).await?;
+    let (_, secret) = auth
+        .create_key(NewKey {
+            name: name.into(),
+            role,
+            robot_id: robot.map(str::to_string),
+            expires_at_ms: None,
+        })
+        .await?;
+    store.close().await;
+    Ok(secret)
+}

@@ -1,0 +1,735 @@
+//! The service's one configuration: every SPEC *default* and every operational
+//! setting, read from (lowest to highest precedence) built-in defaults, a TOML
+//! file (`--config`), `LANDMARK_*` environment variables and command-line flags.
+//!
+//! Layers are merged as TOML trees before one strict deserialisation, so an
+//! unknown key or a wrong type anywhere is an error that names its key and its
+//! source. Environment names: `LANDMARK_<KEY>` for top-level keys (`LANDMARK_DB`),
+//! `LANDMARK_<SECTION>_<KEY>` inside a section (`LANDMARK_PIPELINE_Z_THRESHOLD_M`).
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+use toml::{Table, Value};
+
+use crate::api::http::HttpConfig;
+use crate::api::server::{ServerConfig, TlsFiles};
+use crate::registry::RegistryConfig;
+use crate::spatiogram::{
+    BinModel, BuildParams, Combine, CovarianceFloor, FusionParams, FusionStrategy, KMeansParams,
+    Measure, Scheme, SimilarityParams, YawSearchParams,
+};
+use crate::vision::{CentreStatistic, DecodeLimits, PipelineParams, SgmParams};
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read config file {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{origin}: {message}")]
+    Invalid { origin: String, message: String },
+}
+
+fn invalid(origin: impl Into<String>, message: impl Into<String>) -> ConfigError {
+    ConfigError::Invalid {
+        origin: origin.into(),
+        message: message.into(),
+    }
+}
+
+/// The effective configuration (`serve --print-config` prints it as TOML).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// SQLite database file (created if missing).
+    pub db: PathBuf,
+    /// REST listen address.
+    pub http: SocketAddr,
+    /// gRPC listen address.
+    pub grpc: SocketAddr,
+    /// Where the Backup operation writes.
+    pub backup_dir: PathBuf,
+    /// Origins allowed by CORS (`*` for any); empty = no CORS headers.
+    pub cors_origins: Vec<String>,
+    pub log: LogConfig,
+    pub auth: AuthConfig,
+    pub tls: TlsConfig,
+    pub limits: LimitsConfig,
+    pub pipeline: PipelineConfig,
+    pub stereo: StereoConfig,
+    pub fusion: FusionConfig,
+    pub similarity: SimilarityConfig,
+    pub yaw: YawConfig,
+    pub registry: RegistrySection,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LogConfig {
+    /// `text` (human) or `json` (one object per line, for log shippers).
+    pub format: LogFormat,
+    /// tracing filter (`RUST_LOG` syntax); `RUST_LOG` itself wins when set.
+    pub filter: String,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LogFormat {
+    Text,
+    Json,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AuthConfig {
+    /// Require an API key on every request even while no key exists and the
+    /// server listens on loopback only.
+    pub require_keys: bool,
+    /// How often keys created or revoked by another process are picked up.
+    pub reload_secs: u64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TlsConfig {
+    /// PEM certificate chain; with `key`, both ports speak TLS only.
+    pub cert: String,
+    /// PEM private key (PKCS#8, PKCS#1 or SEC1).
+    pub key: String,
+    /// PEM CA: when set, clients must present a certificate it signed (mTLS).
+    pub client_ca: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LimitsConfig {
+    /// Largest request (frames are uploads): *default* 32 MiB.
+    pub max_request_bytes: usize,
+    pub max_image_width: u32,
+    pub max_image_height: u32,
+    pub max_image_pixels: u64,
+    pub default_k: u32,
+    pub max_k: u32,
+    /// Incoming spatiograms may not have more components in any bin.
+    pub max_components_per_bin: usize,
+    pub default_page: u32,
+    pub max_page: u32,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PipelineConfig {
+    /// Binning scheme: `rgY32` (*default*) or another `rgY<N>` / `rgYn<N>`.
+    pub scheme: String,
+    /// Components per bin: 1 = single Gaussian, *default* m = 4.
+    pub components: usize,
+    /// Side of the centre patch in pixels (*default* 20).
+    pub patch_px: u32,
+    /// `median` (*default*) or `mean` of the centre patch depth.
+    pub statistic: String,
+    /// Depth slab half-width z_th in metres (*default* 1.0).
+    pub z_threshold_m: f64,
+    /// Covariance floor σ₀ in metres (*default* 0.01).
+    pub sigma0_m: f64,
+    /// Bins with fewer points get the floor covariance.
+    pub min_points: usize,
+    /// k-means stopping threshold ε (*default* 0.001).
+    pub kmeans_epsilon: f64,
+    pub kmeans_max_iterations: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StereoConfig {
+    pub min_disparity: i32,
+    pub num_disparities: u32,
+    pub p1: u16,
+    pub p2: u16,
+    pub paths: u8,
+    pub uniqueness_ratio: f32,
+    pub lr_max_diff: f32,
+    pub subpixel: bool,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FusionConfig {
+    /// `aspects` (*default*) or `cluster`.
+    pub strategy: String,
+    pub max_components_per_bin: usize,
+    pub cluster_components: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimilarityConfig {
+    /// `normalized` (ρ̂, *default*) or `raw` (ρ).
+    pub measure: String,
+    /// `mean` (*default*) or `product` over channels.
+    pub combine: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct YawConfig {
+    pub coarse_step_deg: f64,
+    pub tolerance_deg: f64,
+    pub min_separation_deg: f64,
+    pub peaks_to_refine: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RegistrySection {
+    /// `mode: auto` fuses into the best match at or above this similarity.
+    pub auto_fuse_threshold: f64,
+    /// Capacity of the live change feed.
+    pub event_buffer: usize,
+}
+
+fn measure_name(m: Measure) -> &'static str {
+    match m {
+        Measure::Normalized => "normalized",
+        Measure::Raw => "raw",
+    }
+}
+
+fn combine_name(c: Combine) -> &'static str {
+    match c {
+        Combine::Mean => "mean",
+        Combine::Product => "product",
+    }
+}
+
+fn strategy_name(s: FusionStrategy) -> &'static str {
+    match s {
+        FusionStrategy::Aspects => "aspects",
+        FusionStrategy::Cluster => "cluster",
+    }
+}
+
+impl Default for Config {
+    /// The SPEC §9 and library defaults, read from the components themselves so
+    /// that there is one source of truth for each number.
+    fn default() -> Self {
+        let server = ServerConfig::default();
+        let r = &server.registry;
+        let p = &r.pipeline;
+        Self {
+            db: server.db.clone(),
+            http: server.http_addr,
+            grpc: server.grpc_addr,
+            backup_dir: r.backup_dir.clone(),
+            cors_origins: server.http.cors_origins.clone(),
+            log: LogConfig {
+                format: LogFormat::Text,
+                filter: "info".into(),
+            },
+            auth: AuthConfig {
+                require_keys: server.require_keys,
+                reload_secs: server.key_reload.as_secs(),
+            },
+            tls: TlsConfig {
+                cert: String::new(),
+                key: String::new(),
+                client_ca: String::new(),
+            },
+            limits: LimitsConfig {
+                max_request_bytes: server.http.max_request_bytes,
+                max_image_width: r.decode.max_width,
+                max_image_height: r.decode.max_height,
+                max_image_pixels: r.decode.max_pixels,
+                default_k: r.default_k,
+                max_k: r.max_k,
+                max_components_per_bin: r.max_components_per_bin,
+                default_page: r.default_page,
+                max_page: r.max_page,
+            },
+            pipeline: PipelineConfig {
+                scheme: p.build.scheme.name().to_string(),
+                components: match p.build.model {
+                    BinModel::Single => 1,
+                    BinModel::Mixture { m } => m,
+                },
+                patch_px: p.patch_px,
+                statistic: match p.statistic {
+                    CentreStatistic::Median => "median",
+                    CentreStatistic::Mean => "mean",
+                }
+                .into(),
+                z_threshold_m: p.z_threshold_m,
+                sigma0_m: p.build.floor.sigma0,
+                min_points: p.build.floor.min_points,
+                kmeans_epsilon: p.build.kmeans.epsilon,
+                kmeans_max_iterations: p.build.kmeans.max_iterations,
+            },
+            stereo: StereoConfig {
+                min_disparity: r.stereo.min_disparity,
+                num_disparities: r.stereo.num_disparities,
+                p1: r.stereo.p1,
+                p2: r.stereo.p2,
+                paths: r.stereo.paths,
+                uniqueness_ratio: r.stereo.uniqueness_ratio,
+                lr_max_diff: r.stereo.lr_max_diff,
+                subpixel: r.stereo.subpixel,
+            },
+            fusion: FusionConfig {
+                strategy: strategy_name(r.fusion.strategy).into(),
+                max_components_per_bin: r.fusion.max_components_per_bin,
+                cluster_components: r.fusion.cluster_components,
+            },
+            similarity: SimilarityConfig {
+                measure: measure_name(r.similarity.measure).into(),
+                combine: combine_name(r.similarity.combine).into(),
+            },
+            yaw: YawConfig {
+                coarse_step_deg: r.yaw.coarse_step_deg,
+                tolerance_deg: r.yaw.tolerance_deg,
+                min_separation_deg: r.yaw.min_separation_deg,
+                peaks_to_refine: r.yaw.peaks_to_refine,
+            },
+            registry: RegistrySection {
+                auto_fuse_threshold: r.auto_fuse_threshold,
+                event_buffer: r.event_buffer,
+            },
+        }
+    }
+}
+
+/// Where each layer comes from; flags are `key=value` pairs already mapped to
+/// config keys (`db=...`, `pipeline.z_threshold_m=0.8`).
+#[derive(Debug, Default, Clone)]
+pub struct Sources {
+    pub file: Option<PathBuf>,
+    pub env: Vec<(String, String)>,
+    pub flags: Vec<(String, String)>,
+}
+
+impl Sources {
+    /// The `LANDMARK_*` variables of this process.
+    pub fn process_env() -> Vec<(String, String)> {
+        std::env::vars()
+            .filter(|(k, _)| k.starts_with("LANDMARK_"))
+            .collect()
+    }
+}
+
+impl Config {
+    /// Merge defaults < file < environment < flags, then validate.
+    pub fn load(sources: &Sources) -> Result<Config, ConfigError> {
+        let Value::Table(mut tree) =
+            Value::try_from(Config::default()).map_err(|e| invalid("defaults", e.to_string()))?
+        else {
+            return Err(invalid("defaults", "not a table"));
+        };
+        let defaults = tree.clone();
+        if let Some(path) = &sources.file {
+            let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+                path: path.clone(),
+                source,
+            })?;
+            let file: Table = toml::from_str(&text)
+                .map_err(|e| invalid(path.display().to_string(), e.to_string()))?;
+            merge(&mut tree, file, &path.display().to_string())?;
+        }
+        for (name, value) in &sources.env {
+            // Variables that are not config keys (the CLI's LANDMARK_SERVER,
+            // LANDMARK_API_KEY, LANDMARK_CONFIG) are not ours to judge.
+            if let Some(path) = env_key(&defaults, name) {
+                set(&mut tree, &defaults, &path, value, name)?;
+            }
+        }
+        for (key, value) in &sources.flags {
+            let path: Vec<String> = key.split('.').map(str::to_string).collect();
+            set(&mut tree, &defaults, &path, value, &format!("--{key}"))?;
+        }
+        let config: Config = Value::Table(tree)
+            .try_into()
+            .map_err(|e: toml::de::Error| invalid("config", e.message().to_string()))?;
+        config.server_config()?;
+        Ok(config)
+    }
+
+    /// The effective values as TOML (what `serve --print-config` shows).
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_else(|e| format!("# cannot print: {e}\n"))
+    }
+
+    /// The settings of the components, validated.
+    pub fn server_config(&self) -> Result<ServerConfig, ConfigError> {
+        let defaults = ServerConfig::default();
+        let p = &self.pipeline;
+        let scheme =
+            Scheme::parse(&p.scheme).map_err(|e| invalid("pipeline.scheme", e.to_string()))?;
+        let model = match p.components {
+            0 => return Err(invalid("pipeline.components", "must be at least 1")),
+            1 => BinModel::Single,
+            m => BinModel::Mixture { m },
+        };
+        let statistic = match p.statistic.as_str() {
+            "median" => CentreStatistic::Median,
+            "mean" => CentreStatistic::Mean,
+            other => {
+                return Err(invalid(
+                    "pipeline.statistic",
+                    format!("`{other}`: expected median or mean"),
+                ))
+            }
+        };
+        let pipeline = PipelineParams {
+            patch_px: p.patch_px,
+            statistic,
+            z_threshold_m: p.z_threshold_m,
+            build: BuildParams {
+                scheme,
+                model,
+                kmeans: KMeansParams {
+                    epsilon: p.kmeans_epsilon,
+                    max_iterations: p.kmeans_max_iterations,
+                    ..KMeansParams::default()
+                },
+                floor: CovarianceFloor {
+                    sigma0: p.sigma0_m,
+                    min_points: p.min_points,
+                },
+            },
+            ..defaults.registry.pipeline.clone()
+        };
+        pipeline
+            .validate()
+            .map_err(|e| invalid("pipeline", e.to_string()))?;
+        let s = &self.stereo;
+        let stereo = SgmParams {
+            min_disparity: s.min_disparity,
+            num_disparities: s.num_disparities,
+            p1: s.p1,
+            p2: s.p2,
+            paths: s.paths,
+            uniqueness_ratio: s.uniqueness_ratio,
+            lr_max_diff: s.lr_max_diff,
+            subpixel: s.subpixel,
+            ..defaults.registry.stereo.clone()
+        };
+        stereo
+            .validate()
+            .map_err(|e| invalid("stereo", e.to_string()))?;
+        let fusion = FusionParams {
+            strategy: match self.fusion.strategy.as_str() {
+                "aspects" => FusionStrategy::Aspects,
+                "cluster" => FusionStrategy::Cluster,
+                other => {
+                    return Err(invalid(
+                        "fusion.strategy",
+                        format!("`{other}`: expected aspects or cluster"),
+                    ))
+                }
+            },
+            max_components_per_bin: self.fusion.max_components_per_bin,
+            cluster_components: self.fusion.cluster_components,
+            ..defaults.registry.fusion
+        };
+        fusion
+            .validate()
+            .map_err(|e| invalid("fusion", e.to_string()))?;
+        let similarity = SimilarityParams {
+            measure: match self.similarity.measure.as_str() {
+                "normalized" => Measure::Normalized,
+                "raw" => Measure::Raw,
+                other => {
+                    return Err(invalid(
+                        "similarity.measure",
+                        format!("`{other}`: expected normalized or raw"),
+                    ))
+                }
+            },
+            combine: match self.similarity.combine.as_str() {
+                "mean" => Combine::Mean,
+                "product" => Combine::Product,
+                other => {
+                    return Err(invalid(
+                        "similarity.combine",
+                        format!("`{other}`: expected mean or product"),
+                    ))
+                }
+            },
+        };
+        let yaw = YawSearchParams {
+            coarse_step_deg: self.yaw.coarse_step_deg,
+            tolerance_deg: self.yaw.tolerance_deg,
+            min_separation_deg: self.yaw.min_separation_deg,
+            peaks_to_refine: self.yaw.peaks_to_refine,
+        };
+        yaw.validate().map_err(|e| invalid("yaw", e.to_string()))?;
+        let l = &self.limits;
+        if l.max_k == 0 || l.default_k == 0 || l.default_k > l.max_k {
+            return Err(invalid("limits.default_k", "need 1 <= default_k <= max_k"));
+        }
+        if l.max_page == 0 || l.default_page == 0 || l.default_page > l.max_page {
+            return Err(invalid(
+                "limits.default_page",
+                "need 1 <= default_page <= max_page",
+            ));
+        }
+        if l.max_request_bytes < 1024 {
+            return Err(invalid("limits.max_request_bytes", "must be at least 1024"));
+        }
+        let threshold = self.registry.auto_fuse_threshold;
+        if !(threshold.is_finite() && (0.0..=1.0).contains(&threshold)) {
+            return Err(invalid("registry.auto_fuse_threshold", "must be in [0, 1]"));
+        }
+        if self.registry.event_buffer == 0 {
+            return Err(invalid("registry.event_buffer", "must be at least 1"));
+        }
+        let tls = match (self.tls.cert.is_empty(), self.tls.key.is_empty()) {
+            (true, true) => {
+                if !self.tls.client_ca.is_empty() {
+                    return Err(invalid(
+                        "tls.client_ca",
+                        "client certificates need TLS: set tls.cert and tls.key",
+                    ));
+                }
+                None
+            }
+            (false, false) => Some(TlsFiles {
+                cert: self.tls.cert.clone().into(),
+                key: self.tls.key.clone().into(),
+                client_ca: (!self.tls.client_ca.is_empty())
+                    .then(|| self.tls.client_ca.clone().into()),
+            }),
+            (true, false) => return Err(invalid("tls.cert", "tls.key is set but tls.cert is not")),
+            (false, true) => return Err(invalid("tls.key", "tls.cert is set but tls.key is not")),
+        };
+        if self.auth.reload_secs == 0 {
+            return Err(invalid("auth.reload_secs", "must be at least 1"));
+        }
+        Ok(ServerConfig {
+            db: self.db.clone(),
+            http_addr: self.http,
+            grpc_addr: self.grpc,
+            registry: RegistryConfig {
+                pipeline,
+                stereo,
+                decode: DecodeLimits {
+                    max_width: l.max_image_width,
+                    max_height: l.max_image_height,
+                    max_pixels: l.max_image_pixels,
+                },
+                fusion,
+                similarity,
+                yaw,
+                auto_fuse_threshold: threshold,
+                default_k: l.default_k,
+                max_k: l.max_k,
+                max_components_per_bin: l.max_components_per_bin,
+                default_page: l.default_page,
+                max_page: l.max_page,
+                backup_dir: self.backup_dir.clone(),
+                event_buffer: self.registry.event_buffer,
+            },
+            http: HttpConfig {
+                max_request_bytes: l.max_request_bytes,
+                cors_origins: self.cors_origins.clone(),
+            },
+            tls,
+            require_keys: self.auth.require_keys,
+            key_reload: std::time::Duration::from_secs(self.auth.reload_secs),
+        })
+    }
+}
+
+/// `LANDMARK_PIPELINE_Z_THRESHOLD_M` → `["pipeline", "z_threshold_m"]`, when that
+/// key exists; top-level keys first, then `<section>_<key>`.
+fn env_key(defaults: &Table, name: &str) -> Option<Vec<String>> {
+    let rest = name.strip_prefix("LANDMARK_")?.to_ascii_lowercase();
+    if defaults.get(&rest).is_some_and(|v| !v.is_table()) {
+        return Some(vec![rest]);
+    }
+    defaults.iter().find_map(|(section, value)| {
+        let table = value.as_table()?;
+        let key = rest.strip_prefix(section.as_str())?.strip_prefix('_')?;
+        table
+            .contains_key(key)
+            .then(|| vec![section.clone(), key.to_string()])
+    })
+}
+
+/// Set one key from a string, typed like its default (so `db=123` stays a string).
+fn set(
+    tree: &mut Table,
+    defaults: &Table,
+    path: &[String],
+    raw: &str,
+    origin: &str,
+) -> Result<(), ConfigError> {
+    let unknown = || invalid(origin, format!("unknown config key `{}`", path.join(".")));
+    let (last, parents) = path.split_last().ok_or_else(unknown)?;
+    let mut default_table = defaults;
+    let mut table = tree;
+    for p in parents {
+        default_table = default_table
+            .get(p)
+            .and_then(Value::as_table)
+            .ok_or_else(unknown)?;
+        table = table
+            .get_mut(p)
+            .and_then(Value::as_table_mut)
+            .ok_or_else(unknown)?;
+    }
+    let default = default_table.get(last).ok_or_else(unknown)?;
+    let value = match default {
+        Value::String(_) => Value::String(raw.to_string()),
+        Value::Array(_) if !raw.trim_start().starts_with('[') => Value::Array(
+            raw.split(',')
+                .map(str::trim)
+                .filter(|s| !s.is_empty())
+                .map(|s| Value::String(s.to_string()))
+                .collect(),
+        ),
+        _ => {
+            let doc: Table = toml::from_str(&format!("v = {raw}")).map_err(|_| {
+                invalid(
+                    origin,
+                    format!("`{raw}` is not a valid value for `{}`", path.join(".")),
+                )
+            })?;
+            doc.get("v").cloned().ok_or_else(unknown)?
+        }
+    };
+    table.insert(last.clone(), value);
+    Ok(())
+}
+
+/// Deep-merge `overlay` into `base`, refusing keys the defaults do not have.
+fn merge(base: &mut Table, overlay: Table, origin: &str) -> Result<(), ConfigError> {
+    for (key, value) in overlay {
+        match (base.get_mut(&key), value) {
+            (Some(Value::Table(b)), Value::Table(o)) => merge(b, o, origin)?,
+            (Some(slot), value) => *slot = value,
+            (None, _) => return Err(invalid(origin, format!("unknown config key `{key}`"))),
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write(text: &str) -> tempfile::NamedTempFile {
+        use std::io::Write;
+        let mut f = tempfile::NamedTempFile::new().unwrap();
+        f.write_all(text.as_bytes()).unwrap();
+        f
+    }
+
+    #[test]
+    fn defaults_are_the_spec_defaults() {
+        let c = Config::load(&Sources::default()).unwrap();
+        assert_eq!(c, Config::default());
+        assert_eq!(c.db, PathBuf::from("landmarks.db"));
+        assert_eq!(c.http.to_string(), "127.0.0.1:8080");
+        assert_eq!(c.grpc.to_string(), "127.0.0.1:50051");
+        assert_eq!(c.pipeline.scheme, "rgY32");
+        assert_eq!(c.pipeline.components, 4);
+        assert_eq!(c.pipeline.patch_px, 20);
+        assert_eq!(c.pipeline.z_threshold_m, 1.0);
+        assert_eq!(c.pipeline.sigma0_m, 0.01);
+        assert_eq!(c.pipeline.kmeans_epsilon, 0.001);
+        assert_eq!(c.limits.max_request_bytes, 32 * 1024 * 1024);
+        assert_eq!(c.server_config().unwrap(), ServerConfig::default());
+    }
+
+    #[test]
+    fn flags_beat_environment_beat_file_beat_defaults() {
+        let file = write(
+            "db = \"file.db\"\nhttp = \"127.0.0.1:1111\"\ngrpc = \"127.0.0.1:2222\"\n\
+             [pipeline]\nz_threshold_m = 0.5\npatch_px = 10\n",
+        );
+        let sources = Sources {
+            file: Some(file.path().to_path_buf()),
+            env: vec![
+                ("LANDMARK_DB".into(), "env.db".into()),
+                ("LANDMARK_HTTP".into(), "127.0.0.1:3333".into()),
+                ("LANDMARK_PIPELINE_Z_THRESHOLD_M".into(), "0.7".into()),
+                ("LANDMARK_API_KEY".into(), "not a config key".into()),
+            ],
+            flags: vec![("db".into(), "flag.db".into())],
+        };
+        let c = Config::load(&sources).unwrap();
+        assert_eq!(c.db, PathBuf::from("flag.db"), "flag wins");
+        assert_eq!(c.http.to_string(), "127.0.0.1:3333", "env beats file");
+        assert_eq!(c.grpc.to_string(), "127.0.0.1:2222", "file beats default");
+        assert_eq!(c.pipeline.z_threshold_m, 0.7);
+        assert_eq!(c.pipeline.patch_px, 10);
+        assert_eq!(c.pipeline.components, 4, "untouched keys keep defaults");
+        let server = c.server_config().unwrap();
+        assert_eq!(server.registry.pipeline.z_threshold_m, 0.7);
+        assert_eq!(server.registry.pipeline.patch_px, 10);
+    }
+
+    #[test]
+    fn errors_name_the_key_and_where_it_came_from() {
+        let file = write("[pipeline]\nz_threshold = 0.5\n");
+        let e = Config::load(&Sources {
+            file: Some(file.path().to_path_buf()),
+            ..Sources::default()
+        })
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("z_threshold"), "{e}");
+        let e = Config::load(&Sources {
+            env: vec![("LANDMARK_LIMITS_MAX_K".into(), "lots".into())],
+            ..Sources::default()
+        })
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("LANDMARK_LIMITS_MAX_K") && e.contains("limits.max_k"),
+            "{e}"
+        );
+        let e = Config::load(&Sources {
+            flags: vec![("fusion.strategy".into(), "average".into())],
+            ..Sources::default()
+        })
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("fusion.strategy"), "{e}");
+        let e = Config::load(&Sources {
+            flags: vec![("tls.cert".into(), "/x.pem".into())],
+            ..Sources::default()
+        })
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("tls.key"), "{e}");
+    }
+
+    #[test]
+    fn printed_config_loads_back_to_the_same_values() {
+        let c = Config::load(&Sources {
+            flags: vec![
+                ("pipeline.components".into(), "1".into()),
+                (
+                    "cors_origins".into(),
+                    "http://a.example,http://b.example".into(),
+                ),
+            ],
+            ..Sources::default()
+        })
+        .unwrap();
+        assert_eq!(c.cors_origins.len(), 2);
+        let file = write(&c.to_toml());
+        let back = Config::load(&Sources {
+            file: Some(file.path().to_path_buf()),
+            ..Sources::default()
+        })
+        .unwrap();
+        assert_eq!(back, c);
+        assert_eq!(
+            back.server_config().unwrap().registry.pipeline.build.model,
+            BinModel::Single
+        );
+    }
+}

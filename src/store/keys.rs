@@ -1,0 +1,78 @@
+//! API key rows (only hashes of the secrets are stored).
+
+use sqlx::Row;
+
+use super::{Result, Store};
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct KeyRow {
+    pub key_id: String,
+    pub name: String,
+    pub role: String,
+    pub robot_id: Option<String>,
+    pub secret_sha256: [u8; 32],
+    pub created_at_ms: i64,
+    pub expires_at_ms: Option<i64>,
+    pub revoked_at_ms: Option<i64>,
+}
+
+impl Store {
+    pub async fn insert_key(&self, key: &KeyRow) -> Result<()> {
+        sqlx::query(
+            "INSERT INTO api_keys (key_id, name, role, robot_id, secret_sha256, created_at, expires_at, revoked_at) \
+             VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+        )
+        .bind(&key.key_id)
+        .bind(&key.name)
+        .bind(&key.role)
+        .bind(&key.robot_id)
+        .bind(key.secret_sha256.as_slice())
+        .bind(key.created_at_ms)
+        .bind(key.expires_at_ms)
+        .bind(key.revoked_at_ms)
+        .execute(&self.pool)
+        .await?;
+        Ok(())
+    }
+
+    /// Every key, revoked and expired ones included, oldest first.
+    pub async fn keys(&self) -> Result<Vec<KeyRow>> {
+        let rows = sqlx::query(
+            "SELECT key_id, name, role, robot_id, secret_sha256, created_at, expires_at, revoked_at \
+             FROM api_keys ORDER BY created_at, key_id",
+        )
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter()
+            .map(|r| {
+                let key_id: String = r.try_get(0)?;
+                let hash: Vec<u8> = r.try_get(4)?;
+                let secret_sha256 = <[u8; 32]>::try_from(hash.as_slice())
+                    .map_err(|_| super::corrupt("api_keys", &key_id, "hash is not 32 bytes"))?;
+                Ok(KeyRow {
+                    name: r.try_get(1)?,
+                    role: r.try_get(2)?,
+                    robot_id: r.try_get(3)?,
+                    secret_sha256,
+                    created_at_ms: r.try_get(5)?,
+                    expires_at_ms: r.try_get(6)?,
+                    revoked_at_ms: r.try_get(7)?,
+                    key_id,
+                })
+            })
+            .collect()
+    }
+
+    /// Mark a key revoked; false when there is no such key (revoking twice keeps
+    /// the first time).
+    pub async fn revoke_key(&self, key_id: &str, at_ms: i64) -> Result<bool> {
+        let done = sqlx::query(
+            "UPDATE api_keys SET revoked_at = coalesce(revoked_at, ?) WHERE key_id = ?",
+        )
+        .bind(at_ms)
+        .bind(key_id)
+        .execute(&self.pool)
+        .await?;
+        Ok(done.rows_affected() > 0)
+    }
+}
