@@ -20,7 +20,9 @@ use crate::spatiogram::{
     BinModel, BuildParams, Combine, CovarianceFloor, FusionParams, FusionStrategy, KMeansParams,
     Measure, Scheme, SimilarityParams, YawSearchParams,
 };
-use crate::vision::{CentreStatistic, DecodeLimits, PipelineParams, SgmParams};
+use crate::vision::{
+    CentreDepth, CentreStatistic, DecodeLimits, OriginMode, PipelineParams, SgmParams,
+};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -132,6 +134,16 @@ pub struct PipelineConfig {
     pub statistic: String,
     /// Depth slab half-width z_th in metres (*default* 1.0).
     pub z_threshold_m: f64,
+    /// Slab anchor: `patch` (the centre patch, the paper, *default*) or
+    /// `window_quantile` (the `centre_quantile` of the window's depths: survives
+    /// windows whose centre falls between a landmark's parts).
+    pub centre: String,
+    pub centre_quantile: f64,
+    /// Origin O: `front_surface` (the paper, *default*) or `axis` (an estimate of
+    /// the landmark's vertical axis, so views from different sides share it).
+    pub origin: String,
+    /// For `axis`: footprint depth / width (1 for round or square landmarks).
+    pub axis_depth_ratio: f64,
     /// Covariance floor σ₀ in metres (*default* 0.01).
     pub sigma0_m: f64,
     /// Bins with fewer points get the floor covariance.
@@ -261,6 +273,22 @@ impl Default for Config {
                 }
                 .into(),
                 z_threshold_m: p.z_threshold_m,
+                centre: match p.centre {
+                    CentreDepth::Patch => "patch".into(),
+                    CentreDepth::WindowQuantile { .. } => "window_quantile".into(),
+                },
+                centre_quantile: match p.centre {
+                    CentreDepth::WindowQuantile { q } => q,
+                    CentreDepth::Patch => 0.05,
+                },
+                origin: match p.origin {
+                    OriginMode::Axis { .. } => "axis".into(),
+                    _ => "front_surface".into(),
+                },
+                axis_depth_ratio: match p.origin {
+                    OriginMode::Axis { depth_ratio } => depth_ratio,
+                    _ => 1.0,
+                },
                 sigma0_m: p.build.floor.sigma0,
                 min_points: p.build.floor.min_points,
                 kmeans_epsilon: p.build.kmeans.epsilon,
@@ -379,9 +407,35 @@ impl Config {
                 ))
             }
         };
+        let centre = match p.centre.as_str() {
+            "patch" => CentreDepth::Patch,
+            "window_quantile" => CentreDepth::WindowQuantile {
+                q: p.centre_quantile,
+            },
+            other => {
+                return Err(invalid(
+                    "pipeline.centre",
+                    format!("`{other}`: expected patch or window_quantile"),
+                ))
+            }
+        };
+        let origin = match p.origin.as_str() {
+            "front_surface" => OriginMode::FrontSurface,
+            "axis" => OriginMode::Axis {
+                depth_ratio: p.axis_depth_ratio,
+            },
+            other => {
+                return Err(invalid(
+                    "pipeline.origin",
+                    format!("`{other}`: expected front_surface or axis"),
+                ))
+            }
+        };
         let pipeline = PipelineParams {
             patch_px: p.patch_px,
             statistic,
+            centre,
+            origin,
             z_threshold_m: p.z_threshold_m,
             build: BuildParams {
                 scheme,

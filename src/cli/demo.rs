@@ -26,12 +26,12 @@ use crate::wire::pb;
 
 /// Catalogue landmarks the demo uses, lookalike pairs included.
 pub const DEMO_LANDMARKS: [&str; 6] = [
+    "kiosk",
+    "bench",
+    "signpost",
     "beacon_tower",
     "beacon_tower_blue",
     "cairn",
-    "snowman",
-    "kiosk",
-    "signpost",
 ];
 const ENROL_AZIMUTHS: [f64; 4] = [0.0, 90.0, 180.0, 270.0];
 const QUERY_AZIMUTHS: [f64; 4] = [45.0, 135.0, 225.0, 315.0];
@@ -44,6 +44,34 @@ pub struct DemoArgs {
     /// How many of the demo landmarks to use (2 to 6).
     #[arg(long, default_value_t = 6)]
     pub landmarks: usize,
+    /// Pipeline: `tuned` (window-quantile slab, origin on the estimated axis,
+    /// relative luma rgYn8, 5 cm floor; see BENCHMARKS.md) or `paper` (the SPEC
+    /// defaults).
+    #[arg(long, default_value = "tuned")]
+    pub recipe: String,
+}
+
+/// The server configuration for a recipe name, through the config keys a lab
+/// would set in its file.
+pub fn recipe_config(name: &str) -> Result<crate::config::Config, Error> {
+    let flags: &[(&str, &str)] = match name {
+        "paper" => &[],
+        "tuned" => &[
+            ("pipeline.centre", "window_quantile"),
+            ("pipeline.centre_quantile", "0.05"),
+            ("pipeline.origin", "axis"),
+            ("pipeline.scheme", "rgYn8"),
+            ("pipeline.sigma0_m", "0.05"),
+        ],
+        other => return Err(format!("--recipe {other}: expected tuned or paper").into()),
+    };
+    Ok(crate::config::Config::load(&crate::config::Sources {
+        flags: flags
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect(),
+        ..Default::default()
+    })?)
 }
 
 /// One of robot B's queries.
@@ -209,9 +237,10 @@ pub async fn run(args: DemoArgs) -> Result<DemoReport, Error> {
         db: db.clone(),
         http_addr: "127.0.0.1:0".parse()?,
         grpc_addr: "127.0.0.1:0".parse()?,
-        ..ServerConfig::default()
+        ..recipe_config(&args.recipe)?.server_config()?
     })
     .await?;
+    println!("pipeline recipe: {}", args.recipe);
     println!(
         "embedded server: grpc {} http {} (temporary database, API keys required)",
         server.grpc_addr, server.http_addr

@@ -5,6 +5,7 @@ mod crash;
 mod recognition_benchmark;
 mod registry;
 mod registry_frames;
+mod security;
 mod spatiogram_claims;
 mod spatiogram_golden;
 mod spatiogram_props;

@@ -1,0 +1,881 @@
+//! Deployment: API keys and roles on both transports, the loopback rule, TLS
+//! with client certificates, request ids, graceful shutdown, the binary's
+//! configuration printing, and the demo's numbers.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use landmark_registry::api::server::{ServeError, Server, ServerConfig, TlsFiles};
+use landmark_registry::auth::Role;
+use landmark_registry::cli::client::create_key_on;
+use landmark_registry::wire::pb::landmark_admin_client::LandmarkAdminClient;
+use landmark_registry::wire::pb::landmark_registry_client::LandmarkRegistryClient;
+use landmark_registry::wire::{pb, spatiogram_to_pb};
+use serde_json::{json, Value};
+use tonic::transport::{Certificate, Channel, ClientTlsConfig, Identity};
+use tonic::Code;
+
+use crate::support::single_gaussian;
+
+struct Secured {
+    server: Server,
+    base: String,
+    admin: String,
+    viewer: String,
+    robot: String,
+    http: reqwest::Client,
+    _dir: tempfile::TempDir,
+}
+
+fn config(db: &Path) -> ServerConfig {
+    ServerConfig {
+        db: db.to_path_buf(),
+        http_addr: "127.0.0.1:0".parse().unwrap(),
+        grpc_addr: "127.0.0.1:0".parse().unwrap(),
+        ..ServerConfig::default()
+    }
+}
+
+async fn secured() -> Secured {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("sec.db");
+    let admin = create_key_on(&db, "ops", Role::Admin, None).await.unwrap();
+    let viewer = create_key_on(&db, "dashboard", Role::Viewer, None)
+        .await
+        .unwrap();
+    let robot = create_key_on(&db, "rover a", Role::Robot, Some("robot_a"))
+        .await
+        .unwrap();
+    let server = Server::start(config(&db)).await.unwrap();
+    Secured {
+        base: format!("http://{}", server.http_addr),
+        server,
+        admin,
+        viewer,
+        robot,
+        http: reqwest::Client::new(),
+        _dir: dir,
+    }
+}
+
+fn landmark_body(robot_id: &str, seed: u64) -> Value {
+    json!({
+        "label": format!("cairn {seed}"),
+        "spatiogram": serde_json::to_value(spatiogram_to_pb(&single_gaussian(seed, 8))).unwrap(),
+        "robot_id": robot_id, "sensor_id": "stereo"
+    })
+}
+
+impl Secured {
+    async fn rest(
+        &self,
+        method: &str,
+        path: &str,
+        key: Option<&str>,
+        body: Option<Value>,
+    ) -> (u16, Value) {
+        let url = format!("{}{path}", self.base);
+        let mut req = match method {
+            "GET" => self.http.get(url),
+            "POST" => self.http.post(url),
+            "DELETE" => self.http.delete(url),
+            other => panic!("{other}"),
+        };
+        if let Some(k) = key {
+            req = req.bearer_auth(k);
+        }
+        if let Some(b) = body {
+            req = req.json(&b);
+        }
+        let resp = req.send().await.unwrap();
+        let status = resp.status().as_u16();
+        let text = resp.text().await.unwrap();
+        (
+            status,
+            serde_json::from_str(&text).unwrap_or(Value::String(text)),
+        )
+    }
+
+    async fn grpc(
+        &self,
+        key: Option<&str>,
+    ) -> (
+        LandmarkRegistryClient<
+            tonic::service::interceptor::InterceptedService<
+                Channel,
+                landmark_registry::cli::ApiKey,
+            >,
+        >,
+        LandmarkAdminClient<
+            tonic::service::interceptor::InterceptedService<
+                Channel,
+                landmark_registry::cli::ApiKey,
+            >,
+        >,
+    ) {
+        let args = landmark_registry::cli::ClientArgs {
+            server: format!("http://{}", self.server.grpc_addr),
+            api_key: key.map(str::to_string),
+            timeout_secs: 30,
+            ..Default::default()
+        };
+        let c = args.connect().await.unwrap();
+        (c.registry, c.admin)
+    }
+}
+
+fn create_request(robot_id: &str, seed: u64) -> pb::CreateLandmarkRequest {
+    pb::CreateLandmarkRequest {
+        label: format!("cairn {seed}"),
+        spatiogram: Some(spatiogram_to_pb(&single_gaussian(seed, 8))),
+        robot_id: robot_id.into(),
+        sensor_id: "stereo".into(),
+        ..Default::default()
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn rest_roles_are_enforced() {
+    let s = secured().await;
+    // Health and metrics stay open for probes and scrapers.
+    assert_eq!(s.rest("GET", "/healthz", None, None).await.0, 200);
+    // No key, a malformed key, a wrong secret for a real key id.
+    let (status, body) = s.rest("GET", "/v1/landmarks", None, None).await;
+    assert_eq!(status, 401, "{body}");
+    assert_eq!(body["error"]["code"], "unauthenticated");
+    assert_eq!(
+        s.rest("GET", "/v1/landmarks", Some("nonsense"), None)
+            .await
+            .0,
+        401
+    );
+    let key_id = s.viewer.split('_').nth(1).unwrap();
+    let forged = format!("lmk_{key_id}_{}", "0".repeat(64));
+    assert_eq!(
+        s.rest("GET", "/v1/landmarks", Some(&forged), None).await.0,
+        401
+    );
+
+    // Viewer: reads, never writes.
+    assert_eq!(
+        s.rest("GET", "/v1/landmarks", Some(&s.viewer), None)
+            .await
+            .0,
+        200
+    );
+    let (status, body) = s
+        .rest(
+            "POST",
+            "/v1/landmarks",
+            Some(&s.viewer),
+            Some(landmark_body("robot_a", 1)),
+        )
+        .await;
+    assert_eq!(status, 403, "{body}");
+    assert_eq!(body["error"]["code"], "permission_denied");
+
+    // Robot: writes as itself (or with the robot id left out), never as another robot.
+    let (status, made) = s
+        .rest(
+            "POST",
+            "/v1/landmarks",
+            Some(&s.robot),
+            Some(landmark_body("robot_a", 2)),
+        )
+        .await;
+    assert_eq!(status, 201, "{made}");
+    let id = made["landmark_id"].as_str().unwrap().to_string();
+    let (status, _) = s
+        .rest(
+            "POST",
+            "/v1/landmarks",
+            Some(&s.robot),
+            Some(landmark_body("", 3)),
+        )
+        .await;
+    assert_eq!(status, 201);
+    let (status, body) = s
+        .rest(
+            "POST",
+            "/v1/landmarks",
+            Some(&s.robot),
+            Some(landmark_body("robot_b", 4)),
+        )
+        .await;
+    assert_eq!(status, 403, "{body}");
+    assert!(body["error"]["message"]
+        .as_str()
+        .unwrap()
+        .contains("robot_b"));
+    let (status, aspects) = s
+        .rest(
+            "GET",
+            &format!("/v1/landmarks/{id}/aspects"),
+            Some(&s.robot),
+            None,
+        )
+        .await;
+    assert_eq!(status, 200);
+    assert_eq!(aspects["aspects"][0]["robot_id"], "robot_a");
+    // Robot and viewer cannot delete, back up or manage keys; admin can.
+    for key in [&s.robot, &s.viewer] {
+        assert_eq!(
+            s.rest("DELETE", &format!("/v1/landmarks/{id}"), Some(key), None)
+                .await
+                .0,
+            403
+        );
+        assert_eq!(
+            s.rest("GET", "/v1/admin/keys", Some(key), None).await.0,
+            403
+        );
+        assert_eq!(
+            s.rest(
+                "POST",
+                "/v1/admin/backup",
+                Some(key),
+                Some(json!({"name": "b.db"}))
+            )
+            .await
+            .0,
+            403
+        );
+    }
+    let count_before = s.server.registry.store().counts().await.unwrap();
+    assert_eq!(count_before.landmarks, 2, "refused writes stored nothing");
+    assert_eq!(
+        s.rest(
+            "DELETE",
+            &format!("/v1/landmarks/{id}"),
+            Some(&s.admin),
+            None
+        )
+        .await
+        .0,
+        204
+    );
+
+    // Key management over REST: create, use, revoke, refused after.
+    let (status, made) = s
+        .rest(
+            "POST",
+            "/v1/admin/keys",
+            Some(&s.admin),
+            Some(json!({"name": "rover b", "role": "robot", "robot_id": "robot_b"})),
+        )
+        .await;
+    assert_eq!(status, 201, "{made}");
+    let secret = made["secret"].as_str().unwrap().to_string();
+    let key_id = made["key"]["key_id"].as_str().unwrap().to_string();
+    let (status, listed) = s.rest("GET", "/v1/admin/keys", Some(&s.admin), None).await;
+    assert_eq!(status, 200);
+    assert_eq!(listed["keys"].as_array().unwrap().len(), 4);
+    assert!(
+        !listed.to_string().contains(&secret[secret.len() - 20..]),
+        "secrets are never listed"
+    );
+    assert_eq!(
+        s.rest(
+            "POST",
+            "/v1/landmarks",
+            Some(&secret),
+            Some(landmark_body("robot_b", 5))
+        )
+        .await
+        .0,
+        201
+    );
+    let (status, revoked) = s
+        .rest(
+            "DELETE",
+            &format!("/v1/admin/keys/{key_id}"),
+            Some(&s.admin),
+            None,
+        )
+        .await;
+    assert_eq!(status, 200, "{revoked}");
+    assert!(revoked["revoked_at"].is_string());
+    let (status, body) = s.rest("GET", "/v1/landmarks", Some(&secret), None).await;
+    assert_eq!(status, 401);
+    assert!(body["error"]["message"]
+        .as_str()
+        .unwrap()
+        .contains("revoked"));
+    // A robot key needs its robot id; a bad role is named.
+    let (status, body) = s
+        .rest(
+            "POST",
+            "/v1/admin/keys",
+            Some(&s.admin),
+            Some(json!({"name": "x", "role": "robot"})),
+        )
+        .await;
+    assert_eq!(
+        (status, body["error"]["details"]["field"].as_str()),
+        (400, Some("robot_id"))
+    );
+    let (status, body) = s
+        .rest(
+            "POST",
+            "/v1/admin/keys",
+            Some(&s.admin),
+            Some(json!({"name": "x", "role": "root"})),
+        )
+        .await;
+    assert_eq!(
+        (status, body["error"]["details"]["field"].as_str()),
+        (400, Some("role"))
+    );
+    s.server.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn grpc_roles_are_enforced() {
+    let s = secured().await;
+    let (mut anonymous, _) = s.grpc(None).await;
+    let err = anonymous
+        .list_landmarks(pb::ListLandmarksRequest::default())
+        .await
+        .unwrap_err();
+    assert_eq!(err.code(), Code::Unauthenticated);
+    let (mut wrong, _) = s.grpc(Some("lmk_0000_1111")).await;
+    assert_eq!(
+        wrong
+            .list_landmarks(pb::ListLandmarksRequest::default())
+            .await
+            .unwrap_err()
+            .code(),
+        Code::Unauthenticated
+    );
+    // The health service answers without a key.
+    let channel = Channel::from_shared(format!("http://{}", s.server.grpc_addr))
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    let health = tonic_health::pb::health_client::HealthClient::new(channel)
+        .check(tonic_health::pb::HealthCheckRequest {
+            service: String::new(),
+        })
+        .await
+        .unwrap();
+    assert_eq!(health.into_inner().status, 1, "SERVING");
+
+    let (mut viewer, mut viewer_admin) = s.grpc(Some(&s.viewer)).await;
+    viewer
+        .list_landmarks(pb::ListLandmarksRequest::default())
+        .await
+        .unwrap();
+    assert_eq!(
+        viewer
+            .create_landmark(create_request("robot_a", 1))
+            .await
+            .unwrap_err()
+            .code(),
+        Code::PermissionDenied
+    );
+    assert_eq!(
+        viewer_admin
+            .list_api_keys(pb::ListApiKeysRequest {})
+            .await
+            .unwrap_err()
+            .code(),
+        Code::PermissionDenied
+    );
+    // A viewer may watch; the stream opens.
+    viewer
+        .watch_landmarks(pb::WatchLandmarksRequest {})
+        .await
+        .unwrap();
+
+    let (mut robot, mut robot_admin) = s.grpc(Some(&s.robot)).await;
+    let made = robot
+        .create_landmark(create_request("robot_a", 2))
+        .await
+        .unwrap()
+        .into_inner();
+    let spoof = robot
+        .create_landmark(create_request("robot_b", 3))
+        .await
+        .unwrap_err();
+    assert_eq!(spoof.code(), Code::PermissionDenied);
+    assert!(spoof.message().contains("robot_b"), "{}", spoof.message());
+    let fuse_as_other = robot
+        .add_aspect(pb::AddAspectRequest {
+            landmark_id: made.landmark_id.clone(),
+            spatiogram: Some(spatiogram_to_pb(&single_gaussian(9, 8))),
+            robot_id: "robot_b".into(),
+            view_yaw_deg: Some(10.0),
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(fuse_as_other.code(), Code::PermissionDenied);
+    assert_eq!(
+        robot
+            .delete_landmark(pb::DeleteLandmarkRequest {
+                landmark_id: made.landmark_id.clone()
+            })
+            .await
+            .unwrap_err()
+            .code(),
+        Code::PermissionDenied
+    );
+    assert_eq!(
+        robot_admin
+            .backup(pb::BackupRequest {
+                name: "x.db".into()
+            })
+            .await
+            .unwrap_err()
+            .code(),
+        Code::PermissionDenied
+    );
+
+    let (mut admin, mut admin_admin) = s.grpc(Some(&s.admin)).await;
+    // Expired keys: a key that expires in a second stops working after it.
+    let soon = landmark_registry::domain::format_time(landmark_registry::domain::now_ms() + 1_000);
+    let temp = admin_admin
+        .create_api_key(pb::CreateApiKeyRequest {
+            name: "temporary".into(),
+            role: "viewer".into(),
+            expires_at: soon,
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    let (mut temporary, _) = s.grpc(Some(&temp.secret)).await;
+    temporary
+        .list_landmarks(pb::ListLandmarksRequest::default())
+        .await
+        .unwrap();
+    tokio::time::sleep(std::time::Duration::from_millis(1_300)).await;
+    let expired = temporary
+        .list_landmarks(pb::ListLandmarksRequest::default())
+        .await
+        .unwrap_err();
+    assert_eq!(expired.code(), Code::Unauthenticated);
+    assert!(
+        expired.message().contains("expired"),
+        "{}",
+        expired.message()
+    );
+    let keys = admin_admin
+        .list_api_keys(pb::ListApiKeysRequest {})
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(keys.keys.len(), 4);
+    assert!(keys
+        .keys
+        .iter()
+        .any(|k| k.role == "robot" && k.robot_id == "robot_a"));
+    // Admin writes as any robot and deletes.
+    admin
+        .create_landmark(create_request("robot_b", 4))
+        .await
+        .unwrap();
+    admin
+        .delete_landmark(pb::DeleteLandmarkRequest {
+            landmark_id: made.landmark_id,
+        })
+        .await
+        .unwrap();
+    s.server.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn without_keys_only_loopback_is_allowed() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("open.db");
+    let mut public = config(&db);
+    public.http_addr = "0.0.0.0:0".parse().unwrap();
+    match Server::start(public.clone()).await {
+        Err(ServeError::Insecure { addr }) => assert!(addr.ip().is_unspecified()),
+        Err(e) => panic!("unexpected error {e}"),
+        Ok(_) => panic!("listened beyond loopback with no keys"),
+    }
+    // On loopback with no keys, local callers are trusted (development).
+    let server = Server::start(config(&db)).await.unwrap();
+    let r = reqwest::get(format!("http://{}/v1/landmarks", server.http_addr))
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    // A key created by another process (the CLI on the file) switches auth on
+    // within the reload period, and it stays on.
+    create_key_on(&db, "late", Role::Viewer, None)
+        .await
+        .unwrap();
+    server.auth.reload().await.unwrap();
+    let r = reqwest::get(format!("http://{}/v1/landmarks", server.http_addr))
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 401);
+    server.shutdown().await.unwrap();
+    // With a key in the database, a public address is fine.
+    let server = Server::start(public).await.unwrap();
+    assert!(server.auth.required());
+    server.shutdown().await.unwrap();
+}
+
+/// A TLS client for REST without an HTTP library: one GET, the status line back.
+async fn https_get(
+    addr: std::net::SocketAddr,
+    path: &str,
+    ca: &Path,
+    client: Option<(&Path, &Path)>,
+) -> std::io::Result<String> {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    use tokio_rustls::rustls::pki_types::pem::PemObject;
+    use tokio_rustls::rustls::pki_types::{CertificateDer, PrivateKeyDer, ServerName};
+    use tokio_rustls::rustls::{ClientConfig, RootCertStore};
+    let mut roots = RootCertStore::empty();
+    for c in CertificateDer::pem_file_iter(ca).unwrap() {
+        roots.add(c.unwrap()).unwrap();
+    }
+    let builder = ClientConfig::builder_with_provider(landmark_registry::api::tls::provider())
+        .with_safe_default_protocol_versions()
+        .unwrap()
+        .with_root_certificates(roots);
+    let config = match client {
+        Some((cert, key)) => builder
+            .with_client_auth_cert(
+                CertificateDer::pem_file_iter(cert)
+                    .unwrap()
+                    .map(|c| c.unwrap())
+                    .collect(),
+                PrivateKeyDer::from_pem_file(key).unwrap(),
+            )
+            .unwrap(),
+        None => builder.with_no_client_auth(),
+    };
+    let connector = tokio_rustls::TlsConnector::from(Arc::new(config));
+    let tcp = tokio::net::TcpStream::connect(addr).await?;
+    let mut tls = connector
+        .connect(ServerName::try_from("localhost").unwrap(), tcp)
+        .await?;
+    tls.write_all(
+        format!("GET {path} HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n").as_bytes(),
+    )
+    .await?;
+    let mut out = Vec::new();
+    tls.read_to_end(&mut out).await?;
+    Ok(String::from_utf8_lossy(&out)
+        .lines()
+        .next()
+        .unwrap_or("")
+        .to_string())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn tls_with_client_certificates_on_both_transports() {
+    let dir = tempfile::tempdir().unwrap();
+    let certs = landmark_registry::api::tls::generate(
+        &dir.path().join("certs"),
+        &["localhost".to_string(), "127.0.0.1".to_string()],
+        &["robot_a".to_string()],
+    )
+    .unwrap();
+    let (client_cert, client_key) = certs.client_certs[0].clone();
+    let mut cfg = config(&dir.path().join("tls.db"));
+    cfg.tls = Some(TlsFiles {
+        cert: certs.server_cert.clone(),
+        key: certs.server_key.clone(),
+        client_ca: Some(certs.ca_cert.clone()),
+    });
+    let server = Server::start(cfg).await.unwrap();
+    assert!(server.tls);
+
+    // REST: the handshake with our CA and a client certificate succeeds...
+    let status = https_get(
+        server.http_addr,
+        "/healthz",
+        &certs.ca_cert,
+        Some((&client_cert, &client_key)),
+    )
+    .await
+    .unwrap();
+    assert!(status.starts_with("HTTP/1.1 200"), "{status}");
+    // ...without a client certificate it does not, and plain HTTP gets nothing.
+    let refused = https_get(server.http_addr, "/healthz", &certs.ca_cert, None).await;
+    assert!(
+        refused.is_err() || !refused.as_ref().unwrap().contains("200"),
+        "{refused:?}"
+    );
+    assert!(reqwest::get(format!("http://{}/healthz", server.http_addr))
+        .await
+        .is_err());
+
+    // gRPC: the CLI's client with CA and identity works; without identity it does not.
+    let mut args = landmark_registry::cli::ClientArgs {
+        server: format!("https://localhost:{}", server.grpc_addr.port()),
+        ca: Some(certs.ca_cert.clone()),
+        client_cert: Some(client_cert.clone()),
+        client_key: Some(client_key.clone()),
+        timeout_secs: 10,
+        ..Default::default()
+    };
+    let mut c = args.connect().await.unwrap();
+    c.registry
+        .list_landmarks(pb::ListLandmarksRequest::default())
+        .await
+        .unwrap();
+    args.client_cert = None;
+    args.client_key = None;
+    let without = match args.connect().await {
+        Err(_) => true,
+        Ok(mut c) => c
+            .registry
+            .list_landmarks(pb::ListLandmarksRequest::default())
+            .await
+            .is_err(),
+    };
+    assert!(without, "a client without a certificate got through");
+    // And the server certificate is checked: another CA's client refuses it.
+    let other = landmark_registry::api::tls::generate(
+        &dir.path().join("other"),
+        &["localhost".into()],
+        &[],
+    )
+    .unwrap();
+    let tls = ClientTlsConfig::new()
+        .ca_certificate(Certificate::from_pem(
+            std::fs::read(&other.ca_cert).unwrap(),
+        ))
+        .identity(Identity::from_pem(
+            std::fs::read(&client_cert).unwrap(),
+            std::fs::read(&client_key).unwrap(),
+        ))
+        .domain_name("localhost");
+    let channel = Channel::from_shared(format!("https://localhost:{}", server.grpc_addr.port()))
+        .unwrap()
+        .tls_config(tls)
+        .unwrap()
+        .connect()
+        .await;
+    assert!(
+        channel.is_err(),
+        "trusted a server certificate from another CA"
+    );
+    server.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn requests_carry_ids_and_refusals_are_counted() {
+    let s = secured().await;
+    let r = s
+        .http
+        .get(format!("{}/v1/landmarks", s.base))
+        .bearer_auth(&s.viewer)
+        .header("x-request-id", "robot-a-0042")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(
+        r.headers()["x-request-id"],
+        "robot-a-0042",
+        "a client's id is echoed"
+    );
+    let r = s
+        .http
+        .get(format!("{}/healthz", s.base))
+        .send()
+        .await
+        .unwrap();
+    let generated = r.headers()["x-request-id"].to_str().unwrap().to_string();
+    assert_eq!(
+        generated.len(),
+        36,
+        "a UUID when the client sends none: {generated}"
+    );
+    let (mut robot, _) = s.grpc(Some(&s.robot)).await;
+    let reply = robot
+        .create_landmark(create_request("robot_a", 7))
+        .await
+        .unwrap();
+    assert!(
+        reply.metadata().get("x-request-id").is_some(),
+        "gRPC replies carry the id too"
+    );
+    // Refusals are counted per operation with their outcome (the named series
+    // themselves are checked in api::every_rest_operation).
+    assert_eq!(s.rest("GET", "/v1/landmarks", None, None).await.0, 401);
+    let metrics = s
+        .http
+        .get(format!("{}/metrics", s.base))
+        .send()
+        .await
+        .unwrap();
+    let metrics = metrics.text().await.unwrap();
+    assert!(
+        metrics.contains("outcome=\"unauthenticated\""),
+        "refusals are counted"
+    );
+    s.server.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn graceful_shutdown_keeps_every_acknowledged_ingest() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("drain.db");
+    let server = Server::start(config(&db)).await.unwrap();
+    let url = format!("http://{}", server.grpc_addr);
+    let mut writers = Vec::new();
+    for w in 0..8u64 {
+        let url = url.clone();
+        writers.push(tokio::spawn(async move {
+            let mut client = LandmarkRegistryClient::connect(url).await.unwrap();
+            let mut acknowledged = Vec::new();
+            for i in 0..1000u64 {
+                match client
+                    .create_landmark(create_request("robot_a", w * 1000 + i))
+                    .await
+                {
+                    Ok(r) => acknowledged.push(r.into_inner().landmark_id),
+                    Err(_) => break,
+                }
+            }
+            acknowledged
+        }));
+    }
+    tokio::time::sleep(std::time::Duration::from_millis(700)).await;
+    server.shutdown().await.unwrap();
+    let mut acknowledged = Vec::new();
+    for w in writers {
+        acknowledged.extend(w.await.unwrap());
+    }
+    assert!(
+        acknowledged.len() > 8,
+        "the load ran: {} acknowledged",
+        acknowledged.len()
+    );
+    // Checkpointed: the WAL was folded into the main file.
+    let wal = db.with_extension("db-wal");
+    assert!(
+        !wal.exists() || std::fs::metadata(&wal).unwrap().len() == 0,
+        "WAL not checkpointed"
+    );
+    let store = landmark_registry::store::Store::open(&db).await.unwrap();
+    for id in &acknowledged {
+        assert!(
+            store.landmark(id).await.unwrap().is_some(),
+            "acknowledged {id} lost"
+        );
+    }
+    store.close().await;
+}
+
+#[test]
+fn serve_print_config_shows_the_effective_values() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("registry.toml");
+    std::fs::write(
+        &file,
+        "grpc = \"127.0.0.1:6000\"\n[pipeline]\nz_threshold_m = 0.6\n",
+    )
+    .unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_landmark-registry"))
+        .args([
+            "serve",
+            "--print-config",
+            "--db",
+            "flag.db",
+            "--set",
+            "fusion.strategy=cluster",
+        ])
+        .arg("--config")
+        .arg(&file)
+        .env("LANDMARK_HTTP", "127.0.0.1:7000")
+        .env("LANDMARK_PIPELINE_Z_THRESHOLD_M", "0.8")
+        .env_remove("LANDMARK_DB")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let printed = String::from_utf8(out.stdout).unwrap();
+    let config: toml::Table = toml::from_str(&printed).unwrap();
+    assert_eq!(config["db"].as_str(), Some("flag.db"), "flag");
+    assert_eq!(config["http"].as_str(), Some("127.0.0.1:7000"), "env");
+    assert_eq!(config["grpc"].as_str(), Some("127.0.0.1:6000"), "file");
+    assert_eq!(
+        config["pipeline"]["z_threshold_m"].as_float(),
+        Some(0.8),
+        "env beats file"
+    );
+    assert_eq!(config["fusion"]["strategy"].as_str(), Some("cluster"));
+    assert_eq!(
+        config["pipeline"]["patch_px"].as_integer(),
+        Some(20),
+        "default"
+    );
+    // A wrong key is refused with its name.
+    let bad = std::process::Command::new(env!("CARGO_BIN_EXE_landmark-registry"))
+        .args(["serve", "--print-config", "--set", "pipeline.z_thresh=1"])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("pipeline.z_thresh"));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn demo_recognises_landmarks_across_robots() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = landmark_registry::cli::demo::run(landmark_registry::cli::demo::DemoArgs {
+        out: dir.path().to_path_buf(),
+        landmarks: 3,
+        recipe: "tuned".into(),
+    })
+    .await
+    .unwrap();
+    assert_eq!(report.aspects_stored, 12);
+    assert_eq!(report.queries.len(), 12);
+    let n = report.labels.len();
+    for i in 0..n {
+        for j in 0..n {
+            assert!(
+                (0.0..=1.0 + 1e-9).contains(&report.matrix[i][j]),
+                "{:?}",
+                report.matrix
+            );
+        }
+    }
+    eprintln!(
+        "demo: top-1 {}/12, median yaw error {:.1}°, matrix {:?}",
+        report.top1_correct, report.median_yaw_error_deg, report.matrix
+    );
+    assert!(
+        report.top1_correct >= 10,
+        "top-1 {}/12",
+        report.top1_correct
+    );
+    // Queries sit midway (45°) between enrolled views and the estimate tends to
+    // snap to the nearest enrolled aspect; what is checked is that it is far
+    // better than chance (a random yaw has a median error of 90°). BENCHMARKS.md
+    // has the measured figure.
+    assert!(
+        report.median_yaw_error_deg < 60.0,
+        "median yaw error {}",
+        report.median_yaw_error_deg
+    );
+    let diagonal = (0..n)
+        .map(|i| report.matrix[i][i])
+        .fold(f64::INFINITY, f64::min);
+    let off = (0..n)
+        .flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j)))
+        .map(|(i, j)| report.matrix[i][j])
+        .fold(0.0, f64::max);
+    assert!(
+        diagonal > off,
+        "every landmark is most similar to itself: {:?}",
+        report.matrix
+    );
+    assert!(dir.path().join("svg/similarity_matrix.svg").exists());
+    assert!(dir
+        .path()
+        .join("frames/robot_b/kiosk_az045/right.png")
+        .exists());
+}
