@@ -182,7 +182,7 @@ fn write_frame(
         sensor_id: format!("{robot}-stereo"),
         pose: None::<PoseJson>,
         captured_at: None,
-        mode: Some("create".into()),
+        mode: Some("auto".into()),
         landmark_id: None,
         label: Some(label.into()),
         view_yaw_deg,
