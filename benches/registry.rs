@@ -209,6 +209,7 @@ async fn query_latency(size: usize) {
                 estimate_yaw: None,
                 measure: None,
                 filter: QueryFilter::default(),
+                origin_search: None,
             })
             .await
             .unwrap();

@@ -18,7 +18,7 @@ use crate::api::server::{ServerConfig, TlsFiles};
 use crate::registry::RegistryConfig;
 use crate::spatiogram::{
     BinModel, BuildParams, Combine, CovarianceFloor, FusionParams, FusionStrategy, KMeansParams,
-    Measure, Scheme, SimilarityParams, YawSearchParams,
+    Measure, OriginSearchParams, Scheme, SimilarityParams, YawSearchParams,
 };
 use crate::vision::{
     CentreDepth, CentreStatistic, DecodeLimits, OriginMode, PipelineParams, SgmParams,
@@ -66,6 +66,7 @@ pub struct Config {
     pub similarity: SimilarityConfig,
     pub yaw: YawConfig,
     pub registry: RegistrySection,
+    pub origin_search: OriginSearchConfig,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -200,6 +201,18 @@ pub struct RegistrySection {
     pub auto_fuse_threshold: f64,
     /// Capacity of the live change feed.
     pub event_buffer: usize,
+    /// Queries search their origin (±across × ±along, see [origin_search]) with
+    /// the yaw by default (*default* false: the SPEC's yaw-only search).
+    pub query_origin_search: bool,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OriginSearchConfig {
+    pub across_m: f64,
+    pub along_m: f64,
+    pub step_m: f64,
+    pub refine_levels: u32,
 }
 
 fn measure_name(m: Measure) -> &'static str {
@@ -322,6 +335,13 @@ impl Default for Config {
             registry: RegistrySection {
                 auto_fuse_threshold: r.auto_fuse_threshold,
                 event_buffer: r.event_buffer,
+                query_origin_search: r.query_origin_search,
+            },
+            origin_search: OriginSearchConfig {
+                across_m: r.origin_search.across_m,
+                along_m: r.origin_search.along_m,
+                step_m: r.origin_search.step_m,
+                refine_levels: r.origin_search.refine_levels,
             },
         }
     }
@@ -534,6 +554,15 @@ impl Config {
         if !(threshold.is_finite() && (0.0..=1.0).contains(&threshold)) {
             return Err(invalid("registry.auto_fuse_threshold", "must be in [0, 1]"));
         }
+        let origin_search = OriginSearchParams {
+            across_m: self.origin_search.across_m,
+            along_m: self.origin_search.along_m,
+            step_m: self.origin_search.step_m,
+            refine_levels: self.origin_search.refine_levels,
+        };
+        origin_search
+            .validate()
+            .map_err(|e| invalid("origin_search", e.to_string()))?;
         if self.registry.event_buffer == 0 {
             return Err(invalid("registry.event_buffer", "must be at least 1"));
         }
@@ -582,6 +611,8 @@ impl Config {
                 max_page: l.max_page,
                 backup_dir: self.backup_dir.clone(),
                 event_buffer: self.registry.event_buffer,
+                query_origin_search: self.registry.query_origin_search,
+                origin_search,
             },
             http: HttpConfig {
                 max_request_bytes: l.max_request_bytes,

@@ -67,6 +67,7 @@ pub fn params(p: Option<&pb::PipelineParams>) -> ParamOverrides {
         z_th: p.z_th,
         patch: p.patch,
         statistic: p.statistic.clone(),
+        axis_camera: <[f64; 3]>::try_from(p.axis_camera.as_slice()).ok(),
     })
     .unwrap_or_default()
 }

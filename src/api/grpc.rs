@@ -240,6 +240,7 @@ impl LandmarkRegistry for GrpcApi {
                     estimate_yaw: r.estimate_yaw,
                     measure: non_empty(&r.measure),
                     filter: convert::filter(r.filter.as_ref()),
+                    origin_search: r.origin_search,
                 })
                 .await?;
             Ok(Response::new(pb::QueryResponse {

@@ -94,6 +94,7 @@ pub fn read_frame_dir(dir: &Path) -> Result<(pb::Frame, FrameMeta), Error> {
             z_th: p.z_th,
             patch: p.patch,
             statistic: p.statistic.clone(),
+            axis_camera: p.axis_camera.map(|a| a.to_vec()).unwrap_or_default(),
         }),
     };
     Ok((frame, meta))
@@ -313,6 +314,10 @@ pub struct QueryArgs {
     pub robot: Option<String>,
     #[arg(long)]
     pub label: Option<String>,
+    /// Search the query's origin with the yaw (for views whose origin is off the
+    /// landmark's axis); default: the server's setting.
+    #[arg(long)]
+    pub origin_search: bool,
 }
 
 fn probe_of(path: &Path) -> Result<pb::query_request::Probe, Error> {
@@ -368,6 +373,7 @@ pub async fn query(a: QueryArgs) -> Result<(), Error> {
                 label: a.label.unwrap_or_default(),
                 ..Default::default()
             }),
+            origin_search: a.origin_search.then_some(true),
         })
         .await)?;
     let t = matches_table(&r.matches);

@@ -15,7 +15,7 @@ use std::time::Instant;
 use super::client::{matches_table, Progress};
 use super::table::Table;
 use super::{status_line, ClientArgs, Clients, Error};
-use crate::api::http::dto::{CameraJson, FrameMeta, PoseJson, WindowJson};
+use crate::api::http::dto::{CameraJson, FrameMeta, ParamsJson, PoseJson, WindowJson};
 use crate::api::server::{Server, ServerConfig};
 use crate::auth::Role;
 use crate::synth::encode::{png_disparity, png_rgb};
@@ -146,6 +146,7 @@ fn write_frame(
     raw_pair: bool,
     label: &str,
     view_yaw_deg: Option<f64>,
+    axis_camera: Option<[f64; 3]>,
 ) -> Result<FrameMeta, Error> {
     std::fs::create_dir_all(dir)?;
     let window = frame.window.ok_or("the landmark is not in view")?;
@@ -187,11 +188,15 @@ fn write_frame(
         label: Some(label.into()),
         view_yaw_deg,
         observation_id: None,
-        params: None,
+        params: axis_camera.map(|a| ParamsJson {
+            axis_camera: Some(a),
+            ..ParamsJson::default()
+        }),
         k: None,
         estimate_yaw: None,
         measure: None,
         filter: None,
+        origin_search: None,
     };
     std::fs::write(dir.join("meta.json"), serde_json::to_vec_pretty(&meta)?)?;
     Ok(meta)
@@ -245,7 +250,14 @@ pub async fn run(args: DemoArgs) -> Result<DemoReport, Error> {
         "embedded server: grpc {} http {} (temporary database, API keys required)",
         server.grpc_addr, server.http_addr
     );
-    let result = session(&args.out, names, &server, &admin_key).await;
+    let result = session(
+        &args.out,
+        names,
+        &server,
+        &admin_key,
+        args.recipe == "tuned",
+    )
+    .await;
     server.shutdown().await?;
     let _ = std::fs::remove_dir_all(&temp);
     let report = result?;
@@ -262,7 +274,11 @@ async fn session(
     names: &[&str],
     server: &Server,
     admin_key: &str,
+    tuned: bool,
 ) -> Result<DemoReport, Error> {
+    // The tuned recipe's two halves of a shared origin: the enrolling robot's
+    // known axis, the querying robot's origin search.
+    let (known_axis, origin_search) = (tuned, tuned);
     let mut admin = client_for(server, admin_key).connect().await?;
     let key_a = create_robot_key(&mut admin, "robot_a").await?;
     let key_b = create_robot_key(&mut admin, "robot_b").await?;
@@ -280,6 +296,7 @@ async fn session(
             false,
             names[0],
             Some(0.0),
+            None,
         )?;
         (
             super::client::read_frame_dir(&out.join("frames/spoof"))?.0,
@@ -321,7 +338,16 @@ async fn session(
         for az in ENROL_AZIMUTHS {
             let frame = render(&preset_a, &meadow, name, az)?;
             let dir = out.join(format!("frames/robot_a/{name}_az{:03}", az as u32));
-            write_frame(&dir, &frame, "robot_a", false, name, Some(az))?;
+            // Robot A enrols from known stations round the landmark, so it knows
+            // where the landmark's axis is relative to its camera.
+            let axis = known_axis.then(|| {
+                frame
+                    .camera_pose
+                    .inverse()
+                    .transform_point(crate::synth::Vec3::ZERO)
+                    .to_array()
+            });
+            write_frame(&dir, &frame, "robot_a", false, name, Some(az), axis)?;
             let (pb_frame, _) = super::client::read_frame_dir(&dir)?;
             let first = landmark_id.is_empty();
             let r = robot_a
@@ -370,7 +396,7 @@ async fn session(
         for az in QUERY_AZIMUTHS {
             let frame = render(&preset_b, &quarry, name, az)?;
             let dir = out.join(format!("frames/robot_b/{name}_az{:03}", az as u32));
-            write_frame(&dir, &frame, "robot_b", true, name, None)?;
+            write_frame(&dir, &frame, "robot_b", true, name, None, None)?;
             let (pb_frame, _) = super::client::read_frame_dir(&dir)?;
             let r = robot_b
                 .registry
@@ -378,6 +404,7 @@ async fn session(
                     probe: Some(pb::query_request::Probe::Frame(pb_frame)),
                     k: names.len() as u32,
                     estimate_yaw: Some(true),
+                    origin_search: Some(origin_search),
                     ..Default::default()
                 })
                 .await

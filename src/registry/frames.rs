@@ -5,8 +5,8 @@
 use crate::spatiogram::{BinModel, Scheme, Spatiogram};
 use crate::vision::{
     decode_map, decode_rgb, landmark_spatiogram, match_pair, rgb_to_gray, CentreStatistic,
-    DecodeLimits, DepthInput, FrameInput, GrayImage, LandmarkPoints, MapKind, PipelineParams,
-    RgbImage, SgmParams, StereoError,
+    DecodeLimits, DepthInput, FrameInput, GrayImage, LandmarkPoints, MapKind, OriginMode,
+    PipelineParams, RgbImage, SgmParams, StereoError,
 };
 
 use super::error::{RegistryError, Result};
@@ -48,6 +48,15 @@ pub fn effective_params(base: &PipelineParams, o: &ParamOverrides) -> Result<Pip
                 ))
             }
         };
+    }
+    if let Some(axis) = o.axis_camera {
+        if !axis.iter().all(|v| v.is_finite() && v.abs() < 1e4) {
+            return Err(RegistryError::invalid(
+                "params.axis_camera",
+                "must be three finite coordinates in metres",
+            ));
+        }
+        p.origin = OriginMode::Known { axis_camera: axis };
     }
     p.validate()?;
     Ok(p)

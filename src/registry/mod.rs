@@ -23,8 +23,9 @@ use tokio::sync::{broadcast, Mutex, RwLock};
 
 use crate::domain::{self, AspectSource, LandmarkEvent, Pose, Provenance, YawSource};
 use crate::spatiogram::{
-    fuse, top_k, Aspect, FusionParams, Measure, Prepared, SimilarityParams, Spatiogram, TopKParams,
-    YawSearch, YawSearchParams,
+    fuse, top_k, top_k_with_origin, Aspect, FusionParams, Measure, OriginSearch,
+    OriginSearchParams, Prepared, SimilarityParams, Spatiogram, TopKParams, YawSearch,
+    YawSearchParams,
 };
 use crate::store::{
     AspectInfo, AspectMeta, AspectRow, Counts, LandmarkRow, ObservationRow, Store, StoreError,
@@ -59,6 +60,10 @@ pub struct RegistryConfig {
     pub backup_dir: std::path::PathBuf,
     /// Capacity of the live change feed; slower watchers are told they lagged.
     pub event_buffer: usize,
+    /// Queries search their origin with the yaw unless they say otherwise
+    /// (*default* off: the SPEC's yaw-only search).
+    pub query_origin_search: bool,
+    pub origin_search: OriginSearchParams,
 }
 
 impl Default for RegistryConfig {
@@ -78,6 +83,8 @@ impl Default for RegistryConfig {
             max_page: 1000,
             backup_dir: std::path::PathBuf::from("backups"),
             event_buffer: 1024,
+            query_origin_search: false,
+            origin_search: OriginSearchParams::default(),
         }
     }
 }
@@ -943,11 +950,14 @@ impl Registry {
         let threshold = self.config.auto_fuse_threshold;
         let matches = self
             .search(
-                Prepared::new(spatiogram),
+                spatiogram.clone(),
                 QueryFilter::default(),
                 None,
                 None,
                 params,
+                self.config
+                    .query_origin_search
+                    .then_some(self.config.origin_search),
             )
             .await?;
         Ok(matches
@@ -960,11 +970,12 @@ impl Registry {
     /// Top-k over the index entries passing `filter` (off the runtime, under a read lock).
     async fn search(
         &self,
-        query: Prepared,
+        query: Spatiogram,
         filter: QueryFilter,
         since: Option<i64>,
         until: Option<i64>,
         params: TopKParams,
+        origin_search: Option<OriginSearchParams>,
     ) -> Result<Vec<(Arc<IndexEntry>, crate::spatiogram::Match<u32>)>> {
         let index = self.index.clone().read_owned().await;
         blocking(move || {
@@ -975,7 +986,16 @@ impl Registry {
                 .enumerate()
                 .map(|(i, e)| (i as u32, &e.prepared))
                 .collect();
-            let (matches, _) = top_k(&query, &candidates, &params)?;
+            let matches = match (origin_search, params.yaw) {
+                (Some(origin), Some(yaw)) => {
+                    let search = OriginSearch::new(&query, origin, yaw)?;
+                    top_k_with_origin(&search, &candidates, params.k, params.similarity)?
+                        .into_iter()
+                        .map(|(m, _)| m)
+                        .collect()
+                }
+                _ => top_k(&Prepared::new(&query), &candidates, &params)?.0,
+            };
             Ok(matches
                 .into_iter()
                 .map(|m| (Arc::clone(entries[m.id as usize]), m))
@@ -1037,8 +1057,19 @@ impl Registry {
             },
             yaw: estimate_yaw.then_some(self.config.yaw),
         };
+        // The configured default applies to yaw searches; asking for an origin
+        // search without a yaw search is a contradiction.
+        let origin_search = (req.origin_search.unwrap_or(self.config.query_origin_search)
+            && estimate_yaw)
+            .then_some(self.config.origin_search);
+        if req.origin_search == Some(true) && !estimate_yaw {
+            return Err(RegistryError::invalid(
+                "origin_search",
+                "searches the origin with the yaw: needs estimate_yaw",
+            ));
+        }
         let found = self
-            .search(Prepared::new(&spatiogram), req.filter, since, until, params)
+            .search(spatiogram, req.filter, since, until, params, origin_search)
             .await?;
         let matches = found
             .into_iter()

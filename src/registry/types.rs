@@ -26,6 +26,9 @@ pub struct ParamOverrides {
     pub patch: Option<u32>,
     /// "median" | "mean"
     pub statistic: Option<String>,
+    /// A point on the landmark's vertical axis in the camera frame (m), when the
+    /// robot knows it: the origin goes there (`OriginMode::Known`).
+    pub axis_camera: Option<[f64; 3]>,
 }
 
 /// One frame as a client sends it.
@@ -130,6 +133,8 @@ pub struct QueryRequest {
     /// "normalized" | "raw" (absent = the configured default)
     pub measure: Option<String>,
     pub filter: QueryFilter,
+    /// Search the query's origin with the yaw (absent = the configured default).
+    pub origin_search: Option<bool>,
 }
 
 #[derive(Debug, Clone, PartialEq)]

@@ -37,8 +37,8 @@ use super::scene::{LandmarkSpec, Scene, Site};
 use super::SynthError;
 use crate::spatiogram::orientation::circular_distance;
 use crate::spatiogram::{
-    fuse, top_k, Aspect, CovarianceFloor, FusionParams, Prepared, Scheme, SimilarityParams,
-    Spatiogram, SpatiogramError, TopKParams, YawSearch, YawSearchParams,
+    fuse, top_k, Aspect, CovarianceFloor, FusionParams, OriginSearch, OriginSearchParams, Prepared,
+    Scheme, SimilarityParams, Spatiogram, SpatiogramError, TopKParams, YawSearchParams,
 };
 use crate::vision::{
     landmark_spatiogram, CentreDepth, DepthInput, FrameInput, GroundFilter, OriginMode,
@@ -316,69 +316,10 @@ pub struct Recipe {
     pub translation: Option<TranslationSearch>,
 }
 
-/// A grid of horizontal offsets of the query's origin, in its view frame: x across
-/// the view in `[−across_m, across_m]`, z along it in `[−along_m, along_m]`, both in
-/// steps of `step_m`. Each offset is a separate top-k search with yaw; an entry
-/// scores its best over all offsets. Covers the error of a single-view origin
-/// estimate (the depth radius of a landmark is not visible from one side).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TranslationSearch {
-    pub across_m: f64,
-    pub along_m: f64,
-    pub step_m: f64,
-    /// After the grid, each entry's best offset is refined this many times on the
-    /// 8 neighbours at half the previous spacing.
-    pub refine_levels: u32,
-}
-
-impl TranslationSearch {
-    /// ±0.2 m across, ±0.4 m along the view in 0.2 m steps (15 offsets), each
-    /// entry's best refined twice (to 5 cm).
-    pub fn standard() -> TranslationSearch {
-        TranslationSearch {
-            across_m: 0.2,
-            along_m: 0.4,
-            step_m: 0.2,
-            refine_levels: 2,
-        }
-    }
-
-    pub fn validate(&self) -> Result<(), BenchmarkError> {
-        if !(self.step_m.is_finite() && self.step_m > 0.0) {
-            return Err(config_error("translation.step_m", "must be a number > 0"));
-        }
-        for (field, v) in [
-            ("translation.across_m", self.across_m),
-            ("translation.along_m", self.along_m),
-        ] {
-            if !(v.is_finite() && (0.0..=2.0).contains(&v)) {
-                return Err(config_error(field, "must be a number in [0, 2]"));
-            }
-            if v / self.step_m > 20.0 {
-                return Err(config_error(field, "more than 20 steps each way"));
-            }
-        }
-        if self.refine_levels > 8 {
-            return Err(config_error("translation.refine_levels", "must be ≤ 8"));
-        }
-        Ok(())
-    }
-
-    /// The offsets (view-frame x, z), the zero offset first.
-    pub fn offsets(&self) -> Vec<[f64; 2]> {
-        let nx = (self.across_m / self.step_m + 1e-9).floor() as i32;
-        let nz = (self.along_m / self.step_m + 1e-9).floor() as i32;
-        let mut out = vec![[0.0, 0.0]];
-        for i in -nx..=nx {
-            for j in -nz..=nz {
-                if (i, j) != (0, 0) {
-                    out.push([f64::from(i) * self.step_m, f64::from(j) * self.step_m]);
-                }
-            }
-        }
-        out
-    }
-}
+/// The search of the query's origin with its yaw (the core's
+/// [`OriginSearchParams`]: a grid of horizontal offsets of the query's origin in
+/// its view frame, each entry scoring its best over all of them).
+pub type TranslationSearch = OriginSearchParams;
 
 impl Recipe {
     /// The paper's recipe with the SPEC's defaults: window centre patch (median),
@@ -437,7 +378,12 @@ impl Recipe {
         self.fusion.validate()?;
         self.yaw.validate()?;
         if let Some(t) = &self.translation {
-            t.validate()?;
+            t.validate().map_err(|e| match e {
+                SpatiogramError::Invalid { field, reason } => {
+                    config_error(&field.replacen("origin_search", "translation", 1), reason)
+                }
+                other => BenchmarkError::from(other),
+            })?;
         }
         if let Some(c) = self.ground_clearance_m {
             if !(c.is_finite() && c >= 0.0) {
@@ -854,7 +800,7 @@ impl Dataset {
 
 /// Every candidate ranked best first (ties by entry index). Without a translation
 /// search this is [`top_k`] with yaw over all candidates; with one, each candidate
-/// gets the pose search of [`PoseGrid::search`].
+/// gets the origin-and-yaw search of [`OriginSearch::search`].
 fn rank_with_yaw(
     query: &Spatiogram,
     candidates: &[(usize, &Prepared)],
@@ -863,11 +809,19 @@ fn rank_with_yaw(
 ) -> Result<Vec<Ranked>, SpatiogramError> {
     let mut ranked = match (translation, params.yaw) {
         (Some(t), Some(yaw)) => {
-            let grid = PoseGrid::new(query, t, yaw)?;
+            let search = OriginSearch::new(query, *t, yaw)?;
             candidates
                 .iter()
-                .map(|&(id, candidate)| grid.search(id, candidate, params.similarity))
-                .collect::<Result<Vec<_>, _>>()?
+                .map(|&(id, candidate)| {
+                    let m = search.search(candidate, params.similarity)?;
+                    Ok(Ranked {
+                        entry: id,
+                        similarity: m.estimate.best.similarity,
+                        yaw_deg: Some(m.estimate.best.yaw_deg()),
+                        offset_m: m.offset_m,
+                    })
+                })
+                .collect::<Result<Vec<_>, SpatiogramError>>()?
         }
         _ => {
             let (matches, _) = top_k(&Prepared::new(query), candidates, params)?;
@@ -888,120 +842,6 @@ fn rank_with_yaw(
             .then(a.entry.cmp(&b.entry))
     });
     Ok(ranked)
-}
-
-/// A query prepared for the pose search: translated copies for every grid offset.
-struct PoseGrid<'q> {
-    query: &'q Spatiogram,
-    translation: TranslationSearch,
-    yaw: YawSearchParams,
-    yaws: Vec<f64>,
-    offsets: Vec<([f64; 2], Prepared)>,
-    /// Translated queries by lattice point (units of the finest refinement
-    /// spacing), shared by all candidates of this query.
-    cache: std::cell::RefCell<std::collections::HashMap<(i64, i64), Prepared>>,
-}
-
-impl<'q> PoseGrid<'q> {
-    fn new(
-        query: &'q Spatiogram,
-        translation: &TranslationSearch,
-        yaw: YawSearchParams,
-    ) -> Result<Self, SpatiogramError> {
-        yaw.validate()?;
-        let n = (360.0 / yaw.coarse_step_deg).round().max(4.0) as usize;
-        let yaws = (0..n)
-            .map(|i| std::f64::consts::TAU * i as f64 / n as f64)
-            .collect();
-        let offsets = translation
-            .offsets()
-            .into_iter()
-            .map(|o| Ok((o, Prepared::new(&query.translated([o[0], 0.0, o[1]])?))))
-            .collect::<Result<_, SpatiogramError>>()?;
-        Ok(Self {
-            query,
-            translation: *translation,
-            yaw,
-            yaws,
-            offsets,
-            cache: Default::default(),
-        })
-    }
-
-    /// The query translated by `offset`, from the cache when it was made before.
-    fn moved(&self, offset: [f64; 2]) -> Result<Prepared, SpatiogramError> {
-        let unit = self.translation.step_m / f64::from(1u32 << self.translation.refine_levels);
-        let key = (
-            (offset[0] / unit).round() as i64,
-            (offset[1] / unit).round() as i64,
-        );
-        if let Some(p) = self.cache.borrow().get(&key) {
-            return Ok(p.clone());
-        }
-        let exact = [key.0 as f64 * unit, key.1 as f64 * unit];
-        let p = Prepared::new(&self.query.translated([exact[0], 0.0, exact[1]])?);
-        self.cache.borrow_mut().insert(key, p.clone());
-        Ok(p)
-    }
-
-    /// Search yaw and origin offset of the query against one candidate:
-    /// 1. every grid offset on the coarse yaw grid; 2. `refine_levels` times, the
-    ///    best offset and its 8 neighbours at half the spacing, each at the best
-    ///    yaw and ±1, ±2 half-steps of the current yaw spacing (joint zoom);
-    /// 3. the standard yaw search ([`YawSearch`], SPEC §6) at the final offset.
-    fn search(
-        &self,
-        id: usize,
-        candidate: &Prepared,
-        similarity: SimilarityParams,
-    ) -> Result<Ranked, SpatiogramError> {
-        let mut best = (f64::NEG_INFINITY, [0.0, 0.0], 0.0);
-        for (offset, moved) in &self.offsets {
-            let values = moved.similarities_at(candidate, &self.yaws, similarity);
-            for (&yaw, &s) in self.yaws.iter().zip(&values) {
-                if s > best.0 {
-                    best = (s, *offset, yaw);
-                }
-            }
-        }
-        let mut spacing = self.translation.step_m;
-        let mut yaw_step = self.yaw.coarse_step_deg.to_radians();
-        for _ in 0..self.translation.refine_levels {
-            spacing *= 0.5;
-            yaw_step *= 0.5;
-            let (centre, yaw) = (best.1, best.2);
-            let yaws: Vec<f64> = (-2..=2).map(|k| yaw + f64::from(k) * yaw_step).collect();
-            for i in -1..=1 {
-                for j in -1..=1 {
-                    let offset = [
-                        centre[0] + f64::from(i) * spacing,
-                        centre[1] + f64::from(j) * spacing,
-                    ];
-                    let values = self
-                        .moved(offset)?
-                        .similarities_at(candidate, &yaws, similarity);
-                    for (&y, &s) in yaws.iter().zip(&values) {
-                        if s > best.0 {
-                            best = (s, offset, y);
-                        }
-                    }
-                }
-            }
-        }
-        let moved = self.moved(best.1)?;
-        let estimate = YawSearch::new(&moved, self.yaw)?.search(candidate, similarity, false);
-        let (similarity, yaw) = if estimate.best.similarity >= best.0 {
-            (estimate.best.similarity, estimate.best.yaw)
-        } else {
-            (best.0, best.2.rem_euclid(std::f64::consts::TAU))
-        };
-        Ok(Ranked {
-            entry: id,
-            similarity,
-            yaw_deg: Some(yaw.to_degrees()),
-            offset_m: best.1,
-        })
-    }
 }
 
 /// Spatiograms of one recipe on a [`Dataset`] (see [`Dataset::build`]).

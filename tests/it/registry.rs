@@ -67,6 +67,7 @@ fn query(s: Spatiogram, k: u32) -> QueryRequest {
         estimate_yaw: None,
         measure: None,
         filter: QueryFilter::default(),
+        origin_search: None,
     }
 }
 

@@ -144,6 +144,7 @@ async fn frames_create_locate_and_auto_fuse() {
             estimate_yaw: Some(true),
             measure: None,
             filter: QueryFilter::default(),
+            origin_search: None,
         })
         .await
         .unwrap();
@@ -236,6 +237,7 @@ async fn a_raw_stereo_pair_is_matched_by_the_service() {
             estimate_yaw: Some(false),
             measure: None,
             filter: QueryFilter::default(),
+            origin_search: None,
         })
         .await
         .unwrap();

@@ -852,12 +852,10 @@ async fn demo_recognises_landmarks_across_robots() {
         "top-1 {}/12",
         report.top1_correct
     );
-    // Queries sit midway (45°) between enrolled views and the estimate tends to
-    // snap to the nearest enrolled aspect; what is checked is that it is far
-    // better than chance (a random yaw has a median error of 90°). BENCHMARKS.md
-    // has the measured figure.
+    // Queries sit midway (45°) between enrolled views. Measured: 1.3° (BENCHMARKS.md,
+    // "Demo"); the bound is the recognition goal of issue 4.
     assert!(
-        report.median_yaw_error_deg < 60.0,
+        report.median_yaw_error_deg <= 5.0,
         "median yaw error {}",
         report.median_yaw_error_deg
     );
@@ -878,4 +876,41 @@ async fn demo_recognises_landmarks_across_robots() {
         .path()
         .join("frames/robot_b/kiosk_az045/right.png")
         .exists());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn origin_search_is_a_query_option_on_rest() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(config(&dir.path().join("o.db")))
+        .await
+        .unwrap();
+    let base = format!("http://{}", server.http_addr);
+    let http = reqwest::Client::new();
+    let post = |path: &str, body: Value| http.post(format!("{base}{path}")).json(&body).send();
+    let made: Value = post("/v1/landmarks", landmark_body("robot_a", 11))
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let spatiogram = serde_json::to_value(spatiogram_to_pb(&single_gaussian(11, 8))).unwrap();
+    let query = json!({"spatiogram": spatiogram, "k": 1, "origin_search": true});
+    let r: Value = post("/v1/query", query)
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(r["matches"][0]["landmark_id"], made["landmark_id"]);
+    assert!(
+        (r["matches"][0]["similarity"].as_f64().unwrap() - 1.0).abs() < 1e-9,
+        "{r}"
+    );
+    let contradiction =
+        json!({"spatiogram": spatiogram, "origin_search": true, "estimate_yaw": false});
+    let refused = post("/v1/query", contradiction).await.unwrap();
+    assert_eq!(refused.status(), 400);
+    let body: Value = refused.json().await.unwrap();
+    assert_eq!(body["error"]["details"]["field"], "origin_search");
+    server.shutdown().await.unwrap();
 }

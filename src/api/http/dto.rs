@@ -52,6 +52,9 @@ pub struct ParamsJson {
     pub patch: Option<u32>,
     /// "median" | "mean"
     pub statistic: Option<String>,
+    /// A point on the landmark's vertical axis in the camera frame (m), if known.
+    #[serde(default)]
+    pub axis_camera: Option<[f64; 3]>,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize, ToSchema, Default)]
@@ -108,6 +111,8 @@ pub struct FrameMeta {
     pub measure: Option<String>,
     #[serde(default)]
     pub filter: Option<FilterJson>,
+    #[serde(default)]
+    pub origin_search: Option<bool>,
 }
 
 /// Multipart frame upload (documentation of the parts).
@@ -203,6 +208,9 @@ pub struct QueryBody {
     pub measure: Option<String>,
     #[serde(default)]
     pub filter: Option<FilterJson>,
+    /// Search the query's origin with the yaw (absent = the server's default).
+    #[serde(default)]
+    pub origin_search: Option<bool>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema, PartialEq)]

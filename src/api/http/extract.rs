@@ -165,6 +165,7 @@ pub async fn frame_upload(
             z_th: params.z_th,
             patch: params.patch,
             statistic: params.statistic,
+            axis_camera: params.axis_camera,
         },
     };
     Ok((frame, meta))

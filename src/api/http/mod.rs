@@ -318,28 +318,31 @@ async fn query(
     req: Request,
 ) -> ApiResult<Json<QueryResponse>> {
     http(&caller, "query", async {
-        let (probe, k, estimate_yaw, measure, filter) = if extract::is_multipart(&req) {
-            let (frame, meta) = frame_upload(req, &s).await?;
-            (
-                Probe::Frame(Box::new(frame)),
-                meta.k,
-                meta.estimate_yaw,
-                meta.measure,
-                meta.filter,
-            )
-        } else {
-            let ApiJson(b) = ApiJson::<QueryBody>::from_request(req, &s)
-                .await
-                .map_err(|e| e.0)?;
-            let spatiogram = spatiogram_from_pb("spatiogram", &b.spatiogram)?;
-            (
-                Probe::Spatiogram(spatiogram),
-                b.k,
-                b.estimate_yaw,
-                b.measure,
-                b.filter,
-            )
-        };
+        let (probe, k, estimate_yaw, measure, filter, origin_search) =
+            if extract::is_multipart(&req) {
+                let (frame, meta) = frame_upload(req, &s).await?;
+                (
+                    Probe::Frame(Box::new(frame)),
+                    meta.k,
+                    meta.estimate_yaw,
+                    meta.measure,
+                    meta.filter,
+                    meta.origin_search,
+                )
+            } else {
+                let ApiJson(b) = ApiJson::<QueryBody>::from_request(req, &s)
+                    .await
+                    .map_err(|e| e.0)?;
+                let spatiogram = spatiogram_from_pb("spatiogram", &b.spatiogram)?;
+                (
+                    Probe::Spatiogram(spatiogram),
+                    b.k,
+                    b.estimate_yaw,
+                    b.measure,
+                    b.filter,
+                    b.origin_search,
+                )
+            };
         let result = s
             .registry
             .query(QueryRequest {
@@ -348,6 +351,7 @@ async fn query(
                 estimate_yaw,
                 measure,
                 filter: extract::filter(filter)?,
+                origin_search,
             })
             .await?;
         Ok(Json(QueryResponse {
