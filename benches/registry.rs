@@ -198,34 +198,48 @@ async fn query_latency(size: usize) {
             query_view(&objects[object], (q * 47 % 360) as f64, q)
         })
         .collect();
-    let mut latencies = Vec::new();
-    let mut correct = 0;
-    for (q, s) in queries.iter().enumerate() {
-        let t = Instant::now();
-        let result = reg
-            .query(QueryRequest {
-                probe: Probe::Spatiogram(s.clone()),
-                k: Some(10),
-                estimate_yaw: None,
-                measure: None,
-                filter: QueryFilter::default(),
-                origin_search: None,
-            })
-            .await
-            .unwrap();
-        latencies.push(t.elapsed());
-        let object = (q * 7919) % objects.len();
-        let top: usize = result.matches[0].landmark_id[6..].parse().unwrap();
-        correct += usize::from(top / 4 == object);
+    // The query-origin search multiplies the work per candidate (its grid and
+    // refinement), so it is measured on the smallest registry only.
+    let modes: &[bool] = if size <= 1_000 {
+        &[false, true]
+    } else {
+        &[false]
+    };
+    for &origin_search in modes {
+        let mut latencies = Vec::new();
+        let mut correct = 0;
+        for (q, s) in queries.iter().enumerate() {
+            let t = Instant::now();
+            let result = reg
+                .query(QueryRequest {
+                    probe: Probe::Spatiogram(s.clone()),
+                    k: Some(10),
+                    estimate_yaw: None,
+                    measure: None,
+                    filter: QueryFilter::default(),
+                    origin_search: Some(origin_search),
+                })
+                .await
+                .unwrap();
+            latencies.push(t.elapsed());
+            let object = (q * 7919) % objects.len();
+            let top: usize = result.matches[0].landmark_id[6..].parse().unwrap();
+            correct += usize::from(top / 4 == object);
+        }
+        latencies.sort();
+        let what = if origin_search {
+            "with yaw and origin search"
+        } else {
+            "with yaw"
+        };
+        println!(
+            "| query top-10 {what}, {size} landmarks | p50 {:.1} ms, p99 {:.1} ms | top-1 correct {correct}/20; population built in {:.1} s, imported in {:.1} s |",
+            percentile(&latencies, 0.5).as_secs_f64() * 1e3,
+            percentile(&latencies, 0.99).as_secs_f64() * 1e3,
+            built.as_secs_f64(),
+            imported.as_secs_f64(),
+        );
     }
-    latencies.sort();
-    println!(
-        "| query top-10 with yaw, {size} landmarks | p50 {:.1} ms, p99 {:.1} ms | top-1 correct {correct}/20; population built in {:.1} s, imported in {:.1} s |",
-        percentile(&latencies, 0.5).as_secs_f64() * 1e3,
-        percentile(&latencies, 0.99).as_secs_f64() * 1e3,
-        built.as_secs_f64(),
-        imported.as_secs_f64(),
-    );
     reg.shutdown().await.unwrap();
     drop(reg);
 

@@ -141,10 +141,12 @@ type AnyError = Box<dyn std::error::Error>;
 
 async fn serve(config: Config) -> Result<(), AnyError> {
     let server = Server::start(config.server_config()?).await?;
-    let scheme = if server.tls { " (tls)" } else { "" };
-    // One line each, so scripts can find the bound ports (SPEC §9).
-    println!("http listening on {}{scheme}", server.http_addr);
-    println!("grpc listening on {}{scheme}", server.grpc_addr);
+    // One line each, exactly so, so scripts can find the bound ports (SPEC §9).
+    println!("http listening on {}", server.http_addr);
+    println!("grpc listening on {}", server.grpc_addr);
+    if server.tls {
+        tracing::info!("both ports speak TLS only");
+    }
     termination_signal().await;
     tracing::info!("shutting down: finishing in-flight requests");
     server.shutdown().await?;
