@@ -53,6 +53,32 @@ fn bench_frames(c: &mut Criterion) {
             .unwrap()
         })
     });
+    // The two halves of the line above: frame → points, points → spatiogram.
+    group.bench_function("640x480_with_disparity_points_only", |b| {
+        b.iter(|| {
+            landmark_registry::vision::landmark_points(
+                &input(DepthInput::Disparity(black_box(&frame.disparity))),
+                &params,
+            )
+            .unwrap()
+        })
+    });
+    let points = landmark_registry::vision::landmark_points(
+        &input(DepthInput::Disparity(&frame.disparity)),
+        &params,
+    )
+    .unwrap();
+    eprintln!("{} points kept", points.positions.len());
+    group.bench_function("points_to_m4_spatiogram", |b| {
+        b.iter(|| {
+            landmark_registry::spatiogram::build_spatiogram(
+                black_box(&points.positions),
+                &points.values,
+                &params.build,
+            )
+            .unwrap()
+        })
+    });
     let (w, h) = (frame.left.width as usize, frame.left.height as usize);
     let mut matcher = SgmMatcher::new(SgmParams {
         num_disparities: 64,

@@ -228,24 +228,56 @@ fn bin_mixture(points: &[Vec3], params: &BuildParams, seed: u64) -> Mixture {
         }
         BinModel::Mixture { m } => {
             let (assignment, k) = kmeans(points, None, m, &params.kmeans, seed);
-            let mut members: Vec<Vec<Vec3>> = vec![Vec::new(); k];
-            for (p, &a) in points.iter().zip(&assignment) {
-                members[a].push(*p);
-            }
-            let components = members
+            let components = moments_by_cluster(points, &assignment, k)
                 .into_iter()
-                .filter(|m| !m.is_empty())
-                .map(|m| {
-                    let (mean, cov) = moments(m.iter());
-                    Component {
-                        weight: m.len() as f64,
-                        gaussian: Gaussian::from_moments(mean, cov, m.len(), &params.floor),
-                    }
+                .filter(|&(count, _, _)| count > 0)
+                .map(|(count, mean, cov)| Component {
+                    weight: count as f64,
+                    gaussian: Gaussian::from_moments(mean, cov, count, &params.floor),
                 })
                 .collect();
             Mixture::renormalised(components)
         }
     }
+}
+
+/// [`moments`] of each cluster's members without gathering them: the same sums
+/// in the same point order, so the same bits.
+fn moments_by_cluster(points: &[Vec3], assignment: &[usize], k: usize) -> Vec<(usize, Vec3, Sym3)> {
+    let mut n = vec![0.0f64; k];
+    let mut mean = vec![[0.0f64; 3]; k];
+    for (p, &a) in points.iter().zip(assignment) {
+        n[a] += 1.0;
+        for (m, v) in mean[a].iter_mut().zip(p) {
+            *m += v;
+        }
+    }
+    for (m, &count) in mean.iter_mut().zip(&n) {
+        for v in m.iter_mut() {
+            *v /= count;
+        }
+    }
+    let mut cov = vec![[0.0f64; 6]; k];
+    for (p, &a) in points.iter().zip(assignment) {
+        let mu = mean[a];
+        let d = [p[0] - mu[0], p[1] - mu[1], p[2] - mu[2]];
+        let c = &mut cov[a];
+        c[0] += d[0] * d[0];
+        c[1] += d[0] * d[1];
+        c[2] += d[0] * d[2];
+        c[3] += d[1] * d[1];
+        c[4] += d[1] * d[2];
+        c[5] += d[2] * d[2];
+    }
+    (0..k)
+        .map(|j| {
+            let mut c = cov[j];
+            for v in &mut c {
+                *v /= n[j];
+            }
+            (n[j] as usize, mean[j], c)
+        })
+        .collect()
 }
 
 /// Mean and (population) covariance, two-pass for accuracy far from the origin.
@@ -485,12 +517,6 @@ pub(crate) fn kmeans(
     let mut previous = f64::INFINITY;
     for iteration in 0.. {
         let mean_distance = assign(&soa, &centres, &mut assignment, &mut sums) / total;
-        if std::env::var("KM_DEBUG").is_ok() && iteration > 0 {
-            eprintln!(
-                "it {iteration} n {} d {mean_distance:.5} prev {previous:.5}",
-                points.len()
-            );
-        }
         if (previous - mean_distance).abs() <= params.epsilon
             || iteration + 1 >= params.max_iterations
         {
