@@ -359,7 +359,7 @@ pub fn landmark_points(input: &FrameInput<'_>, params: &PipelineParams) -> Resul
     let mut report = PointReport::default();
     let mut kept: Vec<[f64; 3]> = Vec::with_capacity(win.w as usize * win.h as usize);
     let mut values: Vec<f64> = Vec::with_capacity(3 * win.w as usize * win.h as usize);
-    let mut pixels = Vec::new();
+    let mut pixels = Vec::with_capacity(win.w as usize * win.h as usize);
     for v in win.y..win.y + win.h {
         for u in win.x..win.x + win.w {
             report.window_pixels += 1;
@@ -412,10 +412,12 @@ pub fn landmark_points(input: &FrameInput<'_>, params: &PipelineParams) -> Resul
             [axis[0], front[1], axis[2]]
         }
     };
-    let positions = kept
-        .iter()
-        .map(|p| [p[0] - origin[0], origin[1] - p[1], origin[2] - p[2]])
-        .collect();
+    // In place: a second point buffer would cost as much in page faults as the
+    // arithmetic.
+    let mut positions = kept;
+    for p in &mut positions {
+        *p = [p[0] - origin[0], origin[1] - p[1], origin[2] - p[2]];
+    }
     // The levelling rotation is orthogonal: its transpose undoes it.
     let unlevel: [[f64; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| level[j][i]));
     Ok(LandmarkPoints {
