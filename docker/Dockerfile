@@ -30,6 +30,8 @@ WORKDIR /app
 COPY Cargo.toml Cargo.lock build.rs ./
 COPY proto ./proto
 COPY migrations ./migrations
+# The tuned config is compiled into the demo (include_str!) and shipped below.
+COPY docker/landmark-registry.toml ./docker/landmark-registry.toml
 COPY src ./src
 COPY benches ./benches
 COPY examples ./examples
@@ -59,6 +61,8 @@ RUN groupadd --system --gid 10001 landmark \
  && chown landmark:landmark /data
 
 COPY --from=builder /out/landmark-registry /usr/local/bin/landmark-registry
+# The tuned recognition recipe, ready for `serve --config /etc/landmark-registry/tuned.toml`.
+COPY docker/landmark-registry.toml /etc/landmark-registry/tuned.toml
 
 # Ownership is set above, before the VOLUME line: changes made to a volume
 # path after it is declared are discarded. A fresh named volume copies this

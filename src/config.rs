@@ -352,6 +352,9 @@ impl Default for Config {
 #[derive(Debug, Default, Clone)]
 pub struct Sources {
     pub file: Option<PathBuf>,
+    /// A config file's contents given directly (after `file`), e.g. one
+    /// compiled into the binary; named `origin` in errors.
+    pub text: Option<(String, String)>,
     pub env: Vec<(String, String)>,
     pub flags: Vec<(String, String)>,
 }
@@ -382,6 +385,10 @@ impl Config {
             let file: Table = toml::from_str(&text)
                 .map_err(|e| invalid(path.display().to_string(), e.to_string()))?;
             merge(&mut tree, file, &path.display().to_string())?;
+        }
+        if let Some((origin, text)) = &sources.text {
+            let layer: Table = toml::from_str(text).map_err(|e| invalid(origin, e.to_string()))?;
+            merge(&mut tree, layer, origin)?;
         }
         for (name, value) in &sources.env {
             // Variables that are not config keys (the CLI's LANDMARK_SERVER,
@@ -742,6 +749,7 @@ mod tests {
                 ("LANDMARK_API_KEY".into(), "not a config key".into()),
             ],
             flags: vec![("db".into(), "flag.db".into())],
+            ..Sources::default()
         };
         let c = Config::load(&sources).unwrap();
         assert_eq!(c.db, PathBuf::from("flag.db"), "flag wins");
@@ -789,6 +797,23 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("tls.key"), "{e}");
+    }
+
+    #[test]
+    fn the_shipped_tuned_config_loads() {
+        let text = include_str!("../docker/landmark-registry.toml");
+        let c = Config::load(&Sources {
+            text: Some(("tuned".into(), text.into())),
+            ..Sources::default()
+        })
+        .unwrap();
+        assert_eq!(c.pipeline.scheme, "rgYn8");
+        assert!(c.registry.query_origin_search);
+        let server = c.server_config().unwrap();
+        assert_eq!(
+            server.registry.pipeline.origin,
+            crate::vision::OriginMode::Axis { depth_ratio: 1.0 }
+        );
     }
 
     #[test]

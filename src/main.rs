@@ -117,6 +117,7 @@ impl ServeArgs {
         }
         Ok(Sources {
             file: self.config.clone(),
+            text: None,
             env: Sources::process_env(),
             flags,
         })

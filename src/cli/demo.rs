@@ -53,23 +53,19 @@ pub struct DemoArgs {
 
 /// The server configuration for a recipe name, through the config keys a lab
 /// would set in its file.
+/// `tuned` is the lab's config file `docker/landmark-registry.toml` (compiled in),
+/// so the demo runs what the README tells a lab to run.
 pub fn recipe_config(name: &str) -> Result<crate::config::Config, Error> {
-    let flags: &[(&str, &str)] = match name {
-        "paper" => &[],
-        "tuned" => &[
-            ("pipeline.centre", "window_quantile"),
-            ("pipeline.centre_quantile", "0.05"),
-            ("pipeline.origin", "axis"),
-            ("pipeline.scheme", "rgYn8"),
-            ("pipeline.sigma0_m", "0.05"),
-        ],
+    let text = match name {
+        "paper" => None,
+        "tuned" => Some((
+            "docker/landmark-registry.toml".to_string(),
+            include_str!("../../docker/landmark-registry.toml").to_string(),
+        )),
         other => return Err(format!("--recipe {other}: expected tuned or paper").into()),
     };
     Ok(crate::config::Config::load(&crate::config::Sources {
-        flags: flags
-            .iter()
-            .map(|(k, v)| (k.to_string(), v.to_string()))
-            .collect(),
+        text,
         ..Default::default()
     })?)
 }
