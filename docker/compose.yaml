@@ -40,13 +40,15 @@ services:
       # LANDMARK_TLS_CERT: /certs/server.pem
       # LANDMARK_TLS_KEY: /certs/server.key
       # LANDMARK_TLS_CLIENT_CA: /certs/ca.pem
-    # With TLS on, both ports speak TLS only, so the image's HEALTHCHECK
-    # (plain http://127.0.0.1:8080/healthz) fails: point it at https if
-    # `landmark-registry healthcheck` supports that for your setup (with
-    # LANDMARK_TLS_CLIENT_CA it would also need a client certificate), or
-    # disable it:
+    # With TLS on, both ports speak TLS only, so point the health check at
+    # https (the certificate must name localhost: `landmark-registry certs
+    # --host localhost --host <your host> --client healthcheck`); with
+    # LANDMARK_TLS_CLIENT_CA it also needs a client certificate:
     # healthcheck:
-    #   disable: true
+    #   test: ["CMD", "landmark-registry", "healthcheck",
+    #          "--url", "https://localhost:8080/healthz", "--ca", "/certs/ca.pem",
+    #          "--client-cert", "/certs/healthcheck.pem",
+    #          "--client-key", "/certs/healthcheck.key"]
     # The service needs no Linux capabilities (it binds ports above 1024).
     cap_drop:
       - ALL

@@ -174,38 +174,111 @@ pub fn certs(a: CertsArgs) -> Result<(), Error> {
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct HealthcheckArgs {
-    /// The REST health endpoint (plain HTTP).
+    /// The REST health endpoint (`https://` for a TLS server, with --ca).
     #[arg(long, default_value = "http://127.0.0.1:8080/healthz")]
     pub url: String,
     #[arg(long, default_value_t = 3)]
     pub timeout_secs: u64,
+    /// PEM CA that signed the server's certificate (https).
+    #[arg(long, env = "LANDMARK_CA")]
+    pub ca: Option<PathBuf>,
+    /// PEM client certificate and key, when the server requires them (mTLS).
+    #[arg(long, env = "LANDMARK_CLIENT_CERT", requires = "client_key")]
+    pub client_cert: Option<PathBuf>,
+    #[arg(long, env = "LANDMARK_CLIENT_KEY", requires = "client_cert")]
+    pub client_key: Option<PathBuf>,
 }
 
-/// GET a plain-HTTP URL and succeed on status 200; no HTTP client library needed.
-pub async fn healthcheck(a: HealthcheckArgs) -> Result<(), Error> {
-    use tokio::io::{AsyncReadExt, AsyncWriteExt};
-    let rest = a
-        .url
-        .strip_prefix("http://")
-        .ok_or("--url: only http:// is supported (check TLS servers over gRPC health)")?;
-    let (host, path) = rest.split_once('/').unwrap_or((rest, ""));
-    let work = async {
-        let mut stream = tokio::net::TcpStream::connect(host).await?;
+/// How to speak TLS to a REST server without an HTTP client library.
+#[derive(Debug, Clone)]
+pub struct TlsClient {
+    pub ca: PathBuf,
+    pub identity: Option<(PathBuf, PathBuf)>,
+}
+
+impl TlsClient {
+    fn connector(&self) -> Result<tokio_rustls::TlsConnector, Error> {
+        use tokio_rustls::rustls::pki_types::pem::PemObject;
+        use tokio_rustls::rustls::pki_types::{CertificateDer, PrivateKeyDer};
+        use tokio_rustls::rustls::{ClientConfig, RootCertStore};
+        let certs = |path: &PathBuf| -> Result<Vec<CertificateDer<'static>>, Error> {
+            CertificateDer::pem_file_iter(path)
+                .and_then(|it| it.collect::<Result<Vec<_>, _>>())
+                .map_err(|e| format!("{}: {e}", path.display()).into())
+        };
+        let mut roots = RootCertStore::empty();
+        for c in certs(&self.ca)? {
+            roots.add(c)?;
+        }
+        let builder = ClientConfig::builder_with_provider(crate::api::tls::provider())
+            .with_safe_default_protocol_versions()?
+            .with_root_certificates(roots);
+        let config = match &self.identity {
+            Some((cert, key)) => builder.with_client_auth_cert(
+                certs(cert)?,
+                PrivateKeyDer::from_pem_file(key).map_err(|e| format!("{}: {e}", key.display()))?,
+            )?,
+            None => builder.with_no_client_auth(),
+        };
+        Ok(tokio_rustls::TlsConnector::from(std::sync::Arc::new(
+            config,
+        )))
+    }
+}
+
+/// GET `http://` or `https://` URL and return the response's status line.
+pub async fn http_status_line(url: &str, tls: Option<&TlsClient>) -> Result<String, Error> {
+    use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
+    async fn exchange<S: AsyncRead + AsyncWrite + Unpin>(
+        mut stream: S,
+        host: &str,
+        path: &str,
+    ) -> std::io::Result<String> {
         stream
             .write_all(
                 format!("GET /{path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n")
                     .as_bytes(),
             )
             .await?;
-        let mut head = vec![0u8; 64];
-        let n = stream.read(&mut head).await?;
-        Ok::<_, std::io::Error>(String::from_utf8_lossy(&head[..n]).to_string())
+        let mut head = Vec::new();
+        stream.read_to_end(&mut head).await?;
+        Ok(String::from_utf8_lossy(&head)
+            .lines()
+            .next()
+            .unwrap_or("")
+            .to_string())
+    }
+    let (secure, rest) = match (url.strip_prefix("https://"), url.strip_prefix("http://")) {
+        (Some(rest), _) => (true, rest),
+        (None, Some(rest)) => (false, rest),
+        _ => return Err(format!("{url}: expected an http:// or https:// URL").into()),
     };
-    let head = tokio::time::timeout(Duration::from_secs(a.timeout_secs), work)
-        .await
-        .map_err(|_| format!("{}: no answer within {} s", a.url, a.timeout_secs))?
-        .map_err(|e| format!("{}: {e}", a.url))?;
-    let status = head.lines().next().unwrap_or("");
+    let (host, path) = rest.split_once('/').unwrap_or((rest, ""));
+    let tcp = tokio::net::TcpStream::connect(host).await?;
+    if !secure {
+        return Ok(exchange(tcp, host, path).await?);
+    }
+    let tls = tls.ok_or("https needs --ca")?;
+    let name = host.rsplit_once(':').map_or(host, |(h, _)| h).to_string();
+    let server_name = tokio_rustls::rustls::pki_types::ServerName::try_from(name)
+        .map_err(|e| format!("{host}: {e}"))?;
+    let stream = tls.connector()?.connect(server_name, tcp).await?;
+    Ok(exchange(stream, host, path).await?)
+}
+
+/// Succeed when the URL answers 200 (the container health check).
+pub async fn healthcheck(a: HealthcheckArgs) -> Result<(), Error> {
+    let tls = a.ca.clone().map(|ca| TlsClient {
+        ca,
+        identity: a.client_cert.clone().zip(a.client_key.clone()),
+    });
+    let status = tokio::time::timeout(
+        Duration::from_secs(a.timeout_secs),
+        http_status_line(&a.url, tls.as_ref()),
+    )
+    .await
+    .map_err(|_| format!("{}: no answer within {} s", a.url, a.timeout_secs))?
+    .map_err(|e| format!("{}: {e}", a.url))?;
     if status.split_whitespace().nth(1) == Some("200") {
         Ok(())
     } else {

@@ -3,11 +3,11 @@
 //! configuration printing, and the demo's numbers.
 
 use std::path::Path;
-use std::sync::Arc;
 
 use landmark_registry::api::server::{ServeError, Server, ServerConfig, TlsFiles};
 use landmark_registry::auth::Role;
 use landmark_registry::cli::client::create_key_on;
+use landmark_registry::cli::{http_status_line, TlsClient};
 use landmark_registry::wire::pb::landmark_admin_client::LandmarkAdminClient;
 use landmark_registry::wire::pb::landmark_registry_client::LandmarkRegistryClient;
 use landmark_registry::wire::{pb, spatiogram_to_pb};
@@ -519,55 +519,6 @@ async fn without_keys_only_loopback_is_allowed() {
     server.shutdown().await.unwrap();
 }
 
-/// A TLS client for REST without an HTTP library: one GET, the status line back.
-async fn https_get(
-    addr: std::net::SocketAddr,
-    path: &str,
-    ca: &Path,
-    client: Option<(&Path, &Path)>,
-) -> std::io::Result<String> {
-    use tokio::io::{AsyncReadExt, AsyncWriteExt};
-    use tokio_rustls::rustls::pki_types::pem::PemObject;
-    use tokio_rustls::rustls::pki_types::{CertificateDer, PrivateKeyDer, ServerName};
-    use tokio_rustls::rustls::{ClientConfig, RootCertStore};
-    let mut roots = RootCertStore::empty();
-    for c in CertificateDer::pem_file_iter(ca).unwrap() {
-        roots.add(c.unwrap()).unwrap();
-    }
-    let builder = ClientConfig::builder_with_provider(landmark_registry::api::tls::provider())
-        .with_safe_default_protocol_versions()
-        .unwrap()
-        .with_root_certificates(roots);
-    let config = match client {
-        Some((cert, key)) => builder
-            .with_client_auth_cert(
-                CertificateDer::pem_file_iter(cert)
-                    .unwrap()
-                    .map(|c| c.unwrap())
-                    .collect(),
-                PrivateKeyDer::from_pem_file(key).unwrap(),
-            )
-            .unwrap(),
-        None => builder.with_no_client_auth(),
-    };
-    let connector = tokio_rustls::TlsConnector::from(Arc::new(config));
-    let tcp = tokio::net::TcpStream::connect(addr).await?;
-    let mut tls = connector
-        .connect(ServerName::try_from("localhost").unwrap(), tcp)
-        .await?;
-    tls.write_all(
-        format!("GET {path} HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n").as_bytes(),
-    )
-    .await?;
-    let mut out = Vec::new();
-    tls.read_to_end(&mut out).await?;
-    Ok(String::from_utf8_lossy(&out)
-        .lines()
-        .next()
-        .unwrap_or("")
-        .to_string())
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn tls_with_client_certificates_on_both_transports() {
     let dir = tempfile::tempdir().unwrap();
@@ -588,17 +539,21 @@ async fn tls_with_client_certificates_on_both_transports() {
     assert!(server.tls);
 
     // REST: the handshake with our CA and a client certificate succeeds...
-    let status = https_get(
-        server.http_addr,
-        "/healthz",
-        &certs.ca_cert,
-        Some((&client_cert, &client_key)),
-    )
-    .await
-    .unwrap();
+    let healthz = format!("https://localhost:{}/healthz", server.http_addr.port());
+    let with_identity = TlsClient {
+        ca: certs.ca_cert.clone(),
+        identity: Some((client_cert.clone(), client_key.clone())),
+    };
+    let status = http_status_line(&healthz, Some(&with_identity))
+        .await
+        .unwrap();
     assert!(status.starts_with("HTTP/1.1 200"), "{status}");
     // ...without a client certificate it does not, and plain HTTP gets nothing.
-    let refused = https_get(server.http_addr, "/healthz", &certs.ca_cert, None).await;
+    let without_identity = TlsClient {
+        ca: certs.ca_cert.clone(),
+        identity: None,
+    };
+    let refused = http_status_line(&healthz, Some(&without_identity)).await;
     assert!(
         refused.is_err() || !refused.as_ref().unwrap().contains("200"),
         "{refused:?}"
