@@ -31,6 +31,19 @@ pub struct ClientArgs {
     /// API key (`lmk_…`); needed once the server has keys.
     #[arg(long, env = "LANDMARK_API_KEY", hide_env_values = true)]
     pub api_key: Option<String>,
+    #[command(flatten)]
+    pub tls: TlsArgs,
+    /// TLS server name to verify when it differs from the host in --server.
+    #[arg(long)]
+    pub tls_name: Option<String>,
+    /// Per-call deadline in seconds.
+    #[arg(long, default_value_t = 60)]
+    pub timeout_secs: u64,
+}
+
+/// The client side of TLS, for gRPC and for the health check.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct TlsArgs {
     /// PEM CA that signed the server's certificate (TLS).
     #[arg(long, env = "LANDMARK_CA")]
     pub ca: Option<PathBuf>,
@@ -39,12 +52,6 @@ pub struct ClientArgs {
     pub client_cert: Option<PathBuf>,
     #[arg(long, env = "LANDMARK_CLIENT_KEY", requires = "client_cert")]
     pub client_key: Option<PathBuf>,
-    /// TLS server name to verify when it differs from the host in --server.
-    #[arg(long)]
-    pub tls_name: Option<String>,
-    /// Per-call deadline in seconds.
-    #[arg(long, default_value_t = 60)]
-    pub timeout_secs: u64,
 }
 
 /// Adds the API key to every call.
@@ -81,10 +88,10 @@ impl ClientArgs {
             .timeout(Duration::from_secs(self.timeout_secs));
         if self.server.starts_with("https://") {
             let mut tls = ClientTlsConfig::new();
-            if let Some(ca) = &self.ca {
+            if let Some(ca) = &self.tls.ca {
                 tls = tls.ca_certificate(Certificate::from_pem(read("--ca", ca)?));
             }
-            if let (Some(cert), Some(key)) = (&self.client_cert, &self.client_key) {
+            if let (Some(cert), Some(key)) = (&self.tls.client_cert, &self.tls.client_key) {
                 tls = tls.identity(Identity::from_pem(
                     read("--client-cert", cert)?,
                     read("--client-key", key)?,
@@ -179,14 +186,8 @@ pub struct HealthcheckArgs {
     pub url: String,
     #[arg(long, default_value_t = 3)]
     pub timeout_secs: u64,
-    /// PEM CA that signed the server's certificate (https).
-    #[arg(long, env = "LANDMARK_CA")]
-    pub ca: Option<PathBuf>,
-    /// PEM client certificate and key, when the server requires them (mTLS).
-    #[arg(long, env = "LANDMARK_CLIENT_CERT", requires = "client_key")]
-    pub client_cert: Option<PathBuf>,
-    #[arg(long, env = "LANDMARK_CLIENT_KEY", requires = "client_cert")]
-    pub client_key: Option<PathBuf>,
+    #[command(flatten)]
+    pub tls: TlsArgs,
 }
 
 /// How to speak TLS to a REST server without an HTTP client library.
@@ -268,9 +269,9 @@ pub async fn http_status_line(url: &str, tls: Option<&TlsClient>) -> Result<Stri
 
 /// Succeed when the URL answers 200 (the container health check).
 pub async fn healthcheck(a: HealthcheckArgs) -> Result<(), Error> {
-    let tls = a.ca.clone().map(|ca| TlsClient {
+    let tls = a.tls.ca.clone().map(|ca| TlsClient {
         ca,
-        identity: a.client_cert.clone().zip(a.client_key.clone()),
+        identity: a.tls.client_cert.clone().zip(a.tls.client_key.clone()),
     });
     let status = tokio::time::timeout(
         Duration::from_secs(a.timeout_secs),

@@ -548,6 +548,19 @@ async fn tls_with_client_certificates_on_both_transports() {
         .await
         .unwrap();
     assert!(status.starts_with("HTTP/1.1 200"), "{status}");
+    // The container health check speaks TLS too.
+    let tls_args = landmark_registry::cli::TlsArgs {
+        ca: Some(certs.ca_cert.clone()),
+        client_cert: Some(client_cert.clone()),
+        client_key: Some(client_key.clone()),
+    };
+    landmark_registry::cli::healthcheck(landmark_registry::cli::HealthcheckArgs {
+        url: healthz.clone(),
+        timeout_secs: 5,
+        tls: tls_args.clone(),
+    })
+    .await
+    .unwrap();
     // ...without a client certificate it does not, and plain HTTP gets nothing.
     let without_identity = TlsClient {
         ca: certs.ca_cert.clone(),
@@ -565,9 +578,7 @@ async fn tls_with_client_certificates_on_both_transports() {
     // gRPC: the CLI's client with CA and identity works; without identity it does not.
     let mut args = landmark_registry::cli::ClientArgs {
         server: format!("https://localhost:{}", server.grpc_addr.port()),
-        ca: Some(certs.ca_cert.clone()),
-        client_cert: Some(client_cert.clone()),
-        client_key: Some(client_key.clone()),
+        tls: tls_args,
         timeout_secs: 10,
         ..Default::default()
     };
@@ -576,8 +587,8 @@ async fn tls_with_client_certificates_on_both_transports() {
         .list_landmarks(pb::ListLandmarksRequest::default())
         .await
         .unwrap();
-    args.client_cert = None;
-    args.client_key = None;
+    args.tls.client_cert = None;
+    args.tls.client_key = None;
     let without = match args.connect().await {
         Err(_) => true,
         Ok(mut c) => c
