@@ -179,6 +179,31 @@ pub struct NewKey {
     pub expires_at_ms: Option<i64>,
 }
 
+impl NewKey {
+    /// A key request as the transports and the CLI carry it (strings, empty =
+    /// absent), validated once.
+    pub fn parse(
+        name: &str,
+        role: &str,
+        robot_id: &str,
+        expires_at: &str,
+    ) -> Result<NewKey, RegistryError> {
+        let expires_at_ms =
+            match expires_at.trim() {
+                "" => None,
+                t => Some(domain::parse_time(t).ok_or_else(|| {
+                    RegistryError::invalid("expires_at", "must be an RFC 3339 time")
+                })?),
+            };
+        Ok(NewKey {
+            name: name.to_string(),
+            role: Role::parse("role", role)?,
+            robot_id: (!robot_id.trim().is_empty()).then(|| robot_id.to_string()),
+            expires_at_ms,
+        })
+    }
+}
+
 struct Entry {
     info: KeyInfo,
     secret_sha256: [u8; 32],

@@ -7,9 +7,9 @@ use tonic::{Request, Response, Status};
 use super::error::to_status;
 use super::http::extract::parse_json;
 use super::metrics::{caller, observe, Transport};
-use crate::auth::{Authenticator, KeyInfo, NewKey, Role};
+use crate::auth::{Authenticator, KeyInfo, NewKey};
 use crate::domain;
-use crate::registry::{Registry, RegistryError};
+use crate::registry::Registry;
 use crate::wire::json::ExportDocument;
 use crate::wire::pb::landmark_admin_server::LandmarkAdmin;
 use crate::wire::{pb, spatiogram_to_pb};
@@ -40,28 +40,6 @@ pub fn api_key(k: &KeyInfo) -> pb::ApiKey {
         expires_at: optional_time(k.expires_at_ms),
         revoked_at: optional_time(k.revoked_at_ms),
     }
-}
-
-/// The key request of either transport, validated once.
-pub fn new_key(
-    name: &str,
-    role: &str,
-    robot_id: &str,
-    expires_at: &str,
-) -> Result<NewKey, RegistryError> {
-    let expires_at_ms = match expires_at.trim() {
-        "" => None,
-        t => Some(
-            domain::parse_time(t)
-                .ok_or_else(|| RegistryError::invalid("expires_at", "must be an RFC 3339 time"))?,
-        ),
-    };
-    Ok(NewKey {
-        name: name.to_string(),
-        role: Role::parse("role", role)?,
-        robot_id: (!robot_id.trim().is_empty()).then(|| robot_id.to_string()),
-        expires_at_ms,
-    })
 }
 
 #[tonic::async_trait]
@@ -140,7 +118,7 @@ impl LandmarkAdmin for AdminApi {
         let caller = caller(&req);
         observe(Transport::Grpc, "create_api_key", &caller, async {
             let r = req.into_inner();
-            let new = new_key(&r.name, &r.role, &r.robot_id, &r.expires_at)?;
+            let new = NewKey::parse(&r.name, &r.role, &r.robot_id, &r.expires_at)?;
             let (key, secret) = self.auth.create_key(new).await?;
             Ok(Response::new(pb::CreateApiKeyResponse {
                 key: Some(api_key(&key)),

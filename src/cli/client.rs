@@ -757,7 +757,7 @@ async fn keys_offline(auth: &Authenticator, action: KeysAction) -> Result<(), Er
             robot,
             expires_at,
         } => {
-            let new = crate::api::admin::new_key(
+            let new = NewKey::parse(
                 &name,
                 &role,
                 robot.as_deref().unwrap_or(""),

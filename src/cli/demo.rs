@@ -272,9 +272,8 @@ async fn session(
     admin_key: &str,
     tuned: bool,
 ) -> Result<DemoReport, Error> {
-    // The tuned recipe's two halves of a shared origin: the enrolling robot's
-    // known axis, the querying robot's origin search.
-    let (known_axis, origin_search) = (tuned, tuned);
+    // The tuned recipe has both halves of a shared origin: the enrolling robot's
+    // known axis and the querying robot's origin search.
     let mut admin = client_for(server, admin_key).connect().await?;
     let key_a = create_robot_key(&mut admin, "robot_a").await?;
     let key_b = create_robot_key(&mut admin, "robot_b").await?;
@@ -283,22 +282,10 @@ async fn session(
     println!("keys: one admin, one robot key each for robot_a and robot_b");
 
     // A robot key cannot claim another robot's observations.
-    let (spoof_frame, _) = {
-        let f = render(&CameraPreset::robot_a(), &Site::meadow(), names[0], 0.0)?;
-        let meta = write_frame(
-            &out.join("frames/spoof"),
-            &f,
-            "robot_b",
-            false,
-            names[0],
-            Some(0.0),
-            None,
-        )?;
-        (
-            super::client::read_frame_dir(&out.join("frames/spoof"))?.0,
-            meta,
-        )
-    };
+    let spoof_dir = out.join("frames/spoof");
+    let f = render(&CameraPreset::robot_a(), &Site::meadow(), names[0], 0.0)?;
+    write_frame(&spoof_dir, &f, "robot_b", false, names[0], Some(0.0), None)?;
+    let (spoof_frame, _) = super::client::read_frame_dir(&spoof_dir)?;
     let refused = robot_a
         .registry
         .ingest_frame(pb::IngestFrameRequest {
@@ -317,7 +304,7 @@ async fn session(
         }
         other => return Err(format!("robot_a wrote as robot_b: {other:?}").into()),
     }
-    let _ = std::fs::remove_dir_all(out.join("frames/spoof"));
+    let _ = std::fs::remove_dir_all(&spoof_dir);
 
     println!(
         "\nrobot_a enrols {} landmarks from {:?}° (frames with disparity)",
@@ -336,7 +323,7 @@ async fn session(
             let dir = out.join(format!("frames/robot_a/{name}_az{:03}", az as u32));
             // Robot A enrols from known stations round the landmark, so it knows
             // where the landmark's axis is relative to its camera.
-            let axis = known_axis.then(|| {
+            let axis = tuned.then(|| {
                 frame
                     .camera_pose
                     .inverse()
@@ -400,7 +387,7 @@ async fn session(
                     probe: Some(pb::query_request::Probe::Frame(pb_frame)),
                     k: names.len() as u32,
                     estimate_yaw: Some(true),
-                    origin_search: Some(origin_search),
+                    origin_search: Some(tuned),
                     ..Default::default()
                 })
                 .await

@@ -65,7 +65,8 @@ impl YawSearchParams {
         Ok(())
     }
 
-    fn grid_len(&self) -> usize {
+    /// Points of the coarse grid over [0, 2π).
+    pub(crate) fn grid_len(&self) -> usize {
         (360.0 / self.coarse_step_deg).round().max(4.0) as usize
     }
 }

@@ -16,7 +16,7 @@ use rayon::prelude::*;
 
 use super::error::{Result, SpatiogramError};
 use super::orientation::{Peak, YawEstimate, YawSearch, YawSearchParams};
-use super::search::Match;
+use super::search::{rank, Match};
 use super::similarity::{Prepared, SimilarityParams};
 use super::Spatiogram;
 
@@ -125,7 +125,7 @@ impl OriginSearch {
             .into_iter()
             .map(|o| Ok((o, Prepared::new(&query.translated([o[0], 0.0, o[1]])?))))
             .collect::<Result<Vec<_>>>()?;
-        let n = (360.0 / yaw.coarse_step_deg).round().max(4.0) as usize;
+        let n = yaw.grid_len();
         let yaws = (0..n)
             .map(|i| i as f64 * std::f64::consts::TAU / n as f64)
             .collect();
@@ -273,11 +273,7 @@ where
             })
             .collect::<Result<Vec<_>>>()?;
         best.extend(scored);
-        best.sort_by(|a, b| {
-            b.0.similarity
-                .total_cmp(&a.0.similarity)
-                .then_with(|| a.0.id.cmp(&b.0.id))
-        });
+        best.sort_by(|a, b| rank(&a.0, &b.0));
         best.truncate(k);
     }
     Ok(best)

@@ -99,7 +99,7 @@ impl Scorer {
 }
 
 /// Best first; ties by ascending id so results are deterministic.
-fn rank<Id: Ord>(a: &Match<Id>, b: &Match<Id>) -> std::cmp::Ordering {
+pub(crate) fn rank<Id: Ord>(a: &Match<Id>, b: &Match<Id>) -> std::cmp::Ordering {
     b.similarity
         .total_cmp(&a.similarity)
         .then_with(|| a.id.cmp(&b.id))

@@ -807,7 +807,7 @@ async fn create_key(
     ApiJson(b): ApiJson<CreateKeyBody>,
 ) -> ApiResult<Response> {
     http(&caller, "create_api_key", async {
-        let new = super::admin::new_key(
+        let new = crate::auth::NewKey::parse(
             &b.name,
             &b.role,
             b.robot_id.as_deref().unwrap_or(""),
