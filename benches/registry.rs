@@ -218,6 +218,7 @@ async fn query_latency(size: usize) {
                     measure: None,
                     filter: QueryFilter::default(),
                     origin_search: Some(origin_search),
+                    min_similarity: None,
                 })
                 .await
                 .unwrap();

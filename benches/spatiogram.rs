@@ -142,6 +142,31 @@ fn bench_top_k(c: &mut Criterion) {
             top_k(&queries[i % queries.len()], black_box(&candidates), &params).unwrap()
         })
     });
+    // With a similarity floor (as the registry's auto mode uses for k = 1): the
+    // floor is the pruning threshold from the first candidate on.
+    let floored = |k: usize, floor: f64| TopKParams {
+        k,
+        min_similarity: Some(floor),
+        ..params
+    };
+    for (name, k, floor) in [
+        ("top10_of_10k_with_yaw_floor_0.4", 10, 0.4),
+        ("top1_of_10k_with_yaw_floor_0.5_auto_mode", 1, 0.5),
+    ] {
+        let p = floored(k, floor);
+        let (fast, stats) = top_k(&queries[0], &candidates, &p).unwrap();
+        assert_eq!(
+            fast,
+            top_k_exhaustive(&queries[0], &candidates, &p).unwrap()
+        );
+        eprintln!("{name}: {} matches; {stats:?}", fast.len());
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                i += 1;
+                top_k(&queries[i % queries.len()], black_box(&candidates), &p).unwrap()
+            })
+        });
+    }
     let no_yaw = TopKParams {
         yaw: None,
         ..params

@@ -241,6 +241,7 @@ impl LandmarkRegistry for GrpcApi {
                     measure: non_empty(&r.measure),
                     filter: convert::filter(r.filter.as_ref()),
                     origin_search: r.origin_search,
+                    min_similarity: r.min_similarity,
                 })
                 .await?;
             Ok(Response::new(pb::QueryResponse {

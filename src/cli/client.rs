@@ -318,6 +318,9 @@ pub struct QueryArgs {
     /// landmark's axis); default: the server's setting.
     #[arg(long)]
     pub origin_search: bool,
+    /// Show only matches at or above this similarity (0–1); exact, and faster.
+    #[arg(long)]
+    pub min_similarity: Option<f64>,
 }
 
 fn probe_of(path: &Path) -> Result<pb::query_request::Probe, Error> {
@@ -374,6 +377,7 @@ pub async fn query(a: QueryArgs) -> Result<(), Error> {
                 ..Default::default()
             }),
             origin_search: a.origin_search.then_some(true),
+            min_similarity: a.min_similarity,
         })
         .await)?;
     let t = matches_table(&r.matches);

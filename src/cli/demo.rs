@@ -193,6 +193,7 @@ fn write_frame(
         measure: None,
         filter: None,
         origin_search: None,
+        min_similarity: None,
     };
     std::fs::write(dir.join("meta.json"), serde_json::to_vec_pretty(&meta)?)?;
     Ok(meta)

@@ -946,8 +946,9 @@ impl Registry {
             k: 1,
             similarity: self.config.similarity,
             yaw: Some(self.config.yaw),
+            // prunes every candidate whose bound is below the threshold
+            min_similarity: Some(self.config.auto_fuse_threshold),
         };
-        let threshold = self.config.auto_fuse_threshold;
         let matches = self
             .search(
                 spatiogram.clone(),
@@ -963,7 +964,6 @@ impl Registry {
         Ok(matches
             .into_iter()
             .next()
-            .filter(|(_, m)| m.similarity >= threshold)
             .map(|(entry, _)| entry.id.to_string()))
     }
 
@@ -989,10 +989,16 @@ impl Registry {
             let matches = match (origin_search, params.yaw) {
                 (Some(origin), Some(yaw)) => {
                     let search = OriginSearch::new(&query, origin, yaw)?;
-                    top_k_with_origin(&search, &candidates, params.k, params.similarity)?
-                        .into_iter()
-                        .map(|(m, _)| m)
-                        .collect()
+                    top_k_with_origin(
+                        &search,
+                        &candidates,
+                        params.k,
+                        params.similarity,
+                        params.min_similarity,
+                    )?
+                    .into_iter()
+                    .map(|(m, _)| m)
+                    .collect()
                 }
                 _ => top_k(&Prepared::new(&query), &candidates, &params)?.0,
             };
@@ -1026,6 +1032,14 @@ impl Registry {
                 })
                 .transpose()
         };
+        if let Some(v) = req.min_similarity {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(RegistryError::invalid(
+                    "min_similarity",
+                    format!("must be in [0, 1], got {v}"),
+                ));
+            }
+        }
         let since = parse("filter.since", &req.filter.since)?;
         let until = parse("filter.until", &req.filter.until)?;
         if let Some(r) = req.filter.region {
@@ -1056,6 +1070,7 @@ impl Registry {
                 ..self.config.similarity
             },
             yaw: estimate_yaw.then_some(self.config.yaw),
+            min_similarity: req.min_similarity,
         };
         // The configured default applies to yaw searches; asking for an origin
         // search without a yaw search is a contradiction.

@@ -135,6 +135,8 @@ pub struct QueryRequest {
     pub filter: QueryFilter,
     /// Search the query's origin with the yaw (absent = the configured default).
     pub origin_search: Option<bool>,
+    /// Only matches at or above this similarity, in [0, 1].
+    pub min_similarity: Option<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq)]

@@ -1,8 +1,9 @@
 //! Orientation search (SPEC §6): `yaw(h_q, h_L) = argmax_θ ρ(R_y(θ) h_q, h_L)`.
 //!
-//! A coarse grid over [0, 360°) finds the peaks; each of the best few is refined by
-//! zooming: eight samples spaced h/4 on either side of the current best, then h/4
-//! becomes the new h, until the spacing pins the peak to the tolerance. Samples are
+//! A coarse grid over [0, 360°) finds the peaks; the best few are refined by
+//! zooming, two peaks per batch of eight yaws: samples at ±h/3 and ±2h/3 around each
+//! current best, then h/3 becomes the new h, until the spacing pins the peak to the
+//! tolerance (10° → 3.3° → 1.1° → 0.37°: three batches for two peaks). Samples are
 //! evaluated eight yaws at a time by the vectorised kernel, so a zoom stage costs
 //! about one scalar evaluation. The grid batches are built once per query
 //! ([`YawSearch`]) and shared by every candidate of a top-k search.
@@ -71,6 +72,9 @@ impl YawSearchParams {
     }
 }
 
+/// Peaks refined together in one batch of [`LANES`] yaws.
+const PEAKS_PER_BATCH: usize = 2;
+
 /// A yaw (radians, in [0, 2π)) and the similarity there.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Peak {
@@ -134,44 +138,54 @@ impl YawSearch {
         grid
     }
 
-    /// Zoom in on a grid peak until its position is known to the tolerance.
+    /// Zoom in on grid peaks until each position is known to the tolerance. The
+    /// peaks share batches (up to [`PEAKS_PER_BATCH`] at a time, `LANES / g` samples
+    /// each): a stage samples ±k·H/(m+1), k = 1..m, around each current best, where H
+    /// is the half-width still in doubt, and the spacing H/(m+1) becomes the next H.
+    /// A peak's true position is within one spacing of its best sample, so the zoom
+    /// stops once the spacing is within the tolerance.
     fn refine(
         &self,
         target: &Prepared,
         similarity: SimilarityParams,
-        start: Peak,
+        starts: &[Peak],
         step: f64,
-    ) -> Peak {
+    ) -> Vec<Peak> {
         let tolerance = self.params.tolerance_deg.to_radians();
-        let mut best = start;
-        let mut half = step;
-        loop {
-            let spacing = half / 4.0;
-            let centre = best.yaw;
-            let offsets: [f64; LANES] = std::array::from_fn(|l| {
-                let k = (l / 2 + 1) as f64;
-                if l % 2 == 0 {
-                    -k * spacing
-                } else {
-                    k * spacing
+        let mut refined = Vec::with_capacity(starts.len());
+        for group in starts.chunks(PEAKS_PER_BATCH) {
+            let per_peak = LANES / group.len();
+            let m = per_peak / 2;
+            let mut best = group.to_vec();
+            let mut half = step;
+            loop {
+                let spacing = half / (m + 1) as f64;
+                let yaws: [f64; LANES] = std::array::from_fn(|l| {
+                    let (peak, slot) = ((l / per_peak).min(group.len() - 1), l % per_peak);
+                    let k = (slot / 2 + 1) as f64;
+                    let offset = if slot % 2 == 0 { -k } else { k } * spacing;
+                    best[peak].yaw + offset
+                });
+                let values = self
+                    .query
+                    .similarity_lanes(target, &YawBatch::new(&yaws), similarity);
+                for (l, (&yaw, &s)) in yaws.iter().zip(&values).enumerate() {
+                    let peak = &mut best[(l / per_peak).min(group.len() - 1)];
+                    if s > peak.similarity {
+                        *peak = Peak { yaw, similarity: s };
+                    }
                 }
-            });
-            let yaws: [f64; LANES] = offsets.map(|o| centre + o);
-            let values = self
-                .query
-                .similarity_lanes(target, &YawBatch::new(&yaws), similarity);
-            for (&yaw, &s) in yaws.iter().zip(&values) {
-                if s > best.similarity {
-                    best = Peak { yaw, similarity: s };
+                if spacing <= tolerance {
+                    break;
                 }
+                half = spacing;
             }
-            if 2.0 * spacing <= tolerance {
-                break;
-            }
-            half = spacing;
+            refined.extend(best.into_iter().map(|mut p| {
+                p.yaw = p.yaw.rem_euclid(TAU);
+                p
+            }));
         }
-        best.yaw = best.yaw.rem_euclid(TAU);
-        best
+        refined
     }
 
     /// Orientation of the query against `target`. Deterministic: the same inputs
@@ -199,11 +213,12 @@ impl YawSearch {
             yaw: self.yaws[i],
             similarity: grid[i],
         };
-        let refined: Vec<Peak> = peaks
+        let starts: Vec<Peak> = peaks
             .iter()
             .take(self.params.peaks_to_refine)
-            .map(|&i| self.refine(target, similarity, at(i), step))
+            .map(|&i| at(i))
             .collect();
+        let refined = self.refine(target, similarity, &starts, step);
         let best = *refined
             .iter()
             .reduce(|a, b| if b.similarity > a.similarity { b } else { a })

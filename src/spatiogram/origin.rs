@@ -16,7 +16,7 @@ use rayon::prelude::*;
 
 use super::error::{Result, SpatiogramError};
 use super::orientation::{Peak, YawEstimate, YawSearch, YawSearchParams};
-use super::search::{rank, Match};
+use super::search::{rank, similarity_floor, Match};
 use super::similarity::{Prepared, SimilarityParams};
 use super::Spatiogram;
 
@@ -224,7 +224,8 @@ impl OriginSearch {
     }
 }
 
-/// The k best candidates by origin-and-yaw search, best first (ties by id).
+/// The k best candidates by origin-and-yaw search, best first (ties by id), and
+/// only those at or above `min_similarity` (see [`super::TopKParams::min_similarity`]).
 /// Candidates are visited in order of their Cauchy–Schwarz bound and skipped
 /// once that bound is below the k-th score, so the result equals scoring all.
 pub fn top_k_with_origin<Id>(
@@ -232,10 +233,12 @@ pub fn top_k_with_origin<Id>(
     candidates: &[(Id, &Prepared)],
     k: usize,
     similarity: SimilarityParams,
+    min_similarity: Option<f64>,
 ) -> Result<Vec<(Match<Id>, [f64; 2])>>
 where
     Id: Ord + Copy + Send + Sync,
 {
+    let floor = similarity_floor(min_similarity)?;
     let query = search.prepared();
     let mut order: Vec<(f64, Id, &Prepared)> = candidates
         .iter()
@@ -250,9 +253,9 @@ where
     let batch = 4 * rayon::current_num_threads();
     for chunk in order.chunks(batch) {
         let threshold = if best.len() == k {
-            best[k - 1].0.similarity
+            best[k - 1].0.similarity.max(floor)
         } else {
-            f64::NEG_INFINITY
+            floor
         };
         if chunk[0].0 < threshold {
             break;
@@ -272,7 +275,7 @@ where
                 ))
             })
             .collect::<Result<Vec<_>>>()?;
-        best.extend(scored);
+        best.extend(scored.into_iter().filter(|(m, _)| m.similarity >= floor));
         best.sort_by(|a, b| rank(&a.0, &b.0));
         best.truncate(k);
     }
@@ -345,7 +348,7 @@ mod tests {
 
         let other = Prepared::new(&blob_spatiogram(&[[0.1, 0.1, 0.1], [0.3, 0.3, -0.2]]));
         let cands = [(0u32, &candidate), (1u32, &other)];
-        let top = top_k_with_origin(&search, &cands, 1, SimilarityParams::default()).unwrap();
+        let top = top_k_with_origin(&search, &cands, 1, SimilarityParams::default(), None).unwrap();
         assert_eq!(top.len(), 1);
         assert_eq!(top[0].0.id, 0);
     }

@@ -12,7 +12,7 @@
 
 use rayon::prelude::*;
 
-use super::error::Result;
+use super::error::{Result, SpatiogramError};
 use super::orientation::{YawEstimate, YawSearch, YawSearchParams};
 use super::similarity::{Prepared, SimilarityParams};
 
@@ -23,6 +23,10 @@ pub struct TopKParams {
     /// `Some`: estimate each match's yaw and rank by the similarity there;
     /// `None`: compare as given (yaw 0).
     pub yaw: Option<YawSearchParams>,
+    /// Return only matches at or above this similarity (fewer than k if need be).
+    /// Exact like the rest, and much faster when it is above the k-th score: it is
+    /// the pruning threshold from the start.
+    pub min_similarity: Option<f64>,
 }
 
 impl Default for TopKParams {
@@ -31,7 +35,17 @@ impl Default for TopKParams {
             k: 10,
             similarity: SimilarityParams::default(),
             yaw: Some(YawSearchParams::default()),
+            min_similarity: None,
         }
+    }
+}
+
+/// The similarity a candidate must reach to be returned (`min_similarity`, checked).
+pub(crate) fn similarity_floor(min_similarity: Option<f64>) -> Result<f64> {
+    match min_similarity {
+        None => Ok(f64::NEG_INFINITY),
+        Some(v) if v.is_finite() => Ok(v),
+        Some(_) => Err(SpatiogramError::invalid("min_similarity", "must be finite")),
     }
 }
 
@@ -115,6 +129,7 @@ where
     Id: Ord + Copy + Send + Sync,
 {
     let scorer = Scorer::new(query, params)?;
+    let floor = similarity_floor(params.min_similarity)?;
     let mut stats = SearchStats {
         candidates: candidates.len(),
         ..SearchStats::default()
@@ -141,9 +156,9 @@ where
     let mut best: Vec<Match<Id>> = Vec::with_capacity(params.k + 1);
     let kth = |best: &Vec<Match<Id>>| {
         if best.len() == params.k {
-            best[params.k - 1].similarity
+            best[params.k - 1].similarity.max(floor)
         } else {
-            f64::NEG_INFINITY
+            floor
         }
     };
     let batch = if parallel {
@@ -179,7 +194,9 @@ where
             match outcome {
                 Ok(m) => {
                     stats.evaluated += 1;
-                    best.push(m);
+                    if m.similarity >= floor {
+                        best.push(m);
+                    }
                 }
                 Err(false) => stats.pruned_by_cs_bound += 1,
                 Err(true) => stats.pruned_by_pair_bound += 1,
@@ -201,10 +218,12 @@ where
     Id: Ord + Copy + Send + Sync,
 {
     let scorer = Scorer::new(query, params)?;
+    let floor = similarity_floor(params.min_similarity)?;
     let mut all: Vec<Match<Id>> = candidates
         .par_iter()
         .filter(|(_, c)| c.scheme() == query.scheme())
         .map(|(id, c)| scorer.score(*id, c))
+        .filter(|m| m.similarity >= floor)
         .collect();
     all.sort_by(rank);
     all.truncate(params.k);

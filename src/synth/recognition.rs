@@ -669,6 +669,7 @@ impl Dataset {
             k: candidates.len(),
             similarity: recipe.similarity,
             yaw: Some(recipe.yaw),
+            min_similarity: None,
         };
 
         let outcomes: Vec<QueryOutcome> = self

@@ -735,6 +735,43 @@ async fn rest_and_grpc_answer_the_same() {
         assert_eq!(r["yaw_confidence"].as_f64(), g.yaw_confidence);
     }
     assert_eq!(rest["measure"], grpc.measure.as_str());
+
+    // A similarity floor between the best two keeps exactly the matches above it,
+    // on both transports; one outside [0, 1] is refused naming the field.
+    let all: Vec<f64> = grpc.matches.iter().map(|m| m.similarity).collect();
+    assert!(all[0] > all[1], "{all:?}");
+    let floor = 0.5 * (all[0] + all[1]);
+    let kept = all.iter().filter(|&&s| s >= floor).count();
+    let (_, rest) = post_json(
+        &app,
+        "/v1/query",
+        json!({"spatiogram": spatiogram_json(&probe), "k": 4, "min_similarity": floor}),
+    )
+    .await;
+    let floored = |min_similarity: f64| pb::QueryRequest {
+        probe: Some(pb::query_request::Probe::Spatiogram(spatiogram_to_pb(
+            &probe,
+        ))),
+        k: 4,
+        min_similarity: Some(min_similarity),
+        ..Default::default()
+    };
+    let grpc_floored = app.grpc.query(floored(floor)).await.unwrap().into_inner();
+    assert_eq!(rest["matches"].as_array().unwrap().len(), kept);
+    assert_eq!(grpc_floored.matches, grpc.matches[..kept]);
+    let (status, body) = post_json(
+        &app,
+        "/v1/query",
+        json!({"spatiogram": spatiogram_json(&probe), "min_similarity": 1.5}),
+    )
+    .await;
+    assert_eq!(status, 400);
+    assert_eq!(body["error"]["details"]["field"], "min_similarity");
+    let refused = app.grpc.query(floored(-0.1)).await.unwrap_err();
+    assert_eq!(refused.code(), tonic::Code::InvalidArgument);
+    use tonic_types::StatusExt;
+    let violations = refused.get_details_bad_request().unwrap().field_violations;
+    assert_eq!(violations[0].field, "min_similarity");
     app.server.shutdown().await.unwrap();
 }
 

@@ -68,6 +68,7 @@ fn query(s: Spatiogram, k: u32) -> QueryRequest {
         measure: None,
         filter: QueryFilter::default(),
         origin_search: None,
+        min_similarity: None,
     }
 }
 

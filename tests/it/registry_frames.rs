@@ -145,6 +145,7 @@ async fn frames_create_locate_and_auto_fuse() {
             measure: None,
             filter: QueryFilter::default(),
             origin_search: None,
+            min_similarity: None,
         })
         .await
         .unwrap();
@@ -238,6 +239,7 @@ async fn a_raw_stereo_pair_is_matched_by_the_service() {
             measure: None,
             filter: QueryFilter::default(),
             origin_search: None,
+            min_similarity: None,
         })
         .await
         .unwrap();

@@ -24,7 +24,19 @@ fn check_same(
     let (fast, stats) = top_k(&q, &candidates, params).unwrap();
     let slow = top_k_exhaustive(&q, &candidates, params).unwrap();
     assert_eq!(fast, slow, "pruned top-k differs from exhaustive search");
-    assert_eq!(fast.len(), params.k.min(stored.len()));
+    // The floor means: the k best of those at or above it.
+    let everyone = TopKParams {
+        k: stored.len(),
+        min_similarity: None,
+        ..*params
+    };
+    let mut expected = top_k_exhaustive(&q, &candidates, &everyone).unwrap();
+    expected.retain(|m| params.min_similarity.is_none_or(|f| m.similarity >= f));
+    expected.truncate(params.k);
+    assert_eq!(
+        fast, expected,
+        "the similarity floor is applied as documented"
+    );
     assert_eq!(
         stats.evaluated
             + stats.pruned_by_order
@@ -39,11 +51,11 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(12))]
 
     #[test]
-    fn pruned_top_k_equals_brute_force(seed in any::<u64>(), count in 1usize..150, k in 1usize..12, yaw in any::<bool>()) {
+    fn pruned_top_k_equals_brute_force(seed in any::<u64>(), count in 1usize..150, k in 1usize..12, yaw in any::<bool>(), floor in proptest::option::of(0.0f64..0.6)) {
         let shape = Shape { bins: 8, ..Shape::default() };
         let stored: Vec<Spatiogram> = (0..count as u64).map(|i| random_spatiogram(seed ^ i.wrapping_mul(0x9E37), &shape)).collect();
         let query = stored[count / 2].rotated_yaw(1.0);
-        let params = TopKParams { k, yaw: yaw.then(YawSearchParams::default), ..TopKParams::default() };
+        let params = TopKParams { k, yaw: yaw.then(YawSearchParams::default), min_similarity: floor, ..TopKParams::default() };
         check_same(&query, &stored, &params);
     }
 }
@@ -93,6 +105,16 @@ fn fused_landmarks_are_found_with_their_yaw_and_most_are_pruned() {
     };
     let stats = check_same(&query, &enrolled, &params);
     assert!(stats.evaluated < enrolled.len() / 2, "{stats:?}");
+    // A floor above the k-th score prunes from the start: fewer full searches.
+    let floored = TopKParams {
+        min_similarity: Some(0.5),
+        ..params
+    };
+    let floored_stats = check_same(&query, &enrolled, &floored);
+    assert!(
+        floored_stats.evaluated < stats.evaluated,
+        "{floored_stats:?} vs {stats:?}"
+    );
 
     let prepared: Vec<Prepared> = enrolled.iter().map(Prepared::new).collect();
     let candidates: Vec<(u64, &Prepared)> = prepared
@@ -148,6 +170,12 @@ fn k_zero_and_other_schemes_are_handled() {
     };
     let err = top_k(&pa, &candidates, &bad).unwrap_err();
     assert_eq!(err.field(), Some("yaw.coarse_step_deg"));
+    let nan_floor = TopKParams {
+        min_similarity: Some(f64::NAN),
+        ..TopKParams::default()
+    };
+    let err = top_k(&pa, &candidates, &nan_floor).unwrap_err();
+    assert_eq!(err.field(), Some("min_similarity"));
     let _ = SimilarityParams::default();
 }
 

@@ -113,6 +113,8 @@ pub struct FrameMeta {
     pub filter: Option<FilterJson>,
     #[serde(default)]
     pub origin_search: Option<bool>,
+    #[serde(default)]
+    pub min_similarity: Option<f64>,
 }
 
 /// Multipart frame upload (documentation of the parts).
@@ -211,6 +213,9 @@ pub struct QueryBody {
     /// Search the query's origin with the yaw (absent = the server's default).
     #[serde(default)]
     pub origin_search: Option<bool>,
+    /// Return only matches at or above this similarity, in [0, 1].
+    #[serde(default)]
+    pub min_similarity: Option<f64>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema, PartialEq)]

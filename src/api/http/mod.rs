@@ -318,7 +318,7 @@ async fn query(
     req: Request,
 ) -> ApiResult<Json<QueryResponse>> {
     http(&caller, "query", async {
-        let (probe, k, estimate_yaw, measure, filter, origin_search) =
+        let (probe, k, estimate_yaw, measure, filter, origin_search, min_similarity) =
             if extract::is_multipart(&req) {
                 let (frame, meta) = frame_upload(req, &s).await?;
                 (
@@ -328,6 +328,7 @@ async fn query(
                     meta.measure,
                     meta.filter,
                     meta.origin_search,
+                    meta.min_similarity,
                 )
             } else {
                 let ApiJson(b) = ApiJson::<QueryBody>::from_request(req, &s)
@@ -341,6 +342,7 @@ async fn query(
                     b.measure,
                     b.filter,
                     b.origin_search,
+                    b.min_similarity,
                 )
             };
         let result = s
@@ -352,6 +354,7 @@ async fn query(
                 measure,
                 filter: extract::filter(filter)?,
                 origin_search,
+                min_similarity,
             })
             .await?;
         Ok(Json(QueryResponse {
