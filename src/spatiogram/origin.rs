@@ -12,11 +12,9 @@
 use std::collections::HashMap;
 use std::sync::Mutex;
 
-use rayon::prelude::*;
-
 use super::error::{Result, SpatiogramError};
 use super::orientation::{Peak, YawEstimate, YawSearch, YawSearchParams};
-use super::search::{rank, similarity_floor, Match};
+use super::search::{best_in_bound_order, similarity_floor, Match, PARALLEL_MIN};
 use super::similarity::{Prepared, SimilarityParams};
 use super::Spatiogram;
 
@@ -246,39 +244,26 @@ where
         .map(|(id, c)| (query.upper_bound_cs(c, similarity), *id, *c))
         .collect();
     order.sort_by(|a, b| b.0.total_cmp(&a.0).then_with(|| a.1.cmp(&b.1)));
-    let mut best: Vec<(Match<Id>, [f64; 2])> = Vec::with_capacity(k + 1);
     if k == 0 {
-        return Ok(best);
+        return Ok(Vec::new());
     }
-    let batch = 4 * rayon::current_num_threads();
-    for chunk in order.chunks(batch) {
-        let threshold = if best.len() == k {
-            best[k - 1].0.similarity.max(floor)
-        } else {
-            floor
-        };
-        if chunk[0].0 < threshold {
-            break;
-        }
-        let scored = chunk
-            .par_iter()
-            .filter(|(bound, _, _)| *bound >= threshold)
-            .map(|&(_, id, c)| {
-                let m = search.search(c, similarity)?;
-                Ok((
-                    Match {
-                        id,
-                        similarity: m.estimate.best.similarity,
-                        yaw: Some(m.estimate),
-                    },
-                    m.offset_m,
-                ))
-            })
-            .collect::<Result<Vec<_>>>()?;
-        best.extend(scored.into_iter().filter(|(m, _)| m.similarity >= floor));
-        best.sort_by(|a, b| rank(&a.0, &b.0));
-        best.truncate(k);
-    }
+    let parallel = order.len() >= PARALLEL_MIN;
+    let (best, _) = best_in_bound_order(
+        &order,
+        k,
+        floor,
+        parallel,
+        |_, _| false,
+        |id, c| {
+            let m = search.search(c, similarity)?;
+            let found = Match {
+                id,
+                similarity: m.estimate.best.similarity,
+                yaw: Some(m.estimate),
+            };
+            Ok((found, m.offset_m))
+        },
+    )?;
     Ok(best)
 }
 

@@ -4,11 +4,14 @@
 //! candidate is skipped only when a rotation-free upper bound on anything its
 //! yaw search could return is strictly below the current k-th best score.
 //!
-//! Cost model (what makes a 10k query fast): the query is rotated once per grid
-//! yaw and shared by all candidates; every candidate gets the O(bins)
-//! Cauchy–Schwarz bound; candidates are then visited in decreasing bound order,
-//! in parallel batches, and only those whose tighter pairwise bound still beats
-//! the k-th score pay for a full yaw search.
+//! Cost model: every candidate gets the O(bins) Cauchy–Schwarz bound; candidates
+//! are then visited in decreasing bound order by every worker thread (a shared
+//! counter, a shared threshold), and only those whose tighter pairwise bound
+//! still reaches the threshold pay for a full yaw search. The threshold is the
+//! k-th score so far, or the caller's `min_similarity` if that is higher.
+
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 use rayon::prelude::*;
 
@@ -62,20 +65,16 @@ pub struct SearchStats {
     pub candidates: usize,
     /// Candidates of another binning scheme, which are not comparable and not scored.
     pub other_scheme: usize,
-    /// Skipped without touching their components (bound order reached the k-th score).
+    /// Skipped without touching their components (their Cauchy–Schwarz bound, and
+    /// every later one in bound order, is below the threshold).
     pub pruned_by_order: usize,
-    pub pruned_by_cs_bound: usize,
     pub pruned_by_pair_bound: usize,
     /// Candidates that got a full evaluation.
     pub evaluated: usize,
 }
 
-/// Candidates per parallel batch per worker thread: small enough that the k-th
-/// score tightens quickly, large enough to keep every core busy.
-const BATCH_PER_THREAD: usize = 4;
-
 /// Below this many candidates the search runs on the calling thread.
-const PARALLEL_MIN: usize = 64;
+pub(crate) const PARALLEL_MIN: usize = 64;
 
 struct Scorer {
     grid: Option<YawSearch>,
@@ -153,59 +152,109 @@ where
     };
     order.sort_by(|a, b| b.0.total_cmp(&a.0).then_with(|| a.1.cmp(&b.1)));
 
-    let mut best: Vec<Match<Id>> = Vec::with_capacity(params.k + 1);
-    let kth = |best: &Vec<Match<Id>>| {
-        if best.len() == params.k {
-            best[params.k - 1].similarity.max(floor)
-        } else {
-            floor
-        }
-    };
-    let batch = if parallel {
-        BATCH_PER_THREAD * rayon::current_num_threads()
-    } else {
-        1
-    };
-    let mut next = 0;
-    while next < order.len() {
-        let threshold = kth(&best);
-        if order[next].0 < threshold {
-            stats.pruned_by_order += order.len() - next;
+    let (best, visited) = best_in_bound_order(
+        &order,
+        params.k,
+        floor,
+        parallel,
+        |cand, threshold| query.upper_bound_until(cand, sim, threshold) < threshold,
+        |id, cand| Ok((scorer.score(id, cand), ())),
+    )?;
+    stats.pruned_by_pair_bound = visited.pruned_by_finer_bound;
+    stats.evaluated = visited.evaluated;
+    stats.pruned_by_order = comparable.len() - stats.pruned_by_pair_bound - stats.evaluated;
+    Ok((best.into_iter().map(|(m, ())| m).collect(), stats))
+}
+
+/// A worker that panicked leaves nothing half-done here: every update is one
+/// push-sort-truncate, so a poisoned lock still holds a consistent list.
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// What [`best_in_bound_order`] did besides skipping candidates by order.
+pub(crate) struct Visited {
+    pub pruned_by_finer_bound: usize,
+    pub evaluated: usize,
+}
+
+/// The k best of `order` (sorted by a first upper bound, highest first) at or
+/// above `floor`, ranked like [`top_k`]; `finer_below(candidate, t)` may say that
+/// a tighter bound is below t, and `score` gives the exact match plus a payload.
+///
+/// Workers take candidates in order from a shared counter and prune against a
+/// shared threshold, max(k-th score so far, floor), so no batch waits for its
+/// slowest member. The threshold only rises and never exceeds the final k-th
+/// score, so whatever the timing the result is exact; only the counts vary.
+pub(crate) fn best_in_bound_order<Id, C, X>(
+    order: &[(f64, Id, C)],
+    k: usize,
+    floor: f64,
+    parallel: bool,
+    finer_below: impl Fn(C, f64) -> bool + Sync,
+    score: impl Fn(Id, C) -> Result<(Match<Id>, X)> + Sync,
+) -> Result<(Vec<(Match<Id>, X)>, Visited)>
+where
+    Id: Ord + Copy + Send + Sync,
+    C: Copy + Sync,
+    X: Send,
+{
+    let next = AtomicUsize::new(0);
+    let threshold = AtomicU64::new(floor.to_bits());
+    let best: Mutex<Vec<(Match<Id>, X)>> = Mutex::new(Vec::with_capacity(k + 1));
+    let failure = Mutex::new(None);
+    let (pruned, evaluated) = (AtomicUsize::new(0), AtomicUsize::new(0));
+    let work = || loop {
+        let i = next.fetch_add(1, Ordering::Relaxed);
+        let Some(&(bound, id, cand)) = order.get(i) else {
+            break;
+        };
+        let t = f64::from_bits(threshold.load(Ordering::Acquire));
+        if bound < t {
+            // every later candidate's bound is lower still
+            next.store(order.len(), Ordering::Relaxed);
             break;
         }
-        let chunk = &order[next..(next + batch).min(order.len())];
-        next += chunk.len();
-        // Outcome per candidate: Ok(match), Err(false) = CS-pruned, Err(true) = pair-pruned.
-        let visit = |&(cs, id, cand): &(f64, Id, &Prepared)| {
-            if cs < threshold {
-                return Err(false);
+        if finer_below(cand, t) {
+            pruned.fetch_add(1, Ordering::Relaxed);
+            continue;
+        }
+        let scored = match score(id, cand) {
+            Ok(scored) => scored,
+            Err(e) => {
+                lock(&failure).get_or_insert(e);
+                next.store(order.len(), Ordering::Relaxed);
+                break;
             }
-            if query.upper_bound(cand, sim) < threshold {
-                return Err(true);
-            }
-            Ok(scorer.score(id, cand))
         };
-        let outcomes: Vec<std::result::Result<Match<Id>, bool>> = if parallel {
-            chunk.par_iter().map(visit).collect()
-        } else {
-            chunk.iter().map(visit).collect()
-        };
-        for outcome in outcomes {
-            match outcome {
-                Ok(m) => {
-                    stats.evaluated += 1;
-                    if m.similarity >= floor {
-                        best.push(m);
-                    }
-                }
-                Err(false) => stats.pruned_by_cs_bound += 1,
-                Err(true) => stats.pruned_by_pair_bound += 1,
+        evaluated.fetch_add(1, Ordering::Relaxed);
+        if scored.0.similarity >= floor {
+            let mut best = lock(&best);
+            best.push(scored);
+            best.sort_by(|a, b| rank(&a.0, &b.0));
+            best.truncate(k);
+            if best.len() == k {
+                let kth = best[k - 1].0.similarity.max(floor);
+                threshold.store(kth.to_bits(), Ordering::Release);
             }
         }
-        best.sort_by(rank);
-        best.truncate(params.k);
+    };
+    if parallel {
+        (0..rayon::current_num_threads())
+            .into_par_iter()
+            .for_each(|_| work());
+    } else {
+        work();
     }
-    Ok((best, stats))
+    if let Some(e) = failure.into_inner().unwrap_or_else(|e| e.into_inner()) {
+        return Err(e);
+    }
+    let best = best.into_inner().unwrap_or_else(|e| e.into_inner());
+    let visited = Visited {
+        pruned_by_finer_bound: pruned.into_inner(),
+        evaluated: evaluated.into_inner(),
+    };
+    Ok((best, visited))
 }
 
 /// Reference: score every candidate, no pruning. Same ranking as [`top_k`].

@@ -251,14 +251,36 @@ impl Prepared {
     /// yaw axis); per bin the smaller of this and the Cauchy–Schwarz term is kept.
     /// Costs about one ρ evaluation without the 3×3 solves.
     pub fn upper_bound(&self, other: &Prepared, params: SimilarityParams) -> f64 {
-        let mut per_channel = [0.0; MAX_CHANNELS];
-        for ((a, b), slot) in self
-            .channels
-            .iter()
-            .zip(&other.channels)
-            .zip(per_channel.iter_mut())
-        {
+        self.upper_bound_until(other, params, f64::NEG_INFINITY)
+    }
+
+    /// [`Prepared::upper_bound`], but it may stop early with a value that is still an
+    /// upper bound and already below `stop_below`: bins not yet visited count with
+    /// their Cauchy–Schwarz term, which the pairwise term never exceeds. A search
+    /// that only asks "is the bound below the k-th score?" gets the same answer and
+    /// skips most of the work on the candidates it prunes.
+    pub(crate) fn upper_bound_until(
+        &self,
+        other: &Prepared,
+        params: SimilarityParams,
+        stop_below: f64,
+    ) -> f64 {
+        let n = self.channels.len();
+        let mut cs_left = [0.0; MAX_CHANNELS];
+        for ((a, b), slot) in self.channels.iter().zip(&other.channels).zip(&mut cs_left) {
+            merge_join(a, b, |ba, bb| *slot += ba.sqrt_n_self * bb.sqrt_n_self);
+        }
+        let bound = |per_channel: &[f64]| {
+            let rho = combine_channels(params.combine, per_channel.iter().copied());
+            self.finish(other, rho * (1.0 + BOUND_SLACK), params)
+        };
+        let mut done = [0.0; MAX_CHANNELS];
+        for (c, (a, b)) in self.channels.iter().zip(&other.channels).enumerate() {
+            let mut stopped = None;
             merge_join(a, b, |ba, bb| {
+                if stopped.is_some() {
+                    return;
+                }
                 let cs = ba.sqrt_n_self * bb.sqrt_n_self;
                 let (ra, rb) = (
                     ba.start as usize..ba.end as usize,
@@ -272,14 +294,22 @@ impl Prepared {
                     }
                     pairs += ca.w * row;
                 }
-                *slot += cs.min(ba.sqrt_n * bb.sqrt_n * pairs);
+                done[c] += cs.min(ba.sqrt_n * bb.sqrt_n * pairs);
+                cs_left[c] -= cs;
+                // round-off in the running sums is far below BOUND_SLACK
+                let partial: [f64; MAX_CHANNELS] =
+                    std::array::from_fn(|k| done[k] + cs_left[k].max(0.0));
+                let value = bound(&partial[..n]);
+                if value < stop_below {
+                    stopped = Some(value);
+                }
             });
+            if let Some(value) = stopped {
+                return value;
+            }
+            cs_left[c] = 0.0;
         }
-        let rho = combine_channels(
-            params.combine,
-            per_channel[..self.channels.len()].iter().copied(),
-        );
-        self.finish(other, rho * (1.0 + BOUND_SLACK), params)
+        bound(&done[..n])
     }
 }
 

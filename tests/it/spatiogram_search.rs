@@ -38,10 +38,7 @@ fn check_same(
         "the similarity floor is applied as documented"
     );
     assert_eq!(
-        stats.evaluated
-            + stats.pruned_by_order
-            + stats.pruned_by_cs_bound
-            + stats.pruned_by_pair_bound,
+        stats.evaluated + stats.pruned_by_order + stats.pruned_by_pair_bound,
         stored.len()
     );
     stats
