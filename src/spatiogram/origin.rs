@@ -248,7 +248,7 @@ where
         return Ok(Vec::new());
     }
     let parallel = order.len() >= PARALLEL_MIN;
-    let (best, _) = best_in_bound_order(
+    let visited = best_in_bound_order(
         &order,
         k,
         floor,
@@ -264,7 +264,7 @@ where
             Ok((found, m.offset_m))
         },
     )?;
-    Ok(best)
+    Ok(visited.best)
 }
 
 #[cfg(test)]

@@ -152,7 +152,7 @@ where
     };
     order.sort_by(|a, b| b.0.total_cmp(&a.0).then_with(|| a.1.cmp(&b.1)));
 
-    let (best, visited) = best_in_bound_order(
+    let visited = best_in_bound_order(
         &order,
         params.k,
         floor,
@@ -163,7 +163,7 @@ where
     stats.pruned_by_pair_bound = visited.pruned_by_finer_bound;
     stats.evaluated = visited.evaluated;
     stats.pruned_by_order = comparable.len() - stats.pruned_by_pair_bound - stats.evaluated;
-    Ok((best.into_iter().map(|(m, ())| m).collect(), stats))
+    Ok((visited.best.into_iter().map(|(m, ())| m).collect(), stats))
 }
 
 /// A worker that panicked leaves nothing half-done here: every update is one
@@ -172,8 +172,10 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
-/// What [`best_in_bound_order`] did besides skipping candidates by order.
-pub(crate) struct Visited {
+/// What [`best_in_bound_order`] found, and did besides skipping by order.
+pub(crate) struct Visited<Id, X> {
+    /// Best first, with each match's payload.
+    pub best: Vec<(Match<Id>, X)>,
     pub pruned_by_finer_bound: usize,
     pub evaluated: usize,
 }
@@ -193,7 +195,7 @@ pub(crate) fn best_in_bound_order<Id, C, X>(
     parallel: bool,
     finer_below: impl Fn(C, f64) -> bool + Sync,
     score: impl Fn(Id, C) -> Result<(Match<Id>, X)> + Sync,
-) -> Result<(Vec<(Match<Id>, X)>, Visited)>
+) -> Result<Visited<Id, X>>
 where
     Id: Ord + Copy + Send + Sync,
     C: Copy + Sync,
@@ -249,12 +251,11 @@ where
     if let Some(e) = failure.into_inner().unwrap_or_else(|e| e.into_inner()) {
         return Err(e);
     }
-    let best = best.into_inner().unwrap_or_else(|e| e.into_inner());
-    let visited = Visited {
+    Ok(Visited {
+        best: best.into_inner().unwrap_or_else(|e| e.into_inner()),
         pruned_by_finer_bound: pruned.into_inner(),
         evaluated: evaluated.into_inner(),
-    };
-    Ok((best, visited))
+    })
 }
 
 /// Reference: score every candidate, no pruning. Same ranking as [`top_k`].
