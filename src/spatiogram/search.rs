@@ -241,10 +241,17 @@ where
             }
         }
     };
-    if parallel {
-        (0..rayon::current_num_threads())
-            .into_par_iter()
-            .for_each(|_| work());
+    // The workers are plain tasks that never wait for anything, spawned from
+    // the caller's thread, which blocks. (Inside `for_each` or `scope`, a worker
+    // waiting for its sibling steals other jobs meanwhile: under concurrent
+    // queries it would run another whole query before finishing its own.) From a
+    // pool thread, i.e. inside an outer parallel loop, the search runs inline.
+    if parallel && rayon::current_thread_index().is_none() {
+        rayon::in_place_scope(|s| {
+            for _ in 0..rayon::current_num_threads() {
+                s.spawn(|_| work());
+            }
+        });
     } else {
         work();
     }
