@@ -59,7 +59,9 @@ pub struct Match<Id> {
     pub yaw: Option<YawEstimate>,
 }
 
-/// What a search did, for metrics and benchmarks.
+/// What a search did, for metrics and benchmarks. In a parallel search the split
+/// between the pruned and evaluated counts depends on timing (the threshold is
+/// shared); the matches do not.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct SearchStats {
     pub candidates: usize,
