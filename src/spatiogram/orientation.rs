@@ -156,21 +156,23 @@ impl YawSearch {
         for group in starts.chunks(PEAKS_PER_BATCH) {
             let per_peak = LANES / group.len();
             let m = per_peak / 2;
+            // lane l samples peak l / per_peak (spare lanes repeat the last peak)
+            let peak_of = |l: usize| (l / per_peak).min(group.len() - 1);
             let mut best = group.to_vec();
             let mut half = step;
             loop {
                 let spacing = half / (m + 1) as f64;
                 let yaws: [f64; LANES] = std::array::from_fn(|l| {
-                    let (peak, slot) = ((l / per_peak).min(group.len() - 1), l % per_peak);
+                    let slot = l % per_peak;
                     let k = (slot / 2 + 1) as f64;
-                    let offset = if slot % 2 == 0 { -k } else { k } * spacing;
-                    best[peak].yaw + offset
+                    let offset = if slot.is_multiple_of(2) { -k } else { k } * spacing;
+                    best[peak_of(l)].yaw + offset
                 });
                 let values = self
                     .query
                     .similarity_lanes(target, &YawBatch::new(&yaws), similarity);
                 for (l, (&yaw, &s)) in yaws.iter().zip(&values).enumerate() {
-                    let peak = &mut best[(l / per_peak).min(group.len() - 1)];
+                    let peak = &mut best[peak_of(l)];
                     if s > peak.similarity {
                         *peak = Peak { yaw, similarity: s };
                     }

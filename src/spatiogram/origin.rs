@@ -14,7 +14,7 @@ use std::sync::Mutex;
 
 use super::error::{Result, SpatiogramError};
 use super::orientation::{Peak, YawEstimate, YawSearch, YawSearchParams};
-use super::search::{best_in_bound_order, similarity_floor, Match, PARALLEL_MIN};
+use super::search::{best_in_bound_order, by_cs_bound, similarity_floor, Match, PARALLEL_MIN};
 use super::similarity::{Prepared, SimilarityParams};
 use super::Spatiogram;
 
@@ -238,16 +238,15 @@ where
 {
     let floor = similarity_floor(min_similarity)?;
     let query = search.prepared();
-    let mut order: Vec<(f64, Id, &Prepared)> = candidates
+    let comparable: Vec<&(Id, &Prepared)> = candidates
         .iter()
         .filter(|(_, c)| c.scheme() == query.scheme())
-        .map(|(id, c)| (query.upper_bound_cs(c, similarity), *id, *c))
         .collect();
-    order.sort_by(|a, b| b.0.total_cmp(&a.0).then_with(|| a.1.cmp(&b.1)));
     if k == 0 {
         return Ok(Vec::new());
     }
-    let parallel = order.len() >= PARALLEL_MIN;
+    let parallel = comparable.len() >= PARALLEL_MIN;
+    let order = by_cs_bound(query, &comparable, similarity, parallel);
     let visited = best_in_bound_order(
         &order,
         k,

@@ -145,14 +145,7 @@ where
     }
     let parallel = comparable.len() >= PARALLEL_MIN;
     let sim = params.similarity;
-
-    let bound_cs = |c: &&(Id, &'c Prepared)| (query.upper_bound_cs(c.1, sim), c.0, c.1);
-    let mut order: Vec<(f64, Id, &'c Prepared)> = if parallel {
-        comparable.par_iter().map(bound_cs).collect()
-    } else {
-        comparable.iter().map(bound_cs).collect()
-    };
-    order.sort_by(|a, b| b.0.total_cmp(&a.0).then_with(|| a.1.cmp(&b.1)));
+    let order = by_cs_bound(query, &comparable, sim, parallel);
 
     let visited = best_in_bound_order(
         &order,
@@ -168,10 +161,36 @@ where
     Ok((visited.best.into_iter().map(|(m, ())| m).collect(), stats))
 }
 
+/// `candidates` with their Cauchy–Schwarz bound against `query`, highest bound
+/// first (ties by id): the visiting order of [`best_in_bound_order`].
+pub(crate) fn by_cs_bound<'c, Id>(
+    query: &Prepared,
+    candidates: &[&(Id, &'c Prepared)],
+    similarity: SimilarityParams,
+    parallel: bool,
+) -> Vec<(f64, Id, &'c Prepared)>
+where
+    Id: Ord + Copy + Send + Sync,
+{
+    let bound = |c: &&(Id, &'c Prepared)| (query.upper_bound_cs(c.1, similarity), c.0, c.1);
+    let mut order: Vec<(f64, Id, &'c Prepared)> = if parallel {
+        candidates.par_iter().map(bound).collect()
+    } else {
+        candidates.iter().map(bound).collect()
+    };
+    order.sort_by(|a, b| b.0.total_cmp(&a.0).then_with(|| a.1.cmp(&b.1)));
+    order
+}
+
 /// A worker that panicked leaves nothing half-done here: every update is one
 /// push-sort-truncate, so a poisoned lock still holds a consistent list.
 fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+fn into_inner<T>(m: Mutex<T>) -> T {
+    m.into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 /// What [`best_in_bound_order`] found, and did besides skipping by order.
@@ -257,11 +276,11 @@ where
     } else {
         work();
     }
-    if let Some(e) = failure.into_inner().unwrap_or_else(|e| e.into_inner()) {
+    if let Some(e) = into_inner(failure) {
         return Err(e);
     }
     Ok(Visited {
-        best: best.into_inner().unwrap_or_else(|e| e.into_inner()),
+        best: into_inner(best),
         pruned_by_finer_bound: pruned.into_inner(),
         evaluated: evaluated.into_inner(),
     })

@@ -296,6 +296,9 @@ impl Prepared {
                 }
                 done[c] += cs.min(ba.sqrt_n * bb.sqrt_n * pairs);
                 cs_left[c] -= cs;
+                if stop_below == f64::NEG_INFINITY {
+                    return; // the whole bound was asked for
+                }
                 // round-off in the running sums is far below BOUND_SLACK
                 let partial: [f64; MAX_CHANNELS] =
                     std::array::from_fn(|k| done[k] + cs_left[k].max(0.0));
