@@ -5,13 +5,23 @@
 //! bins carry 3-D Gaussians of where each colour sits in the landmark's frame).
 //!
 //! ## Layout
-//! - [`spatiogram`]: the pure core (model, similarity, orientation, fusion, top-k).
+//! The pure core is in its own crates (`crates/`), re-exported here so the service
+//! reads `crate::spatiogram::…`; the compiler keeps them free of I/O and transport:
+//! - [`spatiogram`]: model, similarity, orientation, building, fusion, top-k.
 //! - [`vision`]: frames to spatiograms (decoding, camera model, stereo, pipeline).
+//! - [`synth`]: synthetic landmarks and stereo scenes for tests, benchmarks and the demo.
+//!
+//! The service on top, arrows pointing down:
+//! - [`api`]: the transports (REST in `api::http`, gRPC in `api::grpc`), the one
+//!   error mapping, listeners, TLS, metrics.
+//! - [`registry`]: the application layer both transports call (validation, ingest,
+//!   fusion, query, admin) and the in-memory index.
+//! - [`store`]: SQLite through sqlx (`migrations/`); [`domain`]: plain types shared
+//!   by registry and store.
 //! - [`svg`]: spatiogram projections and similarity matrices as SVG (dashboards, CLI).
 //! - [`wire`]: the protobuf types (`landmark.v1`) and domain conversions.
 //! - [`auth`]: API keys and roles; [`config`]: the one configuration (file, env, flags).
 //! - [`cli`]: the command-line client (gRPC) and the demo.
-//! - [`synth`]: synthetic landmarks and stereo scenes for tests, benchmarks and the demo.
 //!
 //! See ARCHITECTURE.md for the bird's-eye view and the invariants.
 
@@ -21,9 +31,10 @@ pub mod cli;
 pub mod config;
 pub mod domain;
 pub mod registry;
-pub mod spatiogram;
 pub mod store;
 pub mod svg;
-pub mod synth;
-pub mod vision;
 pub mod wire;
+
+pub use spatiogram;
+pub use synth;
+pub use vision;

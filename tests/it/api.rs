@@ -16,7 +16,7 @@ use serde_json::{json, Value};
 use tonic::transport::Channel;
 
 use crate::registry::view;
-use crate::vision_pipeline::render;
+use synth::meadow_frame;
 
 pub struct App {
     pub server: Server,
@@ -227,7 +227,7 @@ async fn every_rest_operation() {
     assert_eq!(plain["curve"].as_array().unwrap().len(), 0);
 
     // frames: build, ingest (multipart), query by frame
-    let (frame, _) = render("kiosk", 0.0, Sensor::default());
+    let (frame, _) = meadow_frame("kiosk", 0.0, Sensor::default()).unwrap();
     let r = app
         .http
         .post(format!("{}/v1/spatiograms", app.base))
@@ -367,7 +367,7 @@ async fn rest_error_paths_use_the_error_shape() {
     assert_eq!(err["error"]["details"]["field"], "observation_id");
 
     // too large: a frame over the 256 KiB limit
-    let (frame, _) = render("kiosk", 0.0, Sensor::default());
+    let (frame, _) = meadow_frame("kiosk", 0.0, Sensor::default()).unwrap();
     let r = app
         .http
         .post(format!("{}/v1/frames", app.base))
@@ -502,7 +502,7 @@ async fn every_grpc_operation_and_its_errors() {
     assert!((cmp.normalized_similarity - 1.0).abs() < 1e-9);
 
     // frames: build, unary ingest, client-streamed burst
-    let (frame, _) = render("snowman", 0.0, Sensor::default());
+    let (frame, _) = meadow_frame("snowman", 0.0, Sensor::default()).unwrap();
     let built = g
         .build_spatiogram(pb::BuildSpatiogramRequest {
             frame: Some(pb_frame(&frame)),
@@ -850,7 +850,7 @@ async fn visual_endpoints_draw_spatiograms_and_matrices() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn grpc_deadlines_are_honoured() {
     let mut app = spawn_app().await;
-    let (frame, _) = render("kiosk", 0.0, Sensor::default());
+    let (frame, _) = meadow_frame("kiosk", 0.0, Sensor::default()).unwrap();
     let mut req = tonic::Request::new(pb::BuildSpatiogramRequest {
         frame: Some(pb_frame(&frame)),
     });

@@ -1,15 +1,8 @@
-//! Integration tests: one binary for the whole crate (builds once).
+//! Integration tests of the service: one binary (builds once). The core crates'
+//! tests live with them in `crates/*/tests`.
 
 mod api;
 mod crash;
-mod recognition_benchmark;
 mod registry;
 mod registry_frames;
 mod security;
-mod spatiogram_claims;
-mod spatiogram_golden;
-mod spatiogram_props;
-mod spatiogram_search;
-mod support;
-mod vision_pipeline;
-mod vision_stereo;

@@ -10,7 +10,7 @@ use landmark_registry::registry::{
 use landmark_registry::synth::{Sensor, StereoFrame};
 
 use crate::registry::open;
-use crate::vision_pipeline::render;
+use synth::meadow_frame;
 
 fn png_rgb(frame: &StereoFrame) -> Vec<u8> {
     let img =
@@ -59,7 +59,7 @@ fn pose_at(azimuth_deg: f64, distance: f64) -> Pose {
 }
 
 fn frame_request(name: &str, azimuth_deg: f64, mode: &str, with_pose: bool) -> IngestFrameRequest {
-    let (frame, preset) = render(name, azimuth_deg, Sensor::default());
+    let (frame, preset) = meadow_frame(name, azimuth_deg, Sensor::default()).unwrap();
     IngestFrameRequest {
         frame: Frame {
             left: png_rgb(&frame),
@@ -216,7 +216,7 @@ async fn a_raw_stereo_pair_is_matched_by_the_service() {
     let dir = tempfile::tempdir().unwrap();
     let reg = open(&dir).await;
     let mut req = frame_request("barrels", 0.0, "create", false);
-    let (frame, _) = render("barrels", 0.0, Sensor::default());
+    let (frame, _) = meadow_frame("barrels", 0.0, Sensor::default()).unwrap();
     let img = image::RgbImage::from_raw(
         frame.right.width,
         frame.right.height,

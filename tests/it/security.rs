@@ -15,7 +15,7 @@ use serde_json::{json, Value};
 use tonic::transport::{Certificate, Channel, ClientTlsConfig, Identity};
 use tonic::Code;
 
-use crate::support::single_gaussian;
+use synth::random::single_gaussian;
 
 struct Secured {
     server: Server,

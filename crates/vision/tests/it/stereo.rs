@@ -1,0 +1,113 @@
+//! The stereo matcher on rendered pairs with exact ground truth.
+
+use spatiogram::{similarity, SimilarityParams};
+use synth::{Sensor, StereoFrame};
+use vision::{
+    landmark_spatiogram, match_pair, rgb_to_gray, DepthInput, FrameInput, GrayImage,
+    PipelineParams, SgmParams,
+};
+
+use crate::pipeline::render;
+
+fn disparity(frame: &StereoFrame, params: &SgmParams) -> Vec<f32> {
+    let (w, h) = (frame.left.width as usize, frame.left.height as usize);
+    let l = rgb_to_gray(&frame.left.data, w, h).unwrap();
+    let r = rgb_to_gray(&frame.right.data, w, h).unwrap();
+    match_pair(
+        &GrayImage::new(w, h, &l).unwrap(),
+        &GrayImage::new(w, h, &r).unwrap(),
+        params,
+    )
+    .unwrap()
+    .data
+}
+
+/// (bad-2 %, coverage %) over pixels with finite ground truth (sky has none).
+fn score(estimate: &[f32], truth: &[f32]) -> (f64, f64) {
+    let (mut with_truth, mut valid, mut bad) = (0usize, 0usize, 0usize);
+    for (&e, &t) in estimate.iter().zip(truth) {
+        if !t.is_finite() {
+            continue;
+        }
+        with_truth += 1;
+        if e.is_finite() {
+            valid += 1;
+            bad += usize::from((e - t).abs() > 2.0);
+        }
+    }
+    (
+        100.0 * bad as f64 / valid as f64,
+        100.0 * valid as f64 / with_truth as f64,
+    )
+}
+
+#[test]
+fn matcher_recovers_rendered_ground_truth() {
+    let params = SgmParams {
+        num_disparities: 32,
+        ..SgmParams::default()
+    };
+    let mut rates = Vec::new();
+    for (name, az) in [("beacon_tower", 30.0), ("kiosk", 200.0), ("barrels", 90.0)] {
+        let noisy = Sensor {
+            noise_sigma: 2.0,
+            seed: 7,
+            ..Sensor::default()
+        };
+        let (frame, _) = render(name, az, noisy);
+        let (bad2, coverage) = score(&disparity(&frame, &params), &frame.disparity);
+        eprintln!("{name} @ {az}°: bad-2 {bad2:.2} %, coverage {coverage:.1} %");
+        rates.push((bad2, coverage));
+    }
+    for (bad2, coverage) in rates {
+        // measured 1.0–1.5 % at 96 % coverage
+        assert!(bad2 < 3.0, "bad-2 {bad2}");
+        assert!(coverage > 90.0, "coverage {coverage}");
+    }
+}
+
+/// A raw pair through the pipeline gives a spatiogram close to the one from the
+/// true depth, and far from those of other landmarks seen from the same side.
+#[test]
+fn a_raw_pair_gives_the_spatiogram_of_its_true_depth() {
+    let build = |name: &str, use_stereo: bool| {
+        let (frame, _) = render(name, 45.0, Sensor::default());
+        let camera = frame.rig.camera();
+        let estimated = disparity(
+            &frame,
+            &SgmParams {
+                num_disparities: 32,
+                ..SgmParams::default()
+            },
+        );
+        let input = FrameInput {
+            left: &frame.left,
+            depth: if use_stereo {
+                DepthInput::Disparity(&estimated)
+            } else {
+                DepthInput::Depth(&frame.depth)
+            },
+            camera: &camera,
+            window: frame.window.unwrap(),
+            pitch_rad: frame.pitch_rad,
+            roll_rad: 0.0,
+        };
+        landmark_spatiogram(&input, &PipelineParams::default())
+            .unwrap()
+            .0
+    };
+    let from_stereo = build("cairn", true);
+    let s = similarity(
+        &from_stereo,
+        &build("cairn", false),
+        SimilarityParams::default(),
+    )
+    .unwrap();
+    let others: Vec<f64> = ["cairn_restacked", "beacon_tower", "snowman"]
+        .iter()
+        .map(|n| similarity(&from_stereo, &build(n, false), SimilarityParams::default()).unwrap())
+        .collect();
+    eprintln!("stereo vs true depth: ρ̂ = {s:.3}; vs other landmarks {others:.3?}");
+    assert!(s > 0.75, "{s}");
+    assert!(others.iter().all(|&o| s > 2.0 * o), "{others:?}");
+}
