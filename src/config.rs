@@ -17,8 +17,8 @@ use crate::api::http::HttpConfig;
 use crate::api::server::{ServerConfig, TlsFiles};
 use crate::registry::RegistryConfig;
 use crate::spatiogram::{
-    BinModel, BuildParams, Combine, CovarianceFloor, FusionParams, FusionStrategy, KMeansParams,
-    Measure, OriginSearchParams, Scheme, SimilarityParams, YawSearchParams,
+    BinModel, BuildParams, CovarianceFloor, FusionParams, KMeansParams, OriginSearchParams, Scheme,
+    SimilarityParams, YawSearchParams,
 };
 use crate::vision::{
     CentreDepth, CentreStatistic, DecodeLimits, OriginMode, PipelineParams, SgmParams,
@@ -40,6 +40,16 @@ fn invalid(origin: impl Into<String>, message: impl Into<String>) -> ConfigError
         origin: origin.into(),
         message: message.into(),
     }
+}
+
+/// An enumerated setting by its name (the enum's one table of names).
+fn named<T: std::str::FromStr<Err = crate::spatiogram::names::UnknownName>>(
+    key: &str,
+    value: &str,
+) -> Result<T, ConfigError> {
+    value
+        .parse()
+        .map_err(|e: crate::spatiogram::names::UnknownName| invalid(key, e.to_string()))
 }
 
 /// The effective configuration (`serve --print-config` prints it as TOML).
@@ -215,27 +225,6 @@ pub struct OriginSearchConfig {
     pub refine_levels: u32,
 }
 
-fn measure_name(m: Measure) -> &'static str {
-    match m {
-        Measure::Normalized => "normalized",
-        Measure::Raw => "raw",
-    }
-}
-
-fn combine_name(c: Combine) -> &'static str {
-    match c {
-        Combine::Mean => "mean",
-        Combine::Product => "product",
-    }
-}
-
-fn strategy_name(s: FusionStrategy) -> &'static str {
-    match s {
-        FusionStrategy::Aspects => "aspects",
-        FusionStrategy::Cluster => "cluster",
-    }
-}
-
 impl Default for Config {
     /// The SPEC §9 and library defaults, read from the components themselves so
     /// that there is one source of truth for each number.
@@ -280,11 +269,7 @@ impl Default for Config {
                     BinModel::Mixture { m } => m,
                 },
                 patch_px: p.patch_px,
-                statistic: match p.statistic {
-                    CentreStatistic::Median => "median",
-                    CentreStatistic::Mean => "mean",
-                }
-                .into(),
+                statistic: p.statistic.as_str().into(),
                 z_threshold_m: p.z_threshold_m,
                 centre: match p.centre {
                     CentreDepth::Patch => "patch".into(),
@@ -318,13 +303,13 @@ impl Default for Config {
                 subpixel: r.stereo.subpixel,
             },
             fusion: FusionConfig {
-                strategy: strategy_name(r.fusion.strategy).into(),
+                strategy: r.fusion.strategy.as_str().into(),
                 max_components_per_bin: r.fusion.max_components_per_bin,
                 cluster_components: r.fusion.cluster_components,
             },
             similarity: SimilarityConfig {
-                measure: measure_name(r.similarity.measure).into(),
-                combine: combine_name(r.similarity.combine).into(),
+                measure: r.similarity.measure.as_str().into(),
+                combine: r.similarity.combine.as_str().into(),
             },
             yaw: YawConfig {
                 coarse_step_deg: r.yaw.coarse_step_deg,
@@ -424,16 +409,7 @@ impl Config {
             1 => BinModel::Single,
             m => BinModel::Mixture { m },
         };
-        let statistic = match p.statistic.as_str() {
-            "median" => CentreStatistic::Median,
-            "mean" => CentreStatistic::Mean,
-            other => {
-                return Err(invalid(
-                    "pipeline.statistic",
-                    format!("`{other}`: expected median or mean"),
-                ))
-            }
-        };
+        let statistic: CentreStatistic = named("pipeline.statistic", &p.statistic)?;
         let centre = match p.centre.as_str() {
             "patch" => CentreDepth::Patch,
             "window_quantile" => CentreDepth::WindowQuantile {
@@ -498,16 +474,7 @@ impl Config {
             .validate()
             .map_err(|e| invalid("stereo", e.to_string()))?;
         let fusion = FusionParams {
-            strategy: match self.fusion.strategy.as_str() {
-                "aspects" => FusionStrategy::Aspects,
-                "cluster" => FusionStrategy::Cluster,
-                other => {
-                    return Err(invalid(
-                        "fusion.strategy",
-                        format!("`{other}`: expected aspects or cluster"),
-                    ))
-                }
-            },
+            strategy: named("fusion.strategy", &self.fusion.strategy)?,
             max_components_per_bin: self.fusion.max_components_per_bin,
             cluster_components: self.fusion.cluster_components,
             ..defaults.registry.fusion
@@ -516,26 +483,8 @@ impl Config {
             .validate()
             .map_err(|e| invalid("fusion", e.to_string()))?;
         let similarity = SimilarityParams {
-            measure: match self.similarity.measure.as_str() {
-                "normalized" => Measure::Normalized,
-                "raw" => Measure::Raw,
-                other => {
-                    return Err(invalid(
-                        "similarity.measure",
-                        format!("`{other}`: expected normalized or raw"),
-                    ))
-                }
-            },
-            combine: match self.similarity.combine.as_str() {
-                "mean" => Combine::Mean,
-                "product" => Combine::Product,
-                other => {
-                    return Err(invalid(
-                        "similarity.combine",
-                        format!("`{other}`: expected mean or product"),
-                    ))
-                }
-            },
+            measure: named("similarity.measure", &self.similarity.measure)?,
+            combine: named("similarity.combine", &self.similarity.combine)?,
         };
         let yaw = YawSearchParams {
             coarse_step_deg: self.yaw.coarse_step_deg,

@@ -2,6 +2,20 @@
 
 use std::fmt;
 
+/// One aspect (view) of a landmark: everything but its spatiogram.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AspectInfo {
+    pub id: String,
+    pub landmark_id: String,
+    pub provenance: Provenance,
+    pub view_yaw_deg: f64,
+    pub yaw_source: YawSource,
+    pub source: AspectSource,
+    pub points: u64,
+    pub observation_id: Option<String>,
+    pub created_at_ms: i64,
+}
+
 /// Robot pose in the map frame (x, y horizontal, z up; metres). Orientation is a
 /// heading (degrees, counter-clockwise from +x) or a full quaternion (w, x, y, z).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use landmark_registry::api::server::{termination_signal, Server};
-use landmark_registry::cli::{self, client};
+use landmark_registry::cli::{self, commands, keys};
 use landmark_registry::config::{Config, LogFormat, Sources};
 
 #[derive(Parser)]
@@ -28,25 +28,25 @@ enum Command {
     /// A self-contained tour: embedded server, two robots, fused views, queries.
     Demo(cli::demo::DemoArgs),
     /// Ingest frames (images + meta.json) or a spatiogram JSON; a folder ingests every frame in it.
-    Ingest(client::IngestArgs),
+    Ingest(commands::IngestArgs),
     /// Top-k landmarks similar to a spatiogram JSON or a frame.
-    Query(client::QueryArgs),
+    Query(commands::QueryArgs),
     /// List landmarks.
-    List(client::ListArgs),
+    List(commands::ListArgs),
     /// One landmark with its aspects.
-    Show(client::ShowArgs),
+    Show(commands::ShowArgs),
     /// Similarity and yaw between two landmarks (ids) or spatiogram JSON files.
-    Compare(client::CompareArgs),
+    Compare(commands::CompareArgs),
     /// Export every landmark with its aspects as JSON.
-    Export(client::ExportArgs),
+    Export(commands::ExportArgs),
     /// Import an export document.
-    Import(client::ImportArgs),
+    Import(commands::ImportArgs),
     /// Write a landmark's spatiogram as SVG (covariance ellipses per bin).
-    Render(client::RenderArgs),
+    Render(commands::RenderArgs),
     /// An online backup into the server's backup directory.
-    Backup(client::BackupArgs),
+    Backup(commands::BackupArgs),
     /// Manage API keys (on a running server, or directly on a database file).
-    Keys(client::KeysArgs),
+    Keys(keys::KeysArgs),
     /// Generate a private CA with server and client certificates for TLS.
     Certs(cli::CertsArgs),
     /// Exit 0 if the server's /healthz answers 200 (for container health checks).
@@ -171,16 +171,16 @@ async fn run(command: Command) -> Result<(), AnyError> {
             match other {
                 Command::Serve(_) => unreachable!("handled above"),
                 Command::Demo(a) => cli::demo::run(a).await.map(|_| ()),
-                Command::Ingest(a) => client::ingest(a).await,
-                Command::Query(a) => client::query(a).await,
-                Command::List(a) => client::list(a).await,
-                Command::Show(a) => client::show(a).await,
-                Command::Compare(a) => client::compare(a).await,
-                Command::Export(a) => client::export(a).await,
-                Command::Import(a) => client::import(a).await,
-                Command::Render(a) => client::render(a).await,
-                Command::Backup(a) => client::backup(a).await,
-                Command::Keys(a) => client::keys(a).await,
+                Command::Ingest(a) => commands::ingest(a).await,
+                Command::Query(a) => commands::query(a).await,
+                Command::List(a) => commands::list(a).await,
+                Command::Show(a) => commands::show(a).await,
+                Command::Compare(a) => commands::compare(a).await,
+                Command::Export(a) => commands::export(a).await,
+                Command::Import(a) => commands::import(a).await,
+                Command::Render(a) => commands::render(a).await,
+                Command::Backup(a) => commands::backup(a).await,
+                Command::Keys(a) => keys::keys(a).await,
                 Command::Certs(a) => cli::certs(a),
                 Command::Healthcheck(a) => cli::healthcheck(a).await,
             }
@@ -203,7 +203,15 @@ fn main() -> ExitCode {
     match runtime.block_on(run(cli.command)) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            // The whole cause chain: "internal error" alone would not say that the
+            // database file is damaged, or which row.
+            let mut message = e.to_string();
+            let mut cause = e.source();
+            while let Some(c) = cause {
+                message.push_str(&format!(": {c}"));
+                cause = c.source();
+            }
+            eprintln!("error: {message}");
             ExitCode::FAILURE
         }
     }

@@ -5,12 +5,12 @@ use std::sync::Arc;
 use tonic::{Request, Response, Status};
 
 use super::error::to_status;
-use super::http::extract::parse_json;
 use super::metrics::{caller, observe, Transport};
 use crate::auth::{Authenticator, KeyInfo, NewKey};
 use crate::domain;
 use crate::registry::Registry;
 use crate::wire::json::ExportDocument;
+use crate::wire::meta::parse_json;
 use crate::wire::pb::landmark_admin_server::LandmarkAdmin;
 use crate::wire::{pb, spatiogram_to_pb};
 

@@ -3,11 +3,11 @@
 //! of the same fields), so both go through these functions.
 
 use crate::domain::{self, LandmarkEvent, Pose};
+use crate::registry::AspectInfo;
 use crate::registry::{
     DepthSource, Frame, IngestResult, LandmarkSummary, Match, ParamOverrides, ProvenanceInput,
     QueryFilter, RegistryError,
 };
-use crate::store::AspectInfo;
 use crate::vision::{Camera, Window};
 use crate::wire::pb;
 

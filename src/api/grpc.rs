@@ -246,7 +246,7 @@ impl LandmarkRegistry for GrpcApi {
                 .await?;
             Ok(Response::new(pb::QueryResponse {
                 matches: result.matches.iter().map(convert::matched).collect(),
-                measure: crate::registry::measure_name(result.measure).to_string(),
+                measure: result.measure.as_str().to_string(),
             }))
         })
         .await

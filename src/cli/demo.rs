@@ -12,16 +12,19 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use super::client::{matches_table, Progress};
+use super::commands::{landmark_svg, matches_table};
+use super::frames::read_frame_dir;
+use super::keys::create_key_on;
+use super::progress::Progress;
 use super::table::Table;
 use super::{status_line, ClientArgs, Clients, Error};
-use crate::api::http::dto::{CameraJson, FrameMeta, ParamsJson, PoseJson, WindowJson};
 use crate::api::server::{Server, ServerConfig};
 use crate::auth::Role;
 use crate::synth::encode::{png_disparity, png_rgb};
 use crate::synth::{
     landmark, render_stereo, CameraPreset, RenderOptions, Scene, Site, StereoFrame,
 };
+use crate::wire::meta::{CameraJson, FrameMeta, ParamsJson, PoseJson, WindowJson};
 use crate::wire::pb;
 
 /// Catalogue landmarks the demo uses, lookalike pairs included.
@@ -234,7 +237,7 @@ pub async fn run(args: DemoArgs) -> Result<DemoReport, Error> {
     ));
     std::fs::create_dir_all(&temp)?;
     let db = temp.join("demo.db");
-    let admin_key = super::client::create_key_on(&db, "demo admin", Role::Admin, None).await?;
+    let admin_key = create_key_on(&db, "demo admin", Role::Admin, None).await?;
     let server = Server::start(ServerConfig {
         db: db.clone(),
         http_addr: "127.0.0.1:0".parse()?,
@@ -286,7 +289,7 @@ async fn session(
     let spoof_dir = out.join("frames/spoof");
     let f = render(&CameraPreset::robot_a(), &Site::meadow(), names[0], 0.0)?;
     write_frame(&spoof_dir, &f, "robot_b", false, names[0], Some(0.0), None)?;
-    let (spoof_frame, _) = super::client::read_frame_dir(&spoof_dir)?;
+    let (spoof_frame, _) = read_frame_dir(&spoof_dir)?;
     let refused = robot_a
         .registry
         .ingest_frame(pb::IngestFrameRequest {
@@ -332,7 +335,7 @@ async fn session(
                     .to_array()
             });
             write_frame(&dir, &frame, "robot_a", false, name, Some(az), axis)?;
-            let (pb_frame, _) = super::client::read_frame_dir(&dir)?;
+            let (pb_frame, _) = read_frame_dir(&dir)?;
             let first = landmark_id.is_empty();
             let r = robot_a
                 .registry
@@ -381,7 +384,7 @@ async fn session(
             let frame = render(&preset_b, &quarry, name, az)?;
             let dir = out.join(format!("frames/robot_b/{name}_az{:03}", az as u32));
             write_frame(&dir, &frame, "robot_b", true, name, None, None)?;
-            let (pb_frame, _) = super::client::read_frame_dir(&dir)?;
+            let (pb_frame, _) = read_frame_dir(&dir)?;
             let r = robot_b
                 .registry
                 .query(pb::QueryRequest {
@@ -482,7 +485,7 @@ async fn session(
         for (plane, tag) in [(crate::svg::Plane::Xy, "xy"), (crate::svg::Plane::Xz, "xz")] {
             std::fs::write(
                 svg_dir.join(format!("{name}_{tag}.svg")),
-                super::client::landmark_svg(&l, plane)?,
+                landmark_svg(&l, plane)?,
             )?;
         }
     }

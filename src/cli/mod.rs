@@ -1,9 +1,13 @@
 //! The command-line side of the binary: a gRPC client for a running server
-//! ([`client`]), the self-contained [`demo`], certificate generation and the
+//! ([`commands`], reading [`frames`] directories, managing [`keys`]), the
+//! self-contained [`demo`], certificate generation and the
 //! container health check.
 
-pub mod client;
+pub mod commands;
 pub mod demo;
+pub mod frames;
+pub mod keys;
+pub mod progress;
 pub mod table;
 
 use std::path::PathBuf;
@@ -285,4 +289,10 @@ pub async fn healthcheck(a: HealthcheckArgs) -> Result<(), Error> {
     } else {
         Err(format!("{}: {status}", a.url).into())
     }
+}
+
+/// The reply of a gRPC call, or the status as one readable line.
+fn rpc<T>(r: Result<tonic::Response<T>, tonic::Status>) -> Result<T, Error> {
+    r.map(tonic::Response::into_inner)
+        .map_err(|s| status_line(&s).into())
 }

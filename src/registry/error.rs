@@ -113,6 +113,15 @@ impl From<SpatiogramError> for RegistryError {
     }
 }
 
+impl From<crate::wire::meta::JsonError> for RegistryError {
+    fn from(e: crate::wire::meta::JsonError) -> Self {
+        Self::InvalidArgument {
+            field: e.field,
+            message: format!("invalid JSON: {}", e.message),
+        }
+    }
+}
+
 impl From<VisionError> for RegistryError {
     fn from(e: VisionError) -> Self {
         match e {

@@ -1,8 +1,9 @@
 //! Stored landmarks ⇄ the export document (`wire::json`).
 
+use crate::domain::AspectInfo;
 use crate::domain::{self, AspectSource, Pose, Provenance, YawSource};
 use crate::spatiogram::SpatiogramError;
-use crate::store::{AspectInfo, AspectRow, LandmarkRow};
+use crate::store::{AspectRow, LandmarkRow};
 use crate::wire::json::{ExportedAspect, ExportedLandmark, PoseJson};
 use crate::wire::{spatiogram_from_pb, spatiogram_to_pb};
 

@@ -71,9 +71,21 @@ impl Index {
         self.insert(row, provenance, Prepared::new(&row.descriptor));
     }
 
-    /// Insert or replace, with the descriptor already prepared (bulk loads prepare
-    /// in parallel).
-    pub fn insert(&mut self, row: &LandmarkRow, provenance: &[AspectMeta], prepared: Prepared) {
+    /// Insert or replace many stored landmarks, preparing their descriptors in
+    /// parallel (start-up, import).
+    pub fn insert_all(&mut self, rows: &[(LandmarkRow, Vec<AspectMeta>)]) {
+        use rayon::prelude::*;
+        let prepared: Vec<Prepared> = rows
+            .par_iter()
+            .map(|(row, _)| Prepared::new(&row.descriptor))
+            .collect();
+        for ((row, meta), p) in rows.iter().zip(prepared) {
+            self.insert(row, meta, p);
+        }
+    }
+
+    /// Insert or replace, with the descriptor already prepared.
+    fn insert(&mut self, row: &LandmarkRow, provenance: &[AspectMeta], prepared: Prepared) {
         let provenance = provenance
             .iter()
             .map(|m| AspectKey {

@@ -2,6 +2,7 @@
 //! strings (mode, measure, statistic) arrive raw and are parsed by the registry, so
 //! every transport gets the same validation and the same error messages.
 
+pub use crate::domain::AspectInfo;
 use crate::domain::{Pose, YawSource};
 use crate::spatiogram::{Measure, Spatiogram};
 use crate::vision::{Camera, Window};

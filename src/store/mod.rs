@@ -8,7 +8,6 @@
 //! database file); readers run concurrently with them (WAL).
 
 use std::path::Path;
-use std::str::FromStr;
 use std::time::Duration;
 
 use sqlx::sqlite::{
@@ -19,7 +18,9 @@ use sqlx::{Row, SqlitePool};
 mod keys;
 pub use keys::KeyRow;
 
-use crate::domain::{AspectSource, EventKind, LandmarkEvent, Pose, Provenance, YawSource};
+use crate::domain::{
+    AspectInfo, AspectSource, EventKind, LandmarkEvent, Pose, Provenance, YawSource,
+};
 use crate::spatiogram::Spatiogram;
 use crate::wire::{decode_spatiogram_blob, encode_spatiogram_blob};
 
@@ -60,20 +61,6 @@ pub struct LandmarkRow {
     pub descriptor: Spatiogram,
     pub created_at_ms: i64,
     pub updated_at_ms: i64,
-}
-
-/// One aspect (view) of a landmark: everything but its spatiogram.
-#[derive(Debug, Clone, PartialEq)]
-pub struct AspectInfo {
-    pub id: String,
-    pub landmark_id: String,
-    pub provenance: Provenance,
-    pub view_yaw_deg: f64,
-    pub yaw_source: YawSource,
-    pub source: AspectSource,
-    pub points: u64,
-    pub observation_id: Option<String>,
-    pub created_at_ms: i64,
 }
 
 /// An aspect with its own spatiogram (in its view frame).
@@ -137,6 +124,43 @@ fn corrupt(table: &'static str, id: &str, reason: impl Into<String>) -> StoreErr
     }
 }
 
+/// Typed column reads that report a foreign or damaged database as
+/// [`StoreError::Corrupt`] (naming table, row and column) instead of panicking.
+struct Columns<'r> {
+    row: &'r SqliteRow,
+    table: &'static str,
+    id: String,
+}
+
+impl<'r> Columns<'r> {
+    /// A reader for `row` of `table`, identified in errors by its `key` column.
+    fn new(row: &'r SqliteRow, table: &'static str, key: &str) -> Result<Self> {
+        let id = match row.try_get::<String, _>(key) {
+            Ok(id) => id,
+            Err(e) => return Err(corrupt(table, "?", format!("column {key}: {e}"))),
+        };
+        Ok(Self { row, table, id })
+    }
+
+    /// A reader for a row without a text key (e.g. events, keyed by sequence).
+    fn keyed(row: &'r SqliteRow, table: &'static str, id: String) -> Self {
+        Self { row, table, id }
+    }
+
+    fn get<T>(&self, column: &str) -> Result<T>
+    where
+        T: sqlx::Decode<'r, sqlx::Sqlite> + sqlx::Type<sqlx::Sqlite>,
+    {
+        self.row
+            .try_get(column)
+            .map_err(|e| corrupt(self.table, &self.id, format!("column {column}: {e}")))
+    }
+
+    fn corrupt(&self, reason: impl Into<String>) -> StoreError {
+        corrupt(self.table, &self.id, reason)
+    }
+}
+
 fn is_unique_violation(e: &sqlx::Error) -> bool {
     matches!(e, sqlx::Error::Database(db) if db.is_unique_violation())
 }
@@ -146,18 +170,6 @@ impl Store {
     pub async fn open(path: &Path) -> Result<Store> {
         let options = SqliteConnectOptions::new()
             .filename(path)
-            .create_if_missing(true)
-            .journal_mode(SqliteJournalMode::Wal)
-            .synchronous(SqliteSynchronous::Full)
-            .foreign_keys(true)
-            .busy_timeout(Duration::from_secs(10));
-        Self::connect(options).await
-    }
-
-    /// Open from a `sqlite:` URL (e.g. `sqlite::memory:` is not supported: the
-    /// registry needs one shared database, so use a file).
-    pub async fn open_url(url: &str) -> Result<Store> {
-        let options = SqliteConnectOptions::from_str(url)?
             .create_if_missing(true)
             .journal_mode(SqliteJournalMode::Wal)
             .synchronous(SqliteSynchronous::Full)
@@ -203,64 +215,67 @@ impl Store {
         )
         .fetch_one(&self.pool)
         .await?;
+        let count = |i: usize| {
+            row.try_get::<i64, _>(i)
+                .map_err(|e| corrupt("counts", &i.to_string(), e.to_string()))
+        };
         Ok(Counts {
-            landmarks: row.get(0),
-            aspects: row.get(1),
-            observations: row.get(2),
-            events: row.get(3),
+            landmarks: count(0)?,
+            aspects: count(1)?,
+            observations: count(2)?,
+            events: count(3)?,
         })
     }
 
     // ---- reads ----
 
     fn landmark_from_row(row: &SqliteRow) -> Result<LandmarkRow> {
-        let id: String = row.get("id");
-        let blob: Vec<u8> = row.get("descriptor");
-        let descriptor =
-            decode_spatiogram_blob(&blob).map_err(|e| corrupt("landmarks", &id, e.to_string()))?;
+        let c = Columns::new(row, "landmarks", "id")?;
+        let blob: Vec<u8> = c.get("descriptor")?;
+        let descriptor = decode_spatiogram_blob(&blob).map_err(|e| c.corrupt(e.to_string()))?;
         let position = match (
-            row.get::<Option<f64>, _>("map_x"),
-            row.get::<Option<f64>, _>("map_y"),
-            row.get::<Option<f64>, _>("map_z"),
+            c.get::<Option<f64>>("map_x")?,
+            c.get::<Option<f64>>("map_y")?,
+            c.get::<Option<f64>>("map_z")?,
         ) {
             (Some(x), Some(y), Some(z)) => Some([x, y, z]),
             _ => None,
         };
         Ok(LandmarkRow {
-            label: row.get("label"),
+            label: c.get("label")?,
             position,
-            map_aligned: row.get::<i64, _>("map_aligned") != 0,
-            version: row.get("version"),
-            aspect_count: row.get("aspect_count"),
+            map_aligned: c.get::<i64>("map_aligned")? != 0,
+            version: c.get("version")?,
+            aspect_count: c.get("aspect_count")?,
             descriptor,
-            created_at_ms: row.get("created_at"),
-            updated_at_ms: row.get("updated_at"),
-            id,
+            created_at_ms: c.get("created_at")?,
+            updated_at_ms: c.get("updated_at")?,
+            id: c.id,
         })
     }
 
     fn aspect_info_from_row(row: &SqliteRow) -> Result<AspectInfo> {
-        let id: String = row.get("id");
-        let yaw_source = YawSource::parse(row.get("yaw_source"))
-            .ok_or_else(|| corrupt("aspects", &id, "yaw_source"))?;
-        let source = AspectSource::parse(row.get("source"))
-            .ok_or_else(|| corrupt("aspects", &id, "source"))?;
+        let c = Columns::new(row, "aspects", "id")?;
+        let yaw_source = YawSource::parse(&c.get::<String>("yaw_source")?)
+            .ok_or_else(|| c.corrupt("yaw_source"))?;
+        let source =
+            AspectSource::parse(&c.get::<String>("source")?).ok_or_else(|| c.corrupt("source"))?;
         let pose = match (
-            row.get::<Option<f64>, _>("pose_x"),
-            row.get::<Option<f64>, _>("pose_y"),
+            c.get::<Option<f64>>("pose_x")?,
+            c.get::<Option<f64>>("pose_y")?,
         ) {
             (Some(x), Some(y)) => {
                 let q = [
-                    row.get::<Option<f64>, _>("pose_qw"),
-                    row.get::<Option<f64>, _>("pose_qx"),
-                    row.get::<Option<f64>, _>("pose_qy"),
-                    row.get::<Option<f64>, _>("pose_qz"),
+                    c.get::<Option<f64>>("pose_qw")?,
+                    c.get::<Option<f64>>("pose_qx")?,
+                    c.get::<Option<f64>>("pose_qy")?,
+                    c.get::<Option<f64>>("pose_qz")?,
                 ];
                 Some(Pose {
                     x,
                     y,
-                    z: row.get::<Option<f64>, _>("pose_z").unwrap_or(0.0),
-                    yaw_deg: row.get("pose_yaw_deg"),
+                    z: c.get::<Option<f64>>("pose_z")?.unwrap_or(0.0),
+                    yaw_deg: c.get("pose_yaw_deg")?,
                     quaternion: match q {
                         [Some(w), Some(x), Some(y), Some(z)] => Some([w, x, y, z]),
                         _ => None,
@@ -270,28 +285,28 @@ impl Store {
             _ => None,
         };
         Ok(AspectInfo {
-            landmark_id: row.get("landmark_id"),
+            landmark_id: c.get("landmark_id")?,
             provenance: Provenance {
-                robot_id: row.get("robot_id"),
-                sensor_id: row.get("sensor_id"),
+                robot_id: c.get("robot_id")?,
+                sensor_id: c.get("sensor_id")?,
                 pose,
-                captured_at_ms: row.get("captured_at"),
+                captured_at_ms: c.get("captured_at")?,
             },
-            view_yaw_deg: row.get("view_yaw_deg"),
+            view_yaw_deg: c.get("view_yaw_deg")?,
             yaw_source,
             source,
-            points: row.get::<i64, _>("points") as u64,
-            observation_id: row.get("observation_id"),
-            created_at_ms: row.get("created_at"),
-            id,
+            points: c.get::<i64>("points")? as u64,
+            observation_id: c.get("observation_id")?,
+            created_at_ms: c.get("created_at")?,
+            id: c.id,
         })
     }
 
     fn aspect_from_row(row: &SqliteRow) -> Result<AspectRow> {
         let info = Self::aspect_info_from_row(row)?;
-        let blob: Vec<u8> = row.get("spatiogram");
-        let spatiogram = decode_spatiogram_blob(&blob)
-            .map_err(|e| corrupt("aspects", &info.id, e.to_string()))?;
+        let c = Columns::keyed(row, "aspects", info.id.clone());
+        let blob: Vec<u8> = c.get("spatiogram")?;
+        let spatiogram = decode_spatiogram_blob(&blob).map_err(|e| c.corrupt(e.to_string()))?;
         Ok(AspectRow { info, spatiogram })
     }
 
@@ -313,15 +328,14 @@ impl Store {
             .await?;
         let mut by_landmark: std::collections::HashMap<String, Vec<AspectMeta>> =
             std::collections::HashMap::new();
-        for m in metas {
-            by_landmark
-                .entry(m.get("landmark_id"))
-                .or_default()
-                .push(AspectMeta {
-                    robot_id: m.get("robot_id"),
-                    sensor_id: m.get("sensor_id"),
-                    captured_at_ms: m.get("captured_at"),
-                });
+        for m in &metas {
+            let c = Columns::new(m, "aspects", "landmark_id")?;
+            let meta = AspectMeta {
+                robot_id: c.get("robot_id")?,
+                sensor_id: c.get("sensor_id")?,
+                captured_at_ms: c.get("captured_at")?,
+            };
+            by_landmark.entry(c.id).or_default().push(meta);
         }
         // Decoding re-validates every descriptor: spread it over the cores.
         let decoded = tokio::task::spawn_blocking(move || {
@@ -397,19 +411,19 @@ impl Store {
                 .fetch_optional(&self.pool)
                 .await?;
         row.map(|r| {
-            let landmark_id: String = r.get("landmark_id");
+            let c = Columns::new(&r, "observations", "observation_id")?;
             Ok(ObservationRow {
-                robot_id: r.get("robot_id"),
-                observation_id: r.get("observation_id"),
-                request_hash: r.get("request_hash"),
-                yaw_source: YawSource::parse(r.get("yaw_source"))
-                    .ok_or_else(|| corrupt("observations", &landmark_id, "yaw_source"))?,
-                aspect_id: r.get("aspect_id"),
-                created: r.get::<i64, _>("created") != 0,
-                view_yaw_deg: r.get("view_yaw_deg"),
-                similarity: r.get("similarity"),
-                points: r.get::<i64, _>("points") as u64,
-                landmark_id,
+                robot_id: c.get("robot_id")?,
+                request_hash: c.get("request_hash")?,
+                yaw_source: YawSource::parse(&c.get::<String>("yaw_source")?)
+                    .ok_or_else(|| c.corrupt("yaw_source"))?,
+                landmark_id: c.get("landmark_id")?,
+                aspect_id: c.get("aspect_id")?,
+                created: c.get::<i64>("created")? != 0,
+                view_yaw_deg: c.get("view_yaw_deg")?,
+                similarity: c.get("similarity")?,
+                points: c.get::<i64>("points")? as u64,
+                observation_id: c.id,
             })
         })
         .transpose()
@@ -420,30 +434,29 @@ impl Store {
             .bind(id)
             .fetch_optional(&self.pool)
             .await?;
-        Ok(row.map(|r| {
-            let camera = match (
-                r.get::<Option<f64>, _>("fx"),
-                r.get::<Option<i64>, _>("width"),
-            ) {
+        row.map(|r| {
+            let c = Columns::new(&r, "sensors", "id")?;
+            let camera = match (c.get::<Option<f64>>("fx")?, c.get::<Option<i64>>("width")?) {
                 (Some(fx), Some(width)) => Some(crate::vision::Camera {
                     fx,
-                    fy: r.get::<Option<f64>, _>("fy").unwrap_or(fx),
-                    cx: r.get::<Option<f64>, _>("cx").unwrap_or(0.0),
-                    cy: r.get::<Option<f64>, _>("cy").unwrap_or(0.0),
-                    baseline_m: r.get::<Option<f64>, _>("baseline_m").unwrap_or(0.0),
-                    doffs: r.get::<Option<f64>, _>("doffs").unwrap_or(0.0),
+                    fy: c.get::<Option<f64>>("fy")?.unwrap_or(fx),
+                    cx: c.get::<Option<f64>>("cx")?.unwrap_or(0.0),
+                    cy: c.get::<Option<f64>>("cy")?.unwrap_or(0.0),
+                    baseline_m: c.get::<Option<f64>>("baseline_m")?.unwrap_or(0.0),
+                    doffs: c.get::<Option<f64>>("doffs")?.unwrap_or(0.0),
                     width: width as u32,
-                    height: r.get::<Option<i64>, _>("height").unwrap_or(0) as u32,
+                    height: c.get::<Option<i64>>("height")?.unwrap_or(0) as u32,
                 }),
                 _ => None,
             };
-            SensorRow {
-                id: r.get("id"),
-                robot_id: r.get("robot_id"),
+            Ok(SensorRow {
+                robot_id: c.get("robot_id")?,
                 camera,
-                mount_height_m: r.get("mount_height_m"),
-            }
-        }))
+                mount_height_m: c.get("mount_height_m")?,
+                id: c.id,
+            })
+        })
+        .transpose()
     }
 
     /// Events after `sequence`, oldest first (for watchers catching up).
@@ -455,15 +468,18 @@ impl Store {
             .await?;
         rows.iter()
             .map(|r| {
-                let seq: i64 = r.get("seq");
+                let seq: i64 = r
+                    .try_get("seq")
+                    .map_err(|e| corrupt("events", "?", format!("column seq: {e}")))?;
+                let c = Columns::keyed(r, "events", seq.to_string());
                 Ok(LandmarkEvent {
                     sequence: seq,
-                    kind: EventKind::parse(r.get("kind"))
-                        .ok_or_else(|| corrupt("events", &seq.to_string(), "kind"))?,
-                    landmark_id: r.get("landmark_id"),
-                    aspect_id: r.get("aspect_id"),
-                    version: r.get("version"),
-                    at_ms: r.get("at"),
+                    kind: EventKind::parse(&c.get::<String>("kind")?)
+                        .ok_or_else(|| c.corrupt("kind"))?,
+                    landmark_id: c.get("landmark_id")?,
+                    aspect_id: c.get("aspect_id")?,
+                    version: c.get("version")?,
+                    at_ms: c.get("at")?,
                 })
             })
             .collect()

@@ -4,8 +4,8 @@
 
 use serde::{Deserialize, Serialize};
 
+pub use super::meta::PoseJson;
 use super::pb;
-use crate::domain::Pose;
 
 pub const EXPORT_FORMAT: &str = "landmark-registry-export/1";
 
@@ -33,44 +33,6 @@ pub struct ExportedLandmark {
     #[serde(default)]
     pub spatiogram: Option<pb::Spatiogram>,
     pub aspects: Vec<ExportedAspect>,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields)]
-pub struct PoseJson {
-    pub x: f64,
-    pub y: f64,
-    #[serde(default)]
-    pub z: f64,
-    #[serde(default)]
-    pub yaw_deg: Option<f64>,
-    /// [w, x, y, z]
-    #[serde(default)]
-    pub orientation: Option<[f64; 4]>,
-}
-
-impl From<Pose> for PoseJson {
-    fn from(p: Pose) -> Self {
-        Self {
-            x: p.x,
-            y: p.y,
-            z: p.z,
-            yaw_deg: p.yaw_deg,
-            orientation: p.quaternion,
-        }
-    }
-}
-
-impl From<PoseJson> for Pose {
-    fn from(p: PoseJson) -> Self {
-        Self {
-            x: p.x,
-            y: p.y,
-            z: p.z,
-            yaw_deg: p.yaw_deg,
-            quaternion: p.orientation,
-        }
-    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

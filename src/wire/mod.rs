@@ -11,6 +11,7 @@ pub mod pb {
 pub const FILE_DESCRIPTOR_SET: &[u8] = tonic::include_file_descriptor_set!("landmark_descriptor");
 
 pub mod json;
+pub mod meta;
 mod spatiogram;
 
 pub use spatiogram::{

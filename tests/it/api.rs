@@ -300,17 +300,43 @@ async fn every_rest_operation() {
     }
     let (_, doc) = get_json(&app, "/openapi.json").await;
     assert!(doc["openapi"].as_str().unwrap().starts_with("3."));
-    for path in [
-        "/v1/frames",
-        "/v1/landmarks",
-        "/v1/landmarks/{id}",
-        "/v1/query",
-        "/v1/compare",
-        "/v1/spatiograms",
-    ] {
+    // The document lists exactly the routes the router serves.
+    let documented: std::collections::BTreeSet<(String, String)> = doc["paths"]
+        .as_object()
+        .unwrap()
+        .iter()
+        .flat_map(|(path, ops)| {
+            ops.as_object()
+                .unwrap()
+                .keys()
+                .map(move |method| (method.clone(), path.clone()))
+        })
+        .collect();
+    let served: std::collections::BTreeSet<(String, String)> =
+        landmark_registry::api::http::route_table()
+            .into_iter()
+            .map(|(method, path)| (method.to_string(), path.to_string()))
+            .collect();
+    let undocumented: Vec<_> = served.difference(&documented).collect();
+    let unserved: Vec<_> = documented.difference(&served).collect();
+    assert!(
+        undocumented.is_empty() && unserved.is_empty(),
+        "served but not in /openapi.json: {undocumented:?}; documented but not served: {unserved:?}"
+    );
+    // …and the table is the router's: every entry answers (an unrouted request gets
+    // axum's empty 404 or a 405; a routed one gets its handler's answer).
+    for (method, path) in &served {
+        if path == "/v1/events" {
+            continue; // a stream: answers 200 and stays open
+        }
+        let url = format!("{}{}", app.base, path.replace("{id}", "no-such-id"));
+        let method = reqwest::Method::from_bytes(method.to_uppercase().as_bytes()).unwrap();
+        let r = app.http.request(method.clone(), &url).send().await.unwrap();
+        let status = r.status().as_u16();
+        let body = r.bytes().await.unwrap();
         assert!(
-            doc["paths"][path].is_object(),
-            "{path} missing from the OpenAPI document"
+            status != 405 && !(status == 404 && body.is_empty()),
+            "{method} {path} is in the route table but not routed ({status})"
         );
     }
     assert!(doc["components"]["schemas"]["Spatiogram"].is_object());

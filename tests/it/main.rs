@@ -6,3 +6,4 @@ mod crash;
 mod registry;
 mod registry_frames;
 mod security;
+mod tidy;

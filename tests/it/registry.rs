@@ -412,3 +412,55 @@ async fn export_then_import_reproduces_the_registry() {
     );
     assert_eq!(b.counts().await.unwrap(), before);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_damaged_database_is_refused_at_start_up_naming_row_and_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("landmarks.db");
+    let id = {
+        let registry = open(&dir).await;
+        let made = registry
+            .create_landmark(create("cairn", view(3, 0.0, 1), Some(0.0)))
+            .await
+            .unwrap();
+        registry.shutdown().await.unwrap();
+        made.landmark_id
+    };
+    // Another tool wrote text into an integer column (SQLite does not refuse it).
+    let pool = sqlx::SqlitePool::connect(&format!("sqlite://{}", path.display()))
+        .await
+        .unwrap();
+    sqlx::query("UPDATE landmarks SET version = 'seven' WHERE id = ?")
+        .bind(&id)
+        .execute(&pool)
+        .await
+        .unwrap();
+    pool.close().await;
+
+    let err = match Registry::open_path(&path, RegistryConfig::default()).await {
+        Ok(_) => panic!("a damaged row was accepted"),
+        Err(e) => e,
+    };
+    let chain = format!("{err}: {}", std::error::Error::source(&err).unwrap());
+    assert!(chain.contains(&format!("landmarks/{id}")), "{chain}");
+    assert!(chain.contains("column version"), "{chain}");
+
+    // The binary says the same and exits with failure instead of panicking.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_landmark-registry"))
+        .args([
+            "serve",
+            "--http",
+            "127.0.0.1:0",
+            "--grpc",
+            "127.0.0.1:0",
+            "--db",
+        ])
+        .arg(&path)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("corrupt row landmarks/"), "{stderr}");
+    assert!(stderr.contains("column version"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}

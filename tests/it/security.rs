@@ -6,7 +6,7 @@ use std::path::Path;
 
 use landmark_registry::api::server::{ServeError, Server, ServerConfig, TlsFiles};
 use landmark_registry::auth::Role;
-use landmark_registry::cli::client::create_key_on;
+use landmark_registry::cli::keys::create_key_on;
 use landmark_registry::cli::{http_status_line, TlsClient};
 use landmark_registry::wire::pb::landmark_admin_client::LandmarkAdminClient;
 use landmark_registry::wire::pb::landmark_registry_client::LandmarkRegistryClient;

@@ -39,6 +39,8 @@ pub enum FusionStrategy {
     Cluster,
 }
 
+crate::named_enum!(FusionStrategy { Aspects => "aspects", Cluster => "cluster" });
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FusionParams {
     pub strategy: FusionStrategy,

@@ -426,6 +426,14 @@ unsafe fn single_avx2(a: &[PComp], b: &[PComp]) -> f64 {
     bin_single(a, b)
 }
 
+/// ψ(N(μa, Σa), N(μb, Σb)) for covariances in upper-triangle form.
+pub(crate) fn psi(mu_a: &sym3::Vec3, cov_a: &Sym3, mu_b: &sym3::Vec3, cov_b: &Sym3) -> f64 {
+    psi_mm(
+        &[PComp::new(1.0, *mu_a, *cov_a)],
+        &[PComp::new(1.0, *mu_b, *cov_b)],
+    )
+}
+
 /// ψᵐᵐ of two component lists at yaw 0 (self-similarities, single Gaussians), on
 /// the dispatched code (the baseline build would call a software fused
 /// multiply-add in its inner loop).

@@ -6,16 +6,19 @@
 //! - [`model`]: validated types ([`Gaussian`], [`Mixture`], [`Bin`], [`Channel`], [`Spatiogram`]).
 //! - [`scheme`]: binning schemes (`rgY32` default), rgY of a pixel.
 //! - [`similarity`]: ψ, ψᵐᵐ, ρ_c, ρ, ρ̂ and rotation-free upper bounds, on [`Prepared`].
-//! - [`orientation`]: yaw search (coarse grid + golden-section refinement).
+//! - [`orientation`]: yaw search (coarse grid, then both best peaks zoomed together).
 //! - [`builder`]: single-Gaussian and k-means mixture spatiograms from points.
 //! - [`fusion`]: the `aspects` and `cluster` strategies with bounded growth.
 //! - [`search`]: pruned, parallel top-k with yaw, exact w.r.t. exhaustive search.
+//! - [`origin`]: the query-origin search (origin offset and yaw together) and its top-k.
+//! - [`names`]: the names of enumerated parameters in config files and requests.
 
 pub mod builder;
 pub mod error;
 pub mod fusion;
 pub(crate) mod kernel;
 pub mod model;
+pub mod names;
 pub mod orientation;
 pub mod origin;
 pub mod rng;

@@ -112,7 +112,7 @@ impl Gaussian {
 
     /// The Bhattacharyya coefficient ψ of SPEC §5, in (0, 1].
     pub fn bhattacharyya(&self, other: &Gaussian) -> f64 {
-        super::similarity::psi(&self.mean, &self.cov, &other.mean, &other.cov)
+        super::kernel::psi(&self.mean, &self.cov, &other.mean, &other.cov)
     }
 
     /// Moment-preserving merge of weighted Gaussians: the mean and covariance of

@@ -11,7 +11,7 @@ use super::kernel::{
 };
 use super::model::Spatiogram;
 use super::scheme::Scheme;
-use super::sym3::{self, Sym3, Vec3};
+use super::sym3;
 
 /// Relative inflation of the bounds so round-off can never put them below the exact value.
 const BOUND_SLACK: f64 = 1e-9;
@@ -36,6 +36,9 @@ pub enum Measure {
     Raw,
 }
 
+crate::named_enum!(Combine { Mean => "mean", Product => "product" });
+crate::named_enum!(Measure { Normalized => "normalized", Raw => "raw" });
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct SimilarityParams {
     pub measure: Measure,
@@ -48,14 +51,6 @@ pub struct Prepared {
     scheme: Scheme,
     points: u64,
     pub(crate) channels: Vec<PChannel>,
-}
-
-/// ψ(N(μa, Σa), N(μb, Σb)) for covariances in upper-triangle form.
-pub(crate) fn psi(mu_a: &Vec3, cov_a: &Sym3, mu_b: &Vec3, cov_b: &Sym3) -> f64 {
-    psi_mm(
-        &[PComp::new(1.0, *mu_a, *cov_a)],
-        &[PComp::new(1.0, *mu_b, *cov_b)],
-    )
 }
 
 /// Rotation-free bound on ψ(R p, p') for every yaw R (see `Prepared::upper_bound`).

@@ -6,6 +6,7 @@
 pub mod camera;
 pub mod decode;
 pub mod error;
+pub mod frame;
 pub mod image;
 pub mod pipeline;
 pub mod stereo;
@@ -13,6 +14,7 @@ pub mod stereo;
 pub use camera::{Camera, MAX_IMAGE_SIDE};
 pub use decode::{decode_map, decode_rgb, DecodeLimits, MapKind};
 pub use error::{Result, VisionError};
+pub use frame::{disparity_of_pair, spatiogram_of_frame, EncodedDepth, EncodedFrame};
 pub use image::{RgbImage, Window};
 pub use pipeline::{
     landmark_points, landmark_spatiogram, CentreDepth, CentreStatistic, DepthInput, FrameInput,

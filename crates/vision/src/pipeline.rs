@@ -37,6 +37,8 @@ pub enum CentreStatistic {
     Mean,
 }
 
+spatiogram::named_enum!(CentreStatistic { Median => "median", Mean => "mean" });
+
 /// Where the depth slab is anchored: the depth of the landmark's front.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum CentreDepth {

@@ -23,17 +23,7 @@ fn too_large(field: &str, message: impl Into<String>) -> RegistryError {
 
 /// Parse JSON, naming the offending field by its path (e.g. `spatiogram.channels[0].bins`).
 pub fn parse_json<T: DeserializeOwned>(prefix: &str, bytes: &[u8]) -> Result<T, RegistryError> {
-    let mut de = serde_json::Deserializer::from_slice(bytes);
-    serde_path_to_error::deserialize(&mut de).map_err(|e| {
-        let path = e.path().to_string();
-        let field = match (prefix.is_empty(), path.as_str()) {
-            (true, ".") => "body".to_string(),
-            (true, p) => p.to_string(),
-            (false, ".") => prefix.to_string(),
-            (false, p) => format!("{prefix}.{p}"),
-        };
-        RegistryError::invalid(field, format!("invalid JSON: {}", e.inner()))
-    })
+    Ok(crate::wire::meta::parse_json(prefix, bytes)?)
 }
 
 /// `Json<T>` with registry-shaped errors.
@@ -180,7 +170,7 @@ pub fn provenance(
     ProvenanceInput {
         robot_id: robot_id.to_string(),
         sensor_id: sensor_id.to_string(),
-        pose: pose.map(super::pose_of),
+        pose: pose.copied().map(crate::domain::Pose::from),
         captured_at: captured_at.clone(),
     }
 }

@@ -1,3 +1,5 @@
+//! The stereo matcher's errors: which input, which parameter, and why.
+
 use std::fmt;
 
 /// Which input image an error refers to.

@@ -1,3 +1,6 @@
+//! Parameters of the semi-global matcher: disparity range, penalties, checks, and
+//! their validation.
+
 use super::StereoError;
 
 /// Largest supported `p2`. Aggregated costs live in `u16`: one path value is at most

@@ -1,0 +1,54 @@
+//! Registry results as REST JSON (SPEC §8 shapes): one function per shape, used by
+//! every handler that returns it.
+
+use super::dto::*;
+use crate::auth::KeyInfo;
+use crate::domain;
+use crate::wire::spatiogram_to_pb;
+
+pub(super) fn ingest_json(r: &crate::registry::IngestResult) -> IngestResponse {
+    IngestResponse {
+        landmark_id: r.landmark_id.clone(),
+        aspect_id: r.aspect_id.clone(),
+        created: r.created,
+        view_yaw_deg: r.view_yaw_deg,
+        yaw_source: r.yaw_source.as_str().into(),
+        similarity: r.similarity,
+        points: r.points,
+    }
+}
+
+pub(super) fn summary_json(s: &crate::registry::LandmarkSummary) -> LandmarkSummaryJson {
+    LandmarkSummaryJson {
+        landmark_id: s.landmark_id.clone(),
+        label: s.label.clone(),
+        aspects: s.aspects,
+        updated_at: domain::format_time(s.updated_at_ms),
+    }
+}
+
+pub(super) fn landmark_json(d: &crate::registry::LandmarkDetail) -> LandmarkJson {
+    let summary = summary_json(&d.summary);
+    LandmarkJson {
+        landmark_id: summary.landmark_id,
+        label: summary.label,
+        aspects: summary.aspects,
+        updated_at: summary.updated_at,
+        created_at: domain::format_time(d.created_at_ms),
+        version: d.version,
+        position: d.position,
+        spatiogram: spatiogram_to_pb(&d.spatiogram),
+    }
+}
+
+pub(super) fn key_json(k: &KeyInfo) -> ApiKeyJson {
+    ApiKeyJson {
+        key_id: k.key_id.clone(),
+        name: k.name.clone(),
+        role: k.role.as_str().into(),
+        robot_id: k.robot_id.clone(),
+        created_at: domain::format_time(k.created_at_ms),
+        expires_at: k.expires_at_ms.map(domain::format_time),
+        revoked_at: k.revoked_at_ms.map(domain::format_time),
+    }
+}

@@ -1,0 +1,393 @@
+//! The registry's resources over REST: frames, landmarks and their aspects,
+//! queries and comparisons, and the change feed.
+
+use std::convert::Infallible;
+
+use axum::extract::FromRequest;
+use axum::response::sse::{Event, KeepAlive, Sse};
+use futures_util::{Stream, StreamExt};
+use tokio_stream::wrappers::BroadcastStream;
+
+use super::convert::{ingest_json, landmark_json, summary_json};
+use crate::registry::{
+    AddAspectRequest, CompareRequest, CreateLandmarkRequest, Probe, QueryRequest, SpatiogramRef,
+};
+use axum::extract::{Path, RawQuery, Request, State};
+use axum::http::StatusCode;
+use axum::response::{IntoResponse, Response};
+use axum::{Extension, Json};
+
+use super::dto::*;
+use super::extract::{self, frame_upload, page_params, ApiJson};
+use super::{http, ApiResult, AppState};
+use crate::api::error::ErrorBody;
+use crate::auth::Principal;
+use crate::domain;
+use crate::registry::RegistryError;
+use crate::wire::{pb, spatiogram_from_pb, spatiogram_to_pb};
+
+super::routes! {
+    post "/v1/spatiograms" => build_spatiogram,
+    post "/v1/frames" => ingest_frame,
+    post "/v1/landmarks" => create_landmark,
+    get "/v1/landmarks" => list_landmarks,
+    get "/v1/landmarks/{id}" => get_landmark,
+    delete "/v1/landmarks/{id}" => delete_landmark,
+    post "/v1/landmarks/{id}/aspects" => add_aspect,
+    get "/v1/landmarks/{id}/aspects" => list_aspects,
+    post "/v1/query" => query,
+    post "/v1/compare" => compare,
+    get "/v1/events" => events,
+}
+
+#[utoipa::path(post, path = "/v1/spatiograms", tag = "frames",
+    request_body(content = FrameUpload, content_type = "multipart/form-data"),
+    responses((status = 200, body = pb::Spatiogram), (status = 400, body = ErrorBody), (status = 413, body = ErrorBody), (status = 422, body = ErrorBody)))]
+/// A frame in, its spatiogram out; nothing is stored.
+async fn build_spatiogram(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    req: Request,
+) -> ApiResult<Json<pb::Spatiogram>> {
+    http(&caller, "build_spatiogram", async {
+        let (frame, _) = frame_upload(req, &s).await?;
+        let (spatiogram, _) = s.registry.build_spatiogram(frame).await?;
+        Ok(Json(spatiogram_to_pb(&spatiogram)))
+    })
+    .await
+}
+
+#[utoipa::path(post, path = "/v1/frames", tag = "frames",
+    request_body(content = FrameUpload, content_type = "multipart/form-data"),
+    responses((status = 200, body = IngestResponse), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody),
+        (status = 409, body = ErrorBody), (status = 413, body = ErrorBody), (status = 422, body = ErrorBody)))]
+/// A frame with provenance: create a landmark, fuse into a named one, or auto.
+async fn ingest_frame(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    req: Request,
+) -> ApiResult<Json<IngestResponse>> {
+    http(&caller, "ingest_frame", async {
+        let (frame, meta) = frame_upload(req, &s).await?;
+        let result = s
+            .registry
+            .ingest_frame(crate::registry::IngestFrameRequest {
+                frame,
+                provenance: caller.claim(extract::provenance(
+                    &meta.robot_id,
+                    &meta.sensor_id,
+                    meta.pose.as_ref(),
+                    &meta.captured_at,
+                ))?,
+                mode: meta.mode,
+                landmark_id: meta.landmark_id,
+                label: meta.label,
+                view_yaw_deg: meta.view_yaw_deg,
+                observation_id: meta.observation_id,
+            })
+            .await?;
+        Ok(Json(ingest_json(&result)))
+    })
+    .await
+}
+
+#[utoipa::path(post, path = "/v1/landmarks", tag = "landmarks", request_body = CreateLandmarkBody,
+    responses((status = 201, body = CreateLandmarkResponse), (status = 400, body = ErrorBody), (status = 409, body = ErrorBody), (status = 413, body = ErrorBody)))]
+/// A new landmark from a prebuilt spatiogram.
+async fn create_landmark(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    ApiJson(b): ApiJson<CreateLandmarkBody>,
+) -> ApiResult<Response> {
+    http(&caller, "create_landmark", async {
+        let result = s
+            .registry
+            .create_landmark(CreateLandmarkRequest {
+                label: b.label,
+                spatiogram: spatiogram_from_pb("spatiogram", &b.spatiogram)?,
+                provenance: caller.claim(extract::provenance(
+                    &b.robot_id,
+                    &b.sensor_id,
+                    b.pose.as_ref(),
+                    &b.captured_at,
+                ))?,
+                view_yaw_deg: b.view_yaw_deg,
+                observation_id: b.observation_id,
+            })
+            .await?;
+        let body = CreateLandmarkResponse {
+            landmark_id: result.landmark_id,
+            aspect_id: result.aspect_id,
+        };
+        Ok((StatusCode::CREATED, Json(body)).into_response())
+    })
+    .await
+}
+
+#[utoipa::path(post, path = "/v1/landmarks/{id}/aspects", tag = "landmarks", request_body = AddAspectBody,
+    params(("id" = String, Path, description = "landmark id")),
+    responses((status = 200, body = AddAspectResponse), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
+/// Fuse a prebuilt spatiogram into a landmark.
+async fn add_aspect(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+    ApiJson(b): ApiJson<AddAspectBody>,
+) -> ApiResult<Json<AddAspectResponse>> {
+    http(&caller, "add_aspect", async {
+        let result = s
+            .registry
+            .add_aspect(AddAspectRequest {
+                landmark_id: id,
+                spatiogram: spatiogram_from_pb("spatiogram", &b.spatiogram)?,
+                provenance: caller.claim(extract::provenance(
+                    &b.robot_id,
+                    &b.sensor_id,
+                    b.pose.as_ref(),
+                    &b.captured_at,
+                ))?,
+                view_yaw_deg: b.view_yaw_deg,
+                observation_id: b.observation_id,
+            })
+            .await?;
+        Ok(Json(AddAspectResponse {
+            landmark_id: result.landmark_id,
+            aspect_id: result.aspect_id,
+            view_yaw_deg: result.view_yaw_deg,
+            yaw_source: result.yaw_source.as_str().into(),
+        }))
+    })
+    .await
+}
+
+#[utoipa::path(post, path = "/v1/query", tag = "query", request_body = QueryBody,
+    responses((status = 200, body = QueryResponse), (status = 400, body = ErrorBody), (status = 413, body = ErrorBody)))]
+/// Top-k similar landmarks with the estimated yaw. JSON with a spatiogram, or
+/// multipart with a frame and the query fields in `meta`.
+async fn query(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    req: Request,
+) -> ApiResult<Json<QueryResponse>> {
+    http(&caller, "query", async {
+        let (probe, k, estimate_yaw, measure, filter, origin_search, min_similarity) =
+            if extract::is_multipart(&req) {
+                let (frame, meta) = frame_upload(req, &s).await?;
+                (
+                    Probe::Frame(Box::new(frame)),
+                    meta.k,
+                    meta.estimate_yaw,
+                    meta.measure,
+                    meta.filter,
+                    meta.origin_search,
+                    meta.min_similarity,
+                )
+            } else {
+                let ApiJson(b) = ApiJson::<QueryBody>::from_request(req, &s)
+                    .await
+                    .map_err(|e| e.0)?;
+                let spatiogram = spatiogram_from_pb("spatiogram", &b.spatiogram)?;
+                (
+                    Probe::Spatiogram(spatiogram),
+                    b.k,
+                    b.estimate_yaw,
+                    b.measure,
+                    b.filter,
+                    b.origin_search,
+                    b.min_similarity,
+                )
+            };
+        let result = s
+            .registry
+            .query(QueryRequest {
+                probe,
+                k,
+                estimate_yaw,
+                measure,
+                filter: extract::filter(filter)?,
+                origin_search,
+                min_similarity,
+            })
+            .await?;
+        Ok(Json(QueryResponse {
+            matches: result
+                .matches
+                .iter()
+                .map(|m| MatchJson {
+                    landmark_id: m.landmark_id.clone(),
+                    label: m.label.clone(),
+                    similarity: m.similarity,
+                    yaw_deg: m.yaw_deg,
+                    yaw_confidence: m.yaw_confidence,
+                    runner_up_yaw_deg: m.runner_up_yaw_deg,
+                })
+                .collect(),
+            measure: result.measure.as_str().into(),
+        }))
+    })
+    .await
+}
+
+fn spatiogram_ref(field: &str, r: SpatiogramRefJson) -> Result<SpatiogramRef, RegistryError> {
+    Ok(match r {
+        SpatiogramRefJson::Landmark { landmark_id } => SpatiogramRef::Landmark(landmark_id),
+        SpatiogramRefJson::Inline(s) => SpatiogramRef::Spatiogram(spatiogram_from_pb(field, &s)?),
+    })
+}
+
+#[utoipa::path(post, path = "/v1/compare", tag = "query", request_body = CompareBody,
+    responses((status = 200, body = CompareResponse), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+/// Two spatiograms (or landmarks): similarity, yaw and the similarity-versus-yaw curve.
+async fn compare(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    ApiJson(b): ApiJson<CompareBody>,
+) -> ApiResult<Json<CompareResponse>> {
+    http(&caller, "compare", async {
+        let result = s
+            .registry
+            .compare(CompareRequest {
+                a: spatiogram_ref("a", b.a)?,
+                b: spatiogram_ref("b", b.b)?,
+                estimate_yaw: b.estimate_yaw,
+            })
+            .await?;
+        Ok(Json(CompareResponse {
+            similarity: result.similarity,
+            normalized_similarity: result.normalized_similarity,
+            yaw_deg: result.yaw_deg,
+            curve: result
+                .curve
+                .iter()
+                .map(|&(yaw_deg, similarity)| CurvePointJson {
+                    yaw_deg,
+                    similarity,
+                })
+                .collect(),
+        }))
+    })
+    .await
+}
+
+#[utoipa::path(get, path = "/v1/landmarks", tag = "landmarks",
+    params(("limit" = Option<u32>, Query), ("cursor" = Option<String>, Query)),
+    responses((status = 200, body = LandmarkListResponse), (status = 400, body = ErrorBody)))]
+/// A page of landmarks, oldest first.
+async fn list_landmarks(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    RawQuery(query): RawQuery,
+) -> ApiResult<Json<LandmarkListResponse>> {
+    http(&caller, "list_landmarks", async {
+        let (limit, cursor) = page_params(query.as_deref())?;
+        let page = s.registry.list_landmarks(limit, cursor).await?;
+        Ok(Json(LandmarkListResponse {
+            landmarks: page.items.iter().map(summary_json).collect(),
+            next_cursor: page.next_cursor,
+        }))
+    })
+    .await
+}
+
+#[utoipa::path(get, path = "/v1/landmarks/{id}", tag = "landmarks", params(("id" = String, Path)),
+    responses((status = 200, body = LandmarkJson), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+/// One landmark with its fused spatiogram.
+async fn get_landmark(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+) -> ApiResult<Json<LandmarkJson>> {
+    http(&caller, "get_landmark", async {
+        let d = s.registry.get_landmark(&id).await?;
+        Ok(Json(landmark_json(&d)))
+    })
+    .await
+}
+
+#[utoipa::path(get, path = "/v1/landmarks/{id}/aspects", tag = "landmarks",
+    params(("id" = String, Path), ("limit" = Option<u32>, Query), ("cursor" = Option<String>, Query)),
+    responses((status = 200, body = AspectListResponse), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+/// A page of a landmark's aspects with their provenance.
+async fn list_aspects(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+    RawQuery(query): RawQuery,
+) -> ApiResult<Json<AspectListResponse>> {
+    http(&caller, "list_aspects", async {
+        let (limit, cursor) = page_params(query.as_deref())?;
+        let page = s.registry.list_aspects(&id, limit, cursor).await?;
+        Ok(Json(AspectListResponse {
+            aspects: page
+                .items
+                .iter()
+                .map(|a| AspectJson {
+                    aspect_id: a.id.clone(),
+                    robot_id: a.provenance.robot_id.clone(),
+                    sensor_id: a.provenance.sensor_id.clone(),
+                    pose: a.provenance.pose.map(PoseJson::from),
+                    view_yaw_deg: a.view_yaw_deg,
+                    yaw_source: a.yaw_source.as_str().into(),
+                    captured_at: domain::format_time(a.provenance.captured_at_ms),
+                    points: a.points,
+                    observation_id: a.observation_id.clone(),
+                })
+                .collect(),
+            next_cursor: page.next_cursor,
+        }))
+    })
+    .await
+}
+
+#[utoipa::path(delete, path = "/v1/landmarks/{id}", tag = "landmarks", params(("id" = String, Path)),
+    responses((status = 204), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+/// Delete a landmark and its aspects.
+async fn delete_landmark(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+) -> ApiResult<StatusCode> {
+    http(&caller, "delete_landmark", async {
+        s.registry.delete_landmark(&id).await?;
+        Ok(StatusCode::NO_CONTENT)
+    })
+    .await
+}
+
+#[utoipa::path(get, path = "/v1/events", tag = "landmarks",
+    responses((status = 200, description = "Server-sent events: `created`, `fused`, `deleted`, `rebuilt`, data an EventJson", content_type = "text/event-stream")))]
+/// The change feed as server-sent events, from now on.
+async fn events(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+) -> ApiResult<Sse<impl Stream<Item = Result<Event, Infallible>>>> {
+    caller.authorize("watch_landmarks")?;
+    let closing = s.registry.closing();
+    let stream = BroadcastStream::new(s.registry.subscribe())
+        .take_until(closing)
+        .map(|item| {
+            Ok(match item {
+                Ok(e) => {
+                    let json = EventJson {
+                        sequence: e.sequence,
+                        kind: e.kind.as_str().into(),
+                        landmark_id: e.landmark_id.clone(),
+                        aspect_id: e.aspect_id.clone(),
+                        version: e.version,
+                        at: domain::format_time(e.at_ms),
+                    };
+                    Event::default()
+                        .event(e.kind.as_str())
+                        .id(e.sequence.to_string())
+                        .json_data(json)
+                        .unwrap_or_else(|_| Event::default().comment("unserialisable event"))
+                }
+                Err(tokio_stream::wrappers::errors::BroadcastStreamRecvError::Lagged(n)) => {
+                    Event::default()
+                        .event("lagged")
+                        .data(format!("{n} events were dropped; re-read the listing"))
+                }
+            })
+        });
+    Ok(Sse::new(stream).keep_alive(KeepAlive::default()))
+}

@@ -1,0 +1,88 @@
+//! The REST router: every resource module's routes behind the authentication and
+//! body-limit layers, and the OpenAPI document that describes them.
+
+use axum::extract::DefaultBodyLimit;
+use axum::Router;
+use utoipa::OpenApi;
+
+use super::dto::*;
+use super::{admin, middleware, ops, resources, visual, AppState, HttpConfig};
+use crate::api::error::ErrorBody;
+use crate::wire::pb;
+
+/// Every (method, path) the router serves, from the same lists it is built from.
+pub fn route_table() -> Vec<(&'static str, &'static str)> {
+    [
+        resources::ROUTES,
+        admin::ROUTES,
+        visual::ROUTES,
+        ops::ROUTES,
+    ]
+    .concat()
+}
+
+pub fn router(state: AppState, config: &HttpConfig) -> Router {
+    let auth = state.auth.clone();
+    let api = Router::new()
+        .merge(resources::routes())
+        .merge(admin::routes())
+        .merge(visual::routes())
+        .merge(ops::routes())
+        .layer(DefaultBodyLimit::max(config.max_request_bytes))
+        .layer(axum::middleware::from_fn_with_state(
+            auth,
+            middleware::authenticate,
+        ))
+        .with_state(state);
+    match middleware::cors(&config.cors_origins) {
+        Some(layer) => api.layer(layer),
+        None => api,
+    }
+}
+
+/// The OpenAPI document of this API, generated from the handlers and types.
+#[derive(OpenApi)]
+#[openapi(
+    info(
+        title = "landmark-registry",
+        description = "A landmark registry for robot teams: mixture-of-Gaussians terrain spatiograms, fused views, top-k with yaw."
+    ),
+    paths(
+        resources::build_spatiogram,
+        resources::ingest_frame,
+        resources::create_landmark,
+        resources::add_aspect,
+        resources::query,
+        resources::compare,
+        resources::list_landmarks,
+        resources::get_landmark,
+        resources::list_aspects,
+        resources::delete_landmark,
+        resources::events,
+        admin::rebuild_landmark,
+        admin::backup,
+        admin::export,
+        admin::import,
+        admin::create_key,
+        admin::list_keys,
+        admin::revoke_key,
+        visual::spatiogram_svg,
+        visual::similarity_matrix,
+        visual::similarity_matrix_svg,
+        ops::healthz,
+        ops::readyz,
+        ops::metrics_text,
+        ops::openapi_json
+    ),
+    components(schemas(
+        pb::Spatiogram,
+        pb::Channel,
+        pb::Bin,
+        pb::Component,
+        ErrorBody,
+        FrameMeta,
+        FrameUpload,
+        EventJson
+    ))
+)]
+pub struct ApiDoc;

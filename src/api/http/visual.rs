@@ -1,0 +1,164 @@
+//! Pictures for dashboards: spatiogram projections and similarity matrices (SVG),
+//! and the similarity matrix as JSON.
+
+use super::convert::summary_json;
+use axum::extract::{Path, RawQuery, State};
+use axum::http::header;
+use axum::response::{IntoResponse, Response};
+use axum::{Extension, Json};
+
+use super::dto::*;
+use super::extract::ApiJson;
+use super::{http, ApiResult, AppState};
+use crate::api::error::ErrorBody;
+use crate::auth::Principal;
+use crate::registry::RegistryError;
+
+super::routes! {
+    get "/v1/landmarks/{id}/spatiogram.svg" => spatiogram_svg,
+    post "/v1/similarity-matrix" => similarity_matrix,
+    get "/v1/similarity-matrix.svg" => similarity_matrix_svg,
+}
+
+fn query_pairs(query: Option<&str>) -> impl Iterator<Item = (&str, &str)> {
+    query
+        .unwrap_or_default()
+        .split('&')
+        .filter(|p| !p.is_empty())
+        .map(|p| p.split_once('=').unwrap_or((p, "")))
+}
+
+fn svg_response(svg: String) -> Response {
+    ([(header::CONTENT_TYPE, "image/svg+xml")], svg).into_response()
+}
+
+#[utoipa::path(get, path = "/v1/landmarks/{id}/spatiogram.svg", tag = "visual",
+    params(("id" = String, Path), ("plane" = Option<String>, Query, description = "xy (front, default) | xz (top) | yz (side)")),
+    responses((status = 200, description = "Each bin's components as covariance ellipses in the bin's colour", content_type = "image/svg+xml"),
+        (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+/// The fused spatiogram drawn as ellipses on a plane (paper Figs. 1c/d).
+async fn spatiogram_svg(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+    RawQuery(query): RawQuery,
+) -> ApiResult<Response> {
+    http(&caller, "spatiogram_svg", async {
+        let mut plane = crate::svg::Plane::Xy;
+        for (key, value) in query_pairs(query.as_deref()) {
+            match key {
+                "plane" => {
+                    plane = crate::svg::Plane::parse(value)
+                        .ok_or_else(|| RegistryError::invalid("plane", "must be xy, xz or yz"))?
+                }
+                other => {
+                    return Err(RegistryError::invalid(
+                        other,
+                        "unknown query parameter (expected plane)",
+                    ))
+                }
+            }
+        }
+        let d = s.registry.get_landmark(&id).await?;
+        let blobs = crate::svg::spatiogram_blobs(&d.spatiogram);
+        let title = if d.summary.label.is_empty() {
+            d.summary.landmark_id.clone()
+        } else {
+            d.summary.label.clone()
+        };
+        Ok(svg_response(crate::svg::spatiogram_svg(
+            &crate::svg::SpatiogramPicture::new(&title, &blobs, plane),
+        )))
+    })
+    .await
+}
+
+async fn matrix(
+    s: &AppState,
+    ids: &[String],
+    estimate_yaw: Option<bool>,
+) -> Result<SimilarityMatrixResponse, RegistryError> {
+    let (summaries, values) = s.registry.similarity_matrix(ids, estimate_yaw).await?;
+    Ok(SimilarityMatrixResponse {
+        landmarks: summaries.iter().map(summary_json).collect(),
+        values,
+    })
+}
+
+#[utoipa::path(post, path = "/v1/similarity-matrix", tag = "visual", request_body = SimilarityMatrixBody,
+    responses((status = 200, body = SimilarityMatrixResponse), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+/// Pairwise similarities of a set of landmarks (paper Figs. 6–8); row = query, column = entry.
+async fn similarity_matrix(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    ApiJson(b): ApiJson<SimilarityMatrixBody>,
+) -> ApiResult<Json<SimilarityMatrixResponse>> {
+    http(&caller, "similarity_matrix", async {
+        Ok(Json(matrix(&s, &b.landmark_ids, b.estimate_yaw).await?))
+    })
+    .await
+}
+
+#[utoipa::path(get, path = "/v1/similarity-matrix.svg", tag = "visual",
+    params(("ids" = String, Query, description = "comma-separated landmark ids"), ("estimate_yaw" = Option<bool>, Query)),
+    responses((status = 200, description = "Heat map", content_type = "image/svg+xml"), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+/// The similarity matrix as an SVG heat map.
+async fn similarity_matrix_svg(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    RawQuery(query): RawQuery,
+) -> ApiResult<Response> {
+    http(&caller, "similarity_matrix_svg", async {
+        let mut ids = Vec::new();
+        let mut estimate_yaw = None;
+        for (key, value) in query_pairs(query.as_deref()) {
+            match key {
+                "ids" => {
+                    ids = value
+                        .split(',')
+                        .filter(|v| !v.is_empty())
+                        .map(str::to_string)
+                        .collect()
+                }
+                "estimate_yaw" => {
+                    estimate_yaw = Some(match value {
+                        "true" | "1" => true,
+                        "false" | "0" => false,
+                        _ => {
+                            return Err(RegistryError::invalid(
+                                "estimate_yaw",
+                                "must be true or false",
+                            ))
+                        }
+                    })
+                }
+                other => {
+                    return Err(RegistryError::invalid(
+                        other,
+                        "unknown query parameter (expected ids, estimate_yaw)",
+                    ))
+                }
+            }
+        }
+        let m = matrix(&s, &ids, estimate_yaw).await?;
+        let labels: Vec<String> = m
+            .landmarks
+            .iter()
+            .map(|l| {
+                if l.label.is_empty() {
+                    l.landmark_id.chars().take(8).collect()
+                } else {
+                    l.label.clone()
+                }
+            })
+            .collect();
+        let picture = crate::svg::MatrixPicture {
+            title: "landmark similarity",
+            labels: &labels,
+            values: &m.values,
+            cell_px: 48,
+        };
+        Ok(svg_response(crate::svg::similarity_matrix_svg(&picture)))
+    })
+    .await
+}

@@ -1,0 +1,281 @@
+//! The read path of recognition: top-k queries with yaw (and the optional origin
+//! search), pairwise comparison, and the similarity matrix.
+
+use std::sync::Arc;
+
+use crate::domain;
+use crate::spatiogram::{
+    top_k, top_k_with_origin, Measure, OriginSearch, OriginSearchParams, Prepared,
+    SimilarityParams, Spatiogram, TopKParams, YawSearch,
+};
+
+use super::error::{RegistryError, Result};
+use super::index::IndexEntry;
+use super::types::*;
+use super::validate::parse_named;
+use super::{blocking, Registry};
+
+/// Largest similarity matrix the service computes (N² yaw searches).
+pub const MAX_MATRIX_LANDMARKS: usize = 50;
+
+impl Registry {
+    /// The best landmark above the auto-fuse threshold, if any.
+    pub(super) async fn best_match(&self, spatiogram: &Spatiogram) -> Result<Option<String>> {
+        let params = TopKParams {
+            k: 1,
+            similarity: self.config.similarity,
+            yaw: Some(self.config.yaw),
+            // prunes every candidate whose bound is below the threshold
+            min_similarity: Some(self.config.auto_fuse_threshold),
+        };
+        let matches = self
+            .search(
+                spatiogram.clone(),
+                QueryFilter::default(),
+                None,
+                None,
+                params,
+                self.config
+                    .query_origin_search
+                    .then_some(self.config.origin_search),
+            )
+            .await?;
+        Ok(matches
+            .into_iter()
+            .next()
+            .map(|(entry, _)| entry.id.to_string()))
+    }
+
+    /// Top-k over the index entries passing `filter` (off the runtime, under a read lock).
+    async fn search(
+        &self,
+        query: Spatiogram,
+        filter: QueryFilter,
+        since: Option<i64>,
+        until: Option<i64>,
+        params: TopKParams,
+        origin_search: Option<OriginSearchParams>,
+    ) -> Result<Vec<(Arc<IndexEntry>, crate::spatiogram::Match<u32>)>> {
+        let index = self.index.clone().read_owned().await;
+        blocking(move || {
+            let resolved = index.resolve(&filter, since, until);
+            let entries: Vec<&Arc<IndexEntry>> = index.candidates(&resolved).collect();
+            let candidates: Vec<(u32, &Prepared)> = entries
+                .iter()
+                .enumerate()
+                .map(|(i, e)| (i as u32, &e.prepared))
+                .collect();
+            let matches = match (origin_search, params.yaw) {
+                (Some(origin), Some(yaw)) => {
+                    let search = OriginSearch::new(&query, origin, yaw)?;
+                    top_k_with_origin(
+                        &search,
+                        &candidates,
+                        params.k,
+                        params.similarity,
+                        params.min_similarity,
+                    )?
+                    .into_iter()
+                    .map(|(m, _)| m)
+                    .collect()
+                }
+                _ => top_k(&Prepared::new(&query), &candidates, &params)?.0,
+            };
+            Ok(matches
+                .into_iter()
+                .map(|m| (Arc::clone(entries[m.id as usize]), m))
+                .collect())
+        })
+        .await
+    }
+
+    pub async fn query(&self, req: QueryRequest) -> Result<QueryResult> {
+        let measure = parse_named(
+            "measure",
+            req.measure.as_deref(),
+            self.config.similarity.measure,
+        )?;
+        let k = req.k.unwrap_or(self.config.default_k);
+        if k == 0 || k > self.config.max_k {
+            return Err(RegistryError::invalid(
+                "k",
+                format!("must be in 1..={}", self.config.max_k),
+            ));
+        }
+        let parse = |field: &str, v: &Option<String>| -> Result<Option<i64>> {
+            v.as_deref()
+                .map(|s| {
+                    domain::parse_time(s).ok_or_else(|| {
+                        RegistryError::invalid(field, format!("{s:?} is not an RFC 3339 time"))
+                    })
+                })
+                .transpose()
+        };
+        if let Some(v) = req.min_similarity {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(RegistryError::invalid(
+                    "min_similarity",
+                    format!("must be in [0, 1], got {v}"),
+                ));
+            }
+        }
+        let since = parse("filter.since", &req.filter.since)?;
+        let until = parse("filter.until", &req.filter.until)?;
+        if let Some(r) = req.filter.region {
+            let ok = [r.min_x, r.min_y, r.max_x, r.max_y]
+                .iter()
+                .all(|v| v.is_finite())
+                && r.min_x <= r.max_x
+                && r.min_y <= r.max_y;
+            if !ok {
+                return Err(RegistryError::invalid(
+                    "filter.region",
+                    "needs finite min ≤ max on both axes",
+                ));
+            }
+        }
+        let spatiogram = match req.probe {
+            Probe::Spatiogram(s) => {
+                self.check_limits("spatiogram", &s)?;
+                s
+            }
+            Probe::Frame(frame) => self.frame_spatiogram(*frame).await?.spatiogram,
+        };
+        let estimate_yaw = req.estimate_yaw.unwrap_or(true);
+        let params = TopKParams {
+            k: k as usize,
+            similarity: SimilarityParams {
+                measure,
+                ..self.config.similarity
+            },
+            yaw: estimate_yaw.then_some(self.config.yaw),
+            min_similarity: req.min_similarity,
+        };
+        // The configured default applies to yaw searches; asking for an origin
+        // search without a yaw search is a contradiction.
+        let origin_search = (req.origin_search.unwrap_or(self.config.query_origin_search)
+            && estimate_yaw)
+            .then_some(self.config.origin_search);
+        if req.origin_search == Some(true) && !estimate_yaw {
+            return Err(RegistryError::invalid(
+                "origin_search",
+                "searches the origin with the yaw: needs estimate_yaw",
+            ));
+        }
+        let found = self
+            .search(spatiogram, req.filter, since, until, params, origin_search)
+            .await?;
+        let matches = found
+            .into_iter()
+            .map(|(entry, m)| Match {
+                landmark_id: entry.id.to_string(),
+                label: entry.label.clone(),
+                similarity: m.similarity,
+                yaw_deg: m.yaw.as_ref().map(|y| y.best.yaw_deg()),
+                yaw_confidence: m.yaw.as_ref().map(|y| y.confidence),
+                runner_up_yaw_deg: m
+                    .yaw
+                    .as_ref()
+                    .and_then(|y| y.runner_up.map(|p| p.yaw_deg())),
+            })
+            .collect();
+        Ok(QueryResult { matches, measure })
+    }
+
+    async fn resolve_ref(&self, field: &str, r: SpatiogramRef) -> Result<Spatiogram> {
+        match r {
+            SpatiogramRef::Spatiogram(s) => {
+                self.check_limits(field, &s)?;
+                Ok(s)
+            }
+            SpatiogramRef::Landmark(id) => {
+                let row = self
+                    .stored_landmark(&format!("{field}.landmark_id"), &id)
+                    .await?;
+                Ok(row.descriptor)
+            }
+        }
+    }
+
+    pub async fn compare(&self, req: CompareRequest) -> Result<CompareResult> {
+        let a = self.resolve_ref("a", req.a).await?;
+        let b = self.resolve_ref("b", req.b).await?;
+        a.scheme().ensure_same(b.scheme())?;
+        let estimate = req.estimate_yaw.unwrap_or(true);
+        let (sim, yaw_params) = (self.config.similarity, self.config.yaw);
+        blocking(move || {
+            let (pa, pb) = (Prepared::new(&a), Prepared::new(&b));
+            let (yaw, curve) = if estimate {
+                let e = YawSearch::new(&pa, yaw_params)?.search(&pb, sim, true);
+                let curve = e
+                    .curve
+                    .iter()
+                    .map(|p| (p.yaw_deg(), p.similarity))
+                    .collect();
+                (e.best.yaw, curve)
+            } else {
+                (0.0, Vec::new())
+            };
+            let at = |measure| pa.similarity_at(&pb, yaw, SimilarityParams { measure, ..sim });
+            Ok(CompareResult {
+                similarity: at(Measure::Raw),
+                normalized_similarity: at(Measure::Normalized),
+                yaw_deg: yaw.to_degrees(),
+                curve,
+            })
+        })
+        .await
+    }
+
+    /// Pairwise similarity of landmarks (row = query, column = entry), at the best
+    /// yaw unless `estimate_yaw` is false; the diagonal is each entry against itself.
+    pub async fn similarity_matrix(
+        &self,
+        ids: &[String],
+        estimate_yaw: Option<bool>,
+    ) -> Result<(Vec<LandmarkSummary>, Vec<Vec<f64>>)> {
+        if ids.is_empty() || ids.len() > MAX_MATRIX_LANDMARKS {
+            return Err(RegistryError::invalid(
+                "landmark_ids",
+                format!("give 1..={MAX_MATRIX_LANDMARKS} landmark ids"),
+            ));
+        }
+        let mut rows = Vec::with_capacity(ids.len());
+        for (i, id) in ids.iter().enumerate() {
+            rows.push(
+                self.stored_landmark(&format!("landmark_ids[{i}]"), id)
+                    .await?,
+            );
+        }
+        let first = rows[0].descriptor.scheme().clone();
+        for r in &rows {
+            first.ensure_same(r.descriptor.scheme())?;
+        }
+        let summaries = rows.iter().map(Self::summary).collect();
+        let (sim, yaw) = (self.config.similarity, self.config.yaw);
+        let estimate = estimate_yaw.unwrap_or(true);
+        let values = blocking(move || {
+            use rayon::prelude::*;
+            let prepared: Vec<Prepared> =
+                rows.iter().map(|r| Prepared::new(&r.descriptor)).collect();
+            prepared
+                .par_iter()
+                .map(|q| {
+                    let search = YawSearch::new(q, yaw)?;
+                    Ok(prepared
+                        .iter()
+                        .map(|e| {
+                            if estimate {
+                                search.search(e, sim, false).best.similarity
+                            } else {
+                                q.similarity(e, sim)
+                            }
+                        })
+                        .collect())
+                })
+                .collect::<Result<Vec<Vec<f64>>>>()
+        })
+        .await?;
+        Ok((summaries, values))
+    }
+}

@@ -1,0 +1,173 @@
+//! The frame `meta` JSON of SPEC §8: the JSON part of a REST multipart upload, and
+//! the `meta.json` of a frame directory (the CLI, the demo). Shared by REST, the
+//! CLI and the export document, so there is one definition of each shape.
+
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use crate::domain::Pose;
+
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CameraJson {
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    #[serde(default)]
+    pub baseline_m: f64,
+    #[serde(default)]
+    pub doffs: f64,
+    pub width: u32,
+    pub height: u32,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct WindowJson {
+    pub x: u32,
+    pub y: u32,
+    pub w: u32,
+    pub h: u32,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize, ToSchema, Default)]
+#[serde(deny_unknown_fields)]
+pub struct PoseJson {
+    pub x: f64,
+    pub y: f64,
+    #[serde(default)]
+    pub z: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub yaw_deg: Option<f64>,
+    /// Unit quaternion [w, x, y, z], instead of `yaw_deg`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub orientation: Option<[f64; 4]>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema, Default)]
+#[serde(deny_unknown_fields)]
+pub struct ParamsJson {
+    pub bins: Option<u32>,
+    pub m: Option<u32>,
+    pub z_th: Option<f64>,
+    pub patch: Option<u32>,
+    /// "median" | "mean"
+    pub statistic: Option<String>,
+    /// A point on the landmark's vertical axis in the camera frame (m), if known.
+    #[serde(default)]
+    pub axis_camera: Option<[f64; 3]>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema, Default)]
+#[serde(deny_unknown_fields)]
+pub struct FilterJson {
+    pub robot_id: Option<String>,
+    pub sensor_id: Option<String>,
+    pub label: Option<String>,
+    /// RFC 3339
+    pub since: Option<String>,
+    /// RFC 3339
+    pub until: Option<String>,
+    /// Map region `[min_x, min_y, max_x, max_y]` (metres).
+    pub region: Option<[f64; 4]>,
+}
+
+/// The `meta` part of a multipart frame upload (ingest, build, or query).
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct FrameMeta {
+    pub camera: CameraJson,
+    pub window: WindowJson,
+    #[serde(default)]
+    pub pitch_deg: f64,
+    #[serde(default)]
+    pub roll_deg: f64,
+    #[serde(default)]
+    pub robot_id: String,
+    #[serde(default)]
+    pub sensor_id: String,
+    #[serde(default)]
+    pub pose: Option<PoseJson>,
+    #[serde(default)]
+    pub captured_at: Option<String>,
+    /// "create" | "fuse" | "auto"
+    #[serde(default)]
+    pub mode: Option<String>,
+    #[serde(default)]
+    pub landmark_id: Option<String>,
+    #[serde(default)]
+    pub label: Option<String>,
+    #[serde(default)]
+    pub view_yaw_deg: Option<f64>,
+    #[serde(default)]
+    pub observation_id: Option<String>,
+    #[serde(default)]
+    pub params: Option<ParamsJson>,
+    // query-only fields, when a frame is the probe
+    #[serde(default)]
+    pub k: Option<u32>,
+    #[serde(default)]
+    pub estimate_yaw: Option<bool>,
+    #[serde(default)]
+    pub measure: Option<String>,
+    #[serde(default)]
+    pub filter: Option<FilterJson>,
+    #[serde(default)]
+    pub origin_search: Option<bool>,
+    #[serde(default)]
+    pub min_similarity: Option<f64>,
+}
+
+impl From<Pose> for PoseJson {
+    fn from(p: Pose) -> Self {
+        Self {
+            x: p.x,
+            y: p.y,
+            z: p.z,
+            yaw_deg: p.yaw_deg,
+            orientation: p.quaternion,
+        }
+    }
+}
+
+impl From<PoseJson> for Pose {
+    fn from(p: PoseJson) -> Self {
+        Self {
+            x: p.x,
+            y: p.y,
+            z: p.z,
+            yaw_deg: p.yaw_deg,
+            quaternion: p.orientation,
+        }
+    }
+}
+
+/// JSON that does not parse as the expected shape, with the path of the offending
+/// field (e.g. `spatiogram.channels[0].bins`).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field}: invalid JSON: {message}")]
+pub struct JsonError {
+    pub field: String,
+    pub message: String,
+}
+
+/// Parse JSON, naming the offending field by its path below `prefix` (`body` when
+/// the document itself is wrong and there is no prefix).
+pub fn parse_json<T: DeserializeOwned>(prefix: &str, bytes: &[u8]) -> Result<T, JsonError> {
+    let mut de = serde_json::Deserializer::from_slice(bytes);
+    serde_path_to_error::deserialize(&mut de).map_err(|e| {
+        let path = e.path().to_string();
+        let field = match (prefix.is_empty(), path.as_str()) {
+            (true, ".") => "body".to_string(),
+            (true, p) => p.to_string(),
+            (false, ".") => prefix.to_string(),
+            (false, p) => format!("{prefix}.{p}"),
+        };
+        JsonError {
+            field,
+            message: e.inner().to_string(),
+        }
+    })
+}
