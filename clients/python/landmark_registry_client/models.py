@@ -1,0 +1,127 @@
+"""Plain results of the helper's calls (the raw messages stay reachable as ``.raw``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+
+def _opt(msg: Any, name: str) -> Optional[float]:
+    """An ``optional`` proto field as None when absent."""
+    return getattr(msg, name) if msg.HasField(name) else None
+
+
+@dataclass(frozen=True)
+class Match:
+    landmark_id: str
+    label: str
+    similarity: float
+    # The estimated yaw of the query's view about the landmark's vertical axis, and
+    # how sure (peak separation); the runner-up peak's yaw, e.g. 180° off for
+    # near-symmetric landmarks. None when the query asked estimate_yaw=False.
+    yaw_deg: Optional[float]
+    yaw_confidence: Optional[float]
+    runner_up_yaw_deg: Optional[float]
+    raw: Any = field(default=None, repr=False, compare=False)
+
+    @classmethod
+    def from_proto(cls, m: Any) -> "Match":
+        return cls(m.landmark_id, m.label, m.similarity, _opt(m, "yaw_deg"),
+                   _opt(m, "yaw_confidence"), _opt(m, "runner_up_yaw_deg"), m)
+
+
+@dataclass(frozen=True)
+class IngestResult:
+    landmark_id: str
+    aspect_id: str
+    created: bool
+    view_yaw_deg: float
+    # "given" | "pose" | "estimated"
+    yaw_source: str
+    # similarity to the landmark it was fused into (fuse / auto), else None
+    similarity: Optional[float]
+    points: int
+    raw: Any = field(default=None, repr=False, compare=False)
+
+    @classmethod
+    def from_proto(cls, r: Any) -> "IngestResult":
+        return cls(r.landmark_id, r.aspect_id, r.created, r.view_yaw_deg, r.yaw_source,
+                   _opt(r, "similarity"), r.points, r)
+
+
+@dataclass(frozen=True)
+class CreateResult:
+    landmark_id: str
+    aspect_id: str
+    raw: Any = field(default=None, repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class AspectResult:
+    landmark_id: str
+    aspect_id: str
+    view_yaw_deg: float
+    yaw_source: str
+    raw: Any = field(default=None, repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class Comparison:
+    similarity: float
+    normalized_similarity: float
+    yaw_deg: float
+    # (yaw_deg, similarity) over the yaw search
+    curve: list[tuple[float, float]]
+    raw: Any = field(default=None, repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class LandmarkSummary:
+    landmark_id: str
+    label: str
+    aspects: int
+    updated_at: str
+    raw: Any = field(default=None, repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class Landmark:
+    landmark_id: str
+    label: str
+    aspects: int
+    updated_at: str
+    # the fused landmark.v1.Spatiogram (pass it to query / compare / add_aspect)
+    spatiogram: Any = field(repr=False)
+    raw: Any = field(default=None, repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class Aspect:
+    aspect_id: str
+    robot_id: str
+    sensor_id: str
+    view_yaw_deg: float
+    yaw_source: str
+    captured_at: str
+    points: int
+    observation_id: str
+    pose: Any = field(default=None, repr=False)
+    raw: Any = field(default=None, repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class Event:
+    """One change-feed event."""
+
+    sequence: int
+    # "created" | "fused" | "deleted"
+    kind: str
+    landmark_id: str
+    aspect_id: str
+    version: int
+    at: str
+    raw: Any = field(default=None, repr=False, compare=False)
+
+    @classmethod
+    def from_proto(cls, e: Any) -> "Event":
+        return cls(e.sequence, e.kind, e.landmark_id, e.aspect_id, e.version, e.at, e)
