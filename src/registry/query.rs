@@ -5,8 +5,8 @@ use std::sync::Arc;
 
 use crate::domain;
 use crate::spatiogram::{
-    top_k, top_k_with_origin, Measure, OriginSearch, OriginSearchParams, Prepared,
-    SimilarityParams, Spatiogram, TopKParams, YawSearch,
+    rank, Measure, OriginSearchParams, Prepared, SimilarityParams, Spatiogram, TopKParams,
+    YawSearch,
 };
 
 use super::error::{RegistryError, Result};
@@ -65,25 +65,10 @@ impl Registry {
                 .enumerate()
                 .map(|(i, e)| (i as u32, &e.prepared))
                 .collect();
-            let matches = match (origin_search, params.yaw) {
-                (Some(origin), Some(yaw)) => {
-                    let search = OriginSearch::new(&query, origin, yaw)?;
-                    top_k_with_origin(
-                        &search,
-                        &candidates,
-                        params.k,
-                        params.similarity,
-                        params.min_similarity,
-                    )?
-                    .into_iter()
-                    .map(|(m, _)| m)
-                    .collect()
-                }
-                _ => top_k(&Prepared::new(&query), &candidates, &params)?.0,
-            };
+            let matches = rank(&query, &candidates, &params, origin_search)?;
             Ok(matches
                 .into_iter()
-                .map(|m| (Arc::clone(entries[m.id as usize]), m))
+                .map(|(m, _)| (Arc::clone(entries[m.id as usize]), m))
                 .collect())
         })
         .await

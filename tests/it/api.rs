@@ -7,10 +7,8 @@ use std::time::Duration;
 
 use futures_util::StreamExt;
 use landmark_registry::api::http::HttpConfig;
-use landmark_registry::api::server::{Server, ServerConfig};
 use landmark_registry::spatiogram::Spatiogram;
 use landmark_registry::synth::{Sensor, StereoFrame};
-use landmark_registry::wire::pb::landmark_registry_client::LandmarkRegistryClient;
 use landmark_registry::wire::{pb, spatiogram_to_pb};
 use serde_json::{json, Value};
 use tonic::transport::Channel;
@@ -18,45 +16,7 @@ use tonic::transport::Channel;
 use crate::registry::view;
 use synth::meadow_frame;
 
-pub struct App {
-    pub server: Server,
-    pub base: String,
-    pub http: reqwest::Client,
-    pub grpc: LandmarkRegistryClient<Channel>,
-    _dir: tempfile::TempDir,
-}
-
-pub async fn spawn_app_with(http: HttpConfig) -> App {
-    let dir = tempfile::tempdir().unwrap();
-    let config = ServerConfig {
-        db: dir.path().join("api.db"),
-        http_addr: "127.0.0.1:0".parse().unwrap(),
-        grpc_addr: "127.0.0.1:0".parse().unwrap(),
-        http,
-        registry: landmark_registry::registry::RegistryConfig {
-            backup_dir: dir.path().join("backups"),
-            ..Default::default()
-        },
-        ..ServerConfig::default()
-    };
-    let server = Server::start(config).await.unwrap();
-    let grpc = LandmarkRegistryClient::connect(format!("http://{}", server.grpc_addr))
-        .await
-        .unwrap()
-        .max_decoding_message_size(64 << 20)
-        .max_encoding_message_size(64 << 20);
-    App {
-        base: format!("http://{}", server.http_addr),
-        server,
-        http: reqwest::Client::new(),
-        grpc,
-        _dir: dir,
-    }
-}
-
-pub async fn spawn_app() -> App {
-    spawn_app_with(HttpConfig::default()).await
-}
+pub use crate::support::{spawn_app, spawn_app_with, App};
 
 fn spatiogram_json(s: &Spatiogram) -> Value {
     serde_json::to_value(spatiogram_to_pb(s)).unwrap()

@@ -6,4 +6,5 @@ mod crash;
 mod registry;
 mod registry_frames;
 mod security;
+mod support;
 mod tidy;

@@ -2,13 +2,10 @@
 //! with client certificates, request ids, graceful shutdown, the binary's
 //! configuration printing, and the demo's numbers.
 
-use std::path::Path;
-
-use landmark_registry::api::server::{ServeError, Server, ServerConfig, TlsFiles};
+use landmark_registry::api::server::{ServeError, TlsFiles};
 use landmark_registry::auth::Role;
 use landmark_registry::cli::keys::create_key_on;
 use landmark_registry::cli::{http_status_line, TlsClient};
-use landmark_registry::wire::pb::landmark_admin_client::LandmarkAdminClient;
 use landmark_registry::wire::pb::landmark_registry_client::LandmarkRegistryClient;
 use landmark_registry::wire::{pb, spatiogram_to_pb};
 use serde_json::{json, Value};
@@ -17,46 +14,7 @@ use tonic::Code;
 
 use synth::random::single_gaussian;
 
-struct Secured {
-    server: Server,
-    base: String,
-    admin: String,
-    viewer: String,
-    robot: String,
-    http: reqwest::Client,
-    _dir: tempfile::TempDir,
-}
-
-fn config(db: &Path) -> ServerConfig {
-    ServerConfig {
-        db: db.to_path_buf(),
-        http_addr: "127.0.0.1:0".parse().unwrap(),
-        grpc_addr: "127.0.0.1:0".parse().unwrap(),
-        ..ServerConfig::default()
-    }
-}
-
-async fn secured() -> Secured {
-    let dir = tempfile::tempdir().unwrap();
-    let db = dir.path().join("sec.db");
-    let admin = create_key_on(&db, "ops", Role::Admin, None).await.unwrap();
-    let viewer = create_key_on(&db, "dashboard", Role::Viewer, None)
-        .await
-        .unwrap();
-    let robot = create_key_on(&db, "rover a", Role::Robot, Some("robot_a"))
-        .await
-        .unwrap();
-    let server = Server::start(config(&db)).await.unwrap();
-    Secured {
-        base: format!("http://{}", server.http_addr),
-        server,
-        admin,
-        viewer,
-        robot,
-        http: reqwest::Client::new(),
-        _dir: dir,
-    }
-}
+use crate::support::{spawn_app, spawn_secured_app, start_app};
 
 fn landmark_body(robot_id: &str, seed: u64) -> Value {
     json!({
@@ -64,64 +22,6 @@ fn landmark_body(robot_id: &str, seed: u64) -> Value {
         "spatiogram": serde_json::to_value(spatiogram_to_pb(&single_gaussian(seed, 8))).unwrap(),
         "robot_id": robot_id, "sensor_id": "stereo"
     })
-}
-
-impl Secured {
-    async fn rest(
-        &self,
-        method: &str,
-        path: &str,
-        key: Option<&str>,
-        body: Option<Value>,
-    ) -> (u16, Value) {
-        let url = format!("{}{path}", self.base);
-        let mut req = match method {
-            "GET" => self.http.get(url),
-            "POST" => self.http.post(url),
-            "DELETE" => self.http.delete(url),
-            other => panic!("{other}"),
-        };
-        if let Some(k) = key {
-            req = req.bearer_auth(k);
-        }
-        if let Some(b) = body {
-            req = req.json(&b);
-        }
-        let resp = req.send().await.unwrap();
-        let status = resp.status().as_u16();
-        let text = resp.text().await.unwrap();
-        (
-            status,
-            serde_json::from_str(&text).unwrap_or(Value::String(text)),
-        )
-    }
-
-    async fn grpc(
-        &self,
-        key: Option<&str>,
-    ) -> (
-        LandmarkRegistryClient<
-            tonic::service::interceptor::InterceptedService<
-                Channel,
-                landmark_registry::cli::ApiKey,
-            >,
-        >,
-        LandmarkAdminClient<
-            tonic::service::interceptor::InterceptedService<
-                Channel,
-                landmark_registry::cli::ApiKey,
-            >,
-        >,
-    ) {
-        let args = landmark_registry::cli::ClientArgs {
-            server: format!("http://{}", self.server.grpc_addr),
-            api_key: key.map(str::to_string),
-            timeout_secs: 30,
-            ..Default::default()
-        };
-        let c = args.connect().await.unwrap();
-        (c.registry, c.admin)
-    }
 }
 
 fn create_request(robot_id: &str, seed: u64) -> pb::CreateLandmarkRequest {
@@ -136,7 +36,7 @@ fn create_request(robot_id: &str, seed: u64) -> pb::CreateLandmarkRequest {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn rest_roles_are_enforced() {
-    let s = secured().await;
+    let s = spawn_secured_app().await;
     // Health and metrics stay open for probes and scrapers.
     assert_eq!(s.rest("GET", "/healthz", None, None).await.0, 200);
     // No key, a malformed key, a wrong secret for a real key id.
@@ -149,7 +49,7 @@ async fn rest_roles_are_enforced() {
             .0,
         401
     );
-    let key_id = s.viewer.split('_').nth(1).unwrap();
+    let key_id = s.keys().viewer.split('_').nth(1).unwrap();
     let forged = format!("lmk_{key_id}_{}", "0".repeat(64));
     assert_eq!(
         s.rest("GET", "/v1/landmarks", Some(&forged), None).await.0,
@@ -158,7 +58,7 @@ async fn rest_roles_are_enforced() {
 
     // Viewer: reads, never writes.
     assert_eq!(
-        s.rest("GET", "/v1/landmarks", Some(&s.viewer), None)
+        s.rest("GET", "/v1/landmarks", Some(&s.keys().viewer), None)
             .await
             .0,
         200
@@ -167,7 +67,7 @@ async fn rest_roles_are_enforced() {
         .rest(
             "POST",
             "/v1/landmarks",
-            Some(&s.viewer),
+            Some(&s.keys().viewer),
             Some(landmark_body("robot_a", 1)),
         )
         .await;
@@ -179,7 +79,7 @@ async fn rest_roles_are_enforced() {
         .rest(
             "POST",
             "/v1/landmarks",
-            Some(&s.robot),
+            Some(&s.keys().robot),
             Some(landmark_body("robot_a", 2)),
         )
         .await;
@@ -189,7 +89,7 @@ async fn rest_roles_are_enforced() {
         .rest(
             "POST",
             "/v1/landmarks",
-            Some(&s.robot),
+            Some(&s.keys().robot),
             Some(landmark_body("", 3)),
         )
         .await;
@@ -198,7 +98,7 @@ async fn rest_roles_are_enforced() {
         .rest(
             "POST",
             "/v1/landmarks",
-            Some(&s.robot),
+            Some(&s.keys().robot),
             Some(landmark_body("robot_b", 4)),
         )
         .await;
@@ -211,14 +111,14 @@ async fn rest_roles_are_enforced() {
         .rest(
             "GET",
             &format!("/v1/landmarks/{id}/aspects"),
-            Some(&s.robot),
+            Some(&s.keys().robot),
             None,
         )
         .await;
     assert_eq!(status, 200);
     assert_eq!(aspects["aspects"][0]["robot_id"], "robot_a");
     // Robot and viewer cannot delete, back up or manage keys; admin can.
-    for key in [&s.robot, &s.viewer] {
+    for key in [&s.keys().robot, &s.keys().viewer] {
         assert_eq!(
             s.rest("DELETE", &format!("/v1/landmarks/{id}"), Some(key), None)
                 .await
@@ -247,7 +147,7 @@ async fn rest_roles_are_enforced() {
         s.rest(
             "DELETE",
             &format!("/v1/landmarks/{id}"),
-            Some(&s.admin),
+            Some(&s.keys().admin),
             None
         )
         .await
@@ -260,14 +160,16 @@ async fn rest_roles_are_enforced() {
         .rest(
             "POST",
             "/v1/admin/keys",
-            Some(&s.admin),
+            Some(&s.keys().admin),
             Some(json!({"name": "rover b", "role": "robot", "robot_id": "robot_b"})),
         )
         .await;
     assert_eq!(status, 201, "{made}");
     let secret = made["secret"].as_str().unwrap().to_string();
     let key_id = made["key"]["key_id"].as_str().unwrap().to_string();
-    let (status, listed) = s.rest("GET", "/v1/admin/keys", Some(&s.admin), None).await;
+    let (status, listed) = s
+        .rest("GET", "/v1/admin/keys", Some(&s.keys().admin), None)
+        .await;
     assert_eq!(status, 200);
     assert_eq!(listed["keys"].as_array().unwrap().len(), 4);
     assert!(
@@ -289,7 +191,7 @@ async fn rest_roles_are_enforced() {
         .rest(
             "DELETE",
             &format!("/v1/admin/keys/{key_id}"),
-            Some(&s.admin),
+            Some(&s.keys().admin),
             None,
         )
         .await;
@@ -306,7 +208,7 @@ async fn rest_roles_are_enforced() {
         .rest(
             "POST",
             "/v1/admin/keys",
-            Some(&s.admin),
+            Some(&s.keys().admin),
             Some(json!({"name": "x", "role": "robot"})),
         )
         .await;
@@ -318,7 +220,7 @@ async fn rest_roles_are_enforced() {
         .rest(
             "POST",
             "/v1/admin/keys",
-            Some(&s.admin),
+            Some(&s.keys().admin),
             Some(json!({"name": "x", "role": "root"})),
         )
         .await;
@@ -331,14 +233,14 @@ async fn rest_roles_are_enforced() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn grpc_roles_are_enforced() {
-    let s = secured().await;
-    let (mut anonymous, _) = s.grpc(None).await;
+    let s = spawn_secured_app().await;
+    let (mut anonymous, _) = s.grpc_as(None).await;
     let err = anonymous
         .list_landmarks(pb::ListLandmarksRequest::default())
         .await
         .unwrap_err();
     assert_eq!(err.code(), Code::Unauthenticated);
-    let (mut wrong, _) = s.grpc(Some("lmk_0000_1111")).await;
+    let (mut wrong, _) = s.grpc_as(Some("lmk_0000_1111")).await;
     assert_eq!(
         wrong
             .list_landmarks(pb::ListLandmarksRequest::default())
@@ -361,7 +263,7 @@ async fn grpc_roles_are_enforced() {
         .unwrap();
     assert_eq!(health.into_inner().status, 1, "SERVING");
 
-    let (mut viewer, mut viewer_admin) = s.grpc(Some(&s.viewer)).await;
+    let (mut viewer, mut viewer_admin) = s.grpc_as(Some(&s.keys().viewer)).await;
     viewer
         .list_landmarks(pb::ListLandmarksRequest::default())
         .await
@@ -388,7 +290,7 @@ async fn grpc_roles_are_enforced() {
         .await
         .unwrap();
 
-    let (mut robot, mut robot_admin) = s.grpc(Some(&s.robot)).await;
+    let (mut robot, mut robot_admin) = s.grpc_as(Some(&s.keys().robot)).await;
     let made = robot
         .create_landmark(create_request("robot_a", 2))
         .await
@@ -432,25 +334,38 @@ async fn grpc_roles_are_enforced() {
         Code::PermissionDenied
     );
 
-    let (mut admin, mut admin_admin) = s.grpc(Some(&s.admin)).await;
-    // Expired keys: a key that expires in a second stops working after it.
-    let soon = landmark_registry::domain::format_time(landmark_registry::domain::now_ms() + 1_000);
+    let (mut admin, mut admin_admin) = s.grpc_as(Some(&s.keys().admin)).await;
+    // Expired keys: a key works until its expiry and is refused after it. Rather
+    // than racing a short expiry against the clock, the key's expiry is moved into
+    // the past in the database (as if time had passed) and the keys reloaded.
+    let later =
+        landmark_registry::domain::format_time(landmark_registry::domain::now_ms() + 3_600_000);
     let temp = admin_admin
         .create_api_key(pb::CreateApiKeyRequest {
             name: "temporary".into(),
             role: "viewer".into(),
-            expires_at: soon,
+            expires_at: later,
             ..Default::default()
         })
         .await
         .unwrap()
         .into_inner();
-    let (mut temporary, _) = s.grpc(Some(&temp.secret)).await;
+    let (mut temporary, _) = s.grpc_as(Some(&temp.secret)).await;
     temporary
         .list_landmarks(pb::ListLandmarksRequest::default())
         .await
         .unwrap();
-    tokio::time::sleep(std::time::Duration::from_millis(1_300)).await;
+    let pool = sqlx::SqlitePool::connect(&format!("sqlite://{}", s.db.display()))
+        .await
+        .unwrap();
+    sqlx::query("UPDATE api_keys SET expires_at = ? WHERE key_id = ?")
+        .bind(landmark_registry::domain::now_ms() - 1_000)
+        .bind(&temp.key.as_ref().unwrap().key_id)
+        .execute(&pool)
+        .await
+        .unwrap();
+    pool.close().await;
+    s.server.auth.reload().await.unwrap();
     let expired = temporary
         .list_landmarks(pb::ListLandmarksRequest::default())
         .await
@@ -487,36 +402,28 @@ async fn grpc_roles_are_enforced() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn without_keys_only_loopback_is_allowed() {
-    let dir = tempfile::tempdir().unwrap();
-    let db = dir.path().join("open.db");
-    let mut public = config(&db);
-    public.http_addr = "0.0.0.0:0".parse().unwrap();
-    match Server::start(public.clone()).await {
+    let public: std::net::SocketAddr = "0.0.0.0:0".parse().unwrap();
+    match start_app(tempfile::tempdir().unwrap(), |c| c.http_addr = public).await {
         Err(ServeError::Insecure { addr }) => assert!(addr.ip().is_unspecified()),
         Err(e) => panic!("unexpected error {e}"),
         Ok(_) => panic!("listened beyond loopback with no keys"),
     }
     // On loopback with no keys, local callers are trusted (development).
-    let server = Server::start(config(&db)).await.unwrap();
-    let r = reqwest::get(format!("http://{}/v1/landmarks", server.http_addr))
-        .await
-        .unwrap();
-    assert_eq!(r.status(), 200);
+    let app = spawn_app().await;
+    assert_eq!(app.rest("GET", "/v1/landmarks", None, None).await.0, 200);
     // A key created by another process (the CLI on the file) switches auth on
     // within the reload period, and it stays on.
-    create_key_on(&db, "late", Role::Viewer, None)
+    create_key_on(&app.db, "late", Role::Viewer, None)
         .await
         .unwrap();
-    server.auth.reload().await.unwrap();
-    let r = reqwest::get(format!("http://{}/v1/landmarks", server.http_addr))
-        .await
-        .unwrap();
-    assert_eq!(r.status(), 401);
-    server.shutdown().await.unwrap();
+    app.server.auth.reload().await.unwrap();
+    assert_eq!(app.rest("GET", "/v1/landmarks", None, None).await.0, 401);
     // With a key in the database, a public address is fine.
-    let server = Server::start(public).await.unwrap();
-    assert!(server.auth.required());
-    server.shutdown().await.unwrap();
+    let app = start_app(app.stop().await, |c| c.http_addr = public)
+        .await
+        .unwrap();
+    assert!(app.server.auth.required());
+    app.server.shutdown().await.unwrap();
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -529,13 +436,13 @@ async fn tls_with_client_certificates_on_both_transports() {
     )
     .unwrap();
     let (client_cert, client_key) = certs.client_certs[0].clone();
-    let mut cfg = config(&dir.path().join("tls.db"));
-    cfg.tls = Some(TlsFiles {
+    let tls = TlsFiles {
         cert: certs.server_cert.clone(),
         key: certs.server_key.clone(),
         client_ca: Some(certs.ca_cert.clone()),
-    });
-    let server = Server::start(cfg).await.unwrap();
+    };
+    let app = start_app(dir, |c| c.tls = Some(tls)).await.unwrap();
+    let server = &app.server;
     assert!(server.tls);
 
     // REST: the handshake with our CA and a client certificate succeeds...
@@ -600,7 +507,7 @@ async fn tls_with_client_certificates_on_both_transports() {
     assert!(without, "a client without a certificate got through");
     // And the server certificate is checked: another CA's client refuses it.
     let other = landmark_registry::api::tls::generate(
-        &dir.path().join("other"),
+        &app.dir.path().join("other"),
         &["localhost".into()],
         &[],
     )
@@ -624,16 +531,16 @@ async fn tls_with_client_certificates_on_both_transports() {
         channel.is_err(),
         "trusted a server certificate from another CA"
     );
-    server.shutdown().await.unwrap();
+    app.server.shutdown().await.unwrap();
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn requests_carry_ids_and_refusals_are_counted() {
-    let s = secured().await;
+    let s = spawn_secured_app().await;
     let r = s
         .http
         .get(format!("{}/v1/landmarks", s.base))
-        .bearer_auth(&s.viewer)
+        .bearer_auth(&s.keys().viewer)
         .header("x-request-id", "robot-a-0042")
         .send()
         .await
@@ -655,7 +562,7 @@ async fn requests_carry_ids_and_refusals_are_counted() {
         36,
         "a UUID when the client sends none: {generated}"
     );
-    let (mut robot, _) = s.grpc(Some(&s.robot)).await;
+    let (mut robot, _) = s.grpc_as(Some(&s.keys().robot)).await;
     let reply = robot
         .create_landmark(create_request("robot_a", 7))
         .await
@@ -683,10 +590,8 @@ async fn requests_carry_ids_and_refusals_are_counted() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn graceful_shutdown_keeps_every_acknowledged_ingest() {
-    let dir = tempfile::tempdir().unwrap();
-    let db = dir.path().join("drain.db");
-    let server = Server::start(config(&db)).await.unwrap();
-    let url = format!("http://{}", server.grpc_addr);
+    let app = spawn_app().await;
+    let url = format!("http://{}", app.server.grpc_addr);
     let mut writers = Vec::new();
     for w in 0..8u64 {
         let url = url.clone();
@@ -706,7 +611,7 @@ async fn graceful_shutdown_keeps_every_acknowledged_ingest() {
         }));
     }
     tokio::time::sleep(std::time::Duration::from_millis(700)).await;
-    server.shutdown().await.unwrap();
+    app.server.shutdown().await.unwrap();
     let mut acknowledged = Vec::new();
     for w in writers {
         acknowledged.extend(w.await.unwrap());
@@ -717,12 +622,14 @@ async fn graceful_shutdown_keeps_every_acknowledged_ingest() {
         acknowledged.len()
     );
     // Checkpointed: the WAL was folded into the main file.
-    let wal = db.with_extension("db-wal");
+    let wal = app.db.with_extension("db-wal");
     assert!(
         !wal.exists() || std::fs::metadata(&wal).unwrap().len() == 0,
         "WAL not checkpointed"
     );
-    let store = landmark_registry::store::Store::open(&db).await.unwrap();
+    let store = landmark_registry::store::Store::open(&app.db)
+        .await
+        .unwrap();
     for id in &acknowledged {
         assert!(
             store.landmark(id).await.unwrap().is_some(),
@@ -813,11 +720,9 @@ async fn demo_recognises_landmarks_across_robots() {
         "demo: top-1 {}/12, median yaw error {:.1}°, matrix {:?}",
         report.top1_correct, report.median_yaw_error_deg, report.matrix
     );
-    assert!(
-        report.top1_correct >= 10,
-        "top-1 {}/12",
-        report.top1_correct
-    );
+    // Seeded renders, deterministic matching and search: every query is right
+    // (BENCHMARKS.md, "Demo"); one miss is a regression.
+    assert_eq!(report.top1_correct, 12, "top-1 {}/12", report.top1_correct);
     // Queries sit midway (45°) between enrolled views. Measured: 1.3° (BENCHMARKS.md,
     // "Demo"); the bound is the recognition goal of issue 4.
     assert!(
@@ -846,37 +751,45 @@ async fn demo_recognises_landmarks_across_robots() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn origin_search_is_a_query_option_on_rest() {
-    let dir = tempfile::tempdir().unwrap();
-    let server = Server::start(config(&dir.path().join("o.db")))
-        .await
-        .unwrap();
-    let base = format!("http://{}", server.http_addr);
-    let http = reqwest::Client::new();
-    let post = |path: &str, body: Value| http.post(format!("{base}{path}")).json(&body).send();
+    let app = spawn_app().await;
+    let post = |path: &str, body: Value| {
+        app.http
+            .post(format!("{}{path}", app.base))
+            .json(&body)
+            .send()
+    };
     let made: Value = post("/v1/landmarks", landmark_body("robot_a", 11))
         .await
         .unwrap()
         .json()
         .await
         .unwrap();
-    let spatiogram = serde_json::to_value(spatiogram_to_pb(&single_gaussian(11, 8))).unwrap();
-    let query = json!({"spatiogram": spatiogram, "k": 1, "origin_search": true});
-    let r: Value = post("/v1/query", query)
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
-    assert_eq!(r["matches"][0]["landmark_id"], made["landmark_id"]);
-    assert!(
-        (r["matches"][0]["similarity"].as_f64().unwrap() - 1.0).abs() < 1e-9,
-        "{r}"
-    );
+    // The stored spatiogram seen with its origin 0.2 m off (on the search grid):
+    // only the origin search brings it back to similarity 1.
+    let probe = single_gaussian(11, 8).translated([0.2, 0.0, -0.2]).unwrap();
+    let spatiogram = serde_json::to_value(spatiogram_to_pb(&probe)).unwrap();
+    let mut similarity = std::collections::HashMap::new();
+    for origin_search in [false, true] {
+        let query = json!({"spatiogram": spatiogram, "k": 1, "origin_search": origin_search});
+        let r: Value = post("/v1/query", query)
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
+        assert_eq!(r["matches"][0]["landmark_id"], made["landmark_id"]);
+        similarity.insert(
+            origin_search,
+            r["matches"][0]["similarity"].as_f64().unwrap(),
+        );
+    }
+    assert!((similarity[&true] - 1.0).abs() < 1e-9, "{similarity:?}");
+    assert!(similarity[&false] < 0.95, "{similarity:?}");
     let contradiction =
         json!({"spatiogram": spatiogram, "origin_search": true, "estimate_yaw": false});
     let refused = post("/v1/query", contradiction).await.unwrap();
     assert_eq!(refused.status(), 400);
     let body: Value = refused.json().await.unwrap();
     assert_eq!(body["error"]["details"]["field"], "origin_search");
-    server.shutdown().await.unwrap();
+    app.server.shutdown().await.unwrap();
 }

@@ -33,7 +33,7 @@ pub use fusion::{fuse, Aspect, FusionParams, FusionStrategy};
 pub use kernel::{kernel_path, KernelPath};
 pub use model::{Bin, Channel, Component, CovarianceFloor, Gaussian, Mixture, Spatiogram};
 pub use orientation::{estimate_yaw, Peak, YawEstimate, YawSearch, YawSearchParams};
-pub use origin::{top_k_with_origin, OriginMatch, OriginSearch, OriginSearchParams};
+pub use origin::{rank, top_k_with_origin, OriginMatch, OriginSearch, OriginSearchParams};
 pub use scheme::{rgy_of_rgb, ChannelSpec, Luma, Scheme, RELATIVE_LUMA_MAX};
 pub use search::{top_k, top_k_exhaustive, Match, SearchStats, TopKParams};
 pub use similarity::{

@@ -14,7 +14,9 @@ use std::sync::Mutex;
 
 use super::error::{Result, SpatiogramError};
 use super::orientation::{Peak, YawEstimate, YawSearch, YawSearchParams};
-use super::search::{best_in_bound_order, by_cs_bound, similarity_floor, Match, PARALLEL_MIN};
+use super::search::{
+    best_in_bound_order, by_cs_bound, similarity_floor, top_k, Match, TopKParams, PARALLEL_MIN,
+};
 use super::similarity::{Prepared, SimilarityParams};
 use super::Spatiogram;
 
@@ -264,6 +266,39 @@ where
         },
     )?;
     Ok(visited.best)
+}
+
+/// The k best candidates for `query`, best first (ties by id), exactly as scoring
+/// every candidate would rank them: with the yaw search, and the origin search as
+/// well when `origin` is given (each match carries the offset it scored best at,
+/// `[0, 0]` without one); compared as given when `params.yaw` is `None`. The one
+/// ranking the registry and the benchmarks run.
+pub fn rank<Id>(
+    query: &Spatiogram,
+    candidates: &[(Id, &Prepared)],
+    params: &TopKParams,
+    origin: Option<OriginSearchParams>,
+) -> Result<Vec<(Match<Id>, [f64; 2])>>
+where
+    Id: Ord + Copy + Send + Sync,
+{
+    match (origin, params.yaw) {
+        (Some(origin), Some(yaw)) => {
+            let search = OriginSearch::new(query, origin, yaw)?;
+            top_k_with_origin(
+                &search,
+                candidates,
+                params.k,
+                params.similarity,
+                params.min_similarity,
+            )
+        }
+        _ => Ok(top_k(&Prepared::new(query), candidates, params)?
+            .0
+            .into_iter()
+            .map(|m| (m, [0.0, 0.0]))
+            .collect()),
+    }
 }
 
 #[cfg(test)]

@@ -41,7 +41,9 @@ fn improved_pipeline_recognises_and_orients_far_better_than_the_paper_and_the_hi
     // histogram 63.3 %; the paper's recipe 65.6 % with a median yaw error of 32°.
     assert_eq!(s.failed, 0, "no query frame is rejected");
     assert_eq!(improved.enrol_failures, 0);
-    assert!(s.top1_accuracy >= 0.92, "top-1 {:.3}", s.top1_accuracy);
+    // The goal (issue 4): top-1 at least 95 %. The run is deterministic, so a drop
+    // below it is a regression, not noise.
+    assert!(s.top1_accuracy >= 0.95, "top-1 {:.3}", s.top1_accuracy);
     assert!(
         yaw_median(s) <= 4.5,
         "median yaw error {:.2}°",

@@ -2,10 +2,11 @@
 
 use proptest::prelude::*;
 use spatiogram::{
-    fuse, top_k, top_k_exhaustive, Aspect, FusionParams, Prepared, SimilarityParams, Spatiogram,
-    TopKParams, YawSearchParams,
+    rank, top_k, top_k_exhaustive, BuildParams, OriginSearch, OriginSearchParams, Prepared,
+    SimilarityParams, Spatiogram, TopKParams, YawSearchParams,
 };
-use synth::cloud::{CloudObject, ViewSampling, DEBRIS_PALETTE};
+use synth::cloud::{CloudObject, DEBRIS_PALETTE};
+use synth::population::{fused_views, population, query_view, sampling};
 
 use synth::random::{random_spatiogram, Shape};
 
@@ -62,39 +63,17 @@ proptest! {
 /// are pruned, and the answer is the exhaustive one.
 #[test]
 fn fused_landmarks_are_found_with_their_yaw_and_most_are_pruned() {
-    let sampling = |seed| ViewSampling {
-        samples: 3000,
-        seed,
-        ..ViewSampling::default()
-    };
     let enrolled: Vec<Spatiogram> = (0..120u64)
         .map(|id| {
             let object = CloudObject::random(id, &DEBRIS_PALETTE);
-            let views: Vec<(Spatiogram, f64)> = [0.0f64, 90.0, 180.0, 270.0]
-                .iter()
-                .map(|&deg| {
-                    let s = object
-                        .view(deg.to_radians(), &sampling(id * 10 + deg as u64))
-                        .spatiogram(&Default::default())
-                        .unwrap();
-                    (s, deg.to_radians())
-                })
-                .collect();
-            let aspects: Vec<Aspect> = views
-                .iter()
-                .map(|(s, y)| Aspect {
-                    spatiogram: s,
-                    yaw: *y,
-                })
-                .collect();
-            fuse(&aspects, &FusionParams::default()).unwrap()
+            fused_views(&object, &[0.0, 90.0, 180.0, 270.0], id)
         })
         .collect();
     let target = 37u64;
     let object = CloudObject::random(target, &DEBRIS_PALETTE);
     let query = object
         .view(120f64.to_radians(), &sampling(999))
-        .spatiogram(&Default::default())
+        .spatiogram(&BuildParams::default())
         .unwrap();
     let params = TopKParams {
         k: 5,
@@ -204,4 +183,121 @@ fn batched_similarities_equal_single_yaw_evaluations_bit_for_bit() {
     assert!((same - a.similarity(&b, params)).abs() < 1e-12);
     let self_sim = a.similarity(&a, params);
     assert!(ta.similarity(&a, params) < self_sim);
+}
+
+fn indexed(prepared: &[Prepared]) -> Vec<(u32, &Prepared)> {
+    prepared
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (i as u32, p))
+        .collect()
+}
+
+/// The benchmarks' population (fused four-view piles, each stored as perturbed
+/// copies at several sites): the pruned top-k with yaw is the exhaustive one, on
+/// both the parallel and the floor paths.
+#[test]
+fn pruned_top_k_equals_exhaustive_on_the_benchmark_population() {
+    let (objects, stored) = population(60, 3);
+    for (q, &(object, azimuth)) in [(7usize, 40.0), (31, 200.0), (52, 310.0)]
+        .iter()
+        .enumerate()
+    {
+        let query = query_view(&objects[object], azimuth, q as u64);
+        for floor in [None, Some(0.3)] {
+            let params = TopKParams {
+                k: 10,
+                min_similarity: floor,
+                ..TopKParams::default()
+            };
+            check_same(&query, &stored, &params);
+        }
+    }
+}
+
+/// The origin search's top-k (pruned by the Cauchy–Schwarz bound, in parallel
+/// from 64 candidates on) equals scoring every candidate with the origin search.
+#[test]
+fn origin_search_top_k_equals_scoring_every_candidate() {
+    let (objects, stored) = population(30, 3);
+    assert!(stored.len() >= 64, "the parallel path needs 64 candidates");
+    let prepared: Vec<Prepared> = stored.iter().map(Prepared::new).collect();
+    let candidates = indexed(&prepared);
+    let origin = OriginSearchParams::standard();
+    let query = query_view(&objects[11], 75.0, 3);
+    let search = OriginSearch::new(&query, origin, YawSearchParams::default()).unwrap();
+    let mut everyone: Vec<(u32, f64, f64)> = candidates
+        .iter()
+        .map(|&(id, c)| {
+            let m = search.search(c, SimilarityParams::default()).unwrap();
+            (id, m.estimate.best.similarity, m.estimate.best.yaw)
+        })
+        .collect();
+    everyone.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    for (k, floor) in [(5, None), (10, Some(0.35)), (stored.len(), None)] {
+        let params = TopKParams {
+            k,
+            min_similarity: floor,
+            ..TopKParams::default()
+        };
+        let found = rank(&query, &candidates, &params, Some(origin)).unwrap();
+        let expected: Vec<&(u32, f64, f64)> = everyone
+            .iter()
+            .filter(|e| floor.is_none_or(|f| e.1 >= f))
+            .take(k)
+            .collect();
+        assert_eq!(found.len(), expected.len(), "k = {k}, floor {floor:?}");
+        for ((m, _), e) in found.iter().zip(expected) {
+            assert_eq!((m.id, m.similarity), (e.0, e.1), "k = {k}, floor {floor:?}");
+            assert_eq!(m.yaw.as_ref().unwrap().best.yaw, e.2);
+        }
+    }
+}
+
+/// A probe whose origin is off its landmark's axis (as a single view's estimate
+/// is) scores higher with the origin search than with the yaw search alone, and at
+/// least as high as the true offset and yaw would give.
+#[test]
+fn origin_search_lifts_a_probe_seen_off_its_axis() {
+    let object = CloudObject::random(5, &DEBRIS_PALETTE);
+    let entry = fused_views(&object, &[0.0, 90.0, 180.0, 270.0], 5);
+    let view = object
+        .view(60f64.to_radians(), &sampling(77))
+        .spatiogram(&BuildParams::default())
+        .unwrap();
+    // The probe's origin 0.1 m right of and 0.25 m in front of the axis.
+    let probe = view.translated([-0.1, 0.0, -0.25]).unwrap();
+    let entries = [Prepared::new(&entry)];
+    let candidates = indexed(&entries);
+    let params = TopKParams {
+        k: 1,
+        ..TopKParams::default()
+    };
+    let plain = rank(&probe, &candidates, &params, None).unwrap()[0]
+        .0
+        .similarity;
+    let searched = rank(
+        &probe,
+        &candidates,
+        &params,
+        Some(OriginSearchParams::standard()),
+    )
+    .unwrap()[0]
+        .0
+        .similarity;
+    let truth = Prepared::new(&view).similarities_at(
+        &entries[0],
+        &[60f64.to_radians()],
+        SimilarityParams::default(),
+    )[0];
+    assert!(
+        searched > plain + 0.05,
+        "with the origin search {searched} vs {plain} without"
+    );
+    // A local search, so not always the global optimum; but it must not do worse
+    // than the true configuration by more than the grid's resolution costs.
+    assert!(
+        searched >= 0.95 * truth,
+        "{searched} vs {truth} at the truth"
+    );
 }

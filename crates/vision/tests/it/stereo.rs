@@ -60,8 +60,9 @@ fn matcher_recovers_rendered_ground_truth() {
         rates.push((bad2, coverage));
     }
     for (bad2, coverage) in rates {
-        // measured 1.0–1.5 % at 96 % coverage
-        assert!(bad2 < 3.0, "bad-2 {bad2}");
+        // Measured 1.0–1.5 % (BENCHMARKS.md); rendering and matching are
+        // deterministic, so the bound only leaves room for the frames' spread.
+        assert!(bad2 < 2.0, "bad-2 {bad2}");
         assert!(coverage > 90.0, "coverage {coverage}");
     }
 }

@@ -1,0 +1,132 @@
+//! Recipes: every choice from frame to ranking, with the paper's and the best
+//! measured one as presets.
+
+use super::dataset::Capture;
+use super::{config_error, BenchmarkError};
+use crate::math::Vec3;
+use spatiogram::{
+    CovarianceFloor, FusionParams, OriginSearchParams, Scheme, SimilarityParams, SpatiogramError,
+    YawSearchParams,
+};
+use vision::{CentreDepth, GroundFilter, OriginMode, PipelineParams};
+
+/// A pipeline recipe: everything from frame to ranking.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recipe {
+    pub name: String,
+    pub pipeline: PipelineParams,
+    /// Drop points within this height of the ground, using each capture's camera
+    /// height (the fleet presets know it); overrides `pipeline.ground`.
+    pub ground_clearance_m: Option<f64>,
+    pub fusion: FusionParams,
+    pub similarity: SimilarityParams,
+    pub yaw: YawSearchParams,
+    /// Enrolment views put O on the landmark's axis as the enrolling robot knows it
+    /// from its stations around the landmark (the same knowledge that gives the
+    /// known azimuths): [`OriginMode::Known`] with the renderer's camera pose.
+    /// Overrides `pipeline.origin` for enrolment views.
+    pub enrol_origin_known: bool,
+    /// Diagnostic only: queries get the known axis too (an oracle no querying robot
+    /// has), to measure what a perfect query origin would give.
+    pub oracle_query_origin: bool,
+    /// Search the query's origin over a horizontal grid as well as its yaw.
+    pub translation: Option<TranslationSearch>,
+}
+
+/// The search of the query's origin with its yaw (the core's
+/// [`OriginSearchParams`]: a grid of horizontal offsets of the query's origin in
+/// its view frame, each entry scoring its best over all of them).
+pub type TranslationSearch = OriginSearchParams;
+
+impl Recipe {
+    /// The paper's recipe with the SPEC's defaults: window centre patch (median),
+    /// origin on the front surface, 1 m slab, rgY32, m = 4 mixtures, `aspects`
+    /// fusion, normalized ρ̂, mean over channels.
+    pub fn paper() -> Recipe {
+        Recipe {
+            name: "paper".to_owned(),
+            pipeline: PipelineParams::default(),
+            ground_clearance_m: None,
+            fusion: FusionParams::default(),
+            similarity: SimilarityParams::default(),
+            yaw: YawSearchParams::default(),
+            enrol_origin_known: false,
+            oracle_query_origin: false,
+            translation: None,
+        }
+    }
+
+    /// The improved pipeline (BENCHMARKS.md has the measurement of every step):
+    /// ground filter (3 cm), slab anchored at the 5 % depth quantile of the window,
+    /// O on the estimated axis (queries) or the known axis (enrolment), relative
+    /// luma with 8 bins per channel (`rgYn8`), covariance floor σ₀ = 5 cm, and a
+    /// search of the query origin over ±0.2 m across × ±0.4 m along the view
+    /// ([`TranslationSearch::standard`]). Everything else as in [`Recipe::paper`]
+    /// (m = 4 k-means mixtures, `aspects` fusion, normalized ρ̂).
+    pub fn improved() -> Recipe {
+        let mut pipeline = PipelineParams {
+            centre: CentreDepth::WindowQuantile { q: 0.05 },
+            origin: OriginMode::Axis { depth_ratio: 1.0 },
+            ..PipelineParams::default()
+        };
+        pipeline.build.scheme = Scheme::rgyn(8).expect("8 bins is a valid scheme");
+        pipeline.build.floor = CovarianceFloor {
+            sigma0: 0.05,
+            ..CovarianceFloor::default()
+        };
+        Recipe {
+            name: "improved".to_owned(),
+            pipeline,
+            ground_clearance_m: Some(0.03),
+            enrol_origin_known: true,
+            translation: Some(TranslationSearch::standard()),
+            ..Recipe::paper()
+        }
+    }
+
+    /// The same recipe under another name.
+    pub fn named(mut self, name: &str) -> Recipe {
+        self.name = name.to_owned();
+        self
+    }
+
+    pub fn validate(&self) -> Result<(), BenchmarkError> {
+        self.pipeline.validate()?;
+        self.fusion.validate()?;
+        self.yaw.validate()?;
+        if let Some(t) = &self.translation {
+            t.validate().map_err(|e| match e {
+                SpatiogramError::Invalid { field, reason } => {
+                    config_error(&field.replacen("origin_search", "translation", 1), reason)
+                }
+                other => BenchmarkError::from(other),
+            })?;
+        }
+        if let Some(c) = self.ground_clearance_m {
+            if !(c.is_finite() && c >= 0.0) {
+                return Err(config_error(
+                    "ground_clearance_m",
+                    "must be a finite number ≥ 0",
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    pub(super) fn params_for(&self, capture: &Capture, enrol: bool) -> PipelineParams {
+        let mut params = self.pipeline.clone();
+        if (enrol && self.enrol_origin_known) || (!enrol && self.oracle_query_origin) {
+            let axis = capture.camera_pose.inverse().transform_point(Vec3::ZERO);
+            params.origin = OriginMode::Known {
+                axis_camera: axis.to_array(),
+            };
+        }
+        if let Some(clearance_m) = self.ground_clearance_m {
+            params.ground = Some(GroundFilter {
+                camera_height_m: capture.camera_height_m,
+                clearance_m,
+            });
+        }
+        params
+    }
+}
