@@ -9,9 +9,7 @@ use std::time::{Duration, Instant};
 use landmark_registry::api::server::{Server, ServerConfig};
 use landmark_registry::domain::format_time;
 use landmark_registry::synth::population::{population, query_view};
-use landmark_registry::wire::json::{
-    ExportDocument, ExportedAspect, ExportedLandmark, EXPORT_FORMAT,
-};
+use landmark_registry::wire::json::{ExportDocument, ExportedLandmark, EXPORT_FORMAT};
 use landmark_registry::wire::pb::landmark_registry_client::LandmarkRegistryClient;
 use landmark_registry::wire::{pb, spatiogram_to_pb};
 
@@ -63,26 +61,15 @@ fn main() {
             landmarks: entries
                 .iter()
                 .enumerate()
-                .map(|(i, s)| ExportedLandmark {
-                    landmark_id: format!("load-{i:07}"),
-                    label: format!("pile-{}", i / 4),
-                    position: None,
-                    map_aligned: false,
-                    created_at: now.clone(),
-                    updated_at: now.clone(),
-                    spatiogram: None,
-                    aspects: vec![ExportedAspect {
-                        aspect_id: format!("load-{i:07}-a"),
-                        robot_id: "surveyor".into(),
-                        sensor_id: "surveyor-stereo".into(),
-                        pose: None,
-                        view_yaw_deg: 0.0,
-                        yaw_source: "given".into(),
-                        source: "prebuilt".into(),
-                        captured_at: now.clone(),
-                        observation_id: None,
-                        spatiogram: spatiogram_to_pb(s),
-                    }],
+                .map(|(i, s)| {
+                    ExportedLandmark::single_view(
+                        format!("load-{i:07}"),
+                        format!("pile-{}", i / 4),
+                        "surveyor",
+                        "surveyor-stereo",
+                        &now,
+                        spatiogram_to_pb(s),
+                    )
                 })
                 .collect(),
         };

@@ -61,8 +61,10 @@ pub fn required_role(operation: &str) -> Role {
         | "watch_landmarks"
         | "spatiogram_svg"
         | "similarity_matrix"
-        | "similarity_matrix_svg" => Role::Viewer,
-        "ingest_frame" | "create_landmark" | "add_aspect" => Role::Robot,
+        | "similarity_matrix_svg"
+        | "get_sensor"
+        | "list_sensors" => Role::Viewer,
+        "ingest_frame" | "create_landmark" | "add_aspect" | "register_sensor" => Role::Robot,
         _ => Role::Admin,
     }
 }
@@ -119,19 +121,22 @@ impl Principal {
     /// A robot key writes only its own provenance; an omitted robot id is
     /// filled in from the key.
     pub fn claim(&self, mut provenance: ProvenanceInput) -> Result<ProvenanceInput, RegistryError> {
-        let (Some(Role::Robot), Some(own)) = (self.role, &self.robot_id) else {
-            return Ok(provenance);
-        };
-        if provenance.robot_id.is_empty() {
-            provenance.robot_id = own.clone();
-        }
-        if &provenance.robot_id != own {
-            return Err(RegistryError::PermissionDenied(format!(
-                "robot_id: this key belongs to robot `{own}` and cannot write as `{}`",
-                provenance.robot_id
-            )));
-        }
+        provenance.robot_id = self.claim_robot(&provenance.robot_id)?;
         Ok(provenance)
+    }
+
+    /// The robot id a write is made as: a robot key's own when `robot_id` is
+    /// empty, and only its own; anything for other roles.
+    pub fn claim_robot(&self, robot_id: &str) -> Result<String, RegistryError> {
+        let (Some(Role::Robot), Some(own)) = (self.role, &self.robot_id) else {
+            return Ok(robot_id.to_string());
+        };
+        if robot_id.is_empty() || robot_id == own {
+            return Ok(own.clone());
+        }
+        Err(RegistryError::PermissionDenied(format!(
+            "robot_id: this key belongs to robot `{own}` and cannot write as `{robot_id}`"
+        )))
     }
 }
 

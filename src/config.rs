@@ -21,7 +21,8 @@ use crate::spatiogram::{
     SimilarityParams, YawSearchParams,
 };
 use crate::vision::{
-    CentreDepth, CentreStatistic, DecodeLimits, OriginMode, PipelineParams, SgmParams,
+    CentreDepth, CentreStatistic, DecodeLimits, OriginMode, PipelineParams, RangePolicy, Recipe,
+    SgmParams,
 };
 
 #[derive(Debug, thiserror::Error)]
@@ -135,7 +136,13 @@ pub struct LimitsConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PipelineConfig {
-    /// Binning scheme: `rgY32` (*default*) or another `rgY<N>` / `rgYn<N>`.
+    /// `recognition` (*default*: the recipe that recognises best) or `paper`
+    /// (SPEC §3 as the paper has it). It sets the defaults of every other key of
+    /// this section and of `registry.query_origin_search`; keys set explicitly
+    /// still win.
+    pub recipe: String,
+    /// Binning scheme: `rgYn8` (*default*, relative luma) or another `rgY<N>` /
+    /// `rgYn<N>` (the paper's: `rgY32`).
     pub scheme: String,
     /// Components per bin: 1 = single Gaussian, *default* m = 4.
     pub components: usize,
@@ -155,7 +162,11 @@ pub struct PipelineConfig {
     pub origin: String,
     /// For `axis`: footprint depth / width (1 for round or square landmarks).
     pub axis_depth_ratio: f64,
-    /// Covariance floor σ₀ in metres (*default* 0.01).
+    /// Drop points within `ground_clearance_m` of the ground when a frame's camera
+    /// height is known (its sensor's mount height or `params.camera_height_m`).
+    pub ground_filter: bool,
+    pub ground_clearance_m: f64,
+    /// Covariance floor σ₀ in metres (*default* 0.05; the paper's 0.01).
     pub sigma0_m: f64,
     /// Bins with fewer points get the floor covariance.
     pub min_points: usize,
@@ -167,6 +178,11 @@ pub struct PipelineConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StereoConfig {
+    /// `auto` (*default*: found per frame — a coarse pass over the window, then the
+    /// window's range) or `fixed` (`[min_disparity, min_disparity +
+    /// num_disparities)` for every frame). A frame's or its sensor's depth range
+    /// wins over both.
+    pub range: String,
     pub min_disparity: i32,
     pub num_disparities: u32,
     pub p1: u16,
@@ -182,6 +198,9 @@ pub struct StereoConfig {
 pub struct FusionConfig {
     /// `aspects` (*default*) or `cluster`.
     pub strategy: String,
+    /// Register a landmark's aspects to each other before fusing (*default* on:
+    /// their origins are single-view estimates; off in the paper's recipe).
+    pub register_aspects: bool,
     pub max_components_per_bin: usize,
     pub cluster_components: usize,
 }
@@ -202,6 +221,11 @@ pub struct YawConfig {
     pub tolerance_deg: f64,
     pub min_separation_deg: f64,
     pub peaks_to_refine: usize,
+    /// `chroma` (*default*: a match's yaw from the chromaticity channels, which
+    /// the light's direction moves less than luma) or `all` (the paper's).
+    pub cue: String,
+    /// A match's yaw is reported ambiguous below this confidence (*default* 0.02).
+    pub ambiguous_below: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -226,10 +250,20 @@ pub struct OriginSearchConfig {
 }
 
 impl Default for Config {
-    /// The SPEC §9 and library defaults, read from the components themselves so
-    /// that there is one source of truth for each number.
+    /// The SPEC §9 and library defaults (the recognising recipe).
     fn default() -> Self {
-        let server = ServerConfig::default();
+        Config::for_recipe(Recipe::Recognition)
+    }
+}
+
+impl Config {
+    /// The defaults with `recipe`'s pipeline, read from the components themselves
+    /// so that there is one source of truth for each number.
+    pub fn for_recipe(recipe: Recipe) -> Self {
+        let server = ServerConfig {
+            registry: RegistryConfig::for_recipe(recipe),
+            ..ServerConfig::default()
+        };
         let r = &server.registry;
         let p = &r.pipeline;
         Self {
@@ -263,6 +297,7 @@ impl Default for Config {
                 max_page: r.max_page,
             },
             pipeline: PipelineConfig {
+                recipe: r.recipe.as_str().into(),
                 scheme: p.build.scheme.name().to_string(),
                 components: match p.build.model {
                     BinModel::Single => 1,
@@ -287,12 +322,21 @@ impl Default for Config {
                     OriginMode::Axis { depth_ratio } => depth_ratio,
                     _ => 1.0,
                 },
+                ground_filter: r.ground_clearance_m.is_some(),
+                ground_clearance_m: r
+                    .ground_clearance_m
+                    .or(Recipe::Recognition.ground_clearance_m())
+                    .unwrap_or_default(),
                 sigma0_m: p.build.floor.sigma0,
                 min_points: p.build.floor.min_points,
                 kmeans_epsilon: p.build.kmeans.epsilon,
                 kmeans_max_iterations: p.build.kmeans.max_iterations,
             },
             stereo: StereoConfig {
+                range: match r.stereo_range {
+                    RangePolicy::Fixed => "fixed".into(),
+                    _ => "auto".into(),
+                },
                 min_disparity: r.stereo.min_disparity,
                 num_disparities: r.stereo.num_disparities,
                 p1: r.stereo.p1,
@@ -304,6 +348,7 @@ impl Default for Config {
             },
             fusion: FusionConfig {
                 strategy: r.fusion.strategy.as_str().into(),
+                register_aspects: r.fusion.registration.is_some(),
                 max_components_per_bin: r.fusion.max_components_per_bin,
                 cluster_components: r.fusion.cluster_components,
             },
@@ -316,6 +361,8 @@ impl Default for Config {
                 tolerance_deg: r.yaw.tolerance_deg,
                 min_separation_deg: r.yaw.min_separation_deg,
                 peaks_to_refine: r.yaw.peaks_to_refine,
+                cue: r.yaw_cue.as_str().into(),
+                ambiguous_below: r.yaw_ambiguous_below,
             },
             registry: RegistrySection {
                 auto_fuse_threshold: r.auto_fuse_threshold,
@@ -354,10 +401,12 @@ impl Sources {
 }
 
 impl Config {
-    /// Merge defaults < file < environment < flags, then validate.
+    /// Merge defaults < file < environment < flags, then validate. The defaults
+    /// are those of the recipe the layers ask for (`pipeline.recipe`).
     pub fn load(sources: &Sources) -> Result<Config, ConfigError> {
-        let Value::Table(mut tree) =
-            Value::try_from(Config::default()).map_err(|e| invalid("defaults", e.to_string()))?
+        let recipe = requested_recipe(sources)?;
+        let Value::Table(mut tree) = Value::try_from(Config::for_recipe(recipe))
+            .map_err(|e| invalid("defaults", e.to_string()))?
         else {
             return Err(invalid("defaults", "not a table"));
         };
@@ -409,6 +458,7 @@ impl Config {
             1 => BinModel::Single,
             m => BinModel::Mixture { m },
         };
+        let recipe: Recipe = named("pipeline.recipe", &p.recipe)?;
         let statistic: CentreStatistic = named("pipeline.statistic", &p.statistic)?;
         let centre = match p.centre.as_str() {
             "patch" => CentreDepth::Patch,
@@ -458,7 +508,28 @@ impl Config {
         pipeline
             .validate()
             .map_err(|e| invalid("pipeline", e.to_string()))?;
+        let ground_clearance_m = if p.ground_filter {
+            if !(p.ground_clearance_m.is_finite() && (0.0..=2.0).contains(&p.ground_clearance_m)) {
+                return Err(invalid(
+                    "pipeline.ground_clearance_m",
+                    "must be a number of metres in [0, 2]",
+                ));
+            }
+            Some(p.ground_clearance_m)
+        } else {
+            None
+        };
         let s = &self.stereo;
+        let stereo_range = match s.range.as_str() {
+            "auto" => RangePolicy::Auto,
+            "fixed" => RangePolicy::Fixed,
+            other => {
+                return Err(invalid(
+                    "stereo.range",
+                    format!("must be \"auto\" or \"fixed\", got {other:?}"),
+                ))
+            }
+        };
         let stereo = SgmParams {
             min_disparity: s.min_disparity,
             num_disparities: s.num_disparities,
@@ -477,6 +548,10 @@ impl Config {
             strategy: named("fusion.strategy", &self.fusion.strategy)?,
             max_components_per_bin: self.fusion.max_components_per_bin,
             cluster_components: self.fusion.cluster_components,
+            registration: self
+                .fusion
+                .register_aspects
+                .then(crate::spatiogram::RegistrationParams::default),
             ..defaults.registry.fusion
         };
         fusion
@@ -493,6 +568,11 @@ impl Config {
             peaks_to_refine: self.yaw.peaks_to_refine,
         };
         yaw.validate().map_err(|e| invalid("yaw", e.to_string()))?;
+        let yaw_cue = named("yaw.cue", &self.yaw.cue)?;
+        let yaw_ambiguous_below = self.yaw.ambiguous_below;
+        if !(yaw_ambiguous_below.is_finite() && (0.0..1.0).contains(&yaw_ambiguous_below)) {
+            return Err(invalid("yaw.ambiguous_below", "must be in [0, 1)"));
+        }
         let l = &self.limits;
         if l.max_k == 0 || l.default_k == 0 || l.default_k > l.max_k {
             return Err(invalid("limits.default_k", "need 1 <= default_k <= max_k"));
@@ -549,8 +629,11 @@ impl Config {
             http_addr: self.http,
             grpc_addr: self.grpc,
             registry: RegistryConfig {
+                recipe,
                 pipeline,
+                ground_clearance_m,
                 stereo,
+                stereo_range,
                 decode: DecodeLimits {
                     max_width: l.max_image_width,
                     max_height: l.max_image_height,
@@ -559,6 +642,8 @@ impl Config {
                 fusion,
                 similarity,
                 yaw,
+                yaw_cue,
+                yaw_ambiguous_below,
                 auto_fuse_threshold: threshold,
                 default_k: l.default_k,
                 max_k: l.max_k,
@@ -578,6 +663,48 @@ impl Config {
             require_keys: self.auth.require_keys,
             key_reload: std::time::Duration::from_secs(self.auth.reload_secs),
         })
+    }
+}
+
+/// The recipe the layers ask for (the last layer naming `pipeline.recipe` wins),
+/// read before the merge because it decides the defaults the layers apply to.
+fn requested_recipe(sources: &Sources) -> Result<Recipe, ConfigError> {
+    let mut requested: Option<(String, String)> = None;
+    let from_toml = |text: &str, origin: &str| -> Result<Option<(String, String)>, ConfigError> {
+        let table: Table = toml::from_str(text).map_err(|e| invalid(origin, e.to_string()))?;
+        Ok(table
+            .get("pipeline")
+            .and_then(|p| p.get("recipe"))
+            .and_then(Value::as_str)
+            .map(|r| (r.to_string(), origin.to_string())))
+    };
+    if let Some(path) = &sources.file {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.clone(),
+            source,
+        })?;
+        requested = from_toml(&text, &path.display().to_string())?.or(requested);
+    }
+    if let Some((origin, text)) = &sources.text {
+        requested = from_toml(text, origin)?.or(requested);
+    }
+    for (name, value) in &sources.env {
+        if name == "LANDMARK_PIPELINE_RECIPE" {
+            requested = Some((value.clone(), name.clone()));
+        }
+    }
+    for (key, value) in &sources.flags {
+        if key == "pipeline.recipe" {
+            requested = Some((value.clone(), format!("--{key}")));
+        }
+    }
+    match requested {
+        None => Ok(Recipe::default()),
+        Some((name, origin)) => name
+            .parse()
+            .map_err(|e: crate::spatiogram::names::UnknownName| {
+                invalid(format!("pipeline.recipe ({origin})"), e.to_string())
+            }),
     }
 }
 
@@ -673,14 +800,73 @@ mod tests {
         assert_eq!(c.db, PathBuf::from("landmarks.db"));
         assert_eq!(c.http.to_string(), "127.0.0.1:8080");
         assert_eq!(c.grpc.to_string(), "127.0.0.1:50051");
-        assert_eq!(c.pipeline.scheme, "rgY32");
+        // SPEC §3: the defaults are the recognising recipe.
+        assert_eq!(c.pipeline.recipe, "recognition");
+        assert_eq!(c.pipeline.scheme, "rgYn8");
+        assert_eq!(c.pipeline.centre, "window_quantile");
+        assert_eq!(c.pipeline.origin, "axis");
+        assert_eq!(c.pipeline.sigma0_m, 0.05);
+        assert!(c.pipeline.ground_filter);
+        assert!(c.registry.query_origin_search);
+        assert!(c.fusion.register_aspects);
+        assert_eq!(c.yaw.cue, "chroma");
+        assert_eq!(c.stereo.range, "auto");
         assert_eq!(c.pipeline.components, 4);
         assert_eq!(c.pipeline.patch_px, 20);
         assert_eq!(c.pipeline.z_threshold_m, 1.0);
-        assert_eq!(c.pipeline.sigma0_m, 0.01);
         assert_eq!(c.pipeline.kmeans_epsilon, 0.001);
         assert_eq!(c.limits.max_request_bytes, 32 * 1024 * 1024);
         assert_eq!(c.server_config().unwrap(), ServerConfig::default());
+    }
+
+    #[test]
+    fn the_paper_recipe_is_one_key_away() {
+        for sources in [
+            Sources {
+                flags: vec![("pipeline.recipe".into(), "paper".into())],
+                ..Sources::default()
+            },
+            Sources {
+                env: vec![("LANDMARK_PIPELINE_RECIPE".into(), "paper".into())],
+                ..Sources::default()
+            },
+            Sources {
+                text: Some(("inline".into(), "[pipeline]\nrecipe = \"paper\"\n".into())),
+                ..Sources::default()
+            },
+        ] {
+            let c = Config::load(&sources).unwrap();
+            let p = &c.pipeline;
+            assert_eq!(
+                (p.scheme.as_str(), p.centre.as_str(), p.origin.as_str()),
+                ("rgY32", "patch", "front_surface")
+            );
+            assert_eq!(p.sigma0_m, 0.01);
+            assert!(!p.ground_filter);
+            assert!(!c.registry.query_origin_search);
+            assert!(!c.fusion.register_aspects);
+            assert_eq!(c.yaw.cue, "all");
+            let r = c.server_config().unwrap().registry;
+            assert_eq!(r.pipeline, crate::vision::Recipe::Paper.pipeline());
+            assert_eq!(r.recipe, crate::vision::Recipe::Paper);
+        }
+        // Keys set explicitly still win over the preset.
+        let c = Config::load(&Sources {
+            flags: vec![
+                ("pipeline.recipe".into(), "paper".into()),
+                ("pipeline.scheme".into(), "rgYn16".into()),
+            ],
+            ..Sources::default()
+        })
+        .unwrap();
+        assert_eq!(c.pipeline.scheme, "rgYn16");
+        assert_eq!(c.pipeline.centre, "patch");
+        let bad = Config::load(&Sources {
+            flags: vec![("pipeline.recipe".into(), "fancy".into())],
+            ..Sources::default()
+        })
+        .unwrap_err();
+        assert!(bad.to_string().contains("pipeline.recipe"), "{bad}");
     }
 
     #[test]

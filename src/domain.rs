@@ -11,9 +11,29 @@ pub struct AspectInfo {
     pub view_yaw_deg: f64,
     pub yaw_source: YawSource,
     pub source: AspectSource,
+    /// The view's origin was on the landmark's axis (known from the frame), so
+    /// registration of the landmark's aspects leaves it in place.
+    pub anchored: bool,
     pub points: u64,
     pub observation_id: Option<String>,
     pub created_at_ms: i64,
+}
+
+/// A registered sensor (or one only seen in provenance, with no camera yet): what
+/// frames that name it may leave out.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sensor {
+    pub id: String,
+    pub robot_id: String,
+    /// Absent for sensors only seen in provenance, never registered.
+    pub camera: Option<crate::vision::Camera>,
+    /// Height of the optical centre above the ground (m): enables the ground filter.
+    pub mount_height_m: Option<f64>,
+    /// Depths (metres) the sensor images landmarks at, `[near, far]`: the stereo
+    /// disparity range of its raw pairs.
+    pub depth_range_m: Option<[f64; 2]>,
+    pub registered_at_ms: Option<i64>,
+    pub updated_at_ms: i64,
 }
 
 /// Robot pose in the map frame (x, y horizontal, z up; metres). Orientation is a

@@ -3,10 +3,9 @@
 //! of the same fields), so both go through these functions.
 
 use crate::domain::{self, LandmarkEvent, Pose};
-use crate::registry::AspectInfo;
 use crate::registry::{
-    DepthSource, Frame, IngestResult, LandmarkSummary, Match, ParamOverrides, ProvenanceInput,
-    QueryFilter, RegistryError,
+    AspectInfo, DepthSource, Frame, IngestResult, LandmarkSummary, Match, ParamOverrides,
+    ProvenanceInput, QueryFilter, RegisterSensorRequest, RegistryError, Sensor, Warning,
 };
 use crate::vision::{Camera, Window};
 use crate::wire::pb;
@@ -14,50 +13,6 @@ use crate::wire::pb;
 /// An empty string means "absent" (proto3 strings have no presence).
 pub fn non_empty(s: &str) -> Option<String> {
     (!s.is_empty()).then(|| s.to_string())
-}
-
-pub fn camera(c: &pb::Camera) -> Camera {
-    Camera {
-        fx: c.fx,
-        fy: c.fy,
-        cx: c.cx,
-        cy: c.cy,
-        baseline_m: c.baseline_m,
-        doffs: c.doffs,
-        width: c.width,
-        height: c.height,
-    }
-}
-
-pub fn window(w: &pb::Window) -> Window {
-    Window {
-        x: w.x,
-        y: w.y,
-        w: w.w,
-        h: w.h,
-    }
-}
-
-pub fn pose(p: &pb::Pose) -> Pose {
-    Pose {
-        x: p.x,
-        y: p.y,
-        z: p.z,
-        yaw_deg: p.yaw_deg,
-        quaternion: p.orientation.as_ref().map(|q| [q.w, q.x, q.y, q.z]),
-    }
-}
-
-pub fn pose_to_pb(p: &Pose) -> pb::Pose {
-    pb::Pose {
-        x: p.x,
-        y: p.y,
-        z: p.z,
-        yaw_deg: p.yaw_deg,
-        orientation: p
-            .quaternion
-            .map(|[w, x, y, z]| pb::Quaternion { w, x, y, z }),
-    }
 }
 
 pub fn params(p: Option<&pb::PipelineParams>) -> ParamOverrides {
@@ -68,8 +23,32 @@ pub fn params(p: Option<&pb::PipelineParams>) -> ParamOverrides {
         patch: p.patch,
         statistic: p.statistic.clone(),
         axis_camera: <[f64; 3]>::try_from(p.axis_camera.as_slice()).ok(),
+        recipe: p.recipe.clone(),
+        depth_range_m: <[f64; 2]>::try_from(p.depth_range_m.as_slice()).ok(),
+        camera_height_m: p.camera_height_m,
     })
     .unwrap_or_default()
+}
+
+/// A repeated field that must hold exactly `N` values when it holds any.
+fn fixed<const N: usize>(field: &str, values: &[f64]) -> Result<Option<[f64; N]>, RegistryError> {
+    match values.len() {
+        0 => Ok(None),
+        n if n == N => Ok(Some(std::array::from_fn(|i| values[i]))),
+        n => Err(RegistryError::invalid(
+            field,
+            format!("needs {N} numbers, got {n}"),
+        )),
+    }
+}
+
+/// The pipeline overrides, with the repeated fields' lengths checked.
+pub fn checked_params(p: Option<&pb::PipelineParams>) -> Result<ParamOverrides, RegistryError> {
+    if let Some(p) = p {
+        fixed::<3>("frame.params.axis_camera", &p.axis_camera)?;
+        fixed::<2>("frame.params.depth_range_m", &p.depth_range_m)?;
+    }
+    Ok(params(p))
 }
 
 pub fn frame(f: pb::Frame) -> Result<Frame, RegistryError> {
@@ -88,19 +67,16 @@ pub fn frame(f: pb::Frame) -> Result<Frame, RegistryError> {
     Ok(Frame {
         left: f.left,
         depth,
-        camera: camera(
-            f.camera
-                .as_ref()
-                .ok_or_else(|| RegistryError::invalid("frame.camera", "is required"))?,
-        ),
-        window: window(
-            f.window
-                .as_ref()
-                .ok_or_else(|| RegistryError::invalid("frame.window", "is required"))?,
-        ),
+        camera: f.camera.as_ref().map(Camera::from),
+        sensor_id: non_empty(&f.sensor_id),
+        window: f
+            .window
+            .as_ref()
+            .map(Window::from)
+            .ok_or_else(|| RegistryError::invalid("frame.window", "is required"))?,
         pitch_deg: f.pitch_deg,
         roll_deg: f.roll_deg,
-        params: params(f.params.as_ref()),
+        params: checked_params(f.params.as_ref())?,
     })
 }
 
@@ -113,7 +89,7 @@ pub fn provenance(
     ProvenanceInput {
         robot_id: robot_id.to_string(),
         sensor_id: sensor_id.to_string(),
-        pose: p.map(pose),
+        pose: p.map(Pose::from),
         captured_at: non_empty(captured_at),
     }
 }
@@ -139,7 +115,50 @@ pub fn ingest_result(r: &IngestResult) -> pb::IngestFrameResponse {
         yaw_source: r.yaw_source.as_str().to_string(),
         similarity: r.similarity,
         points: r.points,
+        warnings: warnings(&r.warnings),
     }
+}
+
+pub fn warnings(w: &[Warning]) -> Vec<pb::Warning> {
+    w.iter()
+        .map(|w| pb::Warning {
+            field: w.field.clone(),
+            message: w.message.clone(),
+        })
+        .collect()
+}
+
+pub fn sensor(s: &Sensor) -> pb::Sensor {
+    pb::Sensor {
+        sensor_id: s.id.clone(),
+        robot_id: s.robot_id.clone(),
+        camera: s.camera.map(pb::Camera::from),
+        mount_height_m: s.mount_height_m,
+        depth_range_m: s.depth_range_m.map(|r| r.to_vec()).unwrap_or_default(),
+        registered_at: s
+            .registered_at_ms
+            .map(domain::format_time)
+            .unwrap_or_default(),
+        updated_at: domain::format_time(s.updated_at_ms),
+    }
+}
+
+/// A sensor registration, made as `caller` (a robot key registers its own).
+pub fn register_sensor(
+    r: pb::RegisterSensorRequest,
+    caller: &crate::auth::Principal,
+) -> Result<RegisterSensorRequest, RegistryError> {
+    Ok(RegisterSensorRequest {
+        robot_id: caller.claim_robot(&r.robot_id)?,
+        camera: r
+            .camera
+            .as_ref()
+            .map(Camera::from)
+            .ok_or_else(|| RegistryError::invalid("camera", "is required"))?,
+        mount_height_m: r.mount_height_m,
+        depth_range_m: fixed::<2>("depth_range_m", &r.depth_range_m)?,
+        sensor_id: r.sensor_id,
+    })
 }
 
 pub fn matched(m: &Match) -> pb::Match {
@@ -150,6 +169,7 @@ pub fn matched(m: &Match) -> pb::Match {
         yaw_deg: m.yaw_deg,
         yaw_confidence: m.yaw_confidence,
         runner_up_yaw_deg: m.runner_up_yaw_deg,
+        yaw_ambiguous: m.yaw_ambiguous,
     }
 }
 
@@ -167,7 +187,7 @@ pub fn aspect(a: &AspectInfo) -> pb::Aspect {
         aspect_id: a.id.clone(),
         robot_id: a.provenance.robot_id.clone(),
         sensor_id: a.provenance.sensor_id.clone(),
-        pose: a.provenance.pose.as_ref().map(pose_to_pb),
+        pose: a.provenance.pose.map(pb::Pose::from),
         view_yaw_deg: a.view_yaw_deg,
         yaw_source: a.yaw_source.as_str().to_string(),
         captured_at: domain::format_time(a.provenance.captured_at_ms),

@@ -92,11 +92,22 @@ impl LandmarkRegistry for GrpcApi {
                 .into_inner()
                 .frame
                 .ok_or_else(|| RegistryError::invalid("frame", "is required"))?;
-            let (s, _) = self
+            let (s, _, warnings) = self
                 .registry
                 .build_spatiogram(convert::frame(frame)?)
                 .await?;
-            Ok(Response::new(spatiogram_to_pb(&s)))
+            // The response is the spatiogram itself: warnings travel as metadata.
+            let mut response = Response::new(spatiogram_to_pb(&s));
+            if !warnings.is_empty() {
+                let text: Vec<String> = warnings
+                    .iter()
+                    .map(|w| format!("{}: {}", w.field, w.message))
+                    .collect();
+                if let Ok(v) = tonic::metadata::MetadataValue::try_from(text.join("; ")) {
+                    response.metadata_mut().insert("x-landmark-warnings", v);
+                }
+            }
+            Ok(response)
         })
         .await
         .map_err(to_status)
@@ -247,6 +258,7 @@ impl LandmarkRegistry for GrpcApi {
             Ok(Response::new(pb::QueryResponse {
                 matches: result.matches.iter().map(convert::matched).collect(),
                 measure: result.measure.as_str().to_string(),
+                warnings: convert::warnings(&result.warnings),
             }))
         })
         .await
@@ -346,6 +358,56 @@ impl LandmarkRegistry for GrpcApi {
                 .await?;
             Ok(Response::new(pb::ListAspectsResponse {
                 aspects: page.items.iter().map(convert::aspect).collect(),
+                next_cursor: page.next_cursor.unwrap_or_default(),
+            }))
+        })
+        .await
+        .map_err(to_status)
+    }
+
+    async fn register_sensor(
+        &self,
+        req: Request<pb::RegisterSensorRequest>,
+    ) -> Result<Response<pb::Sensor>, Status> {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "register_sensor", &caller, async {
+            let r = convert::register_sensor(req.into_inner(), &caller)?;
+            let sensor = self.registry.register_sensor(r).await?;
+            Ok(Response::new(convert::sensor(&sensor)))
+        })
+        .await
+        .map_err(to_status)
+    }
+
+    async fn get_sensor(
+        &self,
+        req: Request<pb::GetSensorRequest>,
+    ) -> Result<Response<pb::Sensor>, Status> {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "get_sensor", &caller, async {
+            let sensor = self
+                .registry
+                .get_sensor(&req.into_inner().sensor_id)
+                .await?;
+            Ok(Response::new(convert::sensor(&sensor)))
+        })
+        .await
+        .map_err(to_status)
+    }
+
+    async fn list_sensors(
+        &self,
+        req: Request<pb::ListSensorsRequest>,
+    ) -> Result<Response<pb::ListSensorsResponse>, Status> {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "list_sensors", &caller, async {
+            let r = req.into_inner();
+            let page = self
+                .registry
+                .list_sensors((r.limit != 0).then_some(r.limit), non_empty(&r.cursor))
+                .await?;
+            Ok(Response::new(pb::ListSensorsResponse {
+                sensors: page.items.iter().map(convert::sensor).collect(),
                 next_cursor: page.next_cursor.unwrap_or_default(),
             }))
         })

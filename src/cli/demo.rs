@@ -160,22 +160,8 @@ fn write_frame(
         )?;
     }
     let meta = FrameMeta {
-        camera: CameraJson {
-            fx: camera.fx,
-            fy: camera.fy,
-            cx: camera.cx,
-            cy: camera.cy,
-            baseline_m: camera.baseline_m,
-            doffs: camera.doffs,
-            width: camera.width,
-            height: camera.height,
-        },
-        window: WindowJson {
-            x: window.x,
-            y: window.y,
-            w: window.w,
-            h: window.h,
-        },
+        camera: Some(CameraJson::from(camera)),
+        window: WindowJson::from(window),
         pitch_deg: frame.pitch_rad.to_degrees(),
         roll_deg: 0.0,
         robot_id: robot.into(),

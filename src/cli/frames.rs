@@ -7,7 +7,7 @@
 use std::path::Path;
 
 use super::Error;
-use crate::wire::meta::{FrameMeta, PoseJson};
+use crate::wire::meta::FrameMeta;
 use crate::wire::pb;
 
 pub(super) fn read_file(path: &Path) -> Result<Vec<u8>, Error> {
@@ -18,18 +18,6 @@ pub(super) fn read_spatiogram(path: &Path) -> Result<pb::Spatiogram, Error> {
     let bytes = read_file(path)?;
     serde_json::from_slice(&bytes)
         .map_err(|e| format!("{}: not a spatiogram JSON: {e}", path.display()).into())
-}
-
-pub(super) fn pose_pb(p: &PoseJson) -> pb::Pose {
-    pb::Pose {
-        x: p.x,
-        y: p.y,
-        z: p.z,
-        yaw_deg: p.yaw_deg,
-        orientation: p
-            .orientation
-            .map(|[w, x, y, z]| pb::Quaternion { w, x, y, z }),
-    }
 }
 
 /// A frame directory as the gRPC frame plus its meta.
@@ -54,37 +42,15 @@ pub fn read_frame_dir(dir: &Path) -> Result<(pb::Frame, FrameMeta), Error> {
         )
         .into());
     };
-    let c = &meta.camera;
-    let w = meta.window;
     let frame = pb::Frame {
         left: read_file(&left)?,
         depth_source: Some(depth),
-        camera: Some(pb::Camera {
-            fx: c.fx,
-            fy: c.fy,
-            cx: c.cx,
-            cy: c.cy,
-            baseline_m: c.baseline_m,
-            doffs: c.doffs,
-            width: c.width,
-            height: c.height,
-        }),
-        window: Some(pb::Window {
-            x: w.x,
-            y: w.y,
-            w: w.w,
-            h: w.h,
-        }),
+        camera: meta.camera.as_ref().map(pb::Camera::from),
+        window: Some(meta.window.into()),
         pitch_deg: meta.pitch_deg,
         roll_deg: meta.roll_deg,
-        params: meta.params.as_ref().map(|p| pb::PipelineParams {
-            bins: p.bins,
-            m: p.m,
-            z_th: p.z_th,
-            patch: p.patch,
-            statistic: p.statistic.clone(),
-            axis_camera: p.axis_camera.map(|a| a.to_vec()).unwrap_or_default(),
-        }),
+        params: meta.params.as_ref().map(pb::PipelineParams::from),
+        sensor_id: meta.sensor_id.clone(),
     };
     Ok((frame, meta))
 }
@@ -94,7 +60,7 @@ pub(super) fn ingest_request(frame: pb::Frame, meta: FrameMeta) -> pb::IngestFra
         frame: Some(frame),
         robot_id: meta.robot_id,
         sensor_id: meta.sensor_id,
-        pose: meta.pose.as_ref().map(pose_pb),
+        pose: meta.pose.as_ref().map(pb::Pose::from),
         captured_at: meta.captured_at.unwrap_or_default(),
         mode: meta.mode.unwrap_or_default(),
         landmark_id: meta.landmark_id.unwrap_or_default(),

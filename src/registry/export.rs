@@ -28,6 +28,7 @@ pub fn export_landmark(row: &LandmarkRow, aspects: &[AspectRow]) -> ExportedLand
                 source: a.info.source.as_str().into(),
                 captured_at: domain::format_time(a.info.provenance.captured_at_ms),
                 observation_id: a.info.observation_id.clone(),
+                anchored: a.info.anchored,
                 spatiogram: spatiogram_to_pb(&a.spatiogram),
             })
             .collect(),
@@ -97,6 +98,7 @@ pub fn import_landmark(
                     points: a.spatiogram.points,
                     observation_id: a.observation_id.clone(),
                     created_at_ms: domain::now_ms(),
+                    anchored: a.anchored,
                 },
                 spatiogram: spatiogram_from_pb(&here("spatiogram"), &a.spatiogram)?,
             })

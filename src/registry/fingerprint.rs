@@ -67,18 +67,26 @@ impl Fingerprint {
             DepthSource::Disparity(b) => self.str(Some("disparity")).bytes(b),
             DepthSource::Depth(b) => self.str(Some("depth")).bytes(b),
         };
-        let c = f.camera;
-        for v in [
-            c.fx,
-            c.fy,
-            c.cx,
-            c.cy,
-            c.baseline_m,
-            c.doffs,
-            f64::from(c.width),
-            f64::from(c.height),
-        ] {
-            self.num(Some(v));
+        match f.camera {
+            Some(c) => {
+                for v in [
+                    c.fx,
+                    c.fy,
+                    c.cx,
+                    c.cy,
+                    c.baseline_m,
+                    c.doffs,
+                    f64::from(c.width),
+                    f64::from(c.height),
+                ] {
+                    self.num(Some(v));
+                }
+            }
+            // the registered sensor's camera; a re-registration is not a new request
+            None => {
+                self.str(Some("\0sensor camera"))
+                    .str(f.sensor_id.as_deref());
+            }
         }
         for v in [f.window.x, f.window.y, f.window.w, f.window.h] {
             self.num(Some(f64::from(v)));
@@ -89,7 +97,26 @@ impl Fingerprint {
             .num(p.m.map(f64::from))
             .num(p.z_th)
             .num(p.patch.map(f64::from))
-            .str(p.statistic.as_deref())
+            .str(p.statistic.as_deref());
+        // Later fields count only when given, so earlier requests keep their prints.
+        let later = [
+            ("axis_camera", p.axis_camera.map(|a| a.to_vec())),
+            ("recipe", None),
+            ("depth_range_m", p.depth_range_m.map(|r| r.to_vec())),
+            ("camera_height_m", p.camera_height_m.map(|h| vec![h])),
+        ];
+        for (name, values) in later {
+            if let Some(values) = values {
+                self.str(Some(name));
+                for v in values {
+                    self.num(Some(v));
+                }
+            }
+        }
+        if let Some(recipe) = &p.recipe {
+            self.str(Some("recipe")).str(Some(recipe));
+        }
+        self
     }
 
     pub(super) fn finish(&mut self) -> Vec<u8> {

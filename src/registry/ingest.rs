@@ -4,7 +4,7 @@
 use crate::domain::{self, AspectInfo, AspectSource, LandmarkEvent, Provenance, YawSource};
 use crate::spatiogram::{Prepared, Spatiogram, YawSearch};
 use crate::store::{AspectMeta, AspectRow, LandmarkRow, ObservationRow, StoreError};
-use crate::vision::PointReport;
+use crate::vision::{PointReport, Warning};
 
 use super::error::{RegistryError, Result};
 use super::fingerprint::Fingerprint;
@@ -27,6 +27,8 @@ struct NewAspect {
     provenance: Provenance,
     /// Landmark centre in the camera frame (frames only), to locate it on the map.
     origin_camera: Option<[f64; 3]>,
+    /// The origin is on the landmark's axis (the frame gave it).
+    anchored: bool,
     pitch_rad: f64,
 }
 
@@ -56,10 +58,18 @@ pub(super) fn new_id() -> String {
 }
 
 impl Registry {
-    /// Frame in, spatiogram out; nothing is stored.
-    pub async fn build_spatiogram(&self, frame: Frame) -> Result<(Spatiogram, PointReport)> {
-        let processed = self.frame_spatiogram(frame).await?;
-        Ok((processed.spatiogram, processed.points.report))
+    /// Frame in, spatiogram out (with what the pipeline kept and any warning);
+    /// nothing is stored.
+    pub async fn build_spatiogram(
+        &self,
+        frame: Frame,
+    ) -> Result<(Spatiogram, PointReport, Vec<Warning>)> {
+        let processed = self.frame_spatiogram(frame, None).await?;
+        Ok((
+            processed.spatiogram,
+            processed.points.report,
+            processed.warnings,
+        ))
     }
 
     pub async fn ingest_frame(&self, req: IngestFrameRequest) -> Result<IngestResult> {
@@ -99,15 +109,20 @@ impl Registry {
             Ok(obs) => obs,
             Err(done) => return Ok(done),
         };
-        let processed = self.frame_spatiogram(req.frame).await?;
+        let processed = self
+            .frame_spatiogram(req.frame, Some(&provenance.sensor_id))
+            .await?;
         let aspect = NewAspect {
             spatiogram: processed.spatiogram,
             source: AspectSource::Frame,
             provenance,
             origin_camera: Some(processed.points.origin_camera),
+            anchored: processed.anchored,
             pitch_rad: processed.pitch_rad,
         };
-        self.ingest(aspect, target, view_yaw, observation).await
+        let mut result = self.ingest(aspect, target, view_yaw, observation).await?;
+        result.warnings = processed.warnings;
+        Ok(result)
     }
 
     /// A new landmark from a prebuilt spatiogram.
@@ -169,6 +184,7 @@ impl Registry {
             source: AspectSource::Prebuilt,
             provenance,
             origin_camera: None,
+            anchored: false,
             pitch_rad: 0.0,
         };
         self.ingest(aspect, target, view_yaw, observation).await
@@ -219,6 +235,7 @@ impl Registry {
             yaw_source: row.yaw_source,
             similarity: row.similarity,
             points: row.points,
+            warnings: Vec::new(),
         }))
     }
 
@@ -313,6 +330,7 @@ impl Registry {
                 points: aspect.spatiogram.points(),
                 observation_id: obs.map(|o| o.id.clone()),
                 created_at_ms: domain::now_ms(),
+                anchored: aspect.anchored,
             },
             spatiogram: aspect.spatiogram.clone(),
         }
@@ -372,6 +390,7 @@ impl Registry {
             yaw_source: source,
             similarity: None,
             points: row.info.points,
+            warnings: Vec::new(),
         };
         let robot = &aspect.provenance.robot_id;
         let obs_row = Self::observation_row(obs, robot, &result);
@@ -451,6 +470,7 @@ impl Registry {
             yaw_source: source,
             similarity,
             points: row.info.points,
+            warnings: Vec::new(),
         };
         let robot = &aspect.provenance.robot_id;
         let obs_row = Self::observation_row(obs, robot, &result);

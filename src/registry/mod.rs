@@ -18,6 +18,7 @@ mod index;
 mod ingest;
 mod query;
 mod read;
+mod sensors;
 mod types;
 mod validate;
 
@@ -29,28 +30,45 @@ use tokio::sync::{broadcast, Mutex, RwLock};
 
 use crate::domain::LandmarkEvent;
 use crate::spatiogram::{
-    fuse, Aspect, FusionParams, OriginSearchParams, SimilarityParams, Spatiogram, YawSearchParams,
+    fuse, Aspect, FusionParams, OriginSearchParams, RegistrationParams, SimilarityParams,
+    Spatiogram, YawCue, YawSearchParams,
 };
 use crate::store::{AspectMeta, AspectRow, Counts, LandmarkRow, Store};
-use crate::vision::{DecodeLimits, PipelineParams, SgmParams};
+use crate::vision::{DecodeLimits, PipelineParams, RangePolicy, Recipe, SgmParams};
 
 pub use admin::ImportReport;
 pub use error::{RegistryError, Result};
-pub use frames::effective_params;
+pub use frames::{camera_height, depth_range, frame_setup, FrameSetup};
 pub use query::MAX_MATRIX_LANDMARKS;
 pub use types::*;
 
-/// Every tunable of the application layer, with the SPEC's defaults.
+/// Every tunable of the application layer, with the SPEC's defaults (the
+/// recognising recipe; `recipe = Paper` and its pipeline restore the paper's).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RegistryConfig {
+    /// The recipe `pipeline` was built from: a frame's `params.recipe` naming
+    /// another one gets that recipe's preset instead.
+    pub recipe: Recipe,
     pub pipeline: PipelineParams,
-    /// Stereo matching of raw pairs (disparity range, penalties, checks).
+    /// The ground filter's clearance, applied when a frame's camera height is
+    /// known (its sensor's mount height, or `params.camera_height_m`).
+    pub ground_clearance_m: Option<f64>,
+    /// Stereo matching of raw pairs (penalties, checks; the range when fixed).
     pub stereo: SgmParams,
+    /// How a raw pair's disparity range is chosen when neither the frame nor its
+    /// sensor gives a depth range (*default*: found from the frame).
+    pub stereo_range: RangePolicy,
     pub decode: DecodeLimits,
     pub fusion: FusionParams,
     /// Ranking measure (normalized by default) and channel combination.
     pub similarity: SimilarityParams,
     pub yaw: YawSearchParams,
+    /// The channels a match's yaw comes from (*default* chromaticity; all in the
+    /// paper's recipe).
+    pub yaw_cue: YawCue,
+    /// A match's yaw is reported ambiguous when its confidence (how much the best
+    /// peak beats the best one ≥ 30° away) is below this: two near-equal peaks.
+    pub yaw_ambiguous_below: f64,
     /// `mode: auto` fuses into the best match at or above this similarity.
     pub auto_fuse_threshold: f64,
     pub default_k: u32,
@@ -64,20 +82,39 @@ pub struct RegistryConfig {
     /// Capacity of the live change feed; slower watchers are told they lagged.
     pub event_buffer: usize,
     /// Queries search their origin with the yaw unless they say otherwise
-    /// (*default* off: the SPEC's yaw-only search).
+    /// (*default* on, the recognising recipe; off in the paper's).
     pub query_origin_search: bool,
     pub origin_search: OriginSearchParams,
 }
 
 impl Default for RegistryConfig {
     fn default() -> Self {
+        Self::for_recipe(Recipe::Recognition)
+    }
+}
+
+impl RegistryConfig {
+    /// The defaults with `recipe`'s pipeline, ground filter and query search.
+    pub fn for_recipe(recipe: Recipe) -> Self {
         Self {
-            pipeline: PipelineParams::default(),
+            recipe,
+            pipeline: recipe.pipeline(),
+            ground_clearance_m: recipe.ground_clearance_m(),
             stereo: SgmParams::default(),
+            stereo_range: RangePolicy::Auto,
             decode: DecodeLimits::default(),
-            fusion: FusionParams::default(),
+            fusion: FusionParams {
+                // single-view origins are estimates: register the aspects
+                registration: (recipe == Recipe::Recognition).then(RegistrationParams::default),
+                ..FusionParams::default()
+            },
             similarity: SimilarityParams::default(),
             yaw: YawSearchParams::default(),
+            yaw_cue: match recipe {
+                Recipe::Recognition => YawCue::Chroma,
+                Recipe::Paper => YawCue::All,
+            },
+            yaw_ambiguous_below: 0.02,
             auto_fuse_threshold: 0.5,
             default_k: 10,
             max_k: 100,
@@ -86,7 +123,7 @@ impl Default for RegistryConfig {
             max_page: 1000,
             backup_dir: std::path::PathBuf::from("backups"),
             event_buffer: 1024,
-            query_origin_search: false,
+            query_origin_search: recipe.query_origin_search(),
             origin_search: OriginSearchParams::default(),
         }
     }
@@ -122,6 +159,7 @@ pub(super) fn fuse_aspect_rows(rows: &[AspectRow], params: &FusionParams) -> Res
         .map(|r| Aspect {
             spatiogram: &r.spatiogram,
             yaw: r.info.view_yaw_deg.to_radians(),
+            anchored: r.info.anchored,
         })
         .collect();
     Ok(fuse(&aspects, params)?)
@@ -252,12 +290,26 @@ impl Registry {
         .await
     }
 
-    pub(super) async fn frame_spatiogram(&self, frame: Frame) -> Result<frames::ProcessedFrame> {
-        let params = self.config.pipeline.clone();
+    /// A frame's spatiogram, with the camera, mount height and depth range of the
+    /// sensor that took it (`frame.sensor_id`, else `sensor_id`) where it has none.
+    pub(super) async fn frame_spatiogram(
+        &self,
+        frame: Frame,
+        sensor_id: Option<&str>,
+    ) -> Result<frames::ProcessedFrame> {
+        let sensor = match frame.sensor_id.as_deref().or(sensor_id) {
+            Some(id) if !id.is_empty() => {
+                validate::validate_id("sensor_id", id)?;
+                self.store.sensor(id).await?
+            }
+            _ => None,
+        };
+        let setup = frames::frame_setup(&self.config, &frame, sensor.as_ref())
+            .map_err(|e| e.within("frame"))?;
         let stereo = self.config.stereo.clone();
         let limits = self.config.decode;
         blocking(move || {
-            frames::process_frame(&frame, &params, &stereo, &limits).map_err(|e| e.within("frame"))
+            frames::process_frame(&frame, &setup, &stereo, &limits).map_err(|e| e.within("frame"))
         })
         .await
     }

@@ -5,9 +5,10 @@ use std::sync::Arc;
 
 use crate::domain;
 use crate::spatiogram::{
-    rank, Measure, OriginSearchParams, Prepared, SimilarityParams, Spatiogram, TopKParams,
-    YawSearch,
+    rank, yaw_on_channels, Measure, OriginSearchParams, Prepared, SimilarityParams, Spatiogram,
+    TopKParams, YawSearch,
 };
+use crate::vision::Recipe;
 
 use super::error::{RegistryError, Result};
 use super::index::IndexEntry;
@@ -57,6 +58,7 @@ impl Registry {
         origin_search: Option<OriginSearchParams>,
     ) -> Result<Vec<(Arc<IndexEntry>, crate::spatiogram::Match<u32>)>> {
         let index = self.index.clone().read_owned().await;
+        let (yaw, cue, similarity) = (self.config.yaw, self.config.yaw_cue, params.similarity);
         blocking(move || {
             let resolved = index.resolve(&filter, since, until);
             let entries: Vec<&Arc<IndexEntry>> = index.candidates(&resolved).collect();
@@ -66,10 +68,28 @@ impl Registry {
                 .map(|(i, e)| (i as u32, &e.prepared))
                 .collect();
             let matches = rank(&query, &candidates, &params, origin_search)?;
-            Ok(matches
+            let channels = cue
+                .channels(query.scheme())
+                .filter(|_| params.yaw.is_some());
+            matches
                 .into_iter()
-                .map(|(m, _)| (Arc::clone(entries[m.id as usize]), m))
-                .collect())
+                .map(|(mut m, offset)| {
+                    let entry = entries[m.id as usize];
+                    // The yaw from the cue's channels at the origin the search found;
+                    // the similarity that ranked the match stays.
+                    if let Some(keep) = &channels {
+                        m.yaw = Some(yaw_on_channels(
+                            &query,
+                            offset,
+                            &entry.prepared,
+                            keep,
+                            yaw,
+                            similarity,
+                        )?);
+                    }
+                    Ok((Arc::clone(entry), m))
+                })
+                .collect()
         })
         .await
     }
@@ -119,12 +139,25 @@ impl Registry {
                 ));
             }
         }
-        let spatiogram = match req.probe {
+        // A frame in another recipe than the server's gets that recipe's search.
+        let mut origin_default = self.config.query_origin_search;
+        let (spatiogram, warnings) = match req.probe {
             Probe::Spatiogram(s) => {
                 self.check_limits("spatiogram", &s)?;
-                s
+                (s, Vec::new())
             }
-            Probe::Frame(frame) => self.frame_spatiogram(*frame).await?.spatiogram,
+            Probe::Frame(frame) => {
+                let recipe: Recipe = parse_named(
+                    "frame.params.recipe",
+                    frame.params.recipe.as_deref(),
+                    self.config.recipe,
+                )?;
+                if recipe != self.config.recipe {
+                    origin_default = recipe.query_origin_search();
+                }
+                let processed = self.frame_spatiogram(*frame, None).await?;
+                (processed.spatiogram, processed.warnings)
+            }
         };
         let estimate_yaw = req.estimate_yaw.unwrap_or(true);
         let params = TopKParams {
@@ -138,8 +171,7 @@ impl Registry {
         };
         // The configured default applies to yaw searches; asking for an origin
         // search without a yaw search is a contradiction.
-        let origin_search = (req.origin_search.unwrap_or(self.config.query_origin_search)
-            && estimate_yaw)
+        let origin_search = (req.origin_search.unwrap_or(origin_default) && estimate_yaw)
             .then_some(self.config.origin_search);
         if req.origin_search == Some(true) && !estimate_yaw {
             return Err(RegistryError::invalid(
@@ -162,9 +194,17 @@ impl Registry {
                     .yaw
                     .as_ref()
                     .and_then(|y| y.runner_up.map(|p| p.yaw_deg())),
+                yaw_ambiguous: m
+                    .yaw
+                    .as_ref()
+                    .map(|y| y.confidence < self.config.yaw_ambiguous_below),
             })
             .collect();
-        Ok(QueryResult { matches, measure })
+        Ok(QueryResult {
+            matches,
+            measure,
+            warnings,
+        })
     }
 
     async fn resolve_ref(&self, field: &str, r: SpatiogramRef) -> Result<Spatiogram> {

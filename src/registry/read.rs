@@ -28,7 +28,7 @@ impl Registry {
         })
     }
 
-    fn page_limit(&self, limit: Option<u32>) -> Result<u32> {
+    pub(super) fn page_limit(&self, limit: Option<u32>) -> Result<u32> {
         let limit = limit.unwrap_or(self.config.default_page);
         if limit == 0 || limit > self.config.max_page {
             return Err(RegistryError::invalid(
@@ -39,7 +39,7 @@ impl Registry {
         Ok(limit)
     }
 
-    fn cursor(cursor: &Option<String>) -> Result<Option<&str>> {
+    pub(super) fn cursor(cursor: &Option<String>) -> Result<Option<&str>> {
         match cursor.as_deref() {
             None | Some("") => Ok(None),
             Some(c) => {

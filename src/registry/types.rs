@@ -2,9 +2,10 @@
 //! strings (mode, measure, statistic) arrive raw and are parsed by the registry, so
 //! every transport gets the same validation and the same error messages.
 
-pub use crate::domain::AspectInfo;
+pub use crate::domain::{AspectInfo, Sensor};
 use crate::domain::{Pose, YawSource};
 use crate::spatiogram::{Measure, Spatiogram};
+pub use crate::vision::Warning;
 use crate::vision::{Camera, Window};
 
 /// Where a frame's depth comes from (encoded bytes, decoded by the registry).
@@ -30,6 +31,13 @@ pub struct ParamOverrides {
     /// A point on the landmark's vertical axis in the camera frame (m), when the
     /// robot knows it: the origin goes there (`OriginMode::Known`).
     pub axis_camera: Option<[f64; 3]>,
+    /// "recognition" | "paper" (absent = the server's recipe).
+    pub recipe: Option<String>,
+    /// `[near, far]` metres: the stereo disparity range of a raw pair (absent: the
+    /// sensor's, else found from the frame).
+    pub depth_range_m: Option<[f64; 2]>,
+    /// Height of the camera above the ground (m; absent: the sensor's mount height).
+    pub camera_height_m: Option<f64>,
 }
 
 /// One frame as a client sends it.
@@ -38,7 +46,10 @@ pub struct Frame {
     /// PNG or JPEG bytes of the left image.
     pub left: Vec<u8>,
     pub depth: DepthSource,
-    pub camera: Camera,
+    /// Absent when the sensor that took the frame is registered with its camera.
+    pub camera: Option<Camera>,
+    /// The sensor that took the frame (for ingest, absent = the provenance's).
+    pub sensor_id: Option<String>,
     pub window: Window,
     pub pitch_deg: f64,
     pub roll_deg: f64,
@@ -78,6 +89,19 @@ pub struct IngestResult {
     /// Similarity to the entry the aspect was fused into, when it was estimated.
     pub similarity: Option<f64>,
     pub points: u64,
+    /// What the caller should know that did not stop the request (not kept for
+    /// replays: an idempotent retry answers without them).
+    pub warnings: Vec<Warning>,
+}
+
+/// A sensor as a client registers it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RegisterSensorRequest {
+    pub sensor_id: String,
+    pub robot_id: String,
+    pub camera: Camera,
+    pub mount_height_m: Option<f64>,
+    pub depth_range_m: Option<[f64; 2]>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -148,12 +172,17 @@ pub struct Match {
     pub yaw_deg: Option<f64>,
     pub yaw_confidence: Option<f64>,
     pub runner_up_yaw_deg: Option<f64>,
+    /// Two near-equal yaw peaks (confidence below the configured bound): the
+    /// landmark looks nearly the same from both, `runner_up_yaw_deg` is the other.
+    pub yaw_ambiguous: Option<bool>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct QueryResult {
     pub matches: Vec<Match>,
     pub measure: Measure,
+    /// About the probe frame, when the probe is a frame.
+    pub warnings: Vec<Warning>,
 }
 
 #[derive(Debug, Clone, PartialEq)]

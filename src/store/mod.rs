@@ -19,7 +19,7 @@ mod keys;
 pub use keys::KeyRow;
 
 use crate::domain::{
-    AspectInfo, AspectSource, EventKind, LandmarkEvent, Pose, Provenance, YawSource,
+    AspectInfo, AspectSource, EventKind, LandmarkEvent, Pose, Provenance, Sensor, YawSource,
 };
 use crate::spatiogram::Spatiogram;
 use crate::wire::{decode_spatiogram_blob, encode_spatiogram_blob};
@@ -91,15 +91,6 @@ pub struct ObservationRow {
     pub yaw_source: YawSource,
     pub similarity: Option<f64>,
     pub points: u64,
-}
-
-/// A sensor's intrinsics as last seen.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SensorRow {
-    pub id: String,
-    pub robot_id: String,
-    pub camera: Option<crate::vision::Camera>,
-    pub mount_height_m: Option<f64>,
 }
 
 /// Row counts, for tests and metrics.
@@ -298,6 +289,7 @@ impl Store {
             points: c.get::<i64>("points")? as u64,
             observation_id: c.get("observation_id")?,
             created_at_ms: c.get("created_at")?,
+            anchored: c.get::<i64>("anchored")? != 0,
             id: c.id,
         })
     }
@@ -388,8 +380,8 @@ impl Store {
     ) -> Result<Vec<AspectInfo>> {
         let rows = sqlx::query(
             "SELECT id, landmark_id, robot_id, sensor_id, pose_x, pose_y, pose_z, pose_yaw_deg, pose_qw, pose_qx, \
-             pose_qy, pose_qz, view_yaw_deg, yaw_source, source, captured_at, points, observation_id, created_at \
-             FROM aspects WHERE landmark_id = ? AND id > ? ORDER BY id LIMIT ?",
+             pose_qy, pose_qz, view_yaw_deg, yaw_source, source, captured_at, points, observation_id, created_at, \
+             anchored FROM aspects WHERE landmark_id = ? AND id > ? ORDER BY id LIMIT ?",
         )
         .bind(landmark_id)
         .bind(after.unwrap_or(""))
@@ -429,34 +421,55 @@ impl Store {
         .transpose()
     }
 
-    pub async fn sensor(&self, id: &str) -> Result<Option<SensorRow>> {
+    fn sensor_from_row(r: &SqliteRow) -> Result<Sensor> {
+        let c = Columns::new(r, "sensors", "id")?;
+        let camera = match (c.get::<Option<f64>>("fx")?, c.get::<Option<i64>>("width")?) {
+            (Some(fx), Some(width)) => Some(crate::vision::Camera {
+                fx,
+                fy: c.get::<Option<f64>>("fy")?.unwrap_or(fx),
+                cx: c.get::<Option<f64>>("cx")?.unwrap_or(0.0),
+                cy: c.get::<Option<f64>>("cy")?.unwrap_or(0.0),
+                baseline_m: c.get::<Option<f64>>("baseline_m")?.unwrap_or(0.0),
+                doffs: c.get::<Option<f64>>("doffs")?.unwrap_or(0.0),
+                width: width as u32,
+                height: c.get::<Option<i64>>("height")?.unwrap_or(0) as u32,
+            }),
+            _ => None,
+        };
+        let depth_range_m = match (
+            c.get::<Option<f64>>("near_m")?,
+            c.get::<Option<f64>>("far_m")?,
+        ) {
+            (Some(near), Some(far)) => Some([near, far]),
+            _ => None,
+        };
+        Ok(Sensor {
+            robot_id: c.get("robot_id")?,
+            camera,
+            mount_height_m: c.get("mount_height_m")?,
+            depth_range_m,
+            registered_at_ms: c.get("registered_at")?,
+            updated_at_ms: c.get("updated_at")?,
+            id: c.id,
+        })
+    }
+
+    pub async fn sensor(&self, id: &str) -> Result<Option<Sensor>> {
         let row = sqlx::query("SELECT * FROM sensors WHERE id = ?")
             .bind(id)
             .fetch_optional(&self.pool)
             .await?;
-        row.map(|r| {
-            let c = Columns::new(&r, "sensors", "id")?;
-            let camera = match (c.get::<Option<f64>>("fx")?, c.get::<Option<i64>>("width")?) {
-                (Some(fx), Some(width)) => Some(crate::vision::Camera {
-                    fx,
-                    fy: c.get::<Option<f64>>("fy")?.unwrap_or(fx),
-                    cx: c.get::<Option<f64>>("cx")?.unwrap_or(0.0),
-                    cy: c.get::<Option<f64>>("cy")?.unwrap_or(0.0),
-                    baseline_m: c.get::<Option<f64>>("baseline_m")?.unwrap_or(0.0),
-                    doffs: c.get::<Option<f64>>("doffs")?.unwrap_or(0.0),
-                    width: width as u32,
-                    height: c.get::<Option<i64>>("height")?.unwrap_or(0) as u32,
-                }),
-                _ => None,
-            };
-            Ok(SensorRow {
-                robot_id: c.get("robot_id")?,
-                camera,
-                mount_height_m: c.get("mount_height_m")?,
-                id: c.id,
-            })
-        })
-        .transpose()
+        row.as_ref().map(Self::sensor_from_row).transpose()
+    }
+
+    /// A page of sensors in id order (registered and only-seen ones).
+    pub async fn list_sensors(&self, limit: u32, after: Option<&str>) -> Result<Vec<Sensor>> {
+        let rows = sqlx::query("SELECT * FROM sensors WHERE id > ? ORDER BY id LIMIT ?")
+            .bind(after.unwrap_or(""))
+            .bind(i64::from(limit))
+            .fetch_all(&self.pool)
+            .await?;
+        rows.iter().map(Self::sensor_from_row).collect()
     }
 
     /// Events after `sequence`, oldest first (for watchers catching up).
@@ -616,16 +629,20 @@ impl Store {
     }
 
     /// Record a sensor's intrinsics and mount (from a frame or an admin call).
-    pub async fn upsert_sensor(&self, sensor: &SensorRow, at_ms: i64) -> Result<()> {
+    /// Register (or re-register) a sensor: every field is replaced.
+    pub async fn register_sensor(&self, sensor: &Sensor) -> Result<()> {
         let c = sensor.camera;
+        let range = sensor.depth_range_m;
         sqlx::query(
-            "INSERT INTO sensors (id, robot_id, fx, fy, cx, cy, baseline_m, doffs, width, height, mount_height_m, updated_at) \
-             VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) ON CONFLICT (id) DO UPDATE SET robot_id = excluded.robot_id, \
-             fx = coalesce(excluded.fx, fx), fy = coalesce(excluded.fy, fy), cx = coalesce(excluded.cx, cx), \
-             cy = coalesce(excluded.cy, cy), baseline_m = coalesce(excluded.baseline_m, baseline_m), \
-             doffs = coalesce(excluded.doffs, doffs), width = coalesce(excluded.width, width), \
-             height = coalesce(excluded.height, height), \
-             mount_height_m = coalesce(excluded.mount_height_m, mount_height_m), updated_at = excluded.updated_at",
+            "INSERT INTO sensors (id, robot_id, fx, fy, cx, cy, baseline_m, doffs, width, height, \
+             mount_height_m, near_m, far_m, registered_at, updated_at) \
+             VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) ON CONFLICT (id) DO UPDATE SET \
+             robot_id = excluded.robot_id, fx = excluded.fx, fy = excluded.fy, cx = excluded.cx, \
+             cy = excluded.cy, baseline_m = excluded.baseline_m, doffs = excluded.doffs, \
+             width = excluded.width, height = excluded.height, \
+             mount_height_m = excluded.mount_height_m, near_m = excluded.near_m, \
+             far_m = excluded.far_m, registered_at = coalesce(registered_at, excluded.registered_at), \
+             updated_at = excluded.updated_at",
         )
         .bind(&sensor.id)
         .bind(&sensor.robot_id)
@@ -638,7 +655,10 @@ impl Store {
         .bind(c.map(|c| i64::from(c.width)))
         .bind(c.map(|c| i64::from(c.height)))
         .bind(sensor.mount_height_m)
-        .bind(at_ms)
+        .bind(range.map(|r| r[0]))
+        .bind(range.map(|r| r[1]))
+        .bind(sensor.registered_at_ms)
+        .bind(sensor.updated_at_ms)
         .execute(&self.pool)
         .await?;
         Ok(())
@@ -750,7 +770,8 @@ async fn insert_aspect(tx: &mut Tx<'_>, row: &AspectRow) -> Result<()> {
     sqlx::query(
         "INSERT INTO aspects (id, landmark_id, robot_id, sensor_id, pose_x, pose_y, pose_z, pose_yaw_deg, pose_qw, \
          pose_qx, pose_qy, pose_qz, view_yaw_deg, yaw_source, source, captured_at, points, spatiogram, \
-         observation_id, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+         observation_id, created_at, anchored) \
+         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
     )
     .bind(&a.id)
     .bind(&a.landmark_id)
@@ -772,6 +793,7 @@ async fn insert_aspect(tx: &mut Tx<'_>, row: &AspectRow) -> Result<()> {
     .bind(encode_spatiogram_blob(&row.spatiogram))
     .bind(&a.observation_id)
     .bind(a.created_at_ms)
+    .bind(i64::from(a.anchored))
     .execute(&mut **tx)
     .await?;
     Ok(())

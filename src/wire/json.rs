@@ -49,5 +49,44 @@ pub struct ExportedAspect {
     pub captured_at: String,
     #[serde(default)]
     pub observation_id: Option<String>,
+    /// The view's origin was on the landmark's axis (registration keeps it).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub anchored: bool,
     pub spatiogram: pb::Spatiogram,
+}
+
+impl ExportedLandmark {
+    /// A landmark of one prebuilt view seen from yaw 0: what bulk loads (benchmarks,
+    /// migrations from other tools) import.
+    pub fn single_view(
+        landmark_id: String,
+        label: String,
+        robot_id: &str,
+        sensor_id: &str,
+        at: &str,
+        spatiogram: pb::Spatiogram,
+    ) -> Self {
+        ExportedLandmark {
+            aspects: vec![ExportedAspect {
+                aspect_id: format!("{landmark_id}-a"),
+                robot_id: robot_id.into(),
+                sensor_id: sensor_id.into(),
+                pose: None,
+                view_yaw_deg: 0.0,
+                yaw_source: "given".into(),
+                source: "prebuilt".into(),
+                captured_at: at.into(),
+                observation_id: None,
+                anchored: false,
+                spatiogram,
+            }],
+            landmark_id,
+            label,
+            position: None,
+            map_aligned: false,
+            created_at: at.into(),
+            updated_at: at.into(),
+            spatiogram: None,
+        }
+    }
 }

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
 use crate::domain::Pose;
+use crate::vision::{Camera, Window};
 
 #[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
@@ -58,6 +59,15 @@ pub struct ParamsJson {
     /// A point on the landmark's vertical axis in the camera frame (m), if known.
     #[serde(default)]
     pub axis_camera: Option<[f64; 3]>,
+    /// "recognition" (the server's default) | "paper"
+    #[serde(default)]
+    pub recipe: Option<String>,
+    /// `[near, far]` metres: the stereo disparity range of a raw pair.
+    #[serde(default)]
+    pub depth_range_m: Option<[f64; 2]>,
+    /// Height of the camera above the ground (m): enables the ground filter.
+    #[serde(default)]
+    pub camera_height_m: Option<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize, ToSchema, Default)]
@@ -78,7 +88,9 @@ pub struct FilterJson {
 #[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct FrameMeta {
-    pub camera: CameraJson,
+    /// Absent when `sensor_id` names a sensor registered with its camera.
+    #[serde(default)]
+    pub camera: Option<CameraJson>,
     pub window: WindowJson,
     #[serde(default)]
     pub pitch_deg: f64,
@@ -118,6 +130,58 @@ pub struct FrameMeta {
     pub origin_search: Option<bool>,
     #[serde(default)]
     pub min_similarity: Option<f64>,
+}
+
+impl From<&CameraJson> for Camera {
+    fn from(c: &CameraJson) -> Self {
+        Camera {
+            fx: c.fx,
+            fy: c.fy,
+            cx: c.cx,
+            cy: c.cy,
+            baseline_m: c.baseline_m,
+            doffs: c.doffs,
+            width: c.width,
+            height: c.height,
+        }
+    }
+}
+
+impl From<Camera> for CameraJson {
+    fn from(c: Camera) -> Self {
+        CameraJson {
+            fx: c.fx,
+            fy: c.fy,
+            cx: c.cx,
+            cy: c.cy,
+            baseline_m: c.baseline_m,
+            doffs: c.doffs,
+            width: c.width,
+            height: c.height,
+        }
+    }
+}
+
+impl From<WindowJson> for Window {
+    fn from(w: WindowJson) -> Self {
+        Window {
+            x: w.x,
+            y: w.y,
+            w: w.w,
+            h: w.h,
+        }
+    }
+}
+
+impl From<Window> for WindowJson {
+    fn from(w: Window) -> Self {
+        WindowJson {
+            x: w.x,
+            y: w.y,
+            w: w.w,
+            h: w.h,
+        }
+    }
 }
 
 impl From<Pose> for PoseJson {

@@ -10,6 +10,7 @@ pub mod pb {
 /// The encoded descriptor set, for gRPC reflection.
 pub const FILE_DESCRIPTOR_SET: &[u8] = tonic::include_file_descriptor_set!("landmark_descriptor");
 
+mod convert;
 pub mod json;
 pub mod meta;
 mod spatiogram;

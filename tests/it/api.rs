@@ -90,6 +90,7 @@ fn pb_frame(frame: &StereoFrame) -> pb::Frame {
         pitch_deg: frame.pitch_rad.to_degrees(),
         roll_deg: 0.0,
         params: None,
+        sensor_id: String::new(),
     }
 }
 

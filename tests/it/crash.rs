@@ -144,6 +144,7 @@ fn acknowledged_ingests_survive_sigkill() {
                 .map(|a| Aspect {
                     spatiogram: &a.spatiogram,
                     yaw: a.info.view_yaw_deg.to_radians(),
+                    anchored: false,
                 })
                 .collect();
             let detail = reg.get_landmark(id).await.unwrap();

@@ -197,6 +197,7 @@ async fn sixteen_concurrent_fusions_lose_nothing() {
         .map(|a| Aspect {
             spatiogram: &a.spatiogram,
             yaw: a.info.view_yaw_deg.to_radians(),
+            anchored: false,
         })
         .collect();
     let expected = fuse(&aspects, &reg.config().fusion).unwrap();

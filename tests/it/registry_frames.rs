@@ -64,7 +64,8 @@ fn frame_request(name: &str, azimuth_deg: f64, mode: &str, with_pose: bool) -> I
         frame: Frame {
             left: png_rgb(&frame),
             depth: DepthSource::Disparity(png_disparity(&frame)),
-            camera: frame.rig.camera(),
+            camera: Some(frame.rig.camera()),
+            sensor_id: None,
             window: frame.window.unwrap(),
             pitch_deg: frame.pitch_rad.to_degrees(),
             roll_deg: 0.0,
@@ -164,14 +165,15 @@ async fn bad_frames_are_rejected_by_field() {
     assert_eq!(err.field(), Some("frame.left"), "{err}");
 
     let mut wrong_size = good.clone();
-    wrong_size.frame.camera.width += 2;
+    wrong_size.frame.camera.as_mut().unwrap().width += 2;
     assert_eq!(
         reg.ingest_frame(wrong_size).await.unwrap_err().field(),
         Some("frame.left")
     );
 
     let mut no_depth = good.clone();
-    let (w, h) = (good.frame.camera.width, good.frame.camera.height);
+    let camera = good.frame.camera.unwrap();
+    let (w, h) = (camera.width, camera.height);
     no_depth.frame.depth = DepthSource::Disparity(vec![0u8; (w * h * 4) as usize]);
     let err = reg.ingest_frame(no_depth).await.unwrap_err();
     assert!(
@@ -180,7 +182,7 @@ async fn bad_frames_are_rejected_by_field() {
     );
 
     let mut bad_fx = good.clone();
-    bad_fx.frame.camera.fx = f64::NAN;
+    bad_fx.frame.camera.as_mut().unwrap().fx = f64::NAN;
     assert_eq!(
         reg.ingest_frame(bad_fx).await.unwrap_err().field(),
         Some("frame.camera.fx")

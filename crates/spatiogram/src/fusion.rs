@@ -27,6 +27,7 @@ use std::f64::consts::TAU;
 use super::builder::KMeansParams;
 use super::error::{Result, SpatiogramError};
 use super::model::{Bin, Channel, Component, Gaussian, Mixture, Spatiogram};
+use super::registration::{register, RegistrationParams};
 use super::rng::SplitMix64;
 use super::sym3::{self, Vec3};
 
@@ -50,6 +51,10 @@ pub struct FusionParams {
     pub cluster_components: usize,
     /// Stopping rule and seed of the `Cluster` strategy's k-means.
     pub kmeans: KMeansParams,
+    /// Register the aspects to each other before fusing (their origins are
+    /// estimates from single views: see [`super::registration`]); `None` fuses
+    /// them about their own origins, as the paper does.
+    pub registration: Option<RegistrationParams>,
 }
 
 impl Default for FusionParams {
@@ -59,6 +64,7 @@ impl Default for FusionParams {
             max_components_per_bin: 16,
             cluster_components: 4,
             kmeans: KMeansParams::default(),
+            registration: None,
         }
     }
 }
@@ -77,6 +83,9 @@ impl FusionParams {
                 "must be in 1..=max_components_per_bin",
             ));
         }
+        if let Some(r) = &self.registration {
+            r.validate()?;
+        }
         Ok(())
     }
 }
@@ -87,6 +96,9 @@ impl FusionParams {
 pub struct Aspect<'a> {
     pub spatiogram: &'a Spatiogram,
     pub yaw: f64,
+    /// The view's origin is on the landmark's axis (known, not estimated):
+    /// registration leaves it where it is.
+    pub anchored: bool,
 }
 
 /// Fuse aspects into one entry. The result depends only on the set of aspects.
@@ -114,22 +126,29 @@ pub fn fuse(aspects: &[Aspect<'_>], params: &FusionParams) -> Result<Spatiogram>
         .collect();
     ordered.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
 
+    let offsets = match &params.registration {
+        Some(r) => {
+            let canonical: Vec<Aspect<'_>> = ordered.iter().map(|(_, _, a)| **a).collect();
+            register(&canonical, r)?
+        }
+        None => vec![[0.0, 0.0]; ordered.len()],
+    };
     let scheme = first.spatiogram.scheme().clone();
     let total_points: u64 = ordered.iter().map(|(_, _, a)| a.spatiogram.points()).sum();
     let mut channels = Vec::with_capacity(scheme.channels().len());
     for c in 0..scheme.channels().len() {
         // bin index → (Σ points·n, pooled weighted Gaussians in landmark frame)
         let mut pooled: BTreeMap<u16, (f64, Vec<(f64, Gaussian)>)> = BTreeMap::new();
-        for &(yaw, _, aspect) in &ordered {
+        for (&(yaw, _, aspect), offset) in ordered.iter().zip(&offsets) {
+            let shift = [offset[0], 0.0, offset[1]];
             let points = aspect.spatiogram.points() as f64;
             for bin in aspect.spatiogram.channels()[c].bins() {
                 let entry = pooled.entry(bin.index()).or_default();
                 let mass = points * bin.n();
                 entry.0 += mass;
                 for comp in bin.mixture().components() {
-                    entry
-                        .1
-                        .push((mass * comp.weight, comp.gaussian.rotated_yaw(yaw)));
+                    let g = comp.gaussian.rotated_yaw(yaw).shifted(shift);
+                    entry.1.push((mass * comp.weight, g));
                 }
             }
         }

@@ -10,6 +10,8 @@
 //! - [`builder`]: single-Gaussian and k-means mixture spatiograms from points.
 //! - [`fusion`]: the `aspects` and `cluster` strategies with bounded growth.
 //! - [`search`]: pruned, parallel top-k with yaw, exact w.r.t. exhaustive search.
+//! - [`registration`]: aspects registered to each other when their origins are
+//!   single-view estimates.
 //! - [`origin`]: the query-origin search (origin offset and yaw together) and its top-k.
 //! - [`names`]: the names of enumerated parameters in config files and requests.
 
@@ -21,6 +23,7 @@ pub mod model;
 pub mod names;
 pub mod orientation;
 pub mod origin;
+pub mod registration;
 pub mod rng;
 pub mod scheme;
 pub mod search;
@@ -32,8 +35,11 @@ pub use error::SpatiogramError;
 pub use fusion::{fuse, Aspect, FusionParams, FusionStrategy};
 pub use kernel::{kernel_path, KernelPath};
 pub use model::{Bin, Channel, Component, CovarianceFloor, Gaussian, Mixture, Spatiogram};
-pub use orientation::{estimate_yaw, Peak, YawEstimate, YawSearch, YawSearchParams};
-pub use origin::{rank, top_k_with_origin, OriginMatch, OriginSearch, OriginSearchParams};
+pub use orientation::{estimate_yaw, Peak, YawCue, YawEstimate, YawSearch, YawSearchParams};
+pub use origin::{
+    rank, top_k_with_origin, yaw_on_channels, OriginMatch, OriginSearch, OriginSearchParams,
+};
+pub use registration::{register, RegistrationParams};
 pub use scheme::{rgy_of_rgb, ChannelSpec, Luma, Scheme, RELATIVE_LUMA_MAX};
 pub use search::{top_k, top_k_exhaustive, Match, SearchStats, TopKParams};
 pub use similarity::{

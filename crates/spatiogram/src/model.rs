@@ -110,6 +110,14 @@ impl Gaussian {
         }
     }
 
+    /// The same Gaussian moved by `offset` (a translation keeps it valid).
+    pub fn shifted(&self, offset: [f64; 3]) -> Self {
+        Self {
+            mean: std::array::from_fn(|i| self.mean[i] + offset[i]),
+            cov: self.cov,
+        }
+    }
+
     /// The Bhattacharyya coefficient ψ of SPEC §5, in (0, 1].
     pub fn bhattacharyya(&self, other: &Gaussian) -> f64 {
         super::kernel::psi(&self.mean, &self.cov, &other.mean, &other.cov)
@@ -438,12 +446,7 @@ impl Spatiogram {
                                 .iter()
                                 .map(|k| Component {
                                     weight: k.weight,
-                                    gaussian: Gaussian {
-                                        mean: std::array::from_fn(|i| {
-                                            k.gaussian.mean[i] + offset[i]
-                                        }),
-                                        cov: k.gaussian.cov,
-                                    },
+                                    gaussian: k.gaussian.shifted(offset),
                                 })
                                 .collect(),
                         },

@@ -28,6 +28,39 @@ pub struct YawSearchParams {
     pub peaks_to_refine: usize,
 }
 
+/// Which channels a match's yaw is estimated from (its similarity always uses all).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum YawCue {
+    /// Every channel (the paper's SPEC §6 search).
+    All,
+    /// The chromaticity channels only (`r`, `g`), leaving out luma, which follows
+    /// the light's direction: a near-symmetric landmark lit from the other side
+    /// otherwise matches best turned to put its lit side where the enrolment's was
+    /// (*default*; BENCHMARKS.md, "Recognition").
+    #[default]
+    Chroma,
+}
+
+crate::named_enum!(YawCue { All => "all", Chroma => "chroma" });
+
+impl YawCue {
+    /// The channels of `scheme` the yaw is estimated from; `None`: all of them.
+    pub fn channels(self, scheme: &crate::Scheme) -> Option<Vec<usize>> {
+        match self {
+            YawCue::All => None,
+            YawCue::Chroma => Some(
+                scheme
+                    .channels()
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, c)| c.name != "Y")
+                    .map(|(i, _)| i)
+                    .collect(),
+            ),
+        }
+    }
+}
+
 impl Default for YawSearchParams {
     fn default() -> Self {
         Self {

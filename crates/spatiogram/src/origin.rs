@@ -301,6 +301,23 @@ where
     }
 }
 
+/// The yaw of `query`, moved by the origin `offset` a search found (view-frame x,
+/// z), against `entry`, from the channels in `keep` only: chromaticity, say, when
+/// luma follows the light's direction more than the landmark's (a landmark lit
+/// from the other side matches best turned to put its lit side where the
+/// enrolment's was). Ranking keeps the similarity of all channels.
+pub fn yaw_on_channels(
+    query: &Spatiogram,
+    offset: [f64; 2],
+    entry: &Prepared,
+    keep: &[usize],
+    yaw: YawSearchParams,
+    similarity: SimilarityParams,
+) -> Result<YawEstimate> {
+    let moved = Prepared::new(&query.translated([offset[0], 0.0, offset[1]])?).only_channels(keep);
+    Ok(YawSearch::new(&moved, yaw)?.search(&entry.only_channels(keep), similarity, false))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -127,6 +127,28 @@ impl Prepared {
         self.points
     }
 
+    /// The same spatiogram with every channel not in `keep` emptied (it then adds 0
+    /// to ρ and to ρ(h, h)): a similarity of some channels only.
+    pub fn only_channels(&self, keep: &[usize]) -> Prepared {
+        let channels = self
+            .channels
+            .iter()
+            .enumerate()
+            .map(|(c, ch)| {
+                if keep.contains(&c) {
+                    ch.clone()
+                } else {
+                    PChannel::default()
+                }
+            })
+            .collect();
+        Prepared {
+            scheme: self.scheme.clone(),
+            points: self.points,
+            channels,
+        }
+    }
+
     /// Number of Gaussian components over all bins (a measure of evaluation cost).
     pub fn component_count(&self) -> usize {
         self.channels.iter().map(|c| c.comps.len()).sum()

@@ -9,17 +9,28 @@
 //! `--scale` renders at a fraction of the presets' resolution, `--step` sets the
 //! query azimuth step in degrees (default 22.5), `--only NAME` runs the recipes
 //! whose name contains NAME, `--dump` prints every query's outcome.
+//!
+//! `--mixed` runs the fleet mix instead ([`BenchmarkConfig::mixed`]: 4 sites,
+//! focal lengths 400–1600 px, baselines 6–20 cm, 0.8–6 m, queries under another
+//! light); `--stereo` takes depth from the rendered pairs through the service's
+//! matcher with the per-frame disparity range (`vision::window_disparity`,
+//! `RangePolicy::Auto`) instead of the renderer's ground truth.
 
 use std::time::Instant;
 
+use std::sync::Arc;
+
 use spatiogram::{BinModel, CovarianceFloor, Measure, Scheme};
-use synth::recognition::{BenchmarkConfig, Dataset, Recipe, RecognitionReport, TranslationSearch};
-use vision::{CentreDepth, OriginMode};
+use synth::recognition::{
+    BenchmarkConfig, Dataset, DepthSource, Recipe, RecognitionReport, TranslationSearch,
+};
+use vision::{window_disparity, CentreDepth, OriginMode, RangePolicy, SgmParams};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (mut scale, mut step) = (1.0, 22.5);
     let mut only: Option<String> = None;
     let mut dump_outcomes = false;
+    let (mut mixed, mut stereo, mut registration_check) = (false, false, false);
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         let mut value = || args.next().ok_or(format!("{arg} needs a value"));
@@ -28,10 +39,35 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "--step" => step = value()?.parse()?,
             "--only" => only = Some(value()?),
             "--dump" => dump_outcomes = true,
+            "--mixed" => mixed = true,
+            "--stereo" => stereo = true,
+            "--registration" => registration_check = true,
             other => return Err(format!("unknown argument {other}").into()),
         }
     }
-    let config = BenchmarkConfig::reduced(scale, step);
+    let mut config = if mixed {
+        BenchmarkConfig {
+            scale,
+            ..BenchmarkConfig::mixed()
+        }
+    } else {
+        BenchmarkConfig::reduced(scale, step)
+    };
+    if stereo {
+        config.depth = DepthSource::Disparity(Arc::new(|frame| {
+            let window = frame.window.expect("captured frames show their landmark");
+            window_disparity(
+                &frame.left,
+                &frame.right,
+                &frame.rig.camera(),
+                window,
+                &SgmParams::default(),
+                RangePolicy::Auto,
+            )
+            .map(|(d, _)| d)
+            .unwrap_or_else(|_| vec![f32::NAN; frame.disparity.len()])
+        }));
+    }
 
     let start = Instant::now();
     let data = Dataset::render(&config)?;
@@ -42,12 +78,38 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         start.elapsed().as_secs_f64()
     );
 
-    let mut recipes = steps();
-    recipes.extend(leave_one_out());
+    let mut recipes = if mixed {
+        let no_axis = |name: &str| {
+            let mut r = Recipe::improved().named(name);
+            r.enrol_origin_known = false;
+            r
+        };
+        let mut registered = no_axis("improved − known axis + registration");
+        registered.fusion.registration = Some(spatiogram::RegistrationParams::default());
+        let mut chroma = registered.clone().named("registration + yaw from chroma");
+        chroma.yaw_channels = Some(vec![0, 1]);
+        let mut known_chroma = Recipe::improved().named("improved + yaw from chroma");
+        known_chroma.yaw_channels = Some(vec![0, 1]);
+        vec![
+            Recipe::paper().named("0 paper"),
+            Recipe::improved(),
+            known_chroma,
+            no_axis("improved − known enrolment axis"),
+            registered,
+            chroma,
+        ]
+    } else {
+        let mut all = steps();
+        all.extend(leave_one_out());
+        all
+    };
     if let Some(part) = &only {
         recipes.retain(|r| r.name.contains(part.as_str()));
     }
 
+    if registration_check {
+        check_registration(&data)?;
+    }
     let mut rows = Vec::new();
     for recipe in &recipes {
         let start = Instant::now();
@@ -56,7 +118,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if dump_outcomes {
             dump(&report);
         }
-        if recipe.name == "improved" || recipe.name == "0 paper" {
+        ambiguity(&report);
+        if recipe.name.starts_with("improved") || recipe.name == "0 paper" {
             println!(
                 "per landmark ({}):\n{}",
                 recipe.name,
@@ -173,6 +236,102 @@ fn dump(report: &RecognitionReport) {
             top.and_then(|t| t.yaw_deg).unwrap_or(f64::NAN),
             top.map(|t| t.offset_m),
             truth,
+        );
+    }
+}
+
+/// How far registration puts each enrolment view's origin from where it really is
+/// (relative to the entry's common origin, so a shift of all views together does
+/// not count), against leaving every view at its own estimate.
+fn check_registration(data: &Dataset) -> Result<(), Box<dyn std::error::Error>> {
+    let mut recipe = Recipe::improved();
+    recipe.enrol_origin_known = false;
+    let built = data.build(&recipe)?;
+    let params = spatiogram::RegistrationParams::default();
+    let (mut before, mut after) = (Vec::new(), Vec::new());
+    for (e, info) in data.entries.iter().enumerate() {
+        let views: Vec<_> = built.aspects.iter().filter(|a| a.0 == e).collect();
+        let aspects: Vec<spatiogram::Aspect> = views
+            .iter()
+            .map(|(_, yaw, s, _)| spatiogram::Aspect {
+                spatiogram: s,
+                yaw: *yaw,
+                anchored: false,
+            })
+            .collect();
+        let found = spatiogram::register(&aspects, &params)?;
+        let truth: Vec<[f64; 2]> = views.iter().map(|v| v.3.origin_landmark_xz).collect();
+        let centre = |v: &[[f64; 2]]| {
+            let n = v.len() as f64;
+            v.iter()
+                .fold([0.0, 0.0], |m, p| [m[0] + p[0] / n, m[1] + p[1] / n])
+        };
+        let (ct, cf) = (centre(&truth), centre(&found));
+        let mut line = format!("{:>32}:", info.label);
+        for (t, f) in truth.iter().zip(&found) {
+            let t = [t[0] - ct[0], t[1] - ct[1]];
+            let f = [f[0] - cf[0], f[1] - cf[1]];
+            let err = (t[0] - f[0]).hypot(t[1] - f[1]);
+            before.push(t[0].hypot(t[1]));
+            after.push(err);
+            line.push_str(&format!(" {:.2}→{:.2}", t[0].hypot(t[1]), err));
+        }
+        println!("{line}");
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    println!(
+        "registration: origin error median {:.3} m unregistered, {:.3} m registered ({} views)\n",
+        median(&mut before),
+        median(&mut after),
+        after.len()
+    );
+    Ok(())
+}
+
+/// How the yaw confidence of correct top-1 matches splits the right yaws from the
+/// wrong ones, and how often a wrong yaw's runner-up is the right one.
+fn ambiguity(report: &RecognitionReport) {
+    let mut rows = Vec::new();
+    for o in &report.outcomes {
+        let Some(top) = o.ranking.first() else {
+            continue;
+        };
+        if report.entries[top.entry].landmark != o.landmark {
+            continue;
+        }
+        let err = |y: f64| {
+            let d = (y - o.azimuth_deg).rem_euclid(360.0);
+            d.min(360.0 - d)
+        };
+        let (Some(yaw), Some(conf)) = (top.yaw_deg, top.yaw_confidence) else {
+            continue;
+        };
+        rows.push((conf, err(yaw), top.runner_up_deg.map(err)));
+    }
+    if rows.is_empty() {
+        return;
+    }
+    for threshold in [0.01, 0.02, 0.03, 0.05, 0.08] {
+        let flagged: Vec<_> = rows.iter().filter(|r| r.0 < threshold).collect();
+        let wrong = rows.iter().filter(|r| r.1 > 15.0).count();
+        let wrong_flagged = flagged.iter().filter(|r| r.1 > 15.0).count();
+        let rescued = flagged
+            .iter()
+            .filter(|r| r.1 > 15.0 && r.2.is_some_and(|e| e <= 15.0))
+            .count();
+        let unflagged: Vec<f64> = rows
+            .iter()
+            .filter(|r| r.0 >= threshold)
+            .map(|r| r.1)
+            .collect();
+        let p90 = synth::recognition::ErrorStats::of(&unflagged).map_or(f64::NAN, |e| e.p90);
+        println!(
+            "  confidence < {threshold}: {} of {} flagged ambiguous; {wrong_flagged} of {wrong} wrong yaws (> 15°) flagged, {rescued} with the right runner-up; p90 of the unflagged {p90:.1}°",
+            flagged.len(),
+            rows.len()
         );
     }
 }

@@ -40,7 +40,7 @@ mod sites;
 pub use camera::{StereoRig, ViewPose, MAX_IMAGE_SIDE};
 pub use catalog::{catalog, landmark, palette};
 pub use error::SynthError;
-pub use fleet::{meadow_frame, CameraPreset};
+pub use fleet::{meadow_frame, CameraMix, CameraPreset};
 pub use material::{Axis, Material, Rgb, Texture, DEFAULT_GRAIN, GRAIN_CELL_M};
 pub use math::{Mat3, RigidTransform, Vec3};
 pub use render::{render_stereo, RenderOptions, RgbImage, Sensor, StereoFrame, Window};

@@ -37,6 +37,7 @@ pub fn fused_views(object: &CloudObject, azimuths_deg: &[f64], seed: u64) -> Spa
         .map(|(s, y)| Aspect {
             spatiogram: s,
             yaw: *y,
+            anchored: false,
         })
         .collect();
     fuse(&aspects, &FusionParams::default()).expect("views of one scheme fuse")

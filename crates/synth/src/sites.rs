@@ -185,9 +185,80 @@ impl Site {
         }
     }
 
+    /// Forest clearing: leaf litter, a dark tree line at 9 m, soft green-tinted
+    /// light from high behind the right shoulder, fallen logs and stumps around.
+    pub fn forest() -> Site {
+        Site {
+            name: "forest".to_owned(),
+            ground: Ground {
+                material: Material::new(Rgb::new(0.30, 0.24, 0.15))
+                    .with_texture(Texture::Noise {
+                        cell: 0.12,
+                        contrast: 0.5,
+                    })
+                    .with_grain(0.45)
+                    .with_seed(401),
+            },
+            background: Background::Wall {
+                distance: 9.0,
+                material: Material::new(Rgb::new(0.12, 0.20, 0.10))
+                    .with_texture(Texture::Noise {
+                        cell: 0.5,
+                        contrast: 0.6,
+                    })
+                    .with_grain(0.3)
+                    .with_seed(402),
+            },
+            light: Light {
+                direction: Vec3::new(0.5, 1.0, 0.2),
+                colour: Rgb::new(0.55, 0.60, 0.45),
+                ambient: Rgb::new(0.26, 0.32, 0.24),
+            },
+            clutter: scattered_clutter(
+                403,
+                12,
+                DEFAULT_CLUTTER_RADII,
+                &[
+                    Rgb::new(0.35, 0.24, 0.14),
+                    Rgb::new(0.25, 0.30, 0.16),
+                    Rgb::grey(0.3),
+                ],
+            ),
+        }
+    }
+
+    /// The same place at another time of day: the sun `turn_deg` further round
+    /// (about the vertical), `height` as high, light tinted by `tint`, ambient
+    /// scaled by `ambient`.
+    pub fn at_another_time(
+        &self,
+        name: &str,
+        turn_deg: f64,
+        height: f64,
+        tint: Rgb,
+        ambient: f32,
+    ) -> Site {
+        let d = self.light.direction;
+        let (s, c) = turn_deg.to_radians().sin_cos();
+        let mut site = self.clone();
+        site.name = format!("{} ({name})", self.name);
+        site.light.direction = Vec3::new(c * d.x + s * d.z, d.y * height, -s * d.x + c * d.z);
+        site.light.colour = Rgb::new(
+            self.light.colour.r * tint.r,
+            self.light.colour.g * tint.g,
+            self.light.colour.b * tint.b,
+        );
+        site.light.ambient = Rgb::new(
+            self.light.ambient.r * ambient,
+            self.light.ambient.g * ambient,
+            self.light.ambient.b * ambient,
+        );
+        site
+    }
+
     /// All presets.
     pub fn presets() -> Vec<Site> {
-        vec![Site::meadow(), Site::quarry(), Site::yard()]
+        vec![Site::meadow(), Site::quarry(), Site::yard(), Site::forest()]
     }
 }
 

@@ -30,7 +30,7 @@ fn bench_frames(c: &mut Criterion) {
         window.h,
         window.w * window.h
     );
-    let params = PipelineParams::default();
+    let params = PipelineParams::paper();
     let input = |depth| FrameInput {
         left: &frame.left,
         depth,

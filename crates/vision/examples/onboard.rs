@@ -17,7 +17,7 @@ use std::fmt::Write as _;
 use spatiogram::Spatiogram;
 use vision::{
     spatiogram_of_frame, Camera, DecodeLimits, EncodedDepth, EncodedFrame, PipelineParams,
-    SgmParams, Window,
+    RangePolicy, SgmParams, Window,
 };
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -56,17 +56,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         window,
         pitch_rad: 0.0,
         roll_rad: 0.0,
+        // the disparity range is found from the frame (SPEC §3.7)
+        range: RangePolicy::Auto,
     };
     let started = std::time::Instant::now();
-    let (spatiogram, points) = spatiogram_of_frame(
+    let outcome = spatiogram_of_frame(
         &frame,
         &PipelineParams::default(),
         &SgmParams::default(),
         &DecodeLimits::default(),
     )?;
     let elapsed = started.elapsed();
+    let (spatiogram, points) = (&outcome.spatiogram, &outcome.points);
     if json {
-        println!("{}", to_json(&spatiogram));
+        println!("{}", to_json(spatiogram));
         return Ok(());
     }
     let r = points.report;

@@ -11,6 +11,7 @@ use super::image::{RgbImage, Window};
 use super::pipeline::{
     landmark_spatiogram, DepthInput, FrameInput, LandmarkPoints, PipelineParams,
 };
+use super::range::{window_disparity, RangePolicy, RangeReport, Warning};
 use super::stereo::{match_pair, rgb_to_gray, GrayImage, SgmParams, StereoError};
 use super::{Result, VisionError};
 
@@ -36,6 +37,24 @@ pub struct EncodedFrame<'a> {
     /// Camera pitch relative to gravity, > 0 looking down (radians).
     pub pitch_rad: f64,
     pub roll_rad: f64,
+    /// How a raw pair's disparity range is chosen.
+    pub range: RangePolicy,
+}
+
+/// A frame's spatiogram, the points it was built from, and what stereo matching
+/// searched (raw pairs only).
+#[derive(Debug, Clone)]
+pub struct FrameOutcome {
+    pub spatiogram: Spatiogram,
+    pub points: LandmarkPoints,
+    pub stereo: Option<RangeReport>,
+}
+
+impl FrameOutcome {
+    /// What the caller should know that did not stop the frame.
+    pub fn warnings(&self) -> &[Warning] {
+        self.stereo.as_ref().map_or(&[], |s| &s.warnings)
+    }
 }
 
 /// Semi-global matching of a rectified pair: the left image's disparity (NaN where
@@ -54,20 +73,21 @@ pub fn disparity_of_pair(
     Ok(match_pair(&l, &r, params).map_err(stereo)?.data)
 }
 
-/// Decode and process one frame: its spatiogram and the points it was built from.
-/// CPU-bound (the matcher uses the rayon pool).
+/// Decode and process one frame: its spatiogram, the points it was built from and
+/// the stereo range report. CPU-bound (the matcher uses the rayon pool).
 pub fn spatiogram_of_frame(
     frame: &EncodedFrame<'_>,
     params: &PipelineParams,
     stereo: &SgmParams,
     limits: &DecodeLimits,
-) -> Result<(Spatiogram, LandmarkPoints)> {
+) -> Result<FrameOutcome> {
     params.validate()?;
     let needs_baseline = !matches!(frame.depth, EncodedDepth::Depth(_));
     frame.camera.validate(needs_baseline)?;
     let left = decode_rgb("left", frame.left, limits)?;
     let (w, h) = (frame.camera.width, frame.camera.height);
     ensure_size("left", left.width, left.height, w, h)?;
+    let mut report = None;
     let map = match frame.depth {
         EncodedDepth::Disparity(bytes) => DepthMap::Disparity(decode_map(
             MapKind::Disparity,
@@ -83,7 +103,17 @@ pub fn spatiogram_of_frame(
         EncodedDepth::Right(bytes) => {
             let right = decode_rgb("right", bytes, limits)?;
             ensure_size("right", right.width, right.height, w, h)?;
-            DepthMap::Disparity(disparity_of_pair(&left, &right, stereo)?)
+            frame.window.validate(w, h)?;
+            let (disparity, searched) = window_disparity(
+                &left,
+                &right,
+                &frame.camera,
+                frame.window,
+                stereo,
+                frame.range,
+            )?;
+            report = Some(searched);
+            DepthMap::Disparity(disparity)
         }
     };
     let input = FrameInput {
@@ -97,7 +127,12 @@ pub fn spatiogram_of_frame(
         pitch_rad: frame.pitch_rad,
         roll_rad: frame.roll_rad,
     };
-    landmark_spatiogram(&input, params)
+    let (spatiogram, points) = landmark_spatiogram(&input, params)?;
+    Ok(FrameOutcome {
+        spatiogram,
+        points,
+        stereo: report,
+    })
 }
 
 /// A decoded per-pixel map.

@@ -9,17 +9,19 @@ pub mod error;
 pub mod frame;
 pub mod image;
 pub mod pipeline;
+pub mod range;
 pub mod stereo;
 
 pub use camera::{Camera, MAX_IMAGE_SIDE};
 pub use decode::{decode_map, decode_rgb, DecodeLimits, MapKind};
 pub use error::{Result, VisionError};
-pub use frame::{disparity_of_pair, spatiogram_of_frame, EncodedDepth, EncodedFrame};
+pub use frame::{disparity_of_pair, spatiogram_of_frame, EncodedDepth, EncodedFrame, FrameOutcome};
 pub use image::{RgbImage, Window};
 pub use pipeline::{
     landmark_points, landmark_spatiogram, CentreDepth, CentreStatistic, DepthInput, FrameInput,
-    GroundFilter, LandmarkPoints, OriginMode, PipelineParams, PointReport,
+    GroundFilter, LandmarkPoints, OriginMode, PipelineParams, PointReport, Recipe,
 };
+pub use range::{window_disparity, RangePolicy, RangeReport, Warning};
 pub use stereo::{
     match_pair, rgb_to_gray, DisparityMap, GrayImage, SgmMatcher, SgmParams, StereoError,
 };

@@ -6,8 +6,9 @@
 //! 4. Level by the camera's pitch and roll, express in the view frame
 //!    (x right, y up, z toward the camera, origin O). 5. rgY per point. 6. Build.
 //!
-//! Beyond the paper, each behind a parameter whose default is the paper's (or the
-//! SPEC's) behaviour — the recognition benchmark (`synth::recognition`) measures them:
+//! Beyond the paper, each behind a parameter; the defaults ([`Recipe::Recognition`])
+//! are the combination that recognises best, [`Recipe::Paper`] the paper's — the
+//! recognition benchmark (`synth::recognition`) measures each step:
 //! - [`GroundFilter`]: drop points near the ground plane when the camera's height
 //!   above it is known (the depth slab alone keeps the ground at the landmark's foot).
 //! - [`CentreDepth::WindowQuantile`]: anchor the slab at a low quantile of the
@@ -84,7 +85,7 @@ pub struct GroundFilter {
     pub clearance_m: f64,
 }
 
-/// Every parameter of the pipeline, with the SPEC's defaults.
+/// Every parameter of the pipeline; the defaults are [`Recipe::Recognition`]'s.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PipelineParams {
     /// Side of the square centre patch in pixels (*default* 20).
@@ -103,17 +104,75 @@ pub struct PipelineParams {
     pub build: BuildParams,
 }
 
-impl Default for PipelineParams {
-    fn default() -> Self {
-        Self {
-            patch_px: 20,
-            statistic: CentreStatistic::Median,
-            centre: CentreDepth::Patch,
-            z_threshold_m: 1.0,
-            ground: None,
-            origin: OriginMode::FrontSurface,
-            build: BuildParams::default(),
+/// A named set of pipeline choices (SPEC §3): the defaults are the recipe that
+/// recognises best on the project's benchmarks; the paper's is one preset away.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Recipe {
+    /// The window's 5 % depth quantile as slab anchor, the origin on an estimate of
+    /// the landmark's vertical axis, relative luma `rgYn8`, σ₀ = 5 cm, the ground
+    /// filter when the camera's height is known, and the query-origin search
+    /// (*default*; BENCHMARKS.md, "Recognition").
+    #[default]
+    Recognition,
+    /// SPEC §3 steps 2–5 as the paper has them: the centre patch's median depth,
+    /// the origin on the front surface, `rgY32`, σ₀ = 1 cm, no ground filter, the
+    /// yaw-only search.
+    Paper,
+}
+
+spatiogram::named_enum!(Recipe { Recognition => "recognition", Paper => "paper" });
+
+impl Recipe {
+    pub fn pipeline(self) -> PipelineParams {
+        match self {
+            Recipe::Paper => PipelineParams {
+                patch_px: 20,
+                statistic: CentreStatistic::Median,
+                centre: CentreDepth::Patch,
+                z_threshold_m: 1.0,
+                ground: None,
+                origin: OriginMode::FrontSurface,
+                build: BuildParams::default(),
+            },
+            Recipe::Recognition => {
+                let mut p = PipelineParams {
+                    centre: CentreDepth::WindowQuantile { q: 0.05 },
+                    origin: OriginMode::Axis { depth_ratio: 1.0 },
+                    ..Recipe::Paper.pipeline()
+                };
+                p.build.scheme = spatiogram::Scheme::rgyn(8).expect("8 bins is a valid scheme");
+                p.build.floor.sigma0 = 0.05;
+                p
+            }
         }
+    }
+
+    /// Points this close to the ground are dropped when the camera's height above
+    /// it is known (`None`: no ground filter).
+    pub fn ground_clearance_m(self) -> Option<f64> {
+        match self {
+            Recipe::Recognition => Some(0.03),
+            Recipe::Paper => None,
+        }
+    }
+
+    /// Whether queries search their origin together with the yaw.
+    pub fn query_origin_search(self) -> bool {
+        matches!(self, Recipe::Recognition)
+    }
+}
+
+impl PipelineParams {
+    /// The paper's recipe ([`Recipe::Paper`]).
+    pub fn paper() -> Self {
+        Recipe::Paper.pipeline()
+    }
+}
+
+impl Default for PipelineParams {
+    /// The recognising recipe ([`Recipe::Recognition`]).
+    fn default() -> Self {
+        Recipe::Recognition.pipeline()
     }
 }
 

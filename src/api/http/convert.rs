@@ -15,6 +15,40 @@ pub(super) fn ingest_json(r: &crate::registry::IngestResult) -> IngestResponse {
         yaw_source: r.yaw_source.as_str().into(),
         similarity: r.similarity,
         points: r.points,
+        warnings: warnings_json(&r.warnings),
+    }
+}
+
+pub(super) fn match_json(m: &crate::registry::Match) -> MatchJson {
+    MatchJson {
+        landmark_id: m.landmark_id.clone(),
+        label: m.label.clone(),
+        similarity: m.similarity,
+        yaw_deg: m.yaw_deg,
+        yaw_confidence: m.yaw_confidence,
+        runner_up_yaw_deg: m.runner_up_yaw_deg,
+        yaw_ambiguous: m.yaw_ambiguous,
+    }
+}
+
+pub(super) fn warnings_json(w: &[crate::registry::Warning]) -> Vec<WarningJson> {
+    w.iter()
+        .map(|w| WarningJson {
+            field: w.field.clone(),
+            message: w.message.clone(),
+        })
+        .collect()
+}
+
+pub(super) fn sensor_json(s: &crate::registry::Sensor) -> SensorJson {
+    SensorJson {
+        sensor_id: s.id.clone(),
+        robot_id: s.robot_id.clone(),
+        camera: s.camera.map(CameraJson::from),
+        mount_height_m: s.mount_height_m,
+        depth_range_m: s.depth_range_m,
+        registered_at: s.registered_at_ms.map(domain::format_time),
+        updated_at: domain::format_time(s.updated_at_ms),
     }
 }
 

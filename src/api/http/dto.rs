@@ -26,6 +26,48 @@ pub struct FrameUpload {
     meta: FrameMeta,
 }
 
+/// Something the caller should know that did not stop the request.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema, PartialEq)]
+pub struct WarningJson {
+    pub field: String,
+    pub message: String,
+}
+
+/// A sensor as registered (or only seen in provenance: no camera).
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct SensorJson {
+    pub sensor_id: String,
+    pub robot_id: String,
+    pub camera: Option<CameraJson>,
+    pub mount_height_m: Option<f64>,
+    pub depth_range_m: Option<[f64; 2]>,
+    /// RFC 3339; absent when never registered.
+    pub registered_at: Option<String>,
+    pub updated_at: String,
+}
+
+/// `PUT /v1/sensors/{id}`: every field is replaced.
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RegisterSensorBody {
+    /// Absent: the robot key's robot.
+    #[serde(default)]
+    pub robot_id: String,
+    pub camera: CameraJson,
+    /// Height of the optical centre above the ground (m): enables the ground filter.
+    #[serde(default)]
+    pub mount_height_m: Option<f64>,
+    /// `[near, far]` metres the sensor images landmarks at: the stereo range.
+    #[serde(default)]
+    pub depth_range_m: Option<[f64; 2]>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct SensorListResponse {
+    pub sensors: Vec<SensorJson>,
+    pub next_cursor: Option<String>,
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
 pub struct IngestResponse {
     pub landmark_id: String,
@@ -36,6 +78,9 @@ pub struct IngestResponse {
     pub yaw_source: String,
     pub similarity: Option<f64>,
     pub points: u64,
+    /// e.g. a landmark nearer than the stereo range searched; absent when none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<WarningJson>,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
@@ -115,12 +160,17 @@ pub struct MatchJson {
     pub yaw_deg: Option<f64>,
     pub yaw_confidence: Option<f64>,
     pub runner_up_yaw_deg: Option<f64>,
+    /// Two near-equal yaw peaks: `runner_up_yaw_deg` may be the true one.
+    pub yaw_ambiguous: Option<bool>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
 pub struct QueryResponse {
     pub matches: Vec<MatchJson>,
     pub measure: String,
+    /// About the probe frame; absent when none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<WarningJson>,
 }
 
 /// A spatiogram given inline, or a stored landmark's entry.

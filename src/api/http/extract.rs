@@ -9,9 +9,7 @@ use serde::de::DeserializeOwned;
 use super::dto::{FilterJson, FrameMeta, PoseJson};
 use super::AppState;
 use crate::api::error::ApiError;
-use crate::registry::{
-    DepthSource, Frame, ParamOverrides, ProvenanceInput, QueryFilter, Region, RegistryError,
-};
+use crate::registry::{DepthSource, Frame, ProvenanceInput, QueryFilter, Region, RegistryError};
 use crate::vision::{Camera, Window};
 
 fn too_large(field: &str, message: impl Into<String>) -> RegistryError {
@@ -126,37 +124,19 @@ pub async fn frame_upload(
     })?;
     let meta =
         meta.ok_or_else(|| RegistryError::invalid("meta", "the meta part (JSON) is required"))?;
-    let c = &meta.camera;
-    let params = meta.params.clone().unwrap_or_default();
+    let params = meta
+        .params
+        .as_ref()
+        .map(crate::wire::pb::PipelineParams::from);
     let frame = Frame {
         left,
         depth,
-        camera: Camera {
-            fx: c.fx,
-            fy: c.fy,
-            cx: c.cx,
-            cy: c.cy,
-            baseline_m: c.baseline_m,
-            doffs: c.doffs,
-            width: c.width,
-            height: c.height,
-        },
-        window: Window {
-            x: meta.window.x,
-            y: meta.window.y,
-            w: meta.window.w,
-            h: meta.window.h,
-        },
+        camera: meta.camera.as_ref().map(Camera::from),
+        sensor_id: (!meta.sensor_id.is_empty()).then(|| meta.sensor_id.clone()),
+        window: Window::from(meta.window),
         pitch_deg: meta.pitch_deg,
         roll_deg: meta.roll_deg,
-        params: ParamOverrides {
-            bins: params.bins,
-            m: params.m,
-            z_th: params.z_th,
-            patch: params.patch,
-            statistic: params.statistic,
-            axis_camera: params.axis_camera,
-        },
+        params: crate::api::convert::checked_params(params.as_ref())?,
     };
     Ok((frame, meta))
 }

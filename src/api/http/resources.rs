@@ -8,7 +8,9 @@ use axum::response::sse::{Event, KeepAlive, Sse};
 use futures_util::{Stream, StreamExt};
 use tokio_stream::wrappers::BroadcastStream;
 
-use super::convert::{ingest_json, landmark_json, summary_json};
+use super::convert::{
+    ingest_json, landmark_json, match_json, sensor_json, summary_json, warnings_json,
+};
 use crate::registry::{
     AddAspectRequest, CompareRequest, CreateLandmarkRequest, Probe, QueryRequest, SpatiogramRef,
 };
@@ -38,21 +40,34 @@ super::routes! {
     post "/v1/query" => query,
     post "/v1/compare" => compare,
     get "/v1/events" => events,
+    put "/v1/sensors/{id}" => register_sensor,
+    get "/v1/sensors/{id}" => get_sensor,
+    get "/v1/sensors" => list_sensors,
 }
 
 #[utoipa::path(post, path = "/v1/spatiograms", tag = "frames",
     request_body(content = FrameUpload, content_type = "multipart/form-data"),
-    responses((status = 200, body = pb::Spatiogram), (status = 400, body = ErrorBody), (status = 413, body = ErrorBody), (status = 422, body = ErrorBody)))]
+    responses((status = 200, body = pb::Spatiogram,
+        headers(("x-landmark-warnings" = String, description = "JSON array of {field, message} when the frame gave warnings"))),
+        (status = 400, body = ErrorBody), (status = 413, body = ErrorBody), (status = 422, body = ErrorBody)))]
 /// A frame in, its spatiogram out; nothing is stored.
 async fn build_spatiogram(
     Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     req: Request,
-) -> ApiResult<Json<pb::Spatiogram>> {
+) -> ApiResult<Response> {
     http(&caller, "build_spatiogram", async {
         let (frame, _) = frame_upload(req, &s).await?;
-        let (spatiogram, _) = s.registry.build_spatiogram(frame).await?;
-        Ok(Json(spatiogram_to_pb(&spatiogram)))
+        let (spatiogram, _, warnings) = s.registry.build_spatiogram(frame).await?;
+        let mut response = Json(spatiogram_to_pb(&spatiogram)).into_response();
+        // The body is the spatiogram itself (SPEC §8): warnings go in a header.
+        if !warnings.is_empty() {
+            let json = serde_json::to_string(&warnings_json(&warnings)).unwrap_or_default();
+            if let Ok(v) = axum::http::HeaderValue::from_str(&json) {
+                response.headers_mut().insert("x-landmark-warnings", v);
+            }
+        }
+        Ok(response)
     })
     .await
 }
@@ -210,19 +225,9 @@ async fn query(
             })
             .await?;
         Ok(Json(QueryResponse {
-            matches: result
-                .matches
-                .iter()
-                .map(|m| MatchJson {
-                    landmark_id: m.landmark_id.clone(),
-                    label: m.label.clone(),
-                    similarity: m.similarity,
-                    yaw_deg: m.yaw_deg,
-                    yaw_confidence: m.yaw_confidence,
-                    runner_up_yaw_deg: m.runner_up_yaw_deg,
-                })
-                .collect(),
+            matches: result.matches.iter().map(match_json).collect(),
             measure: result.measure.as_str().into(),
+            warnings: warnings_json(&result.warnings),
         }))
     })
     .await
@@ -390,4 +395,65 @@ async fn events(
             })
         });
     Ok(Sse::new(stream).keep_alive(KeepAlive::default()))
+}
+
+#[utoipa::path(put, path = "/v1/sensors/{id}", tag = "sensors", request_body = RegisterSensorBody,
+    params(("id" = String, Path, description = "sensor id")),
+    responses((status = 200, body = SensorJson), (status = 400, body = ErrorBody), (status = 403, body = ErrorBody), (status = 409, body = ErrorBody)))]
+/// Register (or re-register) a sensor: frames naming it may leave out the camera;
+/// its mount height enables the ground filter, its depth range picks the stereo range.
+async fn register_sensor(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+    ApiJson(b): ApiJson<RegisterSensorBody>,
+) -> ApiResult<Json<SensorJson>> {
+    http(&caller, "register_sensor", async {
+        let sensor = s
+            .registry
+            .register_sensor(crate::registry::RegisterSensorRequest {
+                sensor_id: id,
+                robot_id: caller.claim_robot(&b.robot_id)?,
+                camera: crate::vision::Camera::from(&b.camera),
+                mount_height_m: b.mount_height_m,
+                depth_range_m: b.depth_range_m,
+            })
+            .await?;
+        Ok(Json(sensor_json(&sensor)))
+    })
+    .await
+}
+
+#[utoipa::path(get, path = "/v1/sensors/{id}", tag = "sensors", params(("id" = String, Path)),
+    responses((status = 200, body = SensorJson), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+/// One sensor.
+async fn get_sensor(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+) -> ApiResult<Json<SensorJson>> {
+    http(&caller, "get_sensor", async {
+        Ok(Json(sensor_json(&s.registry.get_sensor(&id).await?)))
+    })
+    .await
+}
+
+#[utoipa::path(get, path = "/v1/sensors", tag = "sensors",
+    params(("limit" = Option<u32>, Query), ("cursor" = Option<String>, Query)),
+    responses((status = 200, body = SensorListResponse), (status = 400, body = ErrorBody)))]
+/// Sensors in id order: registered ones and those only seen in provenance.
+async fn list_sensors(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    RawQuery(query): RawQuery,
+) -> ApiResult<Json<SensorListResponse>> {
+    http(&caller, "list_sensors", async {
+        let (limit, cursor) = page_params(query.as_deref())?;
+        let page = s.registry.list_sensors(limit, cursor).await?;
+        Ok(Json(SensorListResponse {
+            sensors: page.items.iter().map(sensor_json).collect(),
+            next_cursor: page.next_cursor,
+        }))
+    })
+    .await
 }

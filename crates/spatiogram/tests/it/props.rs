@@ -103,7 +103,7 @@ proptest! {
     #[test]
     fn fusion_is_order_independent(seeds in prop::collection::vec(any::<u64>(), 2..7), yaws in prop::collection::vec(0.0f64..6.3, 7), shuffle in any::<u64>(), cluster in any::<bool>()) {
         let views: Vec<Spatiogram> = seeds.iter().map(|&s| mixed(s)).collect();
-        let aspects: Vec<Aspect> = views.iter().zip(&yaws).map(|(s, &yaw)| Aspect { spatiogram: s, yaw }).collect();
+        let aspects: Vec<Aspect> = views.iter().zip(&yaws).map(|(s, &yaw)| Aspect { spatiogram: s, yaw, anchored: false }).collect();
         let mut shuffled = aspects.clone();
         let mut state = shuffle;
         for i in (1..shuffled.len()).rev() {
@@ -203,10 +203,12 @@ fn comparing_different_schemes_is_an_error() {
             Aspect {
                 spatiogram: &a,
                 yaw: 0.0,
+                anchored: false,
             },
             Aspect {
                 spatiogram: &b,
                 yaw: 0.0,
+                anchored: false,
             },
         ],
         &FusionParams::default(),

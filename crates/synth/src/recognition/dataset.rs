@@ -4,7 +4,7 @@
 use rayon::prelude::*;
 
 use super::recipe::Recipe;
-use super::{BenchmarkConfig, BenchmarkError, DepthSource, EntryInfo};
+use super::{BenchmarkConfig, BenchmarkError, Crew, DepthSource, EntryInfo};
 use crate::camera::StereoRig;
 use crate::math::{RigidTransform, Vec3};
 use crate::render::{render_stereo, RenderOptions, StereoFrame};
@@ -111,10 +111,10 @@ pub struct Dataset {
     pub invisible: usize,
 }
 
-struct Job {
+struct Job<'c> {
     entry: Option<usize>,
     landmark: usize,
-    crew: usize,
+    crew: &'c Crew,
     azimuth_deg: f64,
 }
 
@@ -122,23 +122,19 @@ impl Dataset {
     /// Render every enrolment and query view of `config`.
     pub fn render(config: &BenchmarkConfig) -> Result<Dataset, BenchmarkError> {
         config.validate()?;
-        let mut crews = vec![&config.enrol, &config.query];
-        let mut entries: Vec<EntryInfo> = config
-            .landmarks
-            .iter()
-            .enumerate()
-            .map(|(i, l)| EntryInfo {
-                landmark: i,
-                label: format!("{}@{}", l.name, config.enrol.site.name),
-            })
-            .collect();
+        let mut entries: Vec<EntryInfo> = Vec::new();
         let mut jobs: Vec<Job> = Vec::new();
-        for (i, _) in config.landmarks.iter().enumerate() {
-            for &a in &config.enrol_azimuths_deg {
+        for (i, l) in config.landmarks.iter().enumerate() {
+            let (enrol, _, azimuths) = config.plan(i);
+            entries.push(EntryInfo {
+                landmark: i,
+                label: format!("{}@{}", l.name, enrol.site.name),
+            });
+            for &a in azimuths {
                 jobs.push(Job {
                     entry: Some(i),
                     landmark: i,
-                    crew: 0,
+                    crew: enrol,
                     azimuth_deg: a,
                 });
             }
@@ -149,44 +145,34 @@ impl Dataset {
                 .iter()
                 .position(|l| &l.name == name)
                 .expect("validated");
-            crews.push(crew);
             entries.push(EntryInfo {
                 landmark: i,
                 label: format!("{name}@{}", crew.site.name),
             });
-            for &a in &config.enrol_azimuths_deg {
+            for &a in config.plan(i).2 {
                 jobs.push(Job {
                     entry: Some(entries.len() - 1),
                     landmark: i,
-                    crew: 2,
+                    crew,
                     azimuth_deg: a,
                 });
             }
         }
-        for (i, _) in config.landmarks.iter().enumerate() {
+        for i in 0..config.landmarks.len() {
+            let query = config.plan(i).1;
             for &a in &config.query_azimuths_deg {
                 jobs.push(Job {
                     entry: None,
                     landmark: i,
-                    crew: 1,
+                    crew: query,
                     azimuth_deg: a,
                 });
             }
         }
-        let scenes: Vec<Vec<Scene>> = crews
-            .iter()
-            .map(|c| {
-                config
-                    .landmarks
-                    .iter()
-                    .map(|l| Scene::new(&c.site, l))
-                    .collect()
-            })
-            .collect();
         let rendered: Vec<Result<Option<Capture>, BenchmarkError>> = jobs
             .par_iter()
             .map(|job| {
-                let crew = crews[job.crew];
+                let crew = job.crew;
                 let spec = &config.landmarks[job.landmark];
                 let rig = crew.preset.rig.scaled(config.scale);
                 let view = crew.preset.view_of(job.azimuth_deg.to_radians(), spec);
@@ -195,13 +181,15 @@ impl Dataset {
                     shadows: config.shadows,
                     sensor: crew.preset.sensor,
                 };
-                let frame = render_stereo(&scenes[job.crew][job.landmark], &rig, &view, &options)
-                    .map_err(|source| BenchmarkError::Render {
-                    what: format!(
-                        "{} by {} at {} from {}°",
-                        spec.name, crew.preset.name, crew.site.name, job.azimuth_deg
-                    ),
-                    source,
+                let scene = Scene::new(&crew.site, spec);
+                let frame = render_stereo(&scene, &rig, &view, &options).map_err(|source| {
+                    BenchmarkError::Render {
+                        what: format!(
+                            "{} by {} at {} from {}°",
+                            spec.name, crew.preset.name, crew.site.name, job.azimuth_deg
+                        ),
+                        source,
+                    }
                 })?;
                 Ok(Capture::new(
                     &frame,
@@ -225,7 +213,11 @@ impl Dataset {
         Ok(Dataset {
             landmark_names: config.landmarks.iter().map(|l| l.name.clone()).collect(),
             entries,
-            query_site: config.query.site.name.clone(),
+            query_site: if config.per_landmark.is_empty() {
+                config.query.site.name.clone()
+            } else {
+                "each landmark's own, later in the day".to_owned()
+            },
             enrol,
             queries,
             depth_is_disparity: !matches!(config.depth, DepthSource::TrueDepth),
@@ -273,6 +265,7 @@ impl Dataset {
                 points: points.report.kept,
                 landmark_share: on as f64 / points.report.kept as f64,
                 origin_offset_m: origin.x.hypot(origin.z),
+                origin_landmark_xz: [origin.x, origin.z],
                 origin_height_m: origin.y,
             },
         ))
@@ -309,7 +302,11 @@ impl Dataset {
                 }
                 let list: Vec<Aspect<'_>> = list
                     .iter()
-                    .map(|&(spatiogram, yaw)| Aspect { spatiogram, yaw })
+                    .map(|&(spatiogram, yaw)| Aspect {
+                        spatiogram,
+                        yaw,
+                        anchored: recipe.enrol_origin_known,
+                    })
                     .collect();
                 fuse(&list, &recipe.fusion).map(Some)
             })
@@ -319,8 +316,19 @@ impl Dataset {
             .par_iter()
             .map(|c| self.run_pipeline(c, recipe, false))
             .collect();
+        let aspects_out = self
+            .enrol
+            .iter()
+            .zip(&enrolled)
+            .filter_map(|((entry, capture), outcome)| {
+                outcome
+                    .as_ref()
+                    .map(|(s, stats)| (*entry, capture.azimuth_deg.to_radians(), s.clone(), *stats))
+            })
+            .collect();
         Ok(Built {
             entries,
+            aspects: aspects_out,
             queries,
             enrol_failures,
             enrol_stats,
@@ -340,6 +348,9 @@ impl Dataset {
 #[derive(Debug, Clone)]
 pub struct Built {
     pub entries: Vec<Option<Spatiogram>>,
+    /// Every enrolment view that passed the pipeline: (entry, yaw in radians,
+    /// spatiogram, diagnostics), in enrolment order.
+    pub aspects: Vec<(usize, f64, Spatiogram, FrameStats)>,
     pub queries: Vec<Option<(Spatiogram, FrameStats)>>,
     pub enrol_failures: usize,
     pub enrol_stats: Vec<FrameStats>,
@@ -355,4 +366,7 @@ pub struct FrameStats {
     pub origin_offset_m: f64,
     /// Height of O above the ground (m).
     pub origin_height_m: f64,
+    /// O's horizontal position (x, z) in the landmark frame (m): where the view's
+    /// origin really is, for checking registration.
+    pub origin_landmark_xz: [f64; 2],
 }

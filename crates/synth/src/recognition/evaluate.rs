@@ -57,6 +57,25 @@ impl Dataset {
                     &params,
                     recipe.translation.as_ref(),
                 )?;
+                if let (Some(keep), Some(top)) = (&recipe.yaw_channels, outcome.ranking.first_mut())
+                {
+                    let entry = prepared
+                        .iter()
+                        .find(|(e, _)| *e == top.entry)
+                        .map(|(_, p)| p)
+                        .expect("ranked entries are prepared ones");
+                    let y = spatiogram::yaw_on_channels(
+                        spatiogram,
+                        top.offset_m,
+                        entry,
+                        keep,
+                        recipe.yaw,
+                        recipe.similarity,
+                    )?;
+                    top.yaw_deg = Some(y.best.yaw_deg());
+                    top.yaw_confidence = Some(y.confidence);
+                    top.runner_up_deg = y.runner_up.map(|p| p.yaw_deg());
+                }
                 let mut histogram: Vec<Ranked> = fused
                     .iter()
                     .map(|(e, s)| Ranked {
@@ -64,6 +83,8 @@ impl Dataset {
                         similarity: histogram_similarity(spatiogram, s),
                         yaw_deg: None,
                         offset_m: [0.0, 0.0],
+                        yaw_confidence: None,
+                        runner_up_deg: None,
                     })
                     .collect();
                 histogram.sort_by(|a, b| {
@@ -175,7 +196,12 @@ fn rank_with_yaw(
         .map(|(m, offset_m)| Ranked {
             entry: m.id,
             similarity: m.similarity,
-            yaw_deg: m.yaw.map(|y| y.best.yaw_deg()),
+            yaw_deg: m.yaw.as_ref().map(|y| y.best.yaw_deg()),
+            yaw_confidence: m.yaw.as_ref().map(|y| y.confidence),
+            runner_up_deg: m
+                .yaw
+                .as_ref()
+                .and_then(|y| y.runner_up.map(|p| p.yaw_deg())),
             offset_m,
         })
         .collect())

@@ -97,6 +97,14 @@ pub struct Crew {
     pub site: Site,
 }
 
+/// Who enrols and who queries one landmark, and from where it is enrolled.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LandmarkPlan {
+    pub enrol: Crew,
+    pub query: Crew,
+    pub enrol_azimuths_deg: Vec<f64>,
+}
+
 /// The data set: who enrols, who queries, from where.
 #[derive(Debug, Clone)]
 pub struct BenchmarkConfig {
@@ -109,6 +117,10 @@ pub struct BenchmarkConfig {
     pub query: Crew,
     /// Azimuths of the query views (degrees); the true yaw of each query.
     pub query_azimuths_deg: Vec<f64>,
+    /// Per landmark (in `landmarks` order): its own enrolment and query crews and
+    /// enrolment azimuths, instead of `enrol`, `query` and `enrol_azimuths_deg`
+    /// (empty: everyone uses those).
+    pub per_landmark: Vec<LandmarkPlan>,
     /// Render resolution relative to the presets' rigs ([`StereoRig::scaled`]).
     pub scale: f64,
     pub supersample: bool,
@@ -145,6 +157,71 @@ impl BenchmarkConfig {
             supersample: false,
             shadows: true,
             depth: DepthSource::TrueDepth,
+            per_landmark: Vec::new(),
+        }
+    }
+
+    /// The wide mix a lab's fleet brings: the 16 catalogue landmarks standing at 4
+    /// sites (4 each), every landmark enrolled from 4 views by one camera and
+    /// queried from 8 views in between by another, under the site's light at
+    /// another time of day (the sun 140° further round, lower, warmer). Cameras are
+    /// drawn (seeded) from a mix of focal lengths 400–1600 px, baselines 6–20 cm
+    /// and image sizes 640×480 / 1280×960, each at a distance drawn from its
+    /// working range (0.8–6 m) but never so close that the landmark leaves the
+    /// view; enrolment azimuths are jittered by up to ±10° (the yaws stay known).
+    pub fn mixed() -> BenchmarkConfig {
+        let landmarks = catalog();
+        let sites = Site::presets();
+        let cameras = CameraPreset::mix();
+        let mut rng = spatiogram::rng::SplitMix64::new(0x005E_ED12);
+        let per_landmark = landmarks
+            .iter()
+            .enumerate()
+            .map(|(i, spec)| {
+                let site = &sites[i % sites.len()];
+                let later = site.at_another_time(
+                    "afternoon",
+                    140.0,
+                    0.7,
+                    super::Rgb::new(1.08, 0.96, 0.82),
+                    0.85,
+                );
+                let e = rng.index(cameras.len());
+                let q = (e + 1 + rng.index(cameras.len() - 1)) % cameras.len();
+                let enrol = cameras[e].placed(spec, rng.next_f64(), 0.5 + 0.8 * rng.next_f64());
+                let query = cameras[q].placed(spec, rng.next_f64(), 0.8 + 0.8 * rng.next_f64());
+                let jitter = |rng: &mut spatiogram::rng::SplitMix64| 20.0 * rng.next_f64() - 10.0;
+                let enrol_azimuths_deg = [0.0, 90.0, 180.0, 270.0]
+                    .iter()
+                    .map(|a| a + jitter(&mut rng))
+                    .collect();
+                LandmarkPlan {
+                    enrol: Crew {
+                        preset: enrol,
+                        site: site.clone(),
+                    },
+                    query: Crew {
+                        preset: query,
+                        site: later,
+                    },
+                    enrol_azimuths_deg,
+                }
+            })
+            .collect();
+        BenchmarkConfig {
+            landmarks,
+            second_site: None,
+            query_azimuths_deg: (0..8).map(|k| 22.5 + 45.0 * f64::from(k)).collect(),
+            per_landmark,
+            ..BenchmarkConfig::standard()
+        }
+    }
+
+    /// Landmark `i`'s enrolment crew, query crew and enrolment azimuths.
+    pub fn plan(&self, i: usize) -> (&Crew, &Crew, &[f64]) {
+        match self.per_landmark.get(i) {
+            Some(p) => (&p.enrol, &p.query, &p.enrol_azimuths_deg),
+            None => (&self.enrol, &self.query, &self.enrol_azimuths_deg),
         }
     }
 
@@ -189,6 +266,12 @@ impl BenchmarkConfig {
                     format!("{name:?} is not one of the benchmark's landmarks"),
                 ));
             }
+        }
+        if !self.per_landmark.is_empty() && self.per_landmark.len() != self.landmarks.len() {
+            return Err(config_error(
+                "per_landmark",
+                "needs one plan per landmark, or none",
+            ));
         }
         if !(self.scale.is_finite() && self.scale > 0.0 && self.scale <= 4.0) {
             return Err(config_error("scale", "must be in (0, 4]"));

@@ -5,10 +5,9 @@ use super::dataset::Capture;
 use super::{config_error, BenchmarkError};
 use crate::math::Vec3;
 use spatiogram::{
-    CovarianceFloor, FusionParams, OriginSearchParams, Scheme, SimilarityParams, SpatiogramError,
-    YawSearchParams,
+    FusionParams, OriginSearchParams, SimilarityParams, SpatiogramError, YawSearchParams,
 };
-use vision::{CentreDepth, GroundFilter, OriginMode, PipelineParams};
+use vision::{GroundFilter, OriginMode, PipelineParams};
 
 /// A pipeline recipe: everything from frame to ranking.
 #[derive(Debug, Clone, PartialEq)]
@@ -31,6 +30,9 @@ pub struct Recipe {
     pub oracle_query_origin: bool,
     /// Search the query's origin over a horizontal grid as well as its yaw.
     pub translation: Option<TranslationSearch>,
+    /// Estimate the top match's yaw from these channels only (e.g. `[0, 1]`: the
+    /// chromaticity, leaving out shading-prone luma); ranking uses all.
+    pub yaw_channels: Option<Vec<usize>>,
 }
 
 /// The search of the query's origin with its yaw (the core's
@@ -45,7 +47,7 @@ impl Recipe {
     pub fn paper() -> Recipe {
         Recipe {
             name: "paper".to_owned(),
-            pipeline: PipelineParams::default(),
+            pipeline: PipelineParams::paper(),
             ground_clearance_m: None,
             fusion: FusionParams::default(),
             similarity: SimilarityParams::default(),
@@ -53,6 +55,7 @@ impl Recipe {
             enrol_origin_known: false,
             oracle_query_origin: false,
             translation: None,
+            yaw_channels: None,
         }
     }
 
@@ -64,22 +67,15 @@ impl Recipe {
     /// ([`TranslationSearch::standard`]). Everything else as in [`Recipe::paper`]
     /// (m = 4 k-means mixtures, `aspects` fusion, normalized ρ̂).
     pub fn improved() -> Recipe {
-        let mut pipeline = PipelineParams {
-            centre: CentreDepth::WindowQuantile { q: 0.05 },
-            origin: OriginMode::Axis { depth_ratio: 1.0 },
-            ..PipelineParams::default()
-        };
-        pipeline.build.scheme = Scheme::rgyn(8).expect("8 bins is a valid scheme");
-        pipeline.build.floor = CovarianceFloor {
-            sigma0: 0.05,
-            ..CovarianceFloor::default()
-        };
+        let service = vision::Recipe::Recognition;
         Recipe {
             name: "improved".to_owned(),
-            pipeline,
-            ground_clearance_m: Some(0.03),
+            pipeline: service.pipeline(),
+            ground_clearance_m: service.ground_clearance_m(),
             enrol_origin_known: true,
-            translation: Some(TranslationSearch::standard()),
+            translation: service
+                .query_origin_search()
+                .then(TranslationSearch::standard),
             ..Recipe::paper()
         }
     }

@@ -83,6 +83,9 @@ pub struct Ranked {
     pub yaw_deg: Option<f64>,
     /// The query origin offset (view-frame x, z, metres) at which it scored best.
     pub offset_m: [f64; 2],
+    /// The yaw search's confidence and runner-up peak (degrees), when it has them.
+    pub yaw_confidence: Option<f64>,
+    pub runner_up_deg: Option<f64>,
 }
 
 /// What happened to one query.

@@ -47,7 +47,7 @@ fn on_landmark(frame: &StereoFrame, pts: &LandmarkPoints) -> f64 {
 fn origin_is_on_the_front_surface_and_only_landmark_points_are_kept() {
     let (frame, preset) = render("beacon_tower", 30.0, Sensor::default());
     let window = frame.window.unwrap();
-    let paper = points(&frame, &PipelineParams::default());
+    let paper = points(&frame, &PipelineParams::paper());
 
     // The origin is the window centre at the centre patch's depth: on the landmark's
     // camera-facing surface, i.e. at the ground-truth depth of the centre pixel.
@@ -82,7 +82,7 @@ fn origin_is_on_the_front_surface_and_only_landmark_points_are_kept() {
             camera_height_m: preset.height,
             clearance_m: 0.03,
         }),
-        ..PipelineParams::default()
+        ..PipelineParams::paper()
     };
     let filtered = points(&frame, &params);
     let share = on_landmark(&frame, &filtered);
@@ -110,7 +110,7 @@ fn chromaticity_is_invariant_to_a_global_gain() {
         gain: 0.6,
         ..Sensor::default()
     };
-    let params = PipelineParams::default();
+    let params = PipelineParams::paper();
     let a = spatiogram(&render("kiosk", 0.0, bright).0, &params);
     let b = spatiogram(&render("kiosk", 0.0, dim).0, &params);
     // per-channel ρ̂: raw ρ_c of mixture bins is below 1 even for identical inputs
@@ -150,7 +150,7 @@ fn another_view_of_the_same_landmark_matches_and_others_do_not() {
                 camera_height_m: preset.height,
                 clearance_m: 0.03,
             }),
-            ..PipelineParams::default()
+            ..PipelineParams::paper()
         };
         spatiogram(&frame, &params).rotated_yaw(azimuth_deg.to_radians())
     };
@@ -192,14 +192,14 @@ fn window_quantile_finds_the_front_when_the_window_centre_misses() {
         !frame.landmark_mask[frame.index(uc.round() as u32, vc.round() as u32)],
         "the window centre misses the bench"
     );
-    let paper = points(&frame, &PipelineParams::default());
+    let paper = points(&frame, &PipelineParams::paper());
     assert!(paper.centre_depth_m > 5.0, "{}", paper.centre_depth_m);
     assert!(on_landmark(&frame, &paper) < 0.05);
 
     let params = PipelineParams {
         centre: CentreDepth::WindowQuantile { q: 0.05 },
         ground: ground(&preset),
-        ..PipelineParams::default()
+        ..PipelineParams::paper()
     };
     let robust = points(&frame, &params);
     let mut front: Vec<f32> = (0..frame.depth.len())
@@ -234,7 +234,7 @@ fn axis_and_known_origins_sit_on_the_vertical_axis() {
             let with = |origin| PipelineParams {
                 origin,
                 ground: ground(&preset),
-                ..PipelineParams::default()
+                ..PipelineParams::paper()
             };
             let front = points(&frame, &with(OriginMode::FrontSurface));
             let axis = points(&frame, &with(OriginMode::Axis { depth_ratio: 1.0 }));
@@ -277,7 +277,7 @@ fn relative_luma_is_invariant_to_a_global_gain() {
         gain,
         ..Sensor::default()
     };
-    let mut params = PipelineParams::default();
+    let mut params = PipelineParams::paper();
     params.build.scheme = Scheme::rgyn(32).unwrap();
     let a = spatiogram(&render("kiosk", 0.0, sensor(0.9)).0, &params);
     let b = spatiogram(&render("kiosk", 0.0, sensor(0.6)).0, &params);
@@ -301,7 +301,7 @@ fn relative_luma_is_invariant_to_a_global_gain() {
 
 #[test]
 fn new_parameters_default_to_the_paper_and_are_validated_by_name() {
-    let d = PipelineParams::default();
+    let d = PipelineParams::paper();
     assert_eq!(d.centre, CentreDepth::Patch);
     assert_eq!(d.origin, OriginMode::FrontSurface);
     assert_eq!(d.build.scheme.name(), "rgY32");
@@ -309,14 +309,14 @@ fn new_parameters_default_to_the_paper_and_are_validated_by_name() {
         (
             PipelineParams {
                 centre: CentreDepth::WindowQuantile { q: 0.7 },
-                ..PipelineParams::default()
+                ..PipelineParams::paper()
             },
             "params.centre_quantile",
         ),
         (
             PipelineParams {
                 origin: OriginMode::Axis { depth_ratio: -1.0 },
-                ..PipelineParams::default()
+                ..PipelineParams::paper()
             },
             "params.origin_depth_ratio",
         ),
@@ -325,7 +325,7 @@ fn new_parameters_default_to_the_paper_and_are_validated_by_name() {
                 origin: OriginMode::Known {
                     axis_camera: [0.0, f64::INFINITY, 3.0],
                 },
-                ..PipelineParams::default()
+                ..PipelineParams::paper()
             },
             "params.origin_axis",
         ),

@@ -93,7 +93,7 @@ fn a_raw_pair_gives_the_spatiogram_of_its_true_depth() {
             pitch_rad: frame.pitch_rad,
             roll_rad: 0.0,
         };
-        landmark_spatiogram(&input, &PipelineParams::default())
+        landmark_spatiogram(&input, &PipelineParams::paper())
             .unwrap()
             .0
     };

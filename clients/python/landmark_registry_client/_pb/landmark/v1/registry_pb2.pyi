@@ -65,23 +65,29 @@ class Pose(_message.Message):
     def __init__(self, x: _Optional[float] = ..., y: _Optional[float] = ..., z: _Optional[float] = ..., yaw_deg: _Optional[float] = ..., orientation: _Optional[_Union[Quaternion, _Mapping]] = ...) -> None: ...
 
 class PipelineParams(_message.Message):
-    __slots__ = ("bins", "m", "z_th", "patch", "statistic", "axis_camera")
+    __slots__ = ("bins", "m", "z_th", "patch", "statistic", "axis_camera", "recipe", "depth_range_m", "camera_height_m")
     BINS_FIELD_NUMBER: _ClassVar[int]
     M_FIELD_NUMBER: _ClassVar[int]
     Z_TH_FIELD_NUMBER: _ClassVar[int]
     PATCH_FIELD_NUMBER: _ClassVar[int]
     STATISTIC_FIELD_NUMBER: _ClassVar[int]
     AXIS_CAMERA_FIELD_NUMBER: _ClassVar[int]
+    RECIPE_FIELD_NUMBER: _ClassVar[int]
+    DEPTH_RANGE_M_FIELD_NUMBER: _ClassVar[int]
+    CAMERA_HEIGHT_M_FIELD_NUMBER: _ClassVar[int]
     bins: int
     m: int
     z_th: float
     patch: int
     statistic: str
     axis_camera: _containers.RepeatedScalarFieldContainer[float]
-    def __init__(self, bins: _Optional[int] = ..., m: _Optional[int] = ..., z_th: _Optional[float] = ..., patch: _Optional[int] = ..., statistic: _Optional[str] = ..., axis_camera: _Optional[_Iterable[float]] = ...) -> None: ...
+    recipe: str
+    depth_range_m: _containers.RepeatedScalarFieldContainer[float]
+    camera_height_m: float
+    def __init__(self, bins: _Optional[int] = ..., m: _Optional[int] = ..., z_th: _Optional[float] = ..., patch: _Optional[int] = ..., statistic: _Optional[str] = ..., axis_camera: _Optional[_Iterable[float]] = ..., recipe: _Optional[str] = ..., depth_range_m: _Optional[_Iterable[float]] = ..., camera_height_m: _Optional[float] = ...) -> None: ...
 
 class Frame(_message.Message):
-    __slots__ = ("left", "right", "disparity", "depth", "camera", "window", "pitch_deg", "roll_deg", "params")
+    __slots__ = ("left", "right", "disparity", "depth", "camera", "window", "pitch_deg", "roll_deg", "params", "sensor_id")
     LEFT_FIELD_NUMBER: _ClassVar[int]
     RIGHT_FIELD_NUMBER: _ClassVar[int]
     DISPARITY_FIELD_NUMBER: _ClassVar[int]
@@ -91,6 +97,7 @@ class Frame(_message.Message):
     PITCH_DEG_FIELD_NUMBER: _ClassVar[int]
     ROLL_DEG_FIELD_NUMBER: _ClassVar[int]
     PARAMS_FIELD_NUMBER: _ClassVar[int]
+    SENSOR_ID_FIELD_NUMBER: _ClassVar[int]
     left: bytes
     right: bytes
     disparity: bytes
@@ -100,7 +107,70 @@ class Frame(_message.Message):
     pitch_deg: float
     roll_deg: float
     params: PipelineParams
-    def __init__(self, left: _Optional[bytes] = ..., right: _Optional[bytes] = ..., disparity: _Optional[bytes] = ..., depth: _Optional[bytes] = ..., camera: _Optional[_Union[Camera, _Mapping]] = ..., window: _Optional[_Union[Window, _Mapping]] = ..., pitch_deg: _Optional[float] = ..., roll_deg: _Optional[float] = ..., params: _Optional[_Union[PipelineParams, _Mapping]] = ...) -> None: ...
+    sensor_id: str
+    def __init__(self, left: _Optional[bytes] = ..., right: _Optional[bytes] = ..., disparity: _Optional[bytes] = ..., depth: _Optional[bytes] = ..., camera: _Optional[_Union[Camera, _Mapping]] = ..., window: _Optional[_Union[Window, _Mapping]] = ..., pitch_deg: _Optional[float] = ..., roll_deg: _Optional[float] = ..., params: _Optional[_Union[PipelineParams, _Mapping]] = ..., sensor_id: _Optional[str] = ...) -> None: ...
+
+class Warning(_message.Message):
+    __slots__ = ("field", "message")
+    FIELD_FIELD_NUMBER: _ClassVar[int]
+    MESSAGE_FIELD_NUMBER: _ClassVar[int]
+    field: str
+    message: str
+    def __init__(self, field: _Optional[str] = ..., message: _Optional[str] = ...) -> None: ...
+
+class Sensor(_message.Message):
+    __slots__ = ("sensor_id", "robot_id", "camera", "mount_height_m", "depth_range_m", "registered_at", "updated_at")
+    SENSOR_ID_FIELD_NUMBER: _ClassVar[int]
+    ROBOT_ID_FIELD_NUMBER: _ClassVar[int]
+    CAMERA_FIELD_NUMBER: _ClassVar[int]
+    MOUNT_HEIGHT_M_FIELD_NUMBER: _ClassVar[int]
+    DEPTH_RANGE_M_FIELD_NUMBER: _ClassVar[int]
+    REGISTERED_AT_FIELD_NUMBER: _ClassVar[int]
+    UPDATED_AT_FIELD_NUMBER: _ClassVar[int]
+    sensor_id: str
+    robot_id: str
+    camera: Camera
+    mount_height_m: float
+    depth_range_m: _containers.RepeatedScalarFieldContainer[float]
+    registered_at: str
+    updated_at: str
+    def __init__(self, sensor_id: _Optional[str] = ..., robot_id: _Optional[str] = ..., camera: _Optional[_Union[Camera, _Mapping]] = ..., mount_height_m: _Optional[float] = ..., depth_range_m: _Optional[_Iterable[float]] = ..., registered_at: _Optional[str] = ..., updated_at: _Optional[str] = ...) -> None: ...
+
+class RegisterSensorRequest(_message.Message):
+    __slots__ = ("sensor_id", "robot_id", "camera", "mount_height_m", "depth_range_m")
+    SENSOR_ID_FIELD_NUMBER: _ClassVar[int]
+    ROBOT_ID_FIELD_NUMBER: _ClassVar[int]
+    CAMERA_FIELD_NUMBER: _ClassVar[int]
+    MOUNT_HEIGHT_M_FIELD_NUMBER: _ClassVar[int]
+    DEPTH_RANGE_M_FIELD_NUMBER: _ClassVar[int]
+    sensor_id: str
+    robot_id: str
+    camera: Camera
+    mount_height_m: float
+    depth_range_m: _containers.RepeatedScalarFieldContainer[float]
+    def __init__(self, sensor_id: _Optional[str] = ..., robot_id: _Optional[str] = ..., camera: _Optional[_Union[Camera, _Mapping]] = ..., mount_height_m: _Optional[float] = ..., depth_range_m: _Optional[_Iterable[float]] = ...) -> None: ...
+
+class GetSensorRequest(_message.Message):
+    __slots__ = ("sensor_id",)
+    SENSOR_ID_FIELD_NUMBER: _ClassVar[int]
+    sensor_id: str
+    def __init__(self, sensor_id: _Optional[str] = ...) -> None: ...
+
+class ListSensorsRequest(_message.Message):
+    __slots__ = ("limit", "cursor")
+    LIMIT_FIELD_NUMBER: _ClassVar[int]
+    CURSOR_FIELD_NUMBER: _ClassVar[int]
+    limit: int
+    cursor: str
+    def __init__(self, limit: _Optional[int] = ..., cursor: _Optional[str] = ...) -> None: ...
+
+class ListSensorsResponse(_message.Message):
+    __slots__ = ("sensors", "next_cursor")
+    SENSORS_FIELD_NUMBER: _ClassVar[int]
+    NEXT_CURSOR_FIELD_NUMBER: _ClassVar[int]
+    sensors: _containers.RepeatedCompositeFieldContainer[Sensor]
+    next_cursor: str
+    def __init__(self, sensors: _Optional[_Iterable[_Union[Sensor, _Mapping]]] = ..., next_cursor: _Optional[str] = ...) -> None: ...
 
 class BuildSpatiogramRequest(_message.Message):
     __slots__ = ("frame",)
@@ -133,7 +203,7 @@ class IngestFrameRequest(_message.Message):
     def __init__(self, frame: _Optional[_Union[Frame, _Mapping]] = ..., robot_id: _Optional[str] = ..., sensor_id: _Optional[str] = ..., pose: _Optional[_Union[Pose, _Mapping]] = ..., captured_at: _Optional[str] = ..., mode: _Optional[str] = ..., landmark_id: _Optional[str] = ..., label: _Optional[str] = ..., view_yaw_deg: _Optional[float] = ..., observation_id: _Optional[str] = ...) -> None: ...
 
 class IngestFrameResponse(_message.Message):
-    __slots__ = ("landmark_id", "aspect_id", "created", "view_yaw_deg", "yaw_source", "similarity", "points")
+    __slots__ = ("landmark_id", "aspect_id", "created", "view_yaw_deg", "yaw_source", "similarity", "points", "warnings")
     LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
     ASPECT_ID_FIELD_NUMBER: _ClassVar[int]
     CREATED_FIELD_NUMBER: _ClassVar[int]
@@ -141,6 +211,7 @@ class IngestFrameResponse(_message.Message):
     YAW_SOURCE_FIELD_NUMBER: _ClassVar[int]
     SIMILARITY_FIELD_NUMBER: _ClassVar[int]
     POINTS_FIELD_NUMBER: _ClassVar[int]
+    WARNINGS_FIELD_NUMBER: _ClassVar[int]
     landmark_id: str
     aspect_id: str
     created: bool
@@ -148,7 +219,8 @@ class IngestFrameResponse(_message.Message):
     yaw_source: str
     similarity: float
     points: int
-    def __init__(self, landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ..., created: bool = ..., view_yaw_deg: _Optional[float] = ..., yaw_source: _Optional[str] = ..., similarity: _Optional[float] = ..., points: _Optional[int] = ...) -> None: ...
+    warnings: _containers.RepeatedCompositeFieldContainer[Warning]
+    def __init__(self, landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ..., created: bool = ..., view_yaw_deg: _Optional[float] = ..., yaw_source: _Optional[str] = ..., similarity: _Optional[float] = ..., points: _Optional[int] = ..., warnings: _Optional[_Iterable[_Union[Warning, _Mapping]]] = ...) -> None: ...
 
 class IngestFramesResponse(_message.Message):
     __slots__ = ("results",)
@@ -276,28 +348,32 @@ class QueryRequest(_message.Message):
     def __init__(self, spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ..., frame: _Optional[_Union[Frame, _Mapping]] = ..., k: _Optional[int] = ..., estimate_yaw: bool = ..., measure: _Optional[str] = ..., filter: _Optional[_Union[QueryFilter, _Mapping]] = ..., origin_search: bool = ..., min_similarity: _Optional[float] = ...) -> None: ...
 
 class Match(_message.Message):
-    __slots__ = ("landmark_id", "label", "similarity", "yaw_deg", "yaw_confidence", "runner_up_yaw_deg")
+    __slots__ = ("landmark_id", "label", "similarity", "yaw_deg", "yaw_confidence", "runner_up_yaw_deg", "yaw_ambiguous")
     LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
     LABEL_FIELD_NUMBER: _ClassVar[int]
     SIMILARITY_FIELD_NUMBER: _ClassVar[int]
     YAW_DEG_FIELD_NUMBER: _ClassVar[int]
     YAW_CONFIDENCE_FIELD_NUMBER: _ClassVar[int]
     RUNNER_UP_YAW_DEG_FIELD_NUMBER: _ClassVar[int]
+    YAW_AMBIGUOUS_FIELD_NUMBER: _ClassVar[int]
     landmark_id: str
     label: str
     similarity: float
     yaw_deg: float
     yaw_confidence: float
     runner_up_yaw_deg: float
-    def __init__(self, landmark_id: _Optional[str] = ..., label: _Optional[str] = ..., similarity: _Optional[float] = ..., yaw_deg: _Optional[float] = ..., yaw_confidence: _Optional[float] = ..., runner_up_yaw_deg: _Optional[float] = ...) -> None: ...
+    yaw_ambiguous: bool
+    def __init__(self, landmark_id: _Optional[str] = ..., label: _Optional[str] = ..., similarity: _Optional[float] = ..., yaw_deg: _Optional[float] = ..., yaw_confidence: _Optional[float] = ..., runner_up_yaw_deg: _Optional[float] = ..., yaw_ambiguous: bool = ...) -> None: ...
 
 class QueryResponse(_message.Message):
-    __slots__ = ("matches", "measure")
+    __slots__ = ("matches", "measure", "warnings")
     MATCHES_FIELD_NUMBER: _ClassVar[int]
     MEASURE_FIELD_NUMBER: _ClassVar[int]
+    WARNINGS_FIELD_NUMBER: _ClassVar[int]
     matches: _containers.RepeatedCompositeFieldContainer[Match]
     measure: str
-    def __init__(self, matches: _Optional[_Iterable[_Union[Match, _Mapping]]] = ..., measure: _Optional[str] = ...) -> None: ...
+    warnings: _containers.RepeatedCompositeFieldContainer[Warning]
+    def __init__(self, matches: _Optional[_Iterable[_Union[Match, _Mapping]]] = ..., measure: _Optional[str] = ..., warnings: _Optional[_Iterable[_Union[Warning, _Mapping]]] = ...) -> None: ...
 
 class SpatiogramRef(_message.Message):
     __slots__ = ("spatiogram", "landmark_id")

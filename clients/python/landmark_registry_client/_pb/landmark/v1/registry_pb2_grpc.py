@@ -95,6 +95,21 @@ class LandmarkRegistryStub(object):
                 request_serializer=landmark_dot_v1_dot_registry__pb2.WatchLandmarksRequest.SerializeToString,
                 response_deserializer=landmark_dot_v1_dot_registry__pb2.LandmarkEvent.FromString,
                 _registered_method=True)
+        self.RegisterSensor = channel.unary_unary(
+                '/landmark.v1.LandmarkRegistry/RegisterSensor',
+                request_serializer=landmark_dot_v1_dot_registry__pb2.RegisterSensorRequest.SerializeToString,
+                response_deserializer=landmark_dot_v1_dot_registry__pb2.Sensor.FromString,
+                _registered_method=True)
+        self.GetSensor = channel.unary_unary(
+                '/landmark.v1.LandmarkRegistry/GetSensor',
+                request_serializer=landmark_dot_v1_dot_registry__pb2.GetSensorRequest.SerializeToString,
+                response_deserializer=landmark_dot_v1_dot_registry__pb2.Sensor.FromString,
+                _registered_method=True)
+        self.ListSensors = channel.unary_unary(
+                '/landmark.v1.LandmarkRegistry/ListSensors',
+                request_serializer=landmark_dot_v1_dot_registry__pb2.ListSensorsRequest.SerializeToString,
+                response_deserializer=landmark_dot_v1_dot_registry__pb2.ListSensorsResponse.FromString,
+                _registered_method=True)
 
 
 class LandmarkRegistryServicer(object):
@@ -177,6 +192,28 @@ class LandmarkRegistryServicer(object):
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def RegisterSensor(self, request, context):
+        """Register (or re-register) a sensor once: frames that name it may leave out the
+        camera; its mount height enables the ground filter, its depth range picks the
+        stereo disparity range.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+    def GetSensor(self, request, context):
+        """Missing associated documentation comment in .proto file."""
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+    def ListSensors(self, request, context):
+        """Registered sensors and those only seen in provenance (without a camera).
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
 
 def add_LandmarkRegistryServicer_to_server(servicer, server):
     rpc_method_handlers = {
@@ -239,6 +276,21 @@ def add_LandmarkRegistryServicer_to_server(servicer, server):
                     servicer.WatchLandmarks,
                     request_deserializer=landmark_dot_v1_dot_registry__pb2.WatchLandmarksRequest.FromString,
                     response_serializer=landmark_dot_v1_dot_registry__pb2.LandmarkEvent.SerializeToString,
+            ),
+            'RegisterSensor': grpc.unary_unary_rpc_method_handler(
+                    servicer.RegisterSensor,
+                    request_deserializer=landmark_dot_v1_dot_registry__pb2.RegisterSensorRequest.FromString,
+                    response_serializer=landmark_dot_v1_dot_registry__pb2.Sensor.SerializeToString,
+            ),
+            'GetSensor': grpc.unary_unary_rpc_method_handler(
+                    servicer.GetSensor,
+                    request_deserializer=landmark_dot_v1_dot_registry__pb2.GetSensorRequest.FromString,
+                    response_serializer=landmark_dot_v1_dot_registry__pb2.Sensor.SerializeToString,
+            ),
+            'ListSensors': grpc.unary_unary_rpc_method_handler(
+                    servicer.ListSensors,
+                    request_deserializer=landmark_dot_v1_dot_registry__pb2.ListSensorsRequest.FromString,
+                    response_serializer=landmark_dot_v1_dot_registry__pb2.ListSensorsResponse.SerializeToString,
             ),
     }
     generic_handler = grpc.method_handlers_generic_handler(
@@ -565,6 +617,87 @@ class LandmarkRegistry(object):
             '/landmark.v1.LandmarkRegistry/WatchLandmarks',
             landmark_dot_v1_dot_registry__pb2.WatchLandmarksRequest.SerializeToString,
             landmark_dot_v1_dot_registry__pb2.LandmarkEvent.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def RegisterSensor(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/landmark.v1.LandmarkRegistry/RegisterSensor',
+            landmark_dot_v1_dot_registry__pb2.RegisterSensorRequest.SerializeToString,
+            landmark_dot_v1_dot_registry__pb2.Sensor.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def GetSensor(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/landmark.v1.LandmarkRegistry/GetSensor',
+            landmark_dot_v1_dot_registry__pb2.GetSensorRequest.SerializeToString,
+            landmark_dot_v1_dot_registry__pb2.Sensor.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def ListSensors(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/landmark.v1.LandmarkRegistry/ListSensors',
+            landmark_dot_v1_dot_registry__pb2.ListSensorsRequest.SerializeToString,
+            landmark_dot_v1_dot_registry__pb2.ListSensorsResponse.FromString,
             options,
             channel_credentials,
             insecure,
