@@ -30,8 +30,8 @@ use tokio::sync::{broadcast, Mutex, RwLock};
 
 use crate::domain::LandmarkEvent;
 use crate::spatiogram::{
-    fuse, Aspect, FusionParams, OriginSearchParams, RegistrationParams, SimilarityParams,
-    Spatiogram, YawCue, YawSearchParams,
+    fuse, Aspect, FusionParams, OriginSearchParams, SimilarityParams, Spatiogram, YawCue,
+    YawSearchParams,
 };
 use crate::store::{AspectMeta, AspectRow, Counts, LandmarkRow, Store};
 use crate::vision::{DecodeLimits, PipelineParams, RangePolicy, Recipe, SgmParams};
@@ -104,16 +104,12 @@ impl RegistryConfig {
             stereo_range: RangePolicy::Auto,
             decode: DecodeLimits::default(),
             fusion: FusionParams {
-                // single-view origins are estimates: register the aspects
-                registration: (recipe == Recipe::Recognition).then(RegistrationParams::default),
+                registration: recipe.registration(),
                 ..FusionParams::default()
             },
             similarity: SimilarityParams::default(),
             yaw: YawSearchParams::default(),
-            yaw_cue: match recipe {
-                Recipe::Recognition => YawCue::Chroma,
-                Recipe::Paper => YawCue::All,
-            },
+            yaw_cue: recipe.yaw_cue(),
             yaw_ambiguous_below: 0.02,
             auto_fuse_threshold: 0.5,
             default_k: 10,

@@ -3,6 +3,7 @@
 
 mod api;
 mod crash;
+mod out_of_the_box;
 mod registry;
 mod registry_frames;
 mod security;

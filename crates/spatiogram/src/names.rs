@@ -69,6 +69,15 @@ mod tests {
     use crate::{Combine, FusionStrategy, Measure};
 
     #[test]
+    fn the_chroma_cue_keeps_r_and_g_of_every_rgy_scheme() {
+        use crate::{Scheme, YawCue};
+        for scheme in [Scheme::rgy(32).unwrap(), Scheme::rgyn(8).unwrap()] {
+            assert_eq!(YawCue::Chroma.channels(&scheme), Some(vec![0, 1]));
+            assert_eq!(YawCue::All.channels(&scheme), None);
+        }
+    }
+
+    #[test]
     fn names_round_trip_and_unknown_ones_list_the_choices() {
         for name in Measure::NAMES {
             assert_eq!(name.parse::<Measure>().unwrap().as_str(), *name);

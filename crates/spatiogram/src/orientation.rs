@@ -44,7 +44,8 @@ pub enum YawCue {
 crate::named_enum!(YawCue { All => "all", Chroma => "chroma" });
 
 impl YawCue {
-    /// The channels of `scheme` the yaw is estimated from; `None`: all of them.
+    /// The channels of `scheme` the yaw is estimated from (`r`, `g` for chroma;
+    /// luma is `Y` or, relative, `Yn`); `None`: all of them.
     pub fn channels(self, scheme: &crate::Scheme) -> Option<Vec<usize>> {
         match self {
             YawCue::All => None,
@@ -53,7 +54,7 @@ impl YawCue {
                     .channels()
                     .iter()
                     .enumerate()
-                    .filter(|(_, c)| c.name != "Y")
+                    .filter(|(_, c)| c.name == "r" || c.name == "g")
                     .map(|(i, _)| i)
                     .collect(),
             ),

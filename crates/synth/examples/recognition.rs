@@ -86,17 +86,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         };
         let mut registered = no_axis("improved − known axis + registration");
         registered.fusion.registration = Some(spatiogram::RegistrationParams::default());
-        let mut chroma = registered.clone().named("registration + yaw from chroma");
-        chroma.yaw_channels = Some(vec![0, 1]);
         let mut known_chroma = Recipe::improved().named("improved + yaw from chroma");
-        known_chroma.yaw_channels = Some(vec![0, 1]);
+        known_chroma.yaw_cue = spatiogram::YawCue::Chroma;
         vec![
             Recipe::paper().named("0 paper"),
             Recipe::improved(),
             known_chroma,
             no_axis("improved − known enrolment axis"),
             registered,
-            chroma,
+            Recipe::service(),
         ]
     } else {
         let mut all = steps();

@@ -160,6 +160,20 @@ impl Recipe {
     pub fn query_origin_search(self) -> bool {
         matches!(self, Recipe::Recognition)
     }
+
+    /// Whether a landmark's aspects are registered to each other before fusion
+    /// (their origins are single-view estimates), and how.
+    pub fn registration(self) -> Option<spatiogram::RegistrationParams> {
+        matches!(self, Recipe::Recognition).then(spatiogram::RegistrationParams::default)
+    }
+
+    /// The channels a match's yaw is estimated from.
+    pub fn yaw_cue(self) -> spatiogram::YawCue {
+        match self {
+            Recipe::Recognition => spatiogram::YawCue::Chroma,
+            Recipe::Paper => spatiogram::YawCue::All,
+        }
+    }
 }
 
 impl PipelineParams {

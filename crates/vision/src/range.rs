@@ -154,15 +154,25 @@ fn quantile(values: &mut [f32], q: f64) -> f32 {
     *values.select_nth_unstable_by(rank, f32::total_cmp).1
 }
 
-/// The window's disparities at full resolution as `[lo, hi]`, from a coarse pass;
-/// `None` when the coarse pass finds too little texture to say.
+/// What the coarse pass saw of the window, at full-resolution disparities.
+#[derive(Debug, Clone, Copy)]
+struct Coarse {
+    /// The window's disparities with a margin: `[lo, hi]`.
+    lo: i32,
+    hi: i32,
+    /// The window's median disparity: where the landmark mostly is.
+    median: f64,
+}
+
+/// The window's disparities at full resolution, from a coarse pass; `None` when
+/// the coarse pass finds too little texture to say.
 fn coarse_range(
     left: &[u8],
     right: &[u8],
     camera: &Camera,
     window: Window,
     sgm: &SgmParams,
-) -> Result<Option<(i32, i32)>> {
+) -> Result<Option<Coarse>> {
     let (width, height) = (camera.width, camera.height);
     // Fine enough to keep a few dozen columns across the window.
     let f: u32 = match window.w {
@@ -202,12 +212,14 @@ fn coarse_range(
     }
     let f = f as f32;
     let (p_lo, p_hi) = (quantile(&mut inside, 0.005), quantile(&mut inside, 0.995));
+    let median = quantile(&mut inside, 0.5);
     // A coarse disparity is ±f/2 of the fine one, plus the coarse pass's own error.
     let margin = f + 2.0;
-    Ok(Some((
-        (p_lo * f - margin).floor() as i32,
-        (p_hi * f + margin).ceil() as i32,
-    )))
+    Ok(Some(Coarse {
+        lo: (p_lo * f - margin).floor() as i32,
+        hi: (p_hi * f + margin).ceil() as i32,
+        median: f64::from(median * f),
+    }))
 }
 
 /// The left image's disparity for `window` (NaN elsewhere and where invalid), with
@@ -227,6 +239,7 @@ pub fn window_disparity(
     let lg = rgb_to_gray(&left.data, w, h).map_err(stereo_error)?;
     let rg = rgb_to_gray(&right.data, w, h).map_err(stereo_error)?;
     let mut warnings = Vec::new();
+    let coarse = coarse_range(&lg, &rg, camera, window, sgm)?;
     let (lo, hi) = match policy {
         RangePolicy::Fixed => (
             sgm.min_disparity,
@@ -244,8 +257,8 @@ pub fn window_disparity(
                 disparity_of(camera, near_m).ceil() as i32 + 1,
             )
         }
-        RangePolicy::Auto => match coarse_range(&lg, &rg, camera, window, sgm)? {
-            Some(range) => range,
+        RangePolicy::Auto => match coarse {
+            Some(c) => (c.lo, c.hi),
             None => {
                 // Too small or textureless to judge coarsely: every plausible depth.
                 let cap = disparity_of(camera, AUTO_NEAREST_M).min(f64::from(width) * 0.9);
@@ -288,7 +301,27 @@ pub fn window_disparity(
         disparity[dst..dst + cw].copy_from_slice(&matched[row * cw..(row + 1) * cw]);
     }
 
-    // Pile-ups at the ends of the range: the scene goes beyond what was searched.
+    // A given range that misses where the coarse pass sees the landmark.
+    if let (Some(c), false) = (coarse, matches!(policy, RangePolicy::Auto)) {
+        let seen_m = depth_of(camera, c.median);
+        if c.median > f64::from(hi) || c.median < f64::from(lo) {
+            warnings.push(Warning {
+                field: "stereo.disparity_range".into(),
+                message: format!(
+                    "the landmark is at about {seen_m:.2} m (disparity {:.0} px), outside the \
+                     searched {:.2}–{:.2} m (disparities {lo}..{hi}): its depth is wrong; fix \
+                     the depth range (params.depth_range_m, the sensor's) or use stereo.range \
+                     = \"auto\"",
+                    c.median,
+                    depth_of(camera, f64::from(hi)),
+                    depth_of(camera, f64::from(lo)),
+                ),
+            });
+        }
+    }
+    // Pile-ups at the ends of the range: the scene goes beyond what was searched
+    // (when the coarse pass has not said so already).
+    let missed = !warnings.is_empty();
     let (mut valid, mut at_near, mut at_far) = (0usize, 0usize, 0usize);
     for y in window.y..window.y + window.h {
         for x in window.x..window.x + window.w {
@@ -305,7 +338,7 @@ pub fn window_disparity(
         depth_of(camera, f64::from(hi)),
         depth_of(camera, f64::from(lo)),
     );
-    if share(at_near) > NEAR_PILE_UP {
+    if share(at_near) > NEAR_PILE_UP && !missed {
         warnings.push(Warning {
             field: "stereo.disparity_range".into(),
             message: format!(
@@ -316,7 +349,7 @@ pub fn window_disparity(
             ),
         });
     }
-    if share(at_far) > FAR_PILE_UP && far_m.is_finite() {
+    if share(at_far) > FAR_PILE_UP && far_m.is_finite() && !missed {
         warnings.push(Warning {
             field: "stereo.disparity_range".into(),
             message: format!(

@@ -57,8 +57,8 @@ impl Dataset {
                     &params,
                     recipe.translation.as_ref(),
                 )?;
-                if let (Some(keep), Some(top)) = (&recipe.yaw_channels, outcome.ranking.first_mut())
-                {
+                let keep = recipe.yaw_cue.channels(spatiogram.scheme());
+                if let (Some(keep), Some(top)) = (&keep, outcome.ranking.first_mut()) {
                     let entry = prepared
                         .iter()
                         .find(|(e, _)| *e == top.entry)

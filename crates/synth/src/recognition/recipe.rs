@@ -5,7 +5,7 @@ use super::dataset::Capture;
 use super::{config_error, BenchmarkError};
 use crate::math::Vec3;
 use spatiogram::{
-    FusionParams, OriginSearchParams, SimilarityParams, SpatiogramError, YawSearchParams,
+    FusionParams, OriginSearchParams, SimilarityParams, SpatiogramError, YawCue, YawSearchParams,
 };
 use vision::{GroundFilter, OriginMode, PipelineParams};
 
@@ -30,9 +30,8 @@ pub struct Recipe {
     pub oracle_query_origin: bool,
     /// Search the query's origin over a horizontal grid as well as its yaw.
     pub translation: Option<TranslationSearch>,
-    /// Estimate the top match's yaw from these channels only (e.g. `[0, 1]`: the
-    /// chromaticity, leaving out shading-prone luma); ranking uses all.
-    pub yaw_channels: Option<Vec<usize>>,
+    /// The channels the top match's yaw is estimated from (ranking uses all).
+    pub yaw_cue: YawCue,
 }
 
 /// The search of the query's origin with its yaw (the core's
@@ -55,7 +54,7 @@ impl Recipe {
             enrol_origin_known: false,
             oracle_query_origin: false,
             translation: None,
-            yaw_channels: None,
+            yaw_cue: YawCue::All,
         }
     }
 
@@ -78,6 +77,18 @@ impl Recipe {
                 .then(TranslationSearch::standard),
             ..Recipe::paper()
         }
+    }
+
+    /// What the service does out of the box ([`vision::Recipe::Recognition`]):
+    /// the improved pipeline without a known enrolment axis — the aspects are
+    /// registered to each other instead — and the yaw from the chromaticity.
+    pub fn service() -> Recipe {
+        let service = vision::Recipe::Recognition;
+        let mut r = Recipe::improved().named("service defaults");
+        r.enrol_origin_known = false;
+        r.fusion.registration = service.registration();
+        r.yaw_cue = service.yaw_cue();
+        r
     }
 
     /// The same recipe under another name.
