@@ -595,6 +595,7 @@ impl Config {
             along_m: self.origin_search.along_m,
             step_m: self.origin_search.step_m,
             refine_levels: self.origin_search.refine_levels,
+            ..OriginSearchParams::default()
         };
         origin_search
             .validate()

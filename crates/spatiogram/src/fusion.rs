@@ -178,6 +178,38 @@ pub fn fuse(aspects: &[Aspect<'_>], params: &FusionParams) -> Result<Spatiogram>
     Ok(Spatiogram::from_parts(scheme, total_points, channels))
 }
 
+/// `s` with every bin's mixture merged (moments preserved, Runnalls' order) down to
+/// at most `max_components_per_bin` components: a cheaper stand-in for the
+/// coarse stages of a search. Bin masses are unchanged.
+pub fn reduced(s: &Spatiogram, max_components_per_bin: usize) -> Spatiogram {
+    let max = max_components_per_bin.max(1);
+    let channels = s
+        .channels()
+        .iter()
+        .map(|channel| {
+            let bins = channel
+                .bins()
+                .iter()
+                .map(|bin| {
+                    let members = bin
+                        .mixture()
+                        .components()
+                        .iter()
+                        .map(|c| (c.weight, c.gaussian))
+                        .collect();
+                    let components = reduce_runnalls(members, max)
+                        .into_iter()
+                        .map(|(weight, gaussian)| Component { weight, gaussian })
+                        .collect();
+                    Bin::from_parts(bin.index(), bin.n(), Mixture::renormalised(components))
+                })
+                .collect();
+            Channel::renormalised(bins)
+        })
+        .collect();
+    Spatiogram::from_parts(s.scheme().clone(), s.points(), channels)
+}
+
 fn ln_det(g: &Gaussian) -> f64 {
     sym3::det(&g.cov_upper()).ln()
 }

@@ -13,6 +13,9 @@
 //! - [`registration`]: aspects registered to each other when their origins are
 //!   single-view estimates.
 //! - [`origin`]: the query-origin search (origin offset and yaw together) and its top-k.
+//! - [`screen`]: a yaw- and offset-free upper bound on similarity, a dot product.
+//! - [`screened`]: the top-k the registry runs: screen, grid stage on stand-ins,
+//!   full search on the best, certified (or exact on request).
 //! - [`names`]: the names of enumerated parameters in config files and requests.
 
 pub mod builder;
@@ -26,21 +29,26 @@ pub mod origin;
 pub mod registration;
 pub mod rng;
 pub mod scheme;
+pub mod screen;
+pub mod screened;
 pub mod search;
 pub mod similarity;
 pub(crate) mod sym3;
 
 pub use builder::{build_spatiogram, BinModel, BuildParams, KMeansParams};
 pub use error::SpatiogramError;
-pub use fusion::{fuse, Aspect, FusionParams, FusionStrategy};
+pub use fusion::{fuse, reduced, Aspect, FusionParams, FusionStrategy};
 pub use kernel::{kernel_path, KernelPath};
 pub use model::{Bin, Channel, Component, CovarianceFloor, Gaussian, Mixture, Spatiogram};
 pub use orientation::{estimate_yaw, Peak, YawCue, YawEstimate, YawSearch, YawSearchParams};
-pub use origin::{
-    rank, top_k_with_origin, yaw_on_channels, OriginMatch, OriginSearch, OriginSearchParams,
-};
+pub use origin::{yaw_on_channels, GridBest, OriginMatch, OriginSearch, OriginSearchParams};
 pub use registration::{register, RegistrationParams};
 pub use scheme::{rgy_of_rgb, ChannelSpec, Luma, Scheme, RELATIVE_LUMA_MAX};
+pub use screen::{screen_of, Screen, ScreenBin, ScreenParams, ScreenQuery, ScreenSet};
+pub use screened::{
+    screened_top_k, stand_in, Candidate, Entries, QueryPlan, Scoring, Screened, ScreenedMatch,
+    ScreenedParams, ScreenedStats,
+};
 pub use search::{top_k, top_k_exhaustive, Match, SearchStats, TopKParams};
 pub use similarity::{
     rho_channels, similarity, upper_bound, Combine, Measure, Prepared, SimilarityParams,

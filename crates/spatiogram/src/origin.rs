@@ -10,13 +10,10 @@
 //! rigid motion, while the pairwise bound assumes rotation about the axis.
 
 use std::collections::HashMap;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 use super::error::{Result, SpatiogramError};
 use super::orientation::{Peak, YawEstimate, YawSearch, YawSearchParams};
-use super::search::{
-    best_in_bound_order, by_cs_bound, similarity_floor, top_k, Match, TopKParams, PARALLEL_MIN,
-};
 use super::similarity::{Prepared, SimilarityParams};
 use super::Spatiogram;
 
@@ -30,17 +27,26 @@ pub struct OriginSearchParams {
     /// After the grid, the best offset is refined this many times on its 8
     /// neighbours at half the previous spacing (with the yaw, jointly).
     pub refine_levels: u32,
+    /// Yaw spacing of the grid stage (degrees).
+    pub grid_yaw_step_deg: f64,
+    /// Components per bin of the query in the grid stage (mixtures merged down
+    /// to it; 0 keeps them as they are).
+    pub grid_components: usize,
 }
 
 impl Default for OriginSearchParams {
     /// ±0.2 m across, ±0.4 m along in 0.2 m steps (15 offsets), refined twice (to
-    /// 5 cm): the measured best in the recognition benchmark.
+    /// 5 cm): the measured best in the recognition benchmark. The grid at 15° with
+    /// the query's mixtures merged to one Gaussian per bin: as good, 20× cheaper
+    /// (BENCHMARKS.md, "Fleet scale").
     fn default() -> Self {
         Self {
             across_m: 0.2,
             along_m: 0.4,
             step_m: 0.2,
             refine_levels: 2,
+            grid_yaw_step_deg: 15.0,
+            grid_components: 1,
         }
     }
 }
@@ -49,6 +55,17 @@ impl OriginSearchParams {
     /// The defaults, by name.
     pub fn standard() -> Self {
         Self::default()
+    }
+
+    /// A single zero offset and no refinement: the yaw search alone, behind the
+    /// grid stage's cheap estimate (for the screened search).
+    pub fn yaw_only() -> Self {
+        Self {
+            across_m: 0.0,
+            along_m: 0.0,
+            refine_levels: 0,
+            ..Self::default()
+        }
     }
 
     pub fn validate(&self) -> Result<()> {
@@ -72,6 +89,12 @@ impl OriginSearchParams {
         if self.refine_levels > 8 {
             return bad("refine_levels", "must be at most 8");
         }
+        if !(self.grid_yaw_step_deg.is_finite() && (1.0..=90.0).contains(&self.grid_yaw_step_deg)) {
+            return bad("grid_yaw_step_deg", "must be a number in [1, 90]");
+        }
+        if self.grid_components > crate::builder::MAX_MIXTURE_COMPONENTS {
+            return bad("grid_components", "must be at most 64");
+        }
         Ok(())
     }
 
@@ -92,6 +115,12 @@ impl OriginSearchParams {
 }
 
 /// A query ready for origin-and-yaw search against many candidates.
+///
+/// The search runs in two stages: a grid of offsets × the coarse yaw grid (the
+/// costly part, which may run on cheaper stand-ins: the query and the candidate
+/// with their mixtures merged, [`crate::reduced`]), then a joint refinement of
+/// offset and yaw and the SPEC §6 yaw search there on the full spatiograms. Every
+/// similarity it reports is a full one at some offset and yaw.
 pub struct OriginSearch {
     query: Spatiogram,
     prepared: Prepared,
@@ -101,7 +130,7 @@ pub struct OriginSearch {
     yaw: YawSearchParams,
     /// Translated queries by lattice point (units of the finest refinement
     /// spacing), shared by all candidates: neighbouring refinements revisit them.
-    cache: Mutex<HashMap<(i64, i64), Prepared>>,
+    cache: Mutex<HashMap<(i64, i64), Arc<Prepared>>>,
 }
 
 /// A match found by [`OriginSearch`]: its yaw estimate and the origin offset
@@ -112,6 +141,15 @@ pub struct OriginMatch {
     pub offset_m: [f64; 2],
 }
 
+/// The best grid point of the first stage against one candidate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GridBest {
+    /// The similarity there (of the stand-ins when the grid ran on them).
+    pub similarity: f64,
+    pub offset_m: [f64; 2],
+    pub yaw: f64,
+}
+
 impl OriginSearch {
     pub fn new(
         query: &Spatiogram,
@@ -120,12 +158,16 @@ impl OriginSearch {
     ) -> Result<Self> {
         params.validate()?;
         yaw.validate()?;
+        let grid_query = match params.grid_components {
+            0 => query.clone(),
+            m => crate::fusion::reduced(query, m),
+        };
         let grid = params
             .offsets()
             .into_iter()
-            .map(|o| Ok((o, Prepared::new(&query.translated([o[0], 0.0, o[1]])?))))
+            .map(|o| Ok((o, Prepared::new(&grid_query.translated([o[0], 0.0, o[1]])?))))
             .collect::<Result<Vec<_>>>()?;
-        let n = yaw.grid_len();
+        let n = (360.0 / params.grid_yaw_step_deg).round().max(1.0) as usize;
         let yaws = (0..n)
             .map(|i| i as f64 * std::f64::consts::TAU / n as f64)
             .collect();
@@ -145,9 +187,13 @@ impl OriginSearch {
         &self.prepared
     }
 
+    pub fn params(&self) -> &OriginSearchParams {
+        &self.params
+    }
+
     /// The query translated by `offset`, snapped to the refinement lattice so
     /// that the same point always gives the same (cached) spatiogram.
-    fn moved(&self, offset: [f64; 2]) -> Result<Prepared> {
+    fn moved(&self, offset: [f64; 2]) -> Result<Arc<Prepared>> {
         let unit = self.params.step_m / f64::from(1u32 << self.params.refine_levels);
         let key = (
             (offset[0] / unit).round() as i64,
@@ -162,7 +208,9 @@ impl OriginSearch {
             return Ok(p.clone());
         }
         let exact = [key.0 as f64 * unit, key.1 as f64 * unit];
-        let p = Prepared::new(&self.query.translated([exact[0], 0.0, exact[1]])?);
+        let p = Arc::new(Prepared::new(
+            &self.query.translated([exact[0], 0.0, exact[1]])?,
+        ));
         self.cache
             .lock()
             .unwrap_or_else(|p| p.into_inner())
@@ -170,23 +218,44 @@ impl OriginSearch {
         Ok(p)
     }
 
-    /// The best (offset, yaw) against one candidate.
-    pub fn search(
-        &self,
-        candidate: &Prepared,
-        similarity: SimilarityParams,
-    ) -> Result<OriginMatch> {
-        let mut best = (f64::NEG_INFINITY, [0.0, 0.0], 0.0);
+    /// Stage one: the best offset and yaw of the grid against `candidate` (its
+    /// stand-in, when the grid runs on stand-ins).
+    pub fn grid_best(&self, candidate: &Prepared, similarity: SimilarityParams) -> GridBest {
+        let mut best = GridBest {
+            similarity: f64::NEG_INFINITY,
+            offset_m: [0.0, 0.0],
+            yaw: 0.0,
+        };
         for (offset, moved) in &self.grid {
             let values = moved.similarities_at(candidate, &self.yaws, similarity);
             for (&yaw, &s) in self.yaws.iter().zip(&values) {
-                if s > best.0 {
-                    best = (s, *offset, yaw);
+                if s > best.similarity {
+                    best = GridBest {
+                        similarity: s,
+                        offset_m: *offset,
+                        yaw,
+                    };
                 }
             }
         }
+        best
+    }
+
+    /// Stage two: offset and yaw refined jointly from `start` against `levels_on`
+    /// (the candidate, or a stand-in), then the yaw search at the best offset
+    /// against the full `candidate`.
+    pub fn refine(
+        &self,
+        levels_on: &Prepared,
+        candidate: &Prepared,
+        start: GridBest,
+        similarity: SimilarityParams,
+    ) -> Result<OriginMatch> {
+        // (similarity, offset, yaw) of the best evaluation so far; the first
+        // refinement level evaluates the start itself.
+        let mut best = (f64::NEG_INFINITY, start.offset_m, start.yaw);
         let mut spacing = self.params.step_m;
-        let mut yaw_step = self.yaw.coarse_step_deg.to_radians();
+        let mut yaw_step = self.params.grid_yaw_step_deg.to_radians();
         for _ in 0..self.params.refine_levels {
             spacing *= 0.5;
             yaw_step *= 0.5;
@@ -200,7 +269,7 @@ impl OriginSearch {
                     ];
                     let values = self
                         .moved(offset)?
-                        .similarities_at(candidate, &yaws, similarity);
+                        .similarities_at(levels_on, &yaws, similarity);
                     for (&y, &s) in yaws.iter().zip(&values) {
                         if s > best.0 {
                             best = (s, offset, y);
@@ -211,7 +280,8 @@ impl OriginSearch {
         }
         let moved = self.moved(best.1)?;
         let mut estimate = YawSearch::new(&moved, self.yaw)?.search(candidate, similarity, false);
-        if best.0 > estimate.best.similarity {
+        // a stand-in's similarity is not the candidate's: only the yaw search's counts
+        if std::ptr::eq(levels_on, candidate) && best.0 > estimate.best.similarity {
             estimate.best = Peak {
                 yaw: best.2.rem_euclid(std::f64::consts::TAU),
                 similarity: best.0,
@@ -222,82 +292,19 @@ impl OriginSearch {
             offset_m: best.1,
         })
     }
-}
 
-/// The k best candidates by origin-and-yaw search, best first (ties by id), and
-/// only those at or above `min_similarity` (see [`super::TopKParams::min_similarity`]).
-/// Candidates are visited in order of their Cauchy–Schwarz bound and skipped
-/// once that bound is below the k-th score, so the result equals scoring all.
-pub fn top_k_with_origin<Id>(
-    search: &OriginSearch,
-    candidates: &[(Id, &Prepared)],
-    k: usize,
-    similarity: SimilarityParams,
-    min_similarity: Option<f64>,
-) -> Result<Vec<(Match<Id>, [f64; 2])>>
-where
-    Id: Ord + Copy + Send + Sync,
-{
-    let floor = similarity_floor(min_similarity)?;
-    let query = search.prepared();
-    let comparable: Vec<&(Id, &Prepared)> = candidates
-        .iter()
-        .filter(|(_, c)| c.scheme() == query.scheme())
-        .collect();
-    if k == 0 {
-        return Ok(Vec::new());
-    }
-    let parallel = comparable.len() >= PARALLEL_MIN;
-    let order = by_cs_bound(query, &comparable, similarity, parallel);
-    let visited = best_in_bound_order(
-        &order,
-        k,
-        floor,
-        parallel,
-        |_, _| false,
-        |id, c| {
-            let m = search.search(c, similarity)?;
-            let found = Match {
-                id,
-                similarity: m.estimate.best.similarity,
-                yaw: Some(m.estimate),
-            };
-            Ok((found, m.offset_m))
-        },
-    )?;
-    Ok(visited.best)
-}
-
-/// The k best candidates for `query`, best first (ties by id), exactly as scoring
-/// every candidate would rank them: with the yaw search, and the origin search as
-/// well when `origin` is given (each match carries the offset it scored best at,
-/// `[0, 0]` without one); compared as given when `params.yaw` is `None`. The one
-/// ranking the registry and the benchmarks run.
-pub fn rank<Id>(
-    query: &Spatiogram,
-    candidates: &[(Id, &Prepared)],
-    params: &TopKParams,
-    origin: Option<OriginSearchParams>,
-) -> Result<Vec<(Match<Id>, [f64; 2])>>
-where
-    Id: Ord + Copy + Send + Sync,
-{
-    match (origin, params.yaw) {
-        (Some(origin), Some(yaw)) => {
-            let search = OriginSearch::new(query, origin, yaw)?;
-            top_k_with_origin(
-                &search,
-                candidates,
-                params.k,
-                params.similarity,
-                params.min_similarity,
-            )
-        }
-        _ => Ok(top_k(&Prepared::new(query), candidates, params)?
-            .0
-            .into_iter()
-            .map(|m| (m, [0.0, 0.0]))
-            .collect()),
+    /// The best (offset, yaw) against one candidate, both stages on it as it is.
+    pub fn search(
+        &self,
+        candidate: &Prepared,
+        similarity: SimilarityParams,
+    ) -> Result<OriginMatch> {
+        self.refine(
+            candidate,
+            candidate,
+            self.grid_best(candidate, similarity),
+            similarity,
+        )
     }
 }
 
@@ -382,10 +389,16 @@ mod tests {
             found.offset_m
         );
 
-        let other = Prepared::new(&blob_spatiogram(&[[0.1, 0.1, 0.1], [0.3, 0.3, -0.2]]));
-        let cands = [(0u32, &candidate), (1u32, &other)];
-        let top = top_k_with_origin(&search, &cands, 1, SimilarityParams::default(), None).unwrap();
+        let other = blob_spatiogram(&[[0.1, 0.1, 0.1], [0.3, 0.3, -0.2]]);
+        let entries = crate::Entries::new(&[(0u32, &entry), (1u32, &other)]);
+        let params = crate::TopKParams {
+            k: 1,
+            ..crate::TopKParams::default()
+        };
+        let top = entries
+            .rank(&rotated, &params, Some(OriginSearchParams::default()))
+            .unwrap();
         assert_eq!(top.len(), 1);
-        assert_eq!(top[0].0.id, 0);
+        assert_eq!(top[0].found.id, 0);
     }
 }

@@ -286,6 +286,41 @@ where
     })
 }
 
+/// `f` of every item, in order, computed on every thread of the pool (the caller
+/// blocks): workers pull `chunk` items at a time from a shared counter and never
+/// wait for one another, as in [`best_in_bound_order`]. Inline when the items fit
+/// one chunk, or from a pool thread.
+pub(crate) fn parallel_map<T: Sync, R: Send>(
+    items: &[T],
+    chunk: usize,
+    f: impl Fn(&T) -> R + Sync,
+) -> Vec<R> {
+    let chunk = chunk.max(1);
+    let threads = rayon::current_num_threads();
+    if items.len() <= chunk || threads == 1 || rayon::current_thread_index().is_some() {
+        return items.iter().map(f).collect();
+    }
+    let next = AtomicUsize::new(0);
+    let parts: Mutex<Vec<(usize, Vec<R>)>> = Mutex::default();
+    let work = || loop {
+        let start = next.fetch_add(chunk, Ordering::Relaxed);
+        if start >= items.len() {
+            break;
+        }
+        let end = (start + chunk).min(items.len());
+        let out: Vec<R> = items[start..end].iter().map(&f).collect();
+        lock(&parts).push((start, out));
+    };
+    rayon::in_place_scope(|s| {
+        for _ in 0..threads {
+            s.spawn(|_| work());
+        }
+    });
+    let mut parts = into_inner(parts);
+    parts.sort_by_key(|p| p.0);
+    parts.into_iter().flat_map(|p| p.1).collect()
+}
+
 /// Reference: score every candidate, no pruning. Same ranking as [`top_k`].
 pub fn top_k_exhaustive<Id>(
     query: &Prepared,

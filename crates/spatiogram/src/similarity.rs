@@ -188,6 +188,20 @@ impl Prepared {
         })
     }
 
+    /// Per channel, each occupied bin's Cauchy–Schwarz term `√(n_b ψᵐᵐ_b(m, m))`,
+    /// in bin order.
+    pub fn cs_terms_per_channel(&self) -> Vec<Vec<f64>> {
+        self.channels
+            .iter()
+            .map(|c| c.bins.iter().map(|b| b.sqrt_n_self).collect())
+            .collect()
+    }
+
+    /// ρ_c(h, h) of each channel.
+    pub fn self_rho_per_channel(&self) -> Vec<f64> {
+        self.channels.iter().map(|c| c.self_rho).collect()
+    }
+
     /// Self-similarity ρ(h, h) under a combiner (rotation invariant).
     pub fn self_similarity(&self, combine: Combine) -> f64 {
         combine_channels(combine, self.channels.iter().map(|c| c.self_rho))

@@ -80,8 +80,14 @@ impl ViewCloud {
             .collect()
     }
 
+    /// The view's spatiogram; a relative-luma scheme gets Y / median Y, as the
+    /// pipeline gives it.
     pub fn spatiogram(&self, params: &BuildParams) -> Result<Spatiogram, SpatiogramError> {
-        build_spatiogram(&self.positions, &self.rgy_values(), params)
+        let mut values = self.rgy_values();
+        if params.scheme.luma() == spatiogram::Luma::Relative {
+            vision::relative_luma(&mut values, spatiogram::RELATIVE_LUMA_MAX);
+        }
+        build_spatiogram(&self.positions, &values, params)
     }
 }
 

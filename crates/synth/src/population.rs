@@ -20,14 +20,23 @@ pub fn sampling(seed: u64) -> ViewSampling {
 
 /// A landmark fused from views at the given azimuths (degrees).
 pub fn fused_views(object: &CloudObject, azimuths_deg: &[f64], seed: u64) -> Spatiogram {
+    fused_views_with(object, azimuths_deg, seed, &BuildParams::default())
+}
+
+/// [`fused_views`] built with `build` (e.g. the service's recipe).
+pub fn fused_views_with(
+    object: &CloudObject,
+    azimuths_deg: &[f64],
+    seed: u64,
+    build: &BuildParams,
+) -> Spatiogram {
     let views: Vec<(Spatiogram, f64)> = azimuths_deg
         .iter()
         .enumerate()
         .map(|(i, &deg)| {
             let view = object.view(deg.to_radians(), &sampling(seed * 31 + i as u64));
             (
-                view.spatiogram(&BuildParams::default())
-                    .expect("synthetic views are valid"),
+                view.spatiogram(build).expect("synthetic views are valid"),
                 deg.to_radians(),
             )
         })
@@ -96,6 +105,15 @@ pub fn perturbed(base: &Spatiogram, seed: u64) -> Spatiogram {
 /// `bases` random objects and `copies` perturbed stored entries of each
 /// (entry `b * copies + k` is copy `k` of object `b`).
 pub fn population(bases: usize, copies: usize) -> (Vec<CloudObject>, Vec<Spatiogram>) {
+    population_with(bases, copies, &BuildParams::default())
+}
+
+/// [`population`] built with `build` (e.g. the service's recipe).
+pub fn population_with(
+    bases: usize,
+    copies: usize,
+    build: &BuildParams,
+) -> (Vec<CloudObject>, Vec<Spatiogram>) {
     let objects: Vec<CloudObject> = (0..bases as u64)
         .map(|i| CloudObject::random(i, &DEBRIS_PALETTE))
         .collect();
@@ -103,7 +121,7 @@ pub fn population(bases: usize, copies: usize) -> (Vec<CloudObject>, Vec<Spatiog
         .par_iter()
         .enumerate()
         .flat_map_iter(|(i, o)| {
-            let base = fused_views(o, &[0.0, 90.0, 180.0, 270.0], i as u64);
+            let base = fused_views_with(o, &[0.0, 90.0, 180.0, 270.0], i as u64, build);
             (0..copies).map(move |k| perturbed(&base, (i * copies + k) as u64))
         })
         .collect();
@@ -113,12 +131,22 @@ pub fn population(bases: usize, copies: usize) -> (Vec<CloudObject>, Vec<Spatiog
 /// A query: a new view of `object` from `azimuth_deg`, sampled differently and
 /// under dimmer light than the enrolment.
 pub fn query_view(object: &CloudObject, azimuth_deg: f64, seed: u64) -> Spatiogram {
+    query_view_with(object, azimuth_deg, seed, &BuildParams::default())
+}
+
+/// [`query_view`] built with `build`.
+pub fn query_view_with(
+    object: &CloudObject,
+    azimuth_deg: f64,
+    seed: u64,
+    build: &BuildParams,
+) -> Spatiogram {
     let s = ViewSampling {
         gain: 0.8,
         ..sampling(4242 + seed)
     };
     object
         .view(azimuth_deg.to_radians(), &s)
-        .spatiogram(&BuildParams::default())
+        .spatiogram(build)
         .expect("synthetic views are valid")
 }

@@ -18,8 +18,8 @@ pub use error::{Result, VisionError};
 pub use frame::{disparity_of_pair, spatiogram_of_frame, EncodedDepth, EncodedFrame, FrameOutcome};
 pub use image::{RgbImage, Window};
 pub use pipeline::{
-    landmark_points, landmark_spatiogram, CentreDepth, CentreStatistic, DepthInput, FrameInput,
-    GroundFilter, LandmarkPoints, OriginMode, PipelineParams, PointReport, Recipe,
+    landmark_points, landmark_spatiogram, relative_luma, CentreDepth, CentreStatistic, DepthInput,
+    FrameInput, GroundFilter, LandmarkPoints, OriginMode, PipelineParams, PointReport, Recipe,
 };
 pub use range::{window_disparity, RangePolicy, RangeReport, Warning};
 pub use stereo::{

@@ -505,9 +505,10 @@ pub fn landmark_points(input: &FrameInput<'_>, params: &PipelineParams) -> Resul
     })
 }
 
-/// Replace every point's Y by Y / median Y, clamped to `[0, max]`. An all-black
-/// window (median 0) keeps Y = 0.
-fn relative_luma(values: &mut [f64], max: f64) {
+/// Replace every point's Y (point-major rgY values) by Y / median Y, clamped to
+/// `[0, max]`: the luma of a relative-luma scheme. An all-black set (median 0)
+/// keeps Y = 0.
+pub fn relative_luma(values: &mut [f64], max: f64) {
     let mut luma: Vec<f64> = values.iter().skip(2).step_by(3).copied().collect();
     let median = quantile(&mut luma, 0.5);
     for y in values.iter_mut().skip(2).step_by(3) {

@@ -4,4 +4,5 @@
 mod claims;
 mod golden;
 mod props;
+mod screened;
 mod search;

@@ -2,8 +2,8 @@
 
 use proptest::prelude::*;
 use spatiogram::{
-    rank, top_k, top_k_exhaustive, BuildParams, OriginSearch, OriginSearchParams, Prepared,
-    SimilarityParams, Spatiogram, TopKParams, YawSearchParams,
+    top_k, top_k_exhaustive, BuildParams, Entries, OriginSearchParams, Prepared, SimilarityParams,
+    Spatiogram, TopKParams, YawSearchParams,
 };
 use synth::cloud::{CloudObject, DEBRIS_PALETTE};
 use synth::population::{fused_views, population, query_view, sampling};
@@ -185,14 +185,6 @@ fn batched_similarities_equal_single_yaw_evaluations_bit_for_bit() {
     assert!(ta.similarity(&a, params) < self_sim);
 }
 
-fn indexed(prepared: &[Prepared]) -> Vec<(u32, &Prepared)> {
-    prepared
-        .iter()
-        .enumerate()
-        .map(|(i, p)| (i as u32, p))
-        .collect()
-}
-
 /// The benchmarks' population (fused four-view piles, each stored as perturbed
 /// copies at several sites): the pruned top-k with yaw is the exhaustive one, on
 /// both the parallel and the floor paths.
@@ -215,45 +207,6 @@ fn pruned_top_k_equals_exhaustive_on_the_benchmark_population() {
     }
 }
 
-/// The origin search's top-k (pruned by the Cauchy–Schwarz bound, in parallel
-/// from 64 candidates on) equals scoring every candidate with the origin search.
-#[test]
-fn origin_search_top_k_equals_scoring_every_candidate() {
-    let (objects, stored) = population(30, 3);
-    assert!(stored.len() >= 64, "the parallel path needs 64 candidates");
-    let prepared: Vec<Prepared> = stored.iter().map(Prepared::new).collect();
-    let candidates = indexed(&prepared);
-    let origin = OriginSearchParams::standard();
-    let query = query_view(&objects[11], 75.0, 3);
-    let search = OriginSearch::new(&query, origin, YawSearchParams::default()).unwrap();
-    let mut everyone: Vec<(u32, f64, f64)> = candidates
-        .iter()
-        .map(|&(id, c)| {
-            let m = search.search(c, SimilarityParams::default()).unwrap();
-            (id, m.estimate.best.similarity, m.estimate.best.yaw)
-        })
-        .collect();
-    everyone.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-    for (k, floor) in [(5, None), (10, Some(0.35)), (stored.len(), None)] {
-        let params = TopKParams {
-            k,
-            min_similarity: floor,
-            ..TopKParams::default()
-        };
-        let found = rank(&query, &candidates, &params, Some(origin)).unwrap();
-        let expected: Vec<&(u32, f64, f64)> = everyone
-            .iter()
-            .filter(|e| floor.is_none_or(|f| e.1 >= f))
-            .take(k)
-            .collect();
-        assert_eq!(found.len(), expected.len(), "k = {k}, floor {floor:?}");
-        for ((m, _), e) in found.iter().zip(expected) {
-            assert_eq!((m.id, m.similarity), (e.0, e.1), "k = {k}, floor {floor:?}");
-            assert_eq!(m.yaw.as_ref().unwrap().best.yaw, e.2);
-        }
-    }
-}
-
 /// A probe whose origin is off its landmark's axis (as a single view's estimate
 /// is) scores higher with the origin search than with the yaw search alone, and at
 /// least as high as the true offset and yaw would give.
@@ -267,26 +220,21 @@ fn origin_search_lifts_a_probe_seen_off_its_axis() {
         .unwrap();
     // The probe's origin 0.1 m right of and 0.25 m in front of the axis.
     let probe = view.translated([-0.1, 0.0, -0.25]).unwrap();
-    let entries = [Prepared::new(&entry)];
-    let candidates = indexed(&entries);
+    let entries = Entries::new(&[(0u32, &entry)]);
     let params = TopKParams {
         k: 1,
         ..TopKParams::default()
     };
-    let plain = rank(&probe, &candidates, &params, None).unwrap()[0]
-        .0
+    let plain = entries.rank(&probe, &params, None).unwrap()[0]
+        .found
         .similarity;
-    let searched = rank(
-        &probe,
-        &candidates,
-        &params,
-        Some(OriginSearchParams::standard()),
-    )
-    .unwrap()[0]
-        .0
+    let searched = entries
+        .rank(&probe, &params, Some(OriginSearchParams::standard()))
+        .unwrap()[0]
+        .found
         .similarity;
     let truth = Prepared::new(&view).similarities_at(
-        &entries[0],
+        &Prepared::new(&entry),
         &[60f64.to_radians()],
         SimilarityParams::default(),
     )[0];

@@ -11,7 +11,7 @@ use super::report::{
 };
 use super::BenchmarkError;
 use spatiogram::orientation::circular_distance;
-use spatiogram::{Prepared, Spatiogram, SpatiogramError, TopKParams};
+use spatiogram::{Entries, Spatiogram, SpatiogramError, TopKParams};
 
 impl Dataset {
     /// Run `recipe` on every view: enrol, fuse, query; with the histogram baseline
@@ -24,11 +24,9 @@ impl Dataset {
             .enumerate()
             .filter_map(|(e, s)| s.as_ref().map(|s| (e, s)))
             .collect();
-        let prepared: Vec<(usize, Prepared)> =
-            fused.iter().map(|(e, s)| (*e, Prepared::new(s))).collect();
-        let candidates: Vec<(usize, &Prepared)> = prepared.iter().map(|(e, p)| (*e, p)).collect();
+        let entries = Entries::new(&fused);
         let params = TopKParams {
-            k: candidates.len(),
+            k: entries.len(),
             similarity: recipe.similarity,
             yaw: Some(recipe.yaw),
             min_similarity: None,
@@ -51,19 +49,13 @@ impl Dataset {
                 };
                 let stats = *stats;
                 outcome.stats = Some(stats);
-                outcome.ranking = rank_with_yaw(
-                    spatiogram,
-                    &candidates,
-                    &params,
-                    recipe.translation.as_ref(),
-                )?;
+                outcome.ranking =
+                    rank_with_yaw(spatiogram, &entries, &params, recipe.translation.as_ref())?;
                 let keep = recipe.yaw_cue.channels(spatiogram.scheme());
                 if let (Some(keep), Some(top)) = (&keep, outcome.ranking.first_mut()) {
-                    let entry = prepared
-                        .iter()
-                        .find(|(e, _)| *e == top.entry)
-                        .map(|(_, p)| p)
-                        .expect("ranked entries are prepared ones");
+                    let entry = entries
+                        .full(top.entry)
+                        .expect("ranked entries are stored ones");
                     let y = spatiogram::yaw_on_channels(
                         spatiogram,
                         top.offset_m,
@@ -182,17 +174,18 @@ impl Dataset {
     }
 }
 
-/// Every candidate ranked best first (ties by entry index), by the core's
-/// [`spatiogram::rank`] with k = every candidate.
+/// Every entry ranked best first (ties by entry index), by the core's
+/// [`Entries::rank`] with k = every entry.
 fn rank_with_yaw(
     query: &Spatiogram,
-    candidates: &[(usize, &Prepared)],
+    entries: &Entries<usize>,
     params: &TopKParams,
     translation: Option<&TranslationSearch>,
 ) -> Result<Vec<Ranked>, SpatiogramError> {
-    let ranked = spatiogram::rank(query, candidates, params, translation.copied())?;
+    let ranked = entries.rank(query, params, translation.copied())?;
     Ok(ranked
         .into_iter()
+        .map(|found| (found.found, found.offset_m))
         .map(|(m, offset_m)| Ranked {
             entry: m.id,
             similarity: m.similarity,

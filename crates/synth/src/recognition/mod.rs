@@ -9,10 +9,10 @@
 //! its own entry (a registry that has not merged them yet): a query of that object
 //! counts as correct when either of its entries is the top match.
 //!
-//! Each query runs as a top-k search with yaw ([`top_k`] over [`Prepared`]
-//! entries, k = all entries) or, when the recipe has a [`TranslationSearch`], as a
-//! search of yaw and query origin against every entry (the SPEC §6 yaw search at
-//! the best origin offset); and, for the colour-histogram-only baseline, as a
+//! Each query runs through the core's one ranking ([`spatiogram::Entries::rank`],
+//! exact, k = all entries): with yaw, or, when the recipe has a
+//! [`TranslationSearch`], as a search of yaw and query origin (the SPEC §6 yaw
+//! search at the best origin offset), as the registry scores them; and, for the colour-histogram-only baseline, as a
 //! ranking by the Bhattacharyya coefficient of the bin fractions (ρ with every
 //! ψ = 1, mean over channels; it cannot give a yaw). Yaw errors are circular, in
 //! degrees, against the query's true azimuth, over the queries whose top-1 match

@@ -1,0 +1,188 @@
+//! The screened top-k (SPEC §8): `exact` gives exactly what scoring every entry
+//! gives, a default result claims `exact` only when it is, and the screen bounds
+//! every score the search can report.
+
+use proptest::prelude::*;
+use spatiogram::screened::scoring;
+use spatiogram::{
+    screen_of, Entries, OriginSearchParams, ScreenParams, ScreenedParams, SimilarityParams,
+    Spatiogram, YawSearchParams,
+};
+use synth::population::{population, query_view};
+use synth::random::{random_spatiogram, Shape};
+
+fn scoring_of(which: u8) -> spatiogram::Scoring {
+    match which % 3 {
+        0 => scoring(None, None),
+        1 => scoring(Some(YawSearchParams::default()), None),
+        _ => scoring(
+            Some(YawSearchParams::default()),
+            Some(OriginSearchParams::default()),
+        ),
+    }
+}
+
+/// `found` equals the exhaustive top-k: same ids, scores, yaws and offsets.
+fn assert_same(
+    entries: &Entries<u32>,
+    plan: &spatiogram::QueryPlan,
+    found: &spatiogram::Screened<u32>,
+    k: usize,
+    floor: Option<f64>,
+) {
+    let expected = entries.exhaustive(plan, k, floor).unwrap();
+    assert_eq!(
+        found.matches.len(),
+        expected.len(),
+        "k = {k}, floor {floor:?}"
+    );
+    for (m, (e, offset)) in found.matches.iter().zip(&expected) {
+        assert_eq!(m.found.id, e.id);
+        assert_eq!(m.found.similarity, e.similarity);
+        assert_eq!(m.found.yaw, e.yaw);
+        assert_eq!(m.offset_m, *offset);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(10))]
+
+    /// Random mixtures, random k, floors and scorings, registries from 1 to 150
+    /// (past every stage's size): `exact: true` is the exhaustive result.
+    #[test]
+    fn exact_screened_search_equals_exhaustive(
+        seed in any::<u64>(),
+        count in 1usize..150,
+        k in 1usize..12,
+        which in 0u8..3,
+        floor in proptest::option::of(0.0f64..0.6),
+    ) {
+        let shape = Shape { bins: 8, ..Shape::default() };
+        let stored: Vec<Spatiogram> = (0..count as u64)
+            .map(|i| random_spatiogram(seed ^ i.wrapping_mul(0x9E37), &shape))
+            .collect();
+        let named: Vec<(u32, &Spatiogram)> =
+            stored.iter().enumerate().map(|(i, s)| (i as u32, s)).collect();
+        let entries = Entries::new(&named);
+        let query = stored[count / 2].rotated_yaw(1.0).translated([0.1, 0.0, -0.2]).unwrap();
+        let plan = entries.plan(&query, scoring_of(which), SimilarityParams::default()).unwrap();
+        // stages far smaller than the registry, so certification does the work
+        let params = ScreenedParams {
+            k,
+            min_similarity: floor,
+            exact: true,
+            shortlist: 4,
+            refine: 2,
+            certify: 0,
+        };
+        let found = entries.search(&plan, &params).unwrap();
+        prop_assert!(found.exact);
+        assert_same(&entries, &plan, &found, k, floor);
+    }
+}
+
+/// On the benchmarks' population (fused four-view piles stored as perturbed
+/// copies), default queries with small stages: whenever a result says `exact`
+/// it is the exhaustive one; when it does not, every match still carries its
+/// exhaustive score, best first. Both outcomes occur.
+#[test]
+fn a_default_result_claims_exact_only_when_it_is() {
+    let (objects, stored) = population(40, 3);
+    let named: Vec<(u32, &Spatiogram)> = stored
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (i as u32, s))
+        .collect();
+    let entries = Entries::new(&named);
+    let (mut certified, mut uncertified) = (0, 0);
+    for (q, which) in [(3usize, 2u8), (17, 2), (29, 1), (36, 0), (8, 1), (21, 2)] {
+        let query = query_view(&objects[q], 30.0 + 50.0 * q as f64, q as u64);
+        let plan = entries
+            .plan(&query, scoring_of(which), SimilarityParams::default())
+            .unwrap();
+        let everyone = entries.exhaustive(&plan, stored.len(), None).unwrap();
+        for (k, floor, certify) in [(5, None, 0), (5, None, 200), (3, Some(0.6), 4)] {
+            let params = ScreenedParams {
+                k,
+                min_similarity: floor,
+                exact: false,
+                shortlist: 12,
+                refine: 3,
+                certify,
+            };
+            let found = entries.search(&plan, &params).unwrap();
+            if found.exact {
+                certified += 1;
+                assert_same(&entries, &plan, &found, k, floor);
+            } else {
+                uncertified += 1;
+                for m in &found.matches {
+                    let e = everyone.iter().find(|(e, _)| e.id == m.found.id).unwrap();
+                    assert_eq!(m.found.similarity, e.0.similarity);
+                }
+                assert!(found
+                    .matches
+                    .windows(2)
+                    .all(|w| w[0].found.similarity >= w[1].found.similarity));
+            }
+        }
+    }
+    assert!(
+        certified > 0 && uncertified > 0,
+        "{certified} certified, {uncertified} not"
+    );
+}
+
+/// The screen's bound is at or above every score any scoring reports, for every
+/// stored entry: the premise of certification.
+#[test]
+fn the_screen_bounds_every_score() {
+    let (objects, stored) = population(30, 2);
+    let named: Vec<(u32, &Spatiogram)> = stored
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (i as u32, s))
+        .collect();
+    let entries = Entries::new(&named);
+    let screens: Vec<_> = stored
+        .iter()
+        .map(|s| screen_of(s, &ScreenParams::default()))
+        .collect();
+    for (q, which) in [(4usize, 2u8), (11, 1), (25, 0)] {
+        let query = query_view(&objects[q], 100.0, q as u64)
+            .translated([0.15, 0.0, 0.3])
+            .unwrap();
+        let plan = entries
+            .plan(&query, scoring_of(which), SimilarityParams::default())
+            .unwrap();
+        for (m, _) in entries.exhaustive(&plan, stored.len(), None).unwrap() {
+            let bound = plan.screen().bound(&screens[m.id as usize]).unwrap();
+            assert!(
+                bound >= m.similarity,
+                "entry {}: bound {bound} below score {}",
+                m.id,
+                m.similarity
+            );
+        }
+    }
+}
+
+/// A registry no larger than the full-search stage is always searched whole,
+/// so its default results are exact.
+#[test]
+fn small_registries_are_always_exact() {
+    let (objects, stored) = population(8, 2);
+    let named: Vec<(u32, &Spatiogram)> = stored
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (i as u32, s))
+        .collect();
+    let entries = Entries::new(&named);
+    let query = query_view(&objects[5], 210.0, 9);
+    let plan = entries
+        .plan(&query, scoring_of(2), SimilarityParams::default())
+        .unwrap();
+    let found = entries.search(&plan, &ScreenedParams::default()).unwrap();
+    assert!(found.exact);
+    assert_same(&entries, &plan, &found, 10, None);
+}
