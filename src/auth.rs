@@ -61,10 +61,15 @@ pub fn required_role(operation: &str) -> Role {
         | "watch_landmarks"
         | "spatiogram_svg"
         | "similarity_matrix"
-        | "similarity_matrix_svg" => Role::Viewer,
+        | "similarity_matrix_svg"
+        | "whoami" => Role::Viewer,
         "ingest_frame" | "create_landmark" | "add_aspect" => Role::Robot,
         _ => Role::Admin,
     }
+}
+
+fn no_credential() -> RegistryError {
+    RegistryError::Unauthenticated("an API key is required (Authorization: Bearer <key>)".into())
 }
 
 /// Who is calling.
@@ -104,9 +109,7 @@ impl Principal {
     pub fn authorize(&self, operation: &str) -> Result<(), RegistryError> {
         let needed = required_role(operation);
         match self.role {
-            None => Err(RegistryError::Unauthenticated(
-                "an API key is required (Authorization: Bearer <key>)".into(),
-            )),
+            None => Err(no_credential()),
             Some(role) if role >= needed => Ok(()),
             Some(role) => Err(RegistryError::PermissionDenied(format!(
                 "{operation} needs the {} role; this key has {}",
@@ -132,6 +135,28 @@ impl Principal {
             )));
         }
         Ok(provenance)
+    }
+}
+
+/// What a caller learns about itself (`whoami` on both transports).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct WhoAmI {
+    pub role: Role,
+    pub key_id: Option<String>,
+    pub robot_id: Option<String>,
+    /// False while the server has no keys and serves loopback callers as admin.
+    pub auth_required: bool,
+}
+
+impl Principal {
+    /// The caller as `whoami` reports it (the anonymous caller is refused).
+    pub fn whoami(&self, auth_required: bool) -> Result<WhoAmI, RegistryError> {
+        Ok(WhoAmI {
+            role: self.role.ok_or_else(no_credential)?,
+            key_id: self.key_id.clone(),
+            robot_id: self.robot_id.clone(),
+            auth_required,
+        })
     }
 }
 

@@ -1,4 +1,4 @@
-//! The gRPC admin service: rebuild, backup, export, import.
+//! The gRPC admin service: rebuild, backup, export, import, API keys, whoami.
 
 use std::sync::Arc;
 
@@ -138,6 +138,24 @@ impl LandmarkAdmin for AdminApi {
             let keys = self.auth.list_keys().await?;
             Ok(Response::new(pb::ListApiKeysResponse {
                 keys: keys.iter().map(api_key).collect(),
+            }))
+        })
+        .await
+        .map_err(to_status)
+    }
+
+    async fn who_am_i(
+        &self,
+        req: Request<pb::WhoAmIRequest>,
+    ) -> Result<Response<pb::WhoAmIResponse>, Status> {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "whoami", &caller, async {
+            let me = caller.whoami(self.auth.required())?;
+            Ok(Response::new(pb::WhoAmIResponse {
+                role: me.role.as_str().to_string(),
+                key_id: me.key_id.unwrap_or_default(),
+                robot_id: me.robot_id.unwrap_or_default(),
+                auth_required: me.auth_required,
             }))
         })
         .await

@@ -8,6 +8,8 @@ use std::time::Duration;
 use futures_util::StreamExt;
 use landmark_registry::api::http::HttpConfig;
 use landmark_registry::api::server::{Server, ServerConfig};
+use landmark_registry::auth::Role;
+use landmark_registry::cli::keys::create_key_on;
 use landmark_registry::spatiogram::Spatiogram;
 use landmark_registry::synth::{Sensor, StereoFrame};
 use landmark_registry::wire::pb::landmark_registry_client::LandmarkRegistryClient;
@@ -27,42 +29,62 @@ pub struct App {
 }
 
 pub async fn spawn_app_with(http: HttpConfig) -> App {
+    spawn_configured(|c| c.http = http).await
+}
+
+/// A server on a temp database with `tweak` applied to its configuration.
+pub async fn spawn_configured(tweak: impl FnOnce(&mut ServerConfig)) -> App {
+    spawn_keyed(&[], tweak).await.0
+}
+
+/// A server whose database has these keys (name, role, robot id) before it
+/// starts (so auth is on), with their secrets in the same order.
+pub async fn spawn_keyed(
+    keys: &[(&str, Role, Option<&str>)],
+    tweak: impl FnOnce(&mut ServerConfig),
+) -> (App, Vec<String>) {
     let dir = tempfile::tempdir().unwrap();
-    let config = ServerConfig {
-        db: dir.path().join("api.db"),
+    let db = dir.path().join("api.db");
+    let mut secrets = Vec::new();
+    for (name, role, robot) in keys {
+        secrets.push(create_key_on(&db, name, *role, *robot).await.unwrap());
+    }
+    let mut config = ServerConfig {
+        db,
         http_addr: "127.0.0.1:0".parse().unwrap(),
         grpc_addr: "127.0.0.1:0".parse().unwrap(),
-        http,
         registry: landmark_registry::registry::RegistryConfig {
             backup_dir: dir.path().join("backups"),
             ..Default::default()
         },
         ..ServerConfig::default()
     };
+    tweak(&mut config);
     let server = Server::start(config).await.unwrap();
     let grpc = LandmarkRegistryClient::connect(format!("http://{}", server.grpc_addr))
         .await
         .unwrap()
         .max_decoding_message_size(64 << 20)
         .max_encoding_message_size(64 << 20);
-    App {
+    let app = App {
         base: format!("http://{}", server.http_addr),
         server,
         http: reqwest::Client::new(),
         grpc,
         _dir: dir,
-    }
+    };
+    (app, secrets)
 }
 
 pub async fn spawn_app() -> App {
     spawn_app_with(HttpConfig::default()).await
 }
 
-fn spatiogram_json(s: &Spatiogram) -> Value {
+pub fn spatiogram_json(s: &Spatiogram) -> Value {
     serde_json::to_value(spatiogram_to_pb(s)).unwrap()
 }
 
-fn png(width: u32, height: u32, rgb: &[u8]) -> Vec<u8> {
+pub fn png(width: u32, height: u32, rgb: &[u8]) -> Vec<u8> {
     let img = image::RgbImage::from_raw(width, height, rgb.to_vec()).unwrap();
     let mut out = Vec::new();
     img.write_to(&mut Cursor::new(&mut out), image::ImageFormat::Png)
@@ -70,7 +92,7 @@ fn png(width: u32, height: u32, rgb: &[u8]) -> Vec<u8> {
     out
 }
 
-fn disparity_f32(frame: &StereoFrame) -> Vec<u8> {
+pub fn disparity_f32(frame: &StereoFrame) -> Vec<u8> {
     frame
         .disparity
         .iter()
@@ -78,7 +100,7 @@ fn disparity_f32(frame: &StereoFrame) -> Vec<u8> {
         .collect()
 }
 
-fn frame_meta(frame: &StereoFrame, extra: Value) -> Value {
+pub fn frame_meta(frame: &StereoFrame, extra: Value) -> Value {
     let c = frame.rig.camera();
     let w = frame.window.unwrap();
     let mut meta = json!({
@@ -94,7 +116,7 @@ fn frame_meta(frame: &StereoFrame, extra: Value) -> Value {
     meta
 }
 
-fn frame_form(frame: &StereoFrame, meta: Value) -> reqwest::multipart::Form {
+pub fn frame_form(frame: &StereoFrame, meta: Value) -> reqwest::multipart::Form {
     use reqwest::multipart::{Form, Part};
     Form::new()
         .part(
@@ -105,7 +127,7 @@ fn frame_form(frame: &StereoFrame, meta: Value) -> reqwest::multipart::Form {
         .text("meta", meta.to_string())
 }
 
-fn pb_frame(frame: &StereoFrame) -> pb::Frame {
+pub fn pb_frame(frame: &StereoFrame) -> pb::Frame {
     let c = frame.rig.camera();
     let w = frame.window.unwrap();
     pb::Frame {
@@ -133,27 +155,40 @@ fn pb_frame(frame: &StereoFrame) -> pb::Frame {
     }
 }
 
-async fn post_json(app: &App, path: &str, body: Value) -> (u16, Value) {
-    let r = app
-        .http
-        .post(format!("{}{path}", app.base))
-        .json(&body)
-        .send()
-        .await
-        .unwrap();
+/// A JSON request (with an API key when given); the status and the body as
+/// JSON (a string when it is not JSON, null when empty).
+pub async fn send(
+    app: &App,
+    method: &str,
+    path: &str,
+    key: Option<&str>,
+    body: Option<Value>,
+) -> (u16, Value) {
+    let method = reqwest::Method::from_bytes(method.as_bytes()).unwrap();
+    let mut req = app.http.request(method, format!("{}{path}", app.base));
+    if let Some(k) = key {
+        req = req.bearer_auth(k);
+    }
+    if let Some(b) = body {
+        req = req.json(&b);
+    }
+    let r = req.send().await.unwrap();
     let status = r.status().as_u16();
-    (status, r.json().await.unwrap_or(Value::Null))
+    let text = r.text().await.unwrap();
+    let json = if text.is_empty() {
+        Value::Null
+    } else {
+        serde_json::from_str(&text).unwrap_or(Value::String(text))
+    };
+    (status, json)
 }
 
-async fn get_json(app: &App, path: &str) -> (u16, Value) {
-    let r = app
-        .http
-        .get(format!("{}{path}", app.base))
-        .send()
-        .await
-        .unwrap();
-    let status = r.status().as_u16();
-    (status, r.json().await.unwrap_or(Value::Null))
+pub async fn post_json(app: &App, path: &str, body: Value) -> (u16, Value) {
+    send(app, "POST", path, None, Some(body)).await
+}
+
+pub async fn get_json(app: &App, path: &str) -> (u16, Value) {
+    send(app, "GET", path, None, None).await
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -317,8 +352,18 @@ async fn every_rest_operation() {
             .into_iter()
             .map(|(method, path)| (method.to_string(), path.to_string()))
             .collect();
-    let undocumented: Vec<_> = served.difference(&documented).collect();
-    let unserved: Vec<_> = documented.difference(&served).collect();
+    // The dashboard's page and files are served but are not API operations: the one
+    // explicit exception list, which must name served routes only.
+    let assets: std::collections::BTreeSet<(String, String)> =
+        landmark_registry::api::http::NOT_IN_OPENAPI
+            .iter()
+            .map(|(method, path)| (method.to_string(), path.to_string()))
+            .collect();
+    assert!(assets.is_subset(&served), "{assets:?}");
+    assert!(assets.is_disjoint(&documented), "{assets:?}");
+    let api: std::collections::BTreeSet<_> = served.difference(&assets).cloned().collect();
+    let undocumented: Vec<_> = api.difference(&documented).collect();
+    let unserved: Vec<_> = documented.difference(&api).collect();
     assert!(
         undocumented.is_empty() && unserved.is_empty(),
         "served but not in /openapi.json: {undocumented:?}; documented but not served: {unserved:?}"

@@ -3,6 +3,7 @@
 
 mod api;
 mod crash;
+mod dashboard;
 mod registry;
 mod registry_frames;
 mod security;

@@ -1,6 +1,7 @@
-//! Administration over REST: rebuild, backup, export/import and API keys.
+//! Administration over REST: rebuild, backup, export/import, API keys, and who
+//! the caller is.
 
-use super::convert::{key_json, landmark_json};
+use super::convert::{key_json, landmark_json, whoami_json};
 use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
@@ -20,6 +21,7 @@ super::routes! {
     post "/v1/admin/keys" => create_key,
     get "/v1/admin/keys" => list_keys,
     delete "/v1/admin/keys/{id}" => revoke_key,
+    get "/v1/auth/whoami" => whoami,
 }
 
 #[utoipa::path(post, path = "/v1/landmarks/{id}/rebuild", tag = "admin", params(("id" = String, Path)),
@@ -137,6 +139,19 @@ async fn revoke_key(
 ) -> ApiResult<Json<ApiKeyJson>> {
     http(&caller, "revoke_api_key", async {
         Ok(Json(key_json(&s.auth.revoke_key(&id).await?)))
+    })
+    .await
+}
+
+#[utoipa::path(get, path = "/v1/auth/whoami", tag = "admin",
+    responses((status = 200, body = WhoAmIResponse), (status = 401, body = ErrorBody)))]
+/// The caller's role, key and robot, and whether this server requires keys.
+async fn whoami(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+) -> ApiResult<Json<WhoAmIResponse>> {
+    http(&caller, "whoami", async {
+        Ok(Json(whoami_json(&caller.whoami(s.auth.required())?)))
     })
     .await
 }

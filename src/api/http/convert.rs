@@ -2,7 +2,7 @@
 //! every handler that returns it.
 
 use super::dto::*;
-use crate::auth::KeyInfo;
+use crate::auth::{KeyInfo, WhoAmI};
 use crate::domain;
 use crate::wire::spatiogram_to_pb;
 
@@ -50,5 +50,14 @@ pub(super) fn key_json(k: &KeyInfo) -> ApiKeyJson {
         created_at: domain::format_time(k.created_at_ms),
         expires_at: k.expires_at_ms.map(domain::format_time),
         revoked_at: k.revoked_at_ms.map(domain::format_time),
+    }
+}
+
+pub(super) fn whoami_json(w: &WhoAmI) -> WhoAmIResponse {
+    WhoAmIResponse {
+        role: w.role.as_str().into(),
+        key_id: w.key_id.clone(),
+        robot_id: w.robot_id.clone(),
+        auth_required: w.auth_required,
     }
 }

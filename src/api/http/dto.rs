@@ -285,3 +285,16 @@ pub struct CreateKeyResponse {
 pub struct KeysResponse {
     pub keys: Vec<ApiKeyJson>,
 }
+
+/// Who the caller is (`GET /v1/auth/whoami`).
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct WhoAmIResponse {
+    /// `viewer`, `robot` or `admin` (`admin` for loopback callers of a server without keys).
+    pub role: String,
+    /// The key's public id; null without a key.
+    pub key_id: Option<String>,
+    /// For robot keys: the only robot id the key may write as.
+    pub robot_id: Option<String>,
+    /// False while the server has no keys (loopback callers are then trusted as admin).
+    pub auth_required: bool,
+}

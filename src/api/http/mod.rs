@@ -2,12 +2,14 @@
 //! multipart frame uploads, SSE for the change feed, the SPEC §8 error shape.
 //!
 //! - [`router`]: the router, its layers and the OpenAPI document.
-//! - `resources`, `admin`, `visual`, `ops`: the handlers, by audience.
+//! - `resources`, `admin`, `visual`, `ops`: the handlers, by audience;
+//!   `dashboard`: the web page and its assets (built in).
 //! - [`dto`]: the JSON shapes; `convert`: registry results into them;
 //!   `extract`: request decoding with field-named errors; `middleware`: auth, CORS.
 
 mod admin;
 mod convert;
+mod dashboard;
 pub mod dto;
 pub(crate) mod extract;
 mod middleware;
@@ -24,6 +26,7 @@ use super::metrics::{observe, Transport};
 use crate::auth::{Authenticator, Principal};
 use crate::registry::{Registry, RegistryError};
 
+pub use dashboard::NOT_IN_OPENAPI;
 pub use router::{route_table, router, ApiDoc};
 
 /// Settings of the REST server.

@@ -6,7 +6,7 @@ use axum::Router;
 use utoipa::OpenApi;
 
 use super::dto::*;
-use super::{admin, middleware, ops, resources, visual, AppState, HttpConfig};
+use super::{admin, dashboard, middleware, ops, resources, visual, AppState, HttpConfig};
 use crate::api::error::ErrorBody;
 use crate::wire::pb;
 
@@ -17,6 +17,7 @@ pub fn route_table() -> Vec<(&'static str, &'static str)> {
         admin::ROUTES,
         visual::ROUTES,
         ops::ROUTES,
+        dashboard::ROUTES,
     ]
     .concat()
 }
@@ -28,6 +29,7 @@ pub fn router(state: AppState, config: &HttpConfig) -> Router {
         .merge(admin::routes())
         .merge(visual::routes())
         .merge(ops::routes())
+        .merge(dashboard::routes())
         .layer(DefaultBodyLimit::max(config.max_request_bytes))
         .layer(axum::middleware::from_fn_with_state(
             auth,
@@ -66,6 +68,7 @@ pub fn router(state: AppState, config: &HttpConfig) -> Router {
         admin::create_key,
         admin::list_keys,
         admin::revoke_key,
+        admin::whoami,
         visual::spatiogram_svg,
         visual::similarity_matrix,
         visual::similarity_matrix_svg,

@@ -457,6 +457,22 @@ class LandmarkEvent(_message.Message):
     at: str
     def __init__(self, sequence: _Optional[int] = ..., kind: _Optional[str] = ..., landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ..., version: _Optional[int] = ..., at: _Optional[str] = ...) -> None: ...
 
+class WhoAmIRequest(_message.Message):
+    __slots__ = ()
+    def __init__(self) -> None: ...
+
+class WhoAmIResponse(_message.Message):
+    __slots__ = ("role", "key_id", "robot_id", "auth_required")
+    ROLE_FIELD_NUMBER: _ClassVar[int]
+    KEY_ID_FIELD_NUMBER: _ClassVar[int]
+    ROBOT_ID_FIELD_NUMBER: _ClassVar[int]
+    AUTH_REQUIRED_FIELD_NUMBER: _ClassVar[int]
+    role: str
+    key_id: str
+    robot_id: str
+    auth_required: bool
+    def __init__(self, role: _Optional[str] = ..., key_id: _Optional[str] = ..., robot_id: _Optional[str] = ..., auth_required: bool = ...) -> None: ...
+
 class ApiKey(_message.Message):
     __slots__ = ("key_id", "name", "role", "robot_id", "created_at", "expires_at", "revoked_at")
     KEY_ID_FIELD_NUMBER: _ClassVar[int]

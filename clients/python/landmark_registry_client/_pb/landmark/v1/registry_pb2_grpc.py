@@ -622,6 +622,11 @@ class LandmarkAdminStub(object):
                 request_serializer=landmark_dot_v1_dot_registry__pb2.RevokeApiKeyRequest.SerializeToString,
                 response_deserializer=landmark_dot_v1_dot_registry__pb2.ApiKey.FromString,
                 _registered_method=True)
+        self.WhoAmI = channel.unary_unary(
+                '/landmark.v1.LandmarkAdmin/WhoAmI',
+                request_serializer=landmark_dot_v1_dot_registry__pb2.WhoAmIRequest.SerializeToString,
+                response_deserializer=landmark_dot_v1_dot_registry__pb2.WhoAmIResponse.FromString,
+                _registered_method=True)
 
 
 class LandmarkAdminServicer(object):
@@ -678,6 +683,13 @@ class LandmarkAdminServicer(object):
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def WhoAmI(self, request, context):
+        """Who the caller is: its role, key and robot (viewer role: any key may ask).
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
 
 def add_LandmarkAdminServicer_to_server(servicer, server):
     rpc_method_handlers = {
@@ -715,6 +727,11 @@ def add_LandmarkAdminServicer_to_server(servicer, server):
                     servicer.RevokeApiKey,
                     request_deserializer=landmark_dot_v1_dot_registry__pb2.RevokeApiKeyRequest.FromString,
                     response_serializer=landmark_dot_v1_dot_registry__pb2.ApiKey.SerializeToString,
+            ),
+            'WhoAmI': grpc.unary_unary_rpc_method_handler(
+                    servicer.WhoAmI,
+                    request_deserializer=landmark_dot_v1_dot_registry__pb2.WhoAmIRequest.FromString,
+                    response_serializer=landmark_dot_v1_dot_registry__pb2.WhoAmIResponse.SerializeToString,
             ),
     }
     generic_handler = grpc.method_handlers_generic_handler(
@@ -908,6 +925,33 @@ class LandmarkAdmin(object):
             '/landmark.v1.LandmarkAdmin/RevokeApiKey',
             landmark_dot_v1_dot_registry__pb2.RevokeApiKeyRequest.SerializeToString,
             landmark_dot_v1_dot_registry__pb2.ApiKey.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def WhoAmI(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/landmark.v1.LandmarkAdmin/WhoAmI',
+            landmark_dot_v1_dot_registry__pb2.WhoAmIRequest.SerializeToString,
+            landmark_dot_v1_dot_registry__pb2.WhoAmIResponse.FromString,
             options,
             channel_credentials,
             insecure,

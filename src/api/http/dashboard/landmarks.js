@@ -1,0 +1,319 @@
+// The landmark table: search, filters, sorting, cursor paging, live updates.
+
+import { getJSON, enc, allPages, serverFilters, caps, ApiError } from './api.js';
+import { h, clear, fmt, showError, pool, debounce } from './ui.js';
+
+// Survives navigation within the tab.
+const state = {
+  q: '', robot: '', sensor: '', label: '', since: '', until: '',
+  sort: 'updated_at', order: 'desc', limit: 50,
+  cursors: [null], // cursors[i] = the cursor of page i
+  page: 0,
+  selected: new Set(),
+};
+const knownRobots = new Set();
+const knownSensors = new Set();
+// robots/sensors of a landmark from its aspects, while the summaries lack them
+const provenanceCache = new Map(); // id -> {updated_at, robots, sensors}
+
+const SORTS = { updated_at: 'last update', created_at: 'created', label: 'label', aspects: 'aspects' };
+
+async function provenanceOf(lm, signal) {
+  if (Array.isArray(lm.robots)) return { robots: lm.robots, sensors: lm.sensors || [] };
+  const hit = provenanceCache.get(lm.landmark_id);
+  if (hit && hit.updated_at === lm.updated_at) return hit;
+  const aspects = await allPages(`/v1/landmarks/${enc(lm.landmark_id)}/aspects`, 'aspects', { signal });
+  const out = {
+    updated_at: lm.updated_at,
+    robots: [...new Set(aspects.map((a) => a.robot_id).filter(Boolean))].sort(),
+    sensors: [...new Set(aspects.map((a) => a.sensor_id).filter(Boolean))].sort(),
+    firstSeen: aspects.map((a) => a.captured_at).sort()[0],
+  };
+  provenanceCache.set(lm.landmark_id, out);
+  return out;
+}
+
+function localIso(v) {
+  if (!v) return '';
+  const d = new Date(v);
+  return Number.isNaN(d.getTime()) ? '' : d.toISOString();
+}
+
+function compare(a, b, key) {
+  if (key === 'aspects') return a.aspects - b.aspects;
+  if (key === 'label') return (a.label || '').localeCompare(b.label || '') || a.landmark_id.localeCompare(b.landmark_id);
+  const av = a[key] || '';
+  const bv = b[key] || '';
+  return av < bv ? -1 : av > bv ? 1 : 0;
+}
+
+// The filters the server did not apply, on the rows of this page.
+function filterLocally(rows, server) {
+  const q = state.q.trim().toLowerCase();
+  let out = rows.filter((r) => {
+    if (q && !(`${r.label} ${r.landmark_id} ${r.robots.join(' ')} ${r.sensors.join(' ')}`.toLowerCase().includes(q))) return false;
+    if (server) return true;
+    if (state.robot && !r.robots.includes(state.robot)) return false;
+    if (state.sensor && !r.sensors.includes(state.sensor)) return false;
+    if (state.label && !(r.label || '').toLowerCase().includes(state.label.toLowerCase())) return false;
+    const since = localIso(state.since);
+    const until = localIso(state.until);
+    if (since && r.updated_at < since) return false;
+    if (until && r.updated_at > until) return false;
+    return true;
+  });
+  if (!server) {
+    const dir = state.order === 'asc' ? 1 : -1;
+    const key = state.sort === 'created_at' && !rows.some((r) => r.created_at) ? 'updated_at' : state.sort;
+    out = [...out].sort((a, b) => dir * compare(a, b, key));
+  }
+  return out;
+}
+
+function listURL(server) {
+  const p = new URLSearchParams();
+  p.set('limit', String(state.limit));
+  const cursor = state.cursors[state.page];
+  if (cursor) p.set('cursor', cursor);
+  if (server) {
+    if (state.robot) p.set('robot_id', state.robot);
+    if (state.sensor) p.set('sensor_id', state.sensor);
+    if (state.label) p.set('label', state.label);
+    if (state.since) p.set('since', localIso(state.since));
+    if (state.until) p.set('until', localIso(state.until));
+    p.set('sort', state.sort);
+    p.set('order', state.order);
+  }
+  return `/v1/landmarks?${p}`;
+}
+
+export async function render({ main, scope, feed, navigate }) {
+  const resetPaging = () => {
+    state.cursors = [null];
+    state.page = 0;
+  };
+  const field = (label, input) => h('label', { class: 'field' }, h('span', {}, label), input);
+  const robotList = h('datalist', { id: 'robot-options' });
+  const sensorList = h('datalist', { id: 'sensor-options' });
+  const inputs = {
+    q: h('input', { type: 'search', id: 'lm-search', placeholder: 'label, id, robot…', value: state.q }),
+    robot: h('input', { id: 'lm-robot', list: 'robot-options', placeholder: 'any', value: state.robot, size: 12 }),
+    sensor: h('input', { id: 'lm-sensor', list: 'sensor-options', placeholder: 'any', value: state.sensor, size: 14 }),
+    label: h('input', { id: 'lm-label', placeholder: 'contains…', value: state.label, size: 12 }),
+    since: h('input', { type: 'datetime-local', id: 'lm-since', value: state.since, step: 1 }),
+    until: h('input', { type: 'datetime-local', id: 'lm-until', value: state.until, step: 1 }),
+    sort: h('select', { id: 'lm-sort' }, ...Object.entries(SORTS).map(([k, v]) => h('option', { value: k, selected: state.sort === k }, v))),
+    order: h('select', { id: 'lm-order' }, h('option', { value: 'desc', selected: state.order === 'desc' }, 'descending'), h('option', { value: 'asc', selected: state.order === 'asc' }, 'ascending')),
+    limit: h('select', { id: 'lm-limit' }, ...[10, 25, 50, 100, 250].map((n) => h('option', { value: n, selected: state.limit === n }, `${n} per page`))),
+  };
+  const note = h('p', { class: 'muted small', id: 'lm-note' });
+  const live = h('span', { class: 'live', id: 'lm-live' });
+  const count = h('span', { id: 'lm-count', class: 'count-text' });
+  const tbody = h('tbody', { id: 'lm-rows' });
+  const thead = h('thead');
+  const prev = h('button', { type: 'button', id: 'lm-prev', class: 'secondary' }, '‹ Previous');
+  const next = h('button', { type: 'button', id: 'lm-next', class: 'secondary' }, 'Next ›');
+  const pageText = h('span', { id: 'lm-page' });
+  const matrixBtn = h('button', { type: 'button', id: 'lm-matrix', disabled: true }, 'Similarity matrix of the selection');
+  const clearSel = h('button', { type: 'button', class: 'secondary', id: 'lm-clear-selection' }, 'Clear selection');
+
+  main.append(
+    h('section', { class: 'card' },
+      h('div', { class: 'title-row' }, h('h2', {}, 'Landmarks'), live),
+      h('form', { class: 'filters', id: 'lm-filters', onsubmit: (e) => e.preventDefault() },
+        field('Search', inputs.q), field('Robot', inputs.robot), field('Sensor', inputs.sensor), field('Label', inputs.label),
+        field('Updated since', inputs.since), field('until', inputs.until), field('Sort by', inputs.sort), field('Order', inputs.order), field('Page size', inputs.limit),
+        h('button', { type: 'reset', class: 'secondary', id: 'lm-reset' }, 'Reset'),
+        robotList, sensorList),
+      note,
+      h('div', { class: 'table-wrap' }, h('table', { class: 'data', id: 'lm-table' }, thead, tbody)),
+      h('div', { class: 'pager' }, prev, pageText, next, h('span', { class: 'spacer' }), count),
+      h('div', { class: 'pager' }, matrixBtn, clearSel, h('span', { class: 'muted small' }, 'Tick rows to compare them pairwise.'))));
+
+  let rows = [];
+  let nextCursor = null;
+  let flash = new Set();
+  let loading = null;
+
+  const renderHead = (server) => {
+    clear(thead);
+    const th = (label, key, cls = '') => {
+      if (!key) return h('th', { class: cls }, label);
+      const active = state.sort === key;
+      const arrow = active ? (state.order === 'asc' ? ' ▲' : ' ▼') : '';
+      return h('th', { class: `sortable ${cls} ${active ? 'active' : ''}`, 'data-sort': key, 'aria-sort': active ? (state.order === 'asc' ? 'ascending' : 'descending') : 'none' },
+        h('button', { type: 'button', class: 'th-button', onclick: () => {
+          if (state.sort === key) state.order = state.order === 'asc' ? 'desc' : 'asc';
+          else { state.sort = key; state.order = key === 'label' ? 'asc' : 'desc'; }
+          inputs.sort.value = state.sort;
+          inputs.order.value = state.order;
+          if (server) resetPaging();
+          load();
+        } }, label + arrow));
+    };
+    const hasCreated = rows.some((r) => r.created_at);
+    thead.append(h('tr', {}, h('th', { class: 'check' }, ''), th('Label', 'label'), th('Aspects', 'aspects', 'num'), th('Robots that saw it'), th('Sensors'),
+      th('Last update', 'updated_at'), hasCreated ? th('Created', 'created_at') : null, th('Id')));
+  };
+
+  const renderRows = (server) => {
+    renderHead(server);
+    clear(tbody);
+    const shown = filterLocally(rows, server);
+    const hasCreated = rows.some((r) => r.created_at);
+    if (!shown.length) {
+      tbody.append(h('tr', { class: 'empty' }, h('td', { colspan: 8 }, rows.length ? 'No landmark on this page matches the filters.' : 'No landmarks yet. Robots add them by ingesting frames (see README: “Five minutes with the CLI”).')));
+    }
+    for (const r of shown) {
+      const box = h('input', { type: 'checkbox', class: 'select', 'aria-label': `select ${r.label}`, checked: state.selected.has(r.landmark_id) });
+      box.addEventListener('change', () => {
+        if (box.checked) state.selected.add(r.landmark_id);
+        else state.selected.delete(r.landmark_id);
+        updateSelection();
+      });
+      tbody.append(h('tr', { class: `lm-row ${flash.has(r.landmark_id) ? 'flash' : ''}`, 'data-id': r.landmark_id, 'data-aspects': r.aspects },
+        h('td', { class: 'check' }, box),
+        h('td', { class: 'label' }, h('a', { href: `#/landmark/${enc(r.landmark_id)}` }, r.label || '(no label)')),
+        h('td', { class: 'num aspects' }, String(r.aspects)),
+        h('td', { class: 'robots' }, ...r.robots.map((x) => h('span', { class: 'chip' }, x))),
+        h('td', { class: 'sensors small' }, r.sensors.join(', ')),
+        h('td', { class: 'time', title: r.updated_at }, fmt.time(r.updated_at), h('span', { class: 'muted small' }, ` · ${fmt.ago(r.updated_at)}`)),
+        hasCreated ? h('td', { class: 'time', title: r.created_at || '' }, fmt.time(r.created_at)) : null,
+        h('td', { class: 'mono small', title: r.landmark_id }, fmt.shortId(r.landmark_id))));
+    }
+    flash = new Set();
+    const filtered = shown.length !== rows.length;
+    count.textContent = `${shown.length} landmark${shown.length === 1 ? '' : 's'} shown${filtered ? ` of ${rows.length} on this page` : ''}`;
+    count.dataset.shown = String(shown.length);
+    pageText.textContent = `page ${state.page + 1}`;
+    prev.disabled = state.page === 0;
+    next.disabled = !nextCursor;
+    note.textContent = server
+      ? 'Filters and sorting are applied by the server, across all pages.'
+      : 'This server filters and sorts nothing itself yet: the filters and the sort order apply to the rows of this page. Search always applies to this page.';
+    for (const o of [[robotList, knownRobots], [sensorList, knownSensors]]) {
+      clear(o[0]);
+      for (const v of [...o[1]].sort()) o[0].append(h('option', { value: v }));
+    }
+  };
+
+  const updateSelection = () => {
+    const n = state.selected.size;
+    matrixBtn.disabled = n < 2;
+    matrixBtn.textContent = `Similarity matrix of the selection (${n})`;
+  };
+  matrixBtn.addEventListener('click', () => navigate(`#/matrix?ids=${[...state.selected].map(enc).join(',')}`));
+  clearSel.addEventListener('click', () => {
+    state.selected.clear();
+    for (const b of tbody.querySelectorAll('input.select')) b.checked = false;
+    updateSelection();
+  });
+  updateSelection();
+
+  async function fetchPage() {
+    let server = serverFilters();
+    let page;
+    try {
+      page = await getJSON(listURL(server), { signal: scope.signal });
+    } catch (e) {
+      // a server without the filter parameters names the first one it refuses
+      if (server && e instanceof ApiError && e.status === 400 && ['robot_id', 'sensor_id', 'label', 'since', 'until', 'sort', 'order'].includes(e.field)) {
+        for (const p of ['robot_id', 'sensor_id', 'label', 'since', 'until', 'sort', 'order']) caps.listParams.delete(p);
+        server = false;
+        page = await getJSON(listURL(false), { signal: scope.signal });
+      } else throw e;
+    }
+    const items = page.landmarks.map((l) => ({ ...l }));
+    await pool(items, 6, async (l) => {
+      const p = await provenanceOf(l, scope.signal);
+      l.robots = p.robots;
+      l.sensors = p.sensors;
+      p.robots.forEach((x) => knownRobots.add(x));
+      p.sensors.forEach((x) => knownSensors.add(x));
+    });
+    return { items, next: page.next_cursor, server };
+  }
+
+  async function load() {
+    const mine = (loading = Symbol('load'));
+    main.setAttribute('aria-busy', 'true');
+    try {
+      const res = await fetchPage();
+      if (mine !== loading) return;
+      rows = res.items;
+      nextCursor = res.next;
+      state.cursors[state.page + 1] = nextCursor;
+      state.cursors.length = state.page + 2;
+      renderRows(res.server);
+    } catch (e) {
+      if (e.name !== 'AbortError' && !(e instanceof ApiError && e.status === 401)) showError(e, 'Listing the landmarks');
+    } finally {
+      if (mine === loading) {
+        main.removeAttribute('aria-busy');
+        main.dataset.loaded = String(Number(main.dataset.loaded || 0) + 1);
+      }
+    }
+  }
+
+  const onFilter = debounce(() => {
+    for (const k of ['robot', 'sensor', 'label', 'since', 'until']) state[k] = inputs[k].value.trim();
+    state.sort = inputs.sort.value;
+    state.order = inputs.order.value;
+    state.limit = Number(inputs.limit.value);
+    resetPaging();
+    load();
+  }, 250);
+  for (const k of ['robot', 'sensor', 'label', 'since', 'until', 'sort', 'order', 'limit']) {
+    inputs[k].addEventListener('input', onFilter);
+    inputs[k].addEventListener('change', onFilter);
+  }
+  inputs.q.addEventListener('input', () => {
+    state.q = inputs.q.value;
+    renderRows(serverFilters());
+  });
+  main.querySelector('#lm-reset').addEventListener('click', () => {
+    Object.assign(state, { q: '', robot: '', sensor: '', label: '', since: '', until: '', sort: 'updated_at', order: 'desc' });
+    setTimeout(() => {
+      for (const k of ['q', 'robot', 'sensor', 'label', 'since', 'until', 'sort', 'order']) inputs[k].value = state[k];
+      resetPaging();
+      load();
+    }, 0);
+  });
+  prev.addEventListener('click', () => {
+    if (state.page > 0) {
+      state.page -= 1;
+      load();
+    }
+  });
+  next.addEventListener('click', () => {
+    if (nextCursor) {
+      state.page += 1;
+      load();
+    }
+  });
+
+  // live: a change re-reads this page and highlights the rows it touched
+  const pending = new Set();
+  const refresh = debounce(() => {
+    flash = new Set(pending);
+    pending.clear();
+    load();
+  }, 300);
+  const showLive = (state, detail) => {
+    const words = { open: 'live', connecting: 'connecting…', reconnecting: 'reconnecting…', refused: 'feed refused', closed: 'feed closed' };
+    live.className = `live ${state}`;
+    live.textContent = `● ${words[state] || state}`;
+    live.title = detail && detail.error ? detail.error.message : 'the change feed (/v1/events)';
+  };
+  showLive(feed.status, feed.detail);
+  scope.onCleanup(feed.subscribe((msg) => {
+    if (msg.type === 'status') return showLive(msg.state, msg.detail);
+    const { item } = msg;
+    if (item.data && item.data.landmark_id) pending.add(item.data.landmark_id);
+    live.textContent = `● live · ${item.event}${item.data && item.data.landmark_id ? ` ${fmt.shortId(item.data.landmark_id)}` : ''} at ${fmt.time(item.received)}`;
+    refresh();
+  }));
+  scope.onCleanup(() => { refresh.cancel(); onFilter.cancel(); });
+
+  await load();
+}
