@@ -146,6 +146,35 @@ pub struct LandmarkEvent {
     pub at_ms: i64,
 }
 
+/// What a listing of landmarks is ordered by (ties: by id, in the same direction).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LandmarkSort {
+    UpdatedAt,
+    /// Oldest first by default: the order of the first releases (ids are UUIDv7).
+    #[default]
+    CreatedAt,
+    /// Case-insensitive (ASCII letters).
+    Label,
+    /// The number of aspects.
+    Aspects,
+}
+
+spatiogram::named_enum!(LandmarkSort {
+    UpdatedAt => "updated_at",
+    CreatedAt => "created_at",
+    Label => "label",
+    Aspects => "aspects",
+});
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SortOrder {
+    #[default]
+    Asc,
+    Desc,
+}
+
+spatiogram::named_enum!(SortOrder { Asc => "asc", Desc => "desc" });
+
 /// RFC 3339 (UTC, milliseconds) of Unix milliseconds.
 pub fn format_time(ms: i64) -> String {
     let t = time::OffsetDateTime::from_unix_timestamp_nanos(i128::from(ms) * 1_000_000)

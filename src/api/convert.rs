@@ -5,8 +5,8 @@
 use crate::domain::{self, LandmarkEvent, Pose};
 use crate::registry::AspectInfo;
 use crate::registry::{
-    DepthSource, Frame, IngestResult, LandmarkSummary, Match, ParamOverrides, ProvenanceInput,
-    QueryFilter, RegistryError,
+    DepthSource, Frame, IngestResult, LandmarkSummary, ListLandmarksRequest, Match, ParamOverrides,
+    ProvenanceInput, QueryFilter, RegistryError,
 };
 use crate::vision::{Camera, Window};
 use crate::wire::pb;
@@ -159,6 +159,23 @@ pub fn summary(s: &LandmarkSummary) -> pb::LandmarkSummary {
         label: s.label.clone(),
         aspects: s.aspects,
         updated_at: domain::format_time(s.updated_at_ms),
+        robots: s.robots.clone(),
+        sensors: s.sensors.clone(),
+        created_at: domain::format_time(s.created_at_ms),
+    }
+}
+
+pub fn list_request(r: pb::ListLandmarksRequest) -> ListLandmarksRequest {
+    ListLandmarksRequest {
+        limit: (r.limit != 0).then_some(r.limit),
+        cursor: non_empty(&r.cursor),
+        robot_id: non_empty(&r.robot_id),
+        sensor_id: non_empty(&r.sensor_id),
+        label: non_empty(&r.label),
+        since: non_empty(&r.since),
+        until: non_empty(&r.until),
+        sort: non_empty(&r.sort),
+        order: non_empty(&r.order),
     }
 }
 

@@ -315,10 +315,9 @@ impl LandmarkRegistry for GrpcApi {
     ) -> Result<Response<pb::ListLandmarksResponse>, Status> {
         let caller = caller(&req);
         observe(Transport::Grpc, "list_landmarks", &caller, async {
-            let r = req.into_inner();
             let page = self
                 .registry
-                .list_landmarks((r.limit != 0).then_some(r.limit), non_empty(&r.cursor))
+                .list_landmarks(convert::list_request(req.into_inner()))
                 .await?;
             Ok(Response::new(pb::ListLandmarksResponse {
                 landmarks: page.items.iter().map(convert::summary).collect(),

@@ -251,11 +251,26 @@ pub struct ListArgs {
     /// At most this many (0 = all).
     #[arg(long, default_value_t = 0)]
     pub limit: usize,
+    /// Only landmarks with an aspect of this robot.
+    #[arg(long)]
+    pub robot: Option<String>,
+    /// Only landmarks with an aspect of this sensor.
+    #[arg(long)]
+    pub sensor: Option<String>,
+    /// Only labels containing this (case-insensitive).
+    #[arg(long)]
+    pub label: Option<String>,
+    /// Sort by updated_at, created_at (default), label or aspects.
+    #[arg(long)]
+    pub sort: Option<String>,
+    /// Largest first.
+    #[arg(long)]
+    pub desc: bool,
 }
 
 pub async fn list(a: ListArgs) -> Result<(), Error> {
     let mut c = a.client.connect().await?;
-    let mut t = Table::new(["landmark", "label", "aspects", "updated"]);
+    let mut t = Table::new(["landmark", "label", "aspects", "robots", "updated"]);
     let mut cursor = String::new();
     let mut shown = 0usize;
     loop {
@@ -264,13 +279,25 @@ pub async fn list(a: ListArgs) -> Result<(), Error> {
             .list_landmarks(pb::ListLandmarksRequest {
                 limit: 500,
                 cursor: cursor.clone(),
+                robot_id: a.robot.clone().unwrap_or_default(),
+                sensor_id: a.sensor.clone().unwrap_or_default(),
+                label: a.label.clone().unwrap_or_default(),
+                sort: a.sort.clone().unwrap_or_default(),
+                order: if a.desc { "desc" } else { "" }.into(),
+                ..Default::default()
             })
             .await)?;
         for l in page.landmarks {
             if a.limit > 0 && shown == a.limit {
                 break;
             }
-            t.row([l.landmark_id, l.label, l.aspects.to_string(), l.updated_at]);
+            t.row([
+                l.landmark_id,
+                l.label,
+                l.aspects.to_string(),
+                l.robots.join(","),
+                l.updated_at,
+            ]);
             shown += 1;
         }
         if page.next_cursor.is_empty() || (a.limit > 0 && shown == a.limit) {

@@ -62,13 +62,7 @@ impl Registry {
         let meta: Vec<AspectMeta> = rows.iter().map(|r| meta_of(&r.info)).collect();
         self.reindex(landmark.clone(), meta).await?;
         let _ = self.events.send(event);
-        Ok(LandmarkDetail {
-            summary: Self::summary(&landmark),
-            version: landmark.version,
-            created_at_ms: landmark.created_at_ms,
-            position: landmark.position,
-            spatiogram: landmark.descriptor,
-        })
+        self.detail(landmark).await
     }
 
     /// A backup named `name` in the configured backup directory (created if needed).

@@ -251,7 +251,10 @@ impl Registry {
         for r in &rows {
             first.ensure_same(r.descriptor.scheme())?;
         }
-        let summaries = rows.iter().map(Self::summary).collect();
+        let mut summaries = Vec::with_capacity(rows.len());
+        for row in &rows {
+            summaries.push(self.summarize(row).await?);
+        }
         let (sim, yaw) = (self.config.similarity, self.config.yaw);
         let estimate = estimate_yaw.unwrap_or(true);
         let values = blocking(move || {

@@ -185,7 +185,32 @@ pub struct LandmarkSummary {
     pub landmark_id: String,
     pub label: String,
     pub aspects: u32,
+    pub created_at_ms: i64,
     pub updated_at_ms: i64,
+    /// The distinct robots and sensors of its aspects, sorted.
+    pub robots: Vec<String>,
+    pub sensors: Vec<String>,
+}
+
+/// A listing of landmarks as a client asks for it: strings arrive raw and are
+/// validated by the registry (field-named errors), absent = no filter.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ListLandmarksRequest {
+    pub limit: Option<u32>,
+    /// `next_cursor` of the previous page, with the same sort and order.
+    pub cursor: Option<String>,
+    /// Landmarks with an aspect of this robot (and sensor, when both are given).
+    pub robot_id: Option<String>,
+    pub sensor_id: Option<String>,
+    /// A case-insensitive substring of the label.
+    pub label: Option<String>,
+    /// RFC 3339 bounds on the last update, inclusive.
+    pub since: Option<String>,
+    pub until: Option<String>,
+    /// "updated_at" | "created_at" (default) | "label" | "aspects"
+    pub sort: Option<String>,
+    /// "asc" (default) | "desc"
+    pub order: Option<String>,
 }
 
 #[derive(Debug, Clone, PartialEq)]

@@ -16,7 +16,9 @@ use sqlx::sqlite::{
 use sqlx::{Row, SqlitePool};
 
 mod keys;
+mod list;
 pub use keys::KeyRow;
+pub use list::{Listing, SortValue, SummaryRow};
 
 use crate::domain::{
     AspectInfo, AspectSource, EventKind, LandmarkEvent, Pose, Provenance, YawSource,

@@ -525,7 +525,7 @@ async fn every_grpc_operation_and_its_errors() {
     let list = g
         .list_landmarks(pb::ListLandmarksRequest {
             limit: 5,
-            cursor: String::new(),
+            ..Default::default()
         })
         .await
         .unwrap()

@@ -152,3 +152,277 @@ async fn whoami_tells_the_role_on_both_transports() {
     assert_eq!(refused.code(), tonic::Code::Unauthenticated);
     app.server.shutdown().await.unwrap();
 }
+
+fn landmark_body(label: &str, robot: &str, sensor: &str, seed: u64) -> Value {
+    serde_json::json!({
+        "label": label,
+        "spatiogram": crate::api::spatiogram_json(&synth::random::single_gaussian(seed, 8)),
+        "robot_id": robot, "sensor_id": sensor,
+    })
+}
+
+/// Every id of a listing, page by page (`limit` per page), and the summaries.
+async fn walk(app: &App, query: &str, limit: u32) -> Vec<Value> {
+    let mut out = Vec::new();
+    let mut cursor: Option<String> = None;
+    loop {
+        let mut path = format!("/v1/landmarks?limit={limit}&{query}");
+        if let Some(c) = &cursor {
+            path.push_str(&format!("&cursor={c}"));
+        }
+        let (status, page) = send(app, "GET", &path, None, None).await;
+        assert_eq!(status, 200, "{path}: {page}");
+        out.extend(page["landmarks"].as_array().unwrap().iter().cloned());
+        match page["next_cursor"].as_str() {
+            Some(c) => cursor = Some(c.to_string()),
+            None => return out,
+        }
+    }
+}
+
+fn ms(t: &Value) -> i64 {
+    landmark_registry::domain::parse_time(t.as_str().unwrap()).unwrap()
+}
+
+fn ids(rows: &[Value]) -> Vec<String> {
+    rows.iter()
+        .map(|r| r["landmark_id"].as_str().unwrap().to_string())
+        .collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn listing_filters_sorts_and_pages_on_both_transports() {
+    let mut app = spawn_app().await;
+    let labels = [
+        "Beacon", "bench", "cairn", "Kiosk", "kiosk b", "signpost", "",
+    ];
+    let mut made = Vec::new();
+    for (i, label) in labels.iter().enumerate() {
+        let robot = if i % 2 == 0 { "robot_a" } else { "robot_b" };
+        let body = landmark_body(label, robot, &format!("{robot}-stereo"), i as u64);
+        let (status, r) = send(&app, "POST", "/v1/landmarks", None, Some(body)).await;
+        assert_eq!(status, 201, "{r}");
+        made.push(r["landmark_id"].as_str().unwrap().to_string());
+    }
+    // more aspects, from another robot and sensor, on some of them
+    for (k, id) in made.iter().enumerate().filter(|(k, _)| k % 3 == 0) {
+        for extra in 0..(k % 2 + 1) {
+            let mut body = landmark_body("", "robot_c", "robot_c-mono", 100 + k as u64);
+            body.as_object_mut().unwrap().remove("label");
+            body["view_yaw_deg"] = (90.0 * (extra + 1) as f64).into();
+            let (status, r) = send(
+                &app,
+                "POST",
+                &format!("/v1/landmarks/{id}/aspects"),
+                None,
+                Some(body),
+            )
+            .await;
+            assert_eq!(status, 200, "{r}");
+        }
+    }
+    let all = walk(&app, "", 100).await;
+    assert_eq!(ids(&all), made, "the default order is creation order");
+    let first = &all[0];
+    assert_eq!(first["robots"], serde_json::json!(["robot_a", "robot_c"]));
+    assert_eq!(
+        first["sensors"],
+        serde_json::json!(["robot_a-stereo", "robot_c-mono"])
+    );
+    assert!(first["created_at"].as_str().unwrap().ends_with('Z'));
+    let (_, one) = send(
+        &app,
+        "GET",
+        &format!("/v1/landmarks/{}", made[0]),
+        None,
+        None,
+    )
+    .await;
+    assert_eq!(one["robots"], first["robots"]);
+
+    // Every sort, both directions, paged by 2: the same rows in the order the
+    // sort key (then the id) gives.
+    for sort in ["updated_at", "created_at", "label", "aspects"] {
+        for order in ["asc", "desc"] {
+            let key = |r: &Value| -> (String, String) {
+                let k = match sort {
+                    "label" => r["label"].as_str().unwrap().to_ascii_lowercase(),
+                    "aspects" => format!("{:08}", r["aspects"].as_u64().unwrap()),
+                    other => format!("{:020}", ms(&r[other])),
+                };
+                (k, r["landmark_id"].as_str().unwrap().to_string())
+            };
+            let mut want = all.clone();
+            want.sort_by_key(key);
+            if order == "desc" {
+                want.reverse();
+            }
+            let got = walk(&app, &format!("sort={sort}&order={order}"), 2).await;
+            assert_eq!(ids(&got), ids(&want), "sort={sort} order={order}");
+        }
+    }
+
+    // A change while paging: rows that did not change appear exactly once.
+    let (_, page) = send(
+        &app,
+        "GET",
+        "/v1/landmarks?limit=3&sort=updated_at&order=desc",
+        None,
+        None,
+    )
+    .await;
+    let seen_first = ids(page["landmarks"].as_array().unwrap());
+    let moved = all
+        .iter()
+        .map(|r| r["landmark_id"].as_str().unwrap())
+        .find(|id| !seen_first.iter().any(|s| s == id))
+        .unwrap()
+        .to_string();
+    let mut body = landmark_body("", "robot_a", "robot_a-stereo", 77);
+    body.as_object_mut().unwrap().remove("label");
+    let (status, _) = send(
+        &app,
+        "POST",
+        &format!("/v1/landmarks/{moved}/aspects"),
+        None,
+        Some(body),
+    )
+    .await;
+    assert_eq!(status, 200);
+    let mut rest = Vec::new();
+    let mut cursor = page["next_cursor"].as_str().map(str::to_string);
+    while let Some(c) = cursor {
+        let (_, p) = send(
+            &app,
+            "GET",
+            &format!("/v1/landmarks?limit=3&sort=updated_at&order=desc&cursor={c}"),
+            None,
+            None,
+        )
+        .await;
+        rest.extend(ids(p["landmarks"].as_array().unwrap()));
+        cursor = p["next_cursor"].as_str().map(str::to_string);
+    }
+    let mut seen: Vec<String> = seen_first.iter().chain(&rest).cloned().collect();
+    seen.sort();
+    seen.dedup();
+    assert_eq!(seen.len(), seen_first.len() + rest.len(), "no row twice");
+    for id in made.iter().filter(|id| **id != moved) {
+        assert!(seen.contains(id), "{id} was skipped");
+    }
+
+    // Filters.
+    let with = |robot: &str| -> Vec<String> {
+        all.iter()
+            .filter(|r| r["robots"].as_array().unwrap().iter().any(|x| x == robot))
+            .map(|r| r["landmark_id"].as_str().unwrap().to_string())
+            .collect()
+    };
+    assert_eq!(
+        ids(&walk(&app, "robot_id=robot_c", 2).await),
+        with("robot_c")
+    );
+    assert_eq!(
+        ids(&walk(&app, "sensor_id=robot_b-stereo", 2).await),
+        with("robot_b")
+    );
+    // robot and sensor must match in the same aspect
+    assert!(walk(&app, "robot_id=robot_a&sensor_id=robot_c-mono", 2)
+        .await
+        .is_empty());
+    assert_eq!(
+        walk(&app, "robot_id=robot_c&sensor_id=robot_c-mono", 2)
+            .await
+            .len(),
+        with("robot_c").len()
+    );
+    let kiosks = walk(&app, "label=KIOSK&sort=label", 5).await;
+    let names: Vec<&str> = kiosks
+        .iter()
+        .map(|r| r["label"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["Kiosk", "kiosk b"]);
+    assert_eq!(walk(&app, "label=kiosk%20b", 5).await.len(), 1, "decoded");
+    let latest = walk(&app, "sort=updated_at&order=desc", 100).await;
+    let cut = latest[2]["updated_at"].as_str().unwrap().to_string();
+    let cut_ms = ms(&latest[2]["updated_at"]);
+    let enc = |t: &str| t.replace(':', "%3A").replace('+', "%2B");
+    let newer = walk(&app, &format!("since={}", enc(&cut)), 100).await;
+    assert!(newer.iter().all(|r| ms(&r["updated_at"]) >= cut_ms));
+    assert!(
+        newer.len() >= 3 && newer.len() < latest.len(),
+        "{}",
+        newer.len()
+    );
+    let older = walk(&app, &format!("until={}", enc(&cut)), 100).await;
+    assert!(older.iter().all(|r| ms(&r["updated_at"]) <= cut_ms));
+
+    // Bad parameters are named.
+    let (_, sorted) = send(&app, "GET", "/v1/landmarks?limit=2&sort=label", None, None).await;
+    let label_cursor = sorted["next_cursor"].as_str().unwrap().to_string();
+    for (query, field) in [
+        ("sort=size", "sort"),
+        ("order=up", "order"),
+        ("since=yesterday", "since"),
+        (
+            "since=2026-12-02T00:00:00Z&until=2026-12-01T00:00:00Z",
+            "until",
+        ),
+        ("robot_id=no%20spaces", "robot_id"),
+        ("cursor=zz", "cursor"),
+        ("cursor=6869", "cursor"),
+        (
+            &format!("cursor={label_cursor}&sort=aspects") as &str,
+            "cursor",
+        ),
+        ("colour=red", "colour"),
+        ("limit=0", "limit"),
+    ] {
+        let (status, e) = send(&app, "GET", &format!("/v1/landmarks?{query}"), None, None).await;
+        assert_eq!(status, 400, "{query}: {e}");
+        assert_eq!(e["error"]["details"]["field"], field, "{query}: {e}");
+    }
+
+    // gRPC: the same filters and sort, the same rows, the new summary fields.
+    let request = |cursor: String| pb::ListLandmarksRequest {
+        limit: 2,
+        cursor,
+        robot_id: "robot_c".into(),
+        sort: "label".into(),
+        order: "desc".into(),
+        ..Default::default()
+    };
+    let mut grpc_ids = Vec::new();
+    let mut cursor = String::new();
+    loop {
+        let page = app
+            .grpc
+            .list_landmarks(request(cursor))
+            .await
+            .unwrap()
+            .into_inner();
+        for l in &page.landmarks {
+            assert!(l.robots.contains(&"robot_c".to_string()) && !l.created_at.is_empty());
+        }
+        grpc_ids.extend(page.landmarks.into_iter().map(|l| l.landmark_id));
+        if page.next_cursor.is_empty() {
+            break;
+        }
+        cursor = page.next_cursor;
+    }
+    assert_eq!(
+        grpc_ids,
+        ids(&walk(&app, "robot_id=robot_c&sort=label&order=desc", 3).await)
+    );
+    let bad = app
+        .grpc
+        .list_landmarks(pb::ListLandmarksRequest {
+            sort: "size".into(),
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(bad.code(), tonic::Code::InvalidArgument);
+    assert!(bad.message().starts_with("sort:"), "{}", bad.message());
+    app.server.shutdown().await.unwrap();
+}

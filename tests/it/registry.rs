@@ -5,8 +5,8 @@ use std::sync::Arc;
 
 use landmark_registry::domain::{EventKind, YawSource};
 use landmark_registry::registry::{
-    AddAspectRequest, CreateLandmarkRequest, Probe, ProvenanceInput, QueryFilter, QueryRequest,
-    Registry, RegistryConfig, RegistryError,
+    AddAspectRequest, CreateLandmarkRequest, ListLandmarksRequest, Probe, ProvenanceInput,
+    QueryFilter, QueryRequest, Registry, RegistryConfig, RegistryError,
 };
 use landmark_registry::spatiogram::{fuse, Aspect, Spatiogram};
 use landmark_registry::synth::cloud::{CloudObject, ViewSampling, DEBRIS_PALETTE};
@@ -112,10 +112,17 @@ async fn ingest_fuse_query_delete_and_restart() {
     let detail = reg.get_landmark(&ids[3]).await.unwrap();
     assert_eq!(detail.summary.aspects, 4);
     assert_eq!(detail.version, 4);
-    let page = reg.list_landmarks(Some(4), None).await.unwrap();
+    let first = ListLandmarksRequest {
+        limit: Some(4),
+        ..Default::default()
+    };
+    let page = reg.list_landmarks(first.clone()).await.unwrap();
     assert_eq!(page.items.len(), 4);
     let rest = reg
-        .list_landmarks(Some(4), page.next_cursor.clone())
+        .list_landmarks(ListLandmarksRequest {
+            cursor: page.next_cursor.clone(),
+            ..first
+        })
         .await
         .unwrap();
     assert_eq!(rest.items.len(), 2);

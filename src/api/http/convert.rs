@@ -23,6 +23,9 @@ pub(super) fn summary_json(s: &crate::registry::LandmarkSummary) -> LandmarkSumm
         landmark_id: s.landmark_id.clone(),
         label: s.label.clone(),
         aspects: s.aspects,
+        robots: s.robots.clone(),
+        sensors: s.sensors.clone(),
+        created_at: domain::format_time(s.created_at_ms),
         updated_at: domain::format_time(s.updated_at_ms),
     }
 }
@@ -33,8 +36,10 @@ pub(super) fn landmark_json(d: &crate::registry::LandmarkDetail) -> LandmarkJson
         landmark_id: summary.landmark_id,
         label: summary.label,
         aspects: summary.aspects,
+        robots: summary.robots,
+        sensors: summary.sensors,
         updated_at: summary.updated_at,
-        created_at: domain::format_time(d.created_at_ms),
+        created_at: summary.created_at,
         version: d.version,
         position: d.position,
         spatiogram: spatiogram_to_pb(&d.spatiogram),

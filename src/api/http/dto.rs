@@ -159,6 +159,10 @@ pub struct LandmarkSummaryJson {
     pub landmark_id: String,
     pub label: String,
     pub aspects: u32,
+    /// The distinct robots and sensors of its aspects, sorted.
+    pub robots: Vec<String>,
+    pub sensors: Vec<String>,
+    pub created_at: String,
     pub updated_at: String,
 }
 
@@ -173,6 +177,8 @@ pub struct LandmarkJson {
     pub landmark_id: String,
     pub label: String,
     pub aspects: u32,
+    pub robots: Vec<String>,
+    pub sensors: Vec<String>,
     pub updated_at: String,
     pub created_at: String,
     pub version: i64,

@@ -10,7 +10,8 @@ use super::dto::{FilterJson, FrameMeta, PoseJson};
 use super::AppState;
 use crate::api::error::ApiError;
 use crate::registry::{
-    DepthSource, Frame, ParamOverrides, ProvenanceInput, QueryFilter, Region, RegistryError,
+    DepthSource, Frame, ListLandmarksRequest, ParamOverrides, ProvenanceInput, QueryFilter, Region,
+    RegistryError,
 };
 use crate::vision::{Camera, Window};
 
@@ -194,30 +195,66 @@ pub fn filter(f: Option<FilterJson>) -> Result<QueryFilter, RegistryError> {
     })
 }
 
+/// The decoded `key=value` pairs of a query string (`+` and `%XX` as forms and
+/// `URLSearchParams` write them).
+pub fn query_pairs(query: Option<&str>) -> Vec<(String, String)> {
+    form_urlencoded::parse(query.unwrap_or_default().as_bytes())
+        .map(|(k, v)| (k.into_owned(), v.into_owned()))
+        .collect()
+}
+
+fn unknown_parameter(key: &str, expected: &str) -> RegistryError {
+    RegistryError::invalid(
+        key,
+        format!("unknown query parameter (expected {expected})"),
+    )
+}
+
+fn limit_of(value: &str) -> Result<u32, RegistryError> {
+    value
+        .parse::<u32>()
+        .map_err(|_| RegistryError::invalid("limit", format!("{value:?} is not a whole number")))
+}
+
 /// `limit` and `cursor` from a query string.
 pub fn page_params(query: Option<&str>) -> Result<(Option<u32>, Option<String>), RegistryError> {
     let mut limit = None;
     let mut cursor = None;
-    for pair in query
-        .unwrap_or_default()
-        .split('&')
-        .filter(|p| !p.is_empty())
-    {
-        let (key, value) = pair.split_once('=').unwrap_or((pair, ""));
-        match key {
-            "limit" => {
-                limit = Some(value.parse::<u32>().map_err(|_| {
-                    RegistryError::invalid("limit", format!("{value:?} is not a whole number"))
-                })?)
-            }
-            "cursor" => cursor = Some(value.to_string()),
-            other => {
-                return Err(RegistryError::invalid(
-                    other,
-                    "unknown query parameter (expected limit, cursor)",
-                ))
-            }
+    for (key, value) in query_pairs(query) {
+        match key.as_str() {
+            "limit" => limit = Some(limit_of(&value)?),
+            "cursor" => cursor = Some(value),
+            other => return Err(unknown_parameter(other, "limit, cursor")),
         }
     }
     Ok((limit, cursor))
+}
+
+/// The landmark listing's parameters: paging, filters and sort.
+pub fn list_params(query: Option<&str>) -> Result<ListLandmarksRequest, RegistryError> {
+    let mut r = ListLandmarksRequest::default();
+    for (key, value) in query_pairs(query) {
+        let slot = match key.as_str() {
+            "limit" => {
+                r.limit = Some(limit_of(&value)?);
+                continue;
+            }
+            "cursor" => &mut r.cursor,
+            "robot_id" => &mut r.robot_id,
+            "sensor_id" => &mut r.sensor_id,
+            "label" => &mut r.label,
+            "since" => &mut r.since,
+            "until" => &mut r.until,
+            "sort" => &mut r.sort,
+            "order" => &mut r.order,
+            other => {
+                return Err(unknown_parameter(
+                    other,
+                    "limit, cursor, robot_id, sensor_id, label, since, until, sort, order",
+                ))
+            }
+        };
+        *slot = Some(value);
+    }
+    Ok(r)
 }

@@ -270,17 +270,27 @@ async fn compare(
 }
 
 #[utoipa::path(get, path = "/v1/landmarks", tag = "landmarks",
-    params(("limit" = Option<u32>, Query), ("cursor" = Option<String>, Query)),
+    params(("limit" = Option<u32>, Query, description = "page size (default 50)"),
+        ("cursor" = Option<String>, Query, description = "next_cursor of the previous page, with the same sort and order"),
+        ("robot_id" = Option<String>, Query, description = "only landmarks with an aspect of this robot"),
+        ("sensor_id" = Option<String>, Query, description = "only landmarks with an aspect of this sensor (with robot_id: the same aspect)"),
+        ("label" = Option<String>, Query, description = "a case-insensitive substring of the label"),
+        ("since" = Option<String>, Query, description = "RFC 3339: last update at or after"),
+        ("until" = Option<String>, Query, description = "RFC 3339: last update at or before"),
+        ("sort" = Option<String>, Query, description = "updated_at | created_at (default) | label | aspects; ties by id"),
+        ("order" = Option<String>, Query, description = "asc (default) | desc")),
     responses((status = 200, body = LandmarkListResponse), (status = 400, body = ErrorBody)))]
-/// A page of landmarks, oldest first.
+/// A page of landmarks, filtered and sorted (default: oldest first).
 async fn list_landmarks(
     Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     RawQuery(query): RawQuery,
 ) -> ApiResult<Json<LandmarkListResponse>> {
     http(&caller, "list_landmarks", async {
-        let (limit, cursor) = page_params(query.as_deref())?;
-        let page = s.registry.list_landmarks(limit, cursor).await?;
+        let page = s
+            .registry
+            .list_landmarks(extract::list_params(query.as_deref())?)
+            .await?;
         Ok(Json(LandmarkListResponse {
             landmarks: page.items.iter().map(summary_json).collect(),
             next_cursor: page.next_cursor,

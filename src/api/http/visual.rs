@@ -8,7 +8,7 @@ use axum::response::{IntoResponse, Response};
 use axum::{Extension, Json};
 
 use super::dto::*;
-use super::extract::ApiJson;
+use super::extract::{query_pairs, ApiJson};
 use super::{http, ApiResult, AppState};
 use crate::api::error::ErrorBody;
 use crate::auth::Principal;
@@ -18,14 +18,6 @@ super::routes! {
     get "/v1/landmarks/{id}/spatiogram.svg" => spatiogram_svg,
     post "/v1/similarity-matrix" => similarity_matrix,
     get "/v1/similarity-matrix.svg" => similarity_matrix_svg,
-}
-
-fn query_pairs(query: Option<&str>) -> impl Iterator<Item = (&str, &str)> {
-    query
-        .unwrap_or_default()
-        .split('&')
-        .filter(|p| !p.is_empty())
-        .map(|p| p.split_once('=').unwrap_or((p, "")))
 }
 
 fn svg_response(svg: String) -> Response {
@@ -46,9 +38,9 @@ async fn spatiogram_svg(
     http(&caller, "spatiogram_svg", async {
         let mut plane = crate::svg::Plane::Xy;
         for (key, value) in query_pairs(query.as_deref()) {
-            match key {
+            match key.as_str() {
                 "plane" => {
-                    plane = crate::svg::Plane::parse(value)
+                    plane = crate::svg::Plane::parse(&value)
                         .ok_or_else(|| RegistryError::invalid("plane", "must be xy, xz or yz"))?
                 }
                 other => {
@@ -112,7 +104,7 @@ async fn similarity_matrix_svg(
         let mut ids = Vec::new();
         let mut estimate_yaw = None;
         for (key, value) in query_pairs(query.as_deref()) {
-            match key {
+            match key.as_str() {
                 "ids" => {
                     ids = value
                         .split(',')
@@ -121,7 +113,7 @@ async fn similarity_matrix_svg(
                         .collect()
                 }
                 "estimate_yaw" => {
-                    estimate_yaw = Some(match value {
+                    estimate_yaw = Some(match value.as_str() {
                         "true" | "1" => true,
                         "false" | "0" => false,
                         _ => {

@@ -358,24 +358,44 @@ class Landmark(_message.Message):
     def __init__(self, landmark_id: _Optional[str] = ..., label: _Optional[str] = ..., aspects: _Optional[int] = ..., updated_at: _Optional[str] = ..., spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ...) -> None: ...
 
 class LandmarkSummary(_message.Message):
-    __slots__ = ("landmark_id", "label", "aspects", "updated_at")
+    __slots__ = ("landmark_id", "label", "aspects", "updated_at", "robots", "sensors", "created_at")
     LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
     LABEL_FIELD_NUMBER: _ClassVar[int]
     ASPECTS_FIELD_NUMBER: _ClassVar[int]
     UPDATED_AT_FIELD_NUMBER: _ClassVar[int]
+    ROBOTS_FIELD_NUMBER: _ClassVar[int]
+    SENSORS_FIELD_NUMBER: _ClassVar[int]
+    CREATED_AT_FIELD_NUMBER: _ClassVar[int]
     landmark_id: str
     label: str
     aspects: int
     updated_at: str
-    def __init__(self, landmark_id: _Optional[str] = ..., label: _Optional[str] = ..., aspects: _Optional[int] = ..., updated_at: _Optional[str] = ...) -> None: ...
+    robots: _containers.RepeatedScalarFieldContainer[str]
+    sensors: _containers.RepeatedScalarFieldContainer[str]
+    created_at: str
+    def __init__(self, landmark_id: _Optional[str] = ..., label: _Optional[str] = ..., aspects: _Optional[int] = ..., updated_at: _Optional[str] = ..., robots: _Optional[_Iterable[str]] = ..., sensors: _Optional[_Iterable[str]] = ..., created_at: _Optional[str] = ...) -> None: ...
 
 class ListLandmarksRequest(_message.Message):
-    __slots__ = ("limit", "cursor")
+    __slots__ = ("limit", "cursor", "robot_id", "sensor_id", "label", "since", "until", "sort", "order")
     LIMIT_FIELD_NUMBER: _ClassVar[int]
     CURSOR_FIELD_NUMBER: _ClassVar[int]
+    ROBOT_ID_FIELD_NUMBER: _ClassVar[int]
+    SENSOR_ID_FIELD_NUMBER: _ClassVar[int]
+    LABEL_FIELD_NUMBER: _ClassVar[int]
+    SINCE_FIELD_NUMBER: _ClassVar[int]
+    UNTIL_FIELD_NUMBER: _ClassVar[int]
+    SORT_FIELD_NUMBER: _ClassVar[int]
+    ORDER_FIELD_NUMBER: _ClassVar[int]
     limit: int
     cursor: str
-    def __init__(self, limit: _Optional[int] = ..., cursor: _Optional[str] = ...) -> None: ...
+    robot_id: str
+    sensor_id: str
+    label: str
+    since: str
+    until: str
+    sort: str
+    order: str
+    def __init__(self, limit: _Optional[int] = ..., cursor: _Optional[str] = ..., robot_id: _Optional[str] = ..., sensor_id: _Optional[str] = ..., label: _Optional[str] = ..., since: _Optional[str] = ..., until: _Optional[str] = ..., sort: _Optional[str] = ..., order: _Optional[str] = ...) -> None: ...
 
 class ListLandmarksResponse(_message.Message):
     __slots__ = ("landmarks", "next_cursor")
