@@ -58,6 +58,8 @@ pub fn required_role(operation: &str) -> Role {
         | "get_landmark"
         | "list_landmarks"
         | "list_aspects"
+        | "get_aspect"
+        | "aspect_spatiogram_svg"
         | "watch_landmarks"
         | "spatiogram_svg"
         | "similarity_matrix"

@@ -190,6 +190,7 @@ pub fn aspect(a: &AspectInfo) -> pb::Aspect {
         captured_at: domain::format_time(a.provenance.captured_at_ms),
         points: a.points,
         observation_id: a.observation_id.clone().unwrap_or_default(),
+        spatiogram: None,
     }
 }
 

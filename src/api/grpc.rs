@@ -352,6 +352,26 @@ impl LandmarkRegistry for GrpcApi {
         .map_err(to_status)
     }
 
+    async fn get_aspect(
+        &self,
+        req: Request<pb::GetAspectRequest>,
+    ) -> Result<Response<pb::Aspect>, Status> {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "get_aspect", &caller, async {
+            let r = req.into_inner();
+            let a = self
+                .registry
+                .get_aspect(&r.landmark_id, &r.aspect_id)
+                .await?;
+            Ok(Response::new(pb::Aspect {
+                spatiogram: Some(spatiogram_to_pb(&a.spatiogram)),
+                ..convert::aspect(&a.info)
+            }))
+        })
+        .await
+        .map_err(to_status)
+    }
+
     async fn delete_landmark(
         &self,
         req: Request<pb::DeleteLandmarkRequest>,

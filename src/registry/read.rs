@@ -2,7 +2,7 @@
 //! their aspects.
 
 use crate::domain::{self, LandmarkSort, SortOrder};
-use crate::store::{LandmarkRow, Listing, SortValue, SummaryRow};
+use crate::store::{AspectRow, LandmarkRow, Listing, SortValue, SummaryRow};
 
 use super::error::{RegistryError, Result};
 use super::types::*;
@@ -139,6 +139,19 @@ impl Registry {
             items: page.items.into_iter().map(summary_of).collect(),
             next_cursor: page.next_cursor,
         })
+    }
+
+    /// One aspect of a landmark, with its own spatiogram (in its view frame).
+    pub async fn get_aspect(&self, landmark_id: &str, aspect_id: &str) -> Result<AspectRow> {
+        self.stored_landmark("landmark_id", landmark_id).await?;
+        validate_id("aspect_id", aspect_id)?;
+        self.store
+            .aspect(landmark_id, aspect_id)
+            .await?
+            .ok_or_else(|| RegistryError::NotFound {
+                what: "aspect",
+                id: aspect_id.to_string(),
+            })
     }
 
     pub async fn list_aspects(

@@ -367,6 +367,16 @@ impl Store {
         rows.iter().map(Self::aspect_from_row).collect()
     }
 
+    /// One aspect of a landmark with its spatiogram, if both exist.
+    pub async fn aspect(&self, landmark_id: &str, aspect_id: &str) -> Result<Option<AspectRow>> {
+        let row = sqlx::query("SELECT * FROM aspects WHERE landmark_id = ? AND id = ?")
+            .bind(landmark_id)
+            .bind(aspect_id)
+            .fetch_optional(&self.pool)
+            .await?;
+        row.as_ref().map(Self::aspect_from_row).transpose()
+    }
+
     /// A page of landmarks in id order (ids are time-ordered UUIDv7s).
     pub async fn list_landmarks(
         &self,

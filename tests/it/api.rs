@@ -374,7 +374,11 @@ async fn every_rest_operation() {
         if path == "/v1/events" {
             continue; // a stream: answers 200 and stays open
         }
-        let url = format!("{}{}", app.base, path.replace("{id}", "no-such-id"));
+        let concrete = path
+            .replace("{id}", "no-such-id")
+            .replace("{aspect_id}", "no-such-aspect")
+            .replace("{file}", "no-such-file");
+        let url = format!("{}{concrete}", app.base);
         let method = reqwest::Method::from_bytes(method.to_uppercase().as_bytes()).unwrap();
         let r = app.http.request(method.clone(), &url).send().await.unwrap();
         let status = r.status().as_u16();

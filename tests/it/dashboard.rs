@@ -426,3 +426,153 @@ async fn listing_filters_sorts_and_pages_on_both_transports() {
     assert!(bad.message().starts_with("sort:"), "{}", bad.message());
     app.server.shutdown().await.unwrap();
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn one_aspect_with_its_spatiogram_and_pictures_on_both_transports() {
+    let mut app = spawn_app().await;
+    let (_, made) = send(
+        &app,
+        "POST",
+        "/v1/landmarks",
+        None,
+        Some(landmark_body("cairn", "robot_a", "cam", 1)),
+    )
+    .await;
+    let id = made["landmark_id"].as_str().unwrap().to_string();
+    let mut second = landmark_body("", "robot_b", "cam2", 2);
+    second.as_object_mut().unwrap().remove("label");
+    second["view_yaw_deg"] = 90.0.into();
+    let (_, added) = send(
+        &app,
+        "POST",
+        &format!("/v1/landmarks/{id}/aspects"),
+        None,
+        Some(second.clone()),
+    )
+    .await;
+    let aspect_id = added["aspect_id"].as_str().unwrap().to_string();
+
+    let (status, a) = send(
+        &app,
+        "GET",
+        &format!("/v1/landmarks/{id}/aspects/{aspect_id}"),
+        None,
+        None,
+    )
+    .await;
+    assert_eq!(status, 200, "{a}");
+    assert_eq!(a["aspect_id"], aspect_id.as_str());
+    assert_eq!(
+        (a["robot_id"].as_str(), a["view_yaw_deg"].as_f64()),
+        (Some("robot_b"), Some(90.0))
+    );
+    // its own spatiogram, as it was sent (not the fused entry)
+    assert_eq!(a["spatiogram"], second["spatiogram"]);
+    let (_, listed) = send(
+        &app,
+        "GET",
+        &format!("/v1/landmarks/{id}/aspects"),
+        None,
+        None,
+    )
+    .await;
+    let row = listed["aspects"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["aspect_id"] == aspect_id.as_str())
+        .unwrap()
+        .clone();
+    let mut without = a.clone();
+    without.as_object_mut().unwrap().remove("spatiogram");
+    assert_eq!(
+        without, row,
+        "the detail is the listing's row plus the spatiogram"
+    );
+
+    let svg = app
+        .http
+        .get(format!(
+            "{}/v1/landmarks/{id}/aspects/{aspect_id}/spatiogram.svg?plane=xz",
+            app.base
+        ))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(svg.status(), 200);
+    assert_eq!(svg.headers()["content-type"], "image/svg+xml");
+    let text = svg.text().await.unwrap();
+    assert!(
+        text.contains("cairn: aspect of robot_b at 90"),
+        "{}",
+        &text[..400.min(text.len())]
+    );
+    assert!(text.contains("<ellipse"));
+
+    for (path, status, field) in [
+        (format!("/v1/landmarks/{id}/aspects/nope"), 404, None),
+        (format!("/v1/landmarks/nope/aspects/{aspect_id}"), 404, None),
+        (
+            format!("/v1/landmarks/{id}/aspects/bad%20id"),
+            400,
+            Some("aspect_id"),
+        ),
+        (
+            format!("/v1/landmarks/{id}/aspects/{aspect_id}/spatiogram.svg?plane=up"),
+            400,
+            Some("plane"),
+        ),
+    ] {
+        let (got, e) = send(&app, "GET", &path, None, None).await;
+        assert_eq!(got, status, "{path}: {e}");
+        if let Some(f) = field {
+            assert_eq!(e["error"]["details"]["field"], f, "{path}");
+        }
+    }
+    // An aspect of another landmark is not found under this one.
+    let (_, other) = send(
+        &app,
+        "POST",
+        "/v1/landmarks",
+        None,
+        Some(landmark_body("other", "robot_a", "cam", 3)),
+    )
+    .await;
+    let (got, _) = send(
+        &app,
+        "GET",
+        &format!(
+            "/v1/landmarks/{}/aspects/{aspect_id}",
+            other["landmark_id"].as_str().unwrap()
+        ),
+        None,
+        None,
+    )
+    .await;
+    assert_eq!(got, 404);
+
+    let g = app
+        .grpc
+        .get_aspect(pb::GetAspectRequest {
+            landmark_id: id.clone(),
+            aspect_id: aspect_id.clone(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(g.robot_id, "robot_b");
+    assert_eq!(
+        serde_json::to_value(g.spatiogram.unwrap()).unwrap(),
+        second["spatiogram"]
+    );
+    let missing = app
+        .grpc
+        .get_aspect(pb::GetAspectRequest {
+            landmark_id: id,
+            aspect_id: "nope".into(),
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(missing.code(), tonic::Code::NotFound);
+    app.server.shutdown().await.unwrap();
+}

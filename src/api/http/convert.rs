@@ -66,3 +66,17 @@ pub(super) fn whoami_json(w: &WhoAmI) -> WhoAmIResponse {
         auth_required: w.auth_required,
     }
 }
+
+pub(super) fn aspect_json(a: &crate::registry::AspectInfo) -> AspectJson {
+    AspectJson {
+        aspect_id: a.id.clone(),
+        robot_id: a.provenance.robot_id.clone(),
+        sensor_id: a.provenance.sensor_id.clone(),
+        pose: a.provenance.pose.map(PoseJson::from),
+        view_yaw_deg: a.view_yaw_deg,
+        yaw_source: a.yaw_source.as_str().into(),
+        captured_at: domain::format_time(a.provenance.captured_at_ms),
+        points: a.points,
+        observation_id: a.observation_id.clone(),
+    }
+}

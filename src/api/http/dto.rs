@@ -199,6 +199,15 @@ pub struct AspectJson {
     pub observation_id: Option<String>,
 }
 
+/// One aspect with its own spatiogram (`GET /v1/landmarks/{id}/aspects/{aspect_id}`).
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct AspectDetailJson {
+    #[serde(flatten)]
+    pub aspect: AspectJson,
+    /// In the aspect's view frame, before the rotation by its yaw.
+    pub spatiogram: pb::Spatiogram,
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
 pub struct AspectListResponse {
     pub aspects: Vec<AspectJson>,

@@ -8,7 +8,7 @@ use axum::response::sse::{Event, KeepAlive, Sse};
 use futures_util::{Stream, StreamExt};
 use tokio_stream::wrappers::BroadcastStream;
 
-use super::convert::{ingest_json, landmark_json, summary_json};
+use super::convert::{aspect_json, ingest_json, landmark_json, summary_json};
 use crate::registry::{
     AddAspectRequest, CompareRequest, CreateLandmarkRequest, Probe, QueryRequest, SpatiogramRef,
 };
@@ -35,6 +35,7 @@ super::routes! {
     delete "/v1/landmarks/{id}" => delete_landmark,
     post "/v1/landmarks/{id}/aspects" => add_aspect,
     get "/v1/landmarks/{id}/aspects" => list_aspects,
+    get "/v1/landmarks/{id}/aspects/{aspect_id}" => get_aspect,
     post "/v1/query" => query,
     post "/v1/compare" => compare,
     get "/v1/events" => events,
@@ -328,22 +329,28 @@ async fn list_aspects(
         let (limit, cursor) = page_params(query.as_deref())?;
         let page = s.registry.list_aspects(&id, limit, cursor).await?;
         Ok(Json(AspectListResponse {
-            aspects: page
-                .items
-                .iter()
-                .map(|a| AspectJson {
-                    aspect_id: a.id.clone(),
-                    robot_id: a.provenance.robot_id.clone(),
-                    sensor_id: a.provenance.sensor_id.clone(),
-                    pose: a.provenance.pose.map(PoseJson::from),
-                    view_yaw_deg: a.view_yaw_deg,
-                    yaw_source: a.yaw_source.as_str().into(),
-                    captured_at: domain::format_time(a.provenance.captured_at_ms),
-                    points: a.points,
-                    observation_id: a.observation_id.clone(),
-                })
-                .collect(),
+            aspects: page.items.iter().map(aspect_json).collect(),
             next_cursor: page.next_cursor,
+        }))
+    })
+    .await
+}
+
+#[utoipa::path(get, path = "/v1/landmarks/{id}/aspects/{aspect_id}", tag = "landmarks",
+    params(("id" = String, Path), ("aspect_id" = String, Path)),
+    responses((status = 200, body = AspectDetailJson), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+/// One aspect with its provenance and its own spatiogram (in its view frame, before
+/// the rotation by its yaw).
+async fn get_aspect(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    Path((id, aspect_id)): Path<(String, String)>,
+) -> ApiResult<Json<AspectDetailJson>> {
+    http(&caller, "get_aspect", async {
+        let a = s.registry.get_aspect(&id, &aspect_id).await?;
+        Ok(Json(AspectDetailJson {
+            aspect: aspect_json(&a.info),
+            spatiogram: spatiogram_to_pb(&a.spatiogram),
         }))
     })
     .await

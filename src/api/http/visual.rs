@@ -16,6 +16,7 @@ use crate::registry::RegistryError;
 
 super::routes! {
     get "/v1/landmarks/{id}/spatiogram.svg" => spatiogram_svg,
+    get "/v1/landmarks/{id}/aspects/{aspect_id}/spatiogram.svg" => aspect_spatiogram_svg,
     post "/v1/similarity-matrix" => similarity_matrix,
     get "/v1/similarity-matrix.svg" => similarity_matrix_svg,
 }
@@ -24,9 +25,48 @@ fn svg_response(svg: String) -> Response {
     ([(header::CONTENT_TYPE, "image/svg+xml")], svg).into_response()
 }
 
+/// `?plane=` of the spatiogram pictures (the only parameter they take).
+fn plane_param(query: Option<&str>) -> Result<crate::svg::Plane, RegistryError> {
+    let mut plane = crate::svg::Plane::Xy;
+    for (key, value) in query_pairs(query) {
+        match key.as_str() {
+            "plane" => {
+                plane = crate::svg::Plane::parse(&value)
+                    .ok_or_else(|| RegistryError::invalid("plane", "must be xy, xz or yz"))?
+            }
+            other => {
+                return Err(RegistryError::invalid(
+                    other,
+                    "unknown query parameter (expected plane)",
+                ))
+            }
+        }
+    }
+    Ok(plane)
+}
+
+fn landmark_name(summary: &crate::registry::LandmarkSummary) -> &str {
+    if summary.label.is_empty() {
+        &summary.landmark_id
+    } else {
+        &summary.label
+    }
+}
+
+fn picture(
+    title: &str,
+    spatiogram: &crate::spatiogram::Spatiogram,
+    plane: crate::svg::Plane,
+) -> Response {
+    let blobs = crate::svg::spatiogram_blobs(spatiogram);
+    svg_response(crate::svg::spatiogram_svg(
+        &crate::svg::SpatiogramPicture::new(title, &blobs, plane),
+    ))
+}
+
 #[utoipa::path(get, path = "/v1/landmarks/{id}/spatiogram.svg", tag = "visual",
     params(("id" = String, Path), ("plane" = Option<String>, Query, description = "xy (front, default) | xz (top) | yz (side)")),
-    responses((status = 200, description = "Each bin's components as covariance ellipses in the bin's colour", content_type = "image/svg+xml"),
+    responses((status = 200, description = "Each bin's components as covariance ellipses in the colour the bin stands for, with a legend", content_type = "image/svg+xml"),
         (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 /// The fused spatiogram drawn as ellipses on a plane (paper Figs. 1c/d).
 async fn spatiogram_svg(
@@ -36,31 +76,36 @@ async fn spatiogram_svg(
     RawQuery(query): RawQuery,
 ) -> ApiResult<Response> {
     http(&caller, "spatiogram_svg", async {
-        let mut plane = crate::svg::Plane::Xy;
-        for (key, value) in query_pairs(query.as_deref()) {
-            match key.as_str() {
-                "plane" => {
-                    plane = crate::svg::Plane::parse(&value)
-                        .ok_or_else(|| RegistryError::invalid("plane", "must be xy, xz or yz"))?
-                }
-                other => {
-                    return Err(RegistryError::invalid(
-                        other,
-                        "unknown query parameter (expected plane)",
-                    ))
-                }
-            }
-        }
+        let plane = plane_param(query.as_deref())?;
         let d = s.registry.get_landmark(&id).await?;
-        let blobs = crate::svg::spatiogram_blobs(&d.spatiogram);
-        let title = if d.summary.label.is_empty() {
-            d.summary.landmark_id.clone()
-        } else {
-            d.summary.label.clone()
-        };
-        Ok(svg_response(crate::svg::spatiogram_svg(
-            &crate::svg::SpatiogramPicture::new(&title, &blobs, plane),
-        )))
+        Ok(picture(landmark_name(&d.summary), &d.spatiogram, plane))
+    })
+    .await
+}
+
+#[utoipa::path(get, path = "/v1/landmarks/{id}/aspects/{aspect_id}/spatiogram.svg", tag = "visual",
+    params(("id" = String, Path), ("aspect_id" = String, Path),
+        ("plane" = Option<String>, Query, description = "xy (front, default) | xz (top) | yz (side)")),
+    responses((status = 200, description = "The aspect's own spatiogram (its view frame) as ellipses, with a legend", content_type = "image/svg+xml"),
+        (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+/// One aspect's spatiogram drawn like the fused one, in the aspect's view frame.
+async fn aspect_spatiogram_svg(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    Path((id, aspect_id)): Path<(String, String)>,
+    RawQuery(query): RawQuery,
+) -> ApiResult<Response> {
+    http(&caller, "aspect_spatiogram_svg", async {
+        let plane = plane_param(query.as_deref())?;
+        let d = s.registry.get_landmark(&id).await?;
+        let a = s.registry.get_aspect(&id, &aspect_id).await?;
+        let title = format!(
+            "{}: aspect of {} at {:.0}\u{b0}",
+            landmark_name(&d.summary),
+            a.info.provenance.robot_id,
+            a.info.view_yaw_deg
+        );
+        Ok(picture(&title, &a.spatiogram, plane))
     })
     .await
 }

@@ -406,7 +406,7 @@ class ListLandmarksResponse(_message.Message):
     def __init__(self, landmarks: _Optional[_Iterable[_Union[LandmarkSummary, _Mapping]]] = ..., next_cursor: _Optional[str] = ...) -> None: ...
 
 class Aspect(_message.Message):
-    __slots__ = ("aspect_id", "robot_id", "sensor_id", "pose", "view_yaw_deg", "yaw_source", "captured_at", "points", "observation_id")
+    __slots__ = ("aspect_id", "robot_id", "sensor_id", "pose", "view_yaw_deg", "yaw_source", "captured_at", "points", "observation_id", "spatiogram")
     ASPECT_ID_FIELD_NUMBER: _ClassVar[int]
     ROBOT_ID_FIELD_NUMBER: _ClassVar[int]
     SENSOR_ID_FIELD_NUMBER: _ClassVar[int]
@@ -416,6 +416,7 @@ class Aspect(_message.Message):
     CAPTURED_AT_FIELD_NUMBER: _ClassVar[int]
     POINTS_FIELD_NUMBER: _ClassVar[int]
     OBSERVATION_ID_FIELD_NUMBER: _ClassVar[int]
+    SPATIOGRAM_FIELD_NUMBER: _ClassVar[int]
     aspect_id: str
     robot_id: str
     sensor_id: str
@@ -425,7 +426,16 @@ class Aspect(_message.Message):
     captured_at: str
     points: int
     observation_id: str
-    def __init__(self, aspect_id: _Optional[str] = ..., robot_id: _Optional[str] = ..., sensor_id: _Optional[str] = ..., pose: _Optional[_Union[Pose, _Mapping]] = ..., view_yaw_deg: _Optional[float] = ..., yaw_source: _Optional[str] = ..., captured_at: _Optional[str] = ..., points: _Optional[int] = ..., observation_id: _Optional[str] = ...) -> None: ...
+    spatiogram: _spatiogram_pb2.Spatiogram
+    def __init__(self, aspect_id: _Optional[str] = ..., robot_id: _Optional[str] = ..., sensor_id: _Optional[str] = ..., pose: _Optional[_Union[Pose, _Mapping]] = ..., view_yaw_deg: _Optional[float] = ..., yaw_source: _Optional[str] = ..., captured_at: _Optional[str] = ..., points: _Optional[int] = ..., observation_id: _Optional[str] = ..., spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ...) -> None: ...
+
+class GetAspectRequest(_message.Message):
+    __slots__ = ("landmark_id", "aspect_id")
+    LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
+    ASPECT_ID_FIELD_NUMBER: _ClassVar[int]
+    landmark_id: str
+    aspect_id: str
+    def __init__(self, landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ...) -> None: ...
 
 class ListAspectsRequest(_message.Message):
     __slots__ = ("landmark_id", "limit", "cursor")

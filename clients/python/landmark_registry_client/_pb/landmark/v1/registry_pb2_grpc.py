@@ -85,6 +85,11 @@ class LandmarkRegistryStub(object):
                 request_serializer=landmark_dot_v1_dot_registry__pb2.ListAspectsRequest.SerializeToString,
                 response_deserializer=landmark_dot_v1_dot_registry__pb2.ListAspectsResponse.FromString,
                 _registered_method=True)
+        self.GetAspect = channel.unary_unary(
+                '/landmark.v1.LandmarkRegistry/GetAspect',
+                request_serializer=landmark_dot_v1_dot_registry__pb2.GetAspectRequest.SerializeToString,
+                response_deserializer=landmark_dot_v1_dot_registry__pb2.Aspect.FromString,
+                _registered_method=True)
         self.DeleteLandmark = channel.unary_unary(
                 '/landmark.v1.LandmarkRegistry/DeleteLandmark',
                 request_serializer=landmark_dot_v1_dot_registry__pb2.DeleteLandmarkRequest.SerializeToString,
@@ -164,6 +169,13 @@ class LandmarkRegistryServicer(object):
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def GetAspect(self, request, context):
+        """One aspect with its own spatiogram (in its view frame).
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
     def DeleteLandmark(self, request, context):
         """Missing associated documentation comment in .proto file."""
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
@@ -229,6 +241,11 @@ def add_LandmarkRegistryServicer_to_server(servicer, server):
                     servicer.ListAspects,
                     request_deserializer=landmark_dot_v1_dot_registry__pb2.ListAspectsRequest.FromString,
                     response_serializer=landmark_dot_v1_dot_registry__pb2.ListAspectsResponse.SerializeToString,
+            ),
+            'GetAspect': grpc.unary_unary_rpc_method_handler(
+                    servicer.GetAspect,
+                    request_deserializer=landmark_dot_v1_dot_registry__pb2.GetAspectRequest.FromString,
+                    response_serializer=landmark_dot_v1_dot_registry__pb2.Aspect.SerializeToString,
             ),
             'DeleteLandmark': grpc.unary_unary_rpc_method_handler(
                     servicer.DeleteLandmark,
@@ -511,6 +528,33 @@ class LandmarkRegistry(object):
             '/landmark.v1.LandmarkRegistry/ListAspects',
             landmark_dot_v1_dot_registry__pb2.ListAspectsRequest.SerializeToString,
             landmark_dot_v1_dot_registry__pb2.ListAspectsResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def GetAspect(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/landmark.v1.LandmarkRegistry/GetAspect',
+            landmark_dot_v1_dot_registry__pb2.GetAspectRequest.SerializeToString,
+            landmark_dot_v1_dot_registry__pb2.Aspect.FromString,
             options,
             channel_credentials,
             insecure,
