@@ -17,9 +17,10 @@ use std::f64::consts::FRAC_1_SQRT_2;
 use std::fmt::{self, Write as _};
 
 /// One Gaussian to draw: its bin's display colour, weight (0..1, e.g. n_b × α) and 3-D
-/// mean/covariance (metres, m²).
+/// mean/covariance (metres, m²), and what it is (`r 0.34–0.38`) for the tooltip.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Blob {
+    pub label: String,
     pub colour: [u8; 3],
     pub weight: f64,
     pub mean: [f64; 3],
@@ -67,6 +68,8 @@ impl Plane {
 pub struct SpatiogramPicture<'a> {
     pub title: &'a str,
     pub blobs: &'a [Blob],
+    /// The bin colours, drawn under the plot (the picture grows by its height).
+    pub legend: Option<&'a Legend>,
     pub plane: Plane,
     pub sigma: f64,
     pub width_px: u32,
@@ -79,6 +82,7 @@ impl<'a> SpatiogramPicture<'a> {
         SpatiogramPicture {
             title,
             blobs,
+            legend: None,
             plane,
             sigma: 1.0,
             width_px: 480,
@@ -111,31 +115,231 @@ const MIN_SPAN: f64 = 0.1;
 const MIN_RADIUS_PX: f64 = 1.0;
 const MAX_LABEL_CHARS: usize = 24;
 
-/// Display colour of histogram bin `bin` of `channel` for the rgY scheme (bins over r, g in
-/// [0, 1] and Y in [0, 256)). With t = the bin centre scaled to 0..1:
-/// - channel 0 (r chromaticity): red at intensity 0.25 + 0.75·t — a ramp rather than the literal
-///   pixel colour (a low-r pixel is cyan-ish) so the r channel's blobs read as one family; the
-///   0.25 floor keeps low bins from turning black.
-/// - channel 1 (g chromaticity): the same ramp in green.
-/// - channel 2 (Y, luma): the grey level of a pixel with that luma, i.e. exactly the colour of a
-///   pixel in the bin (darkest bin nearly black, brightest nearly white).
-/// - channels ≥ 3 (not in rgY; e.g. B of an RGB scheme): the same ramp in blue.
-///
-/// `bins` = 0 is treated as 1 and `bin` is clamped to the last bin; never panics.
-pub fn bin_colour(channel: usize, bin: u16, bins: u16) -> [u8; 3] {
-    let bins = bins.max(1);
-    let t = (f64::from(bin.min(bins - 1)) + 0.5) / f64::from(bins);
-    let ramp = (255.0 * (0.25 + 0.75 * t)).round() as u8;
-    match channel {
-        0 => [ramp, 0, 0],
-        1 => [0, ramp, 0],
-        2 => {
-            // Luma centre (b + ½)·256/bins, as an 8-bit grey level.
-            let g = (256.0 * t).floor().min(255.0) as u8;
-            [g, g, g]
+/// The luma given to the r and g chromaticity bins, whose own luma is unknown: a mid
+/// grey's, so that a neutral chromaticity draws grey and a strong one its full hue.
+const MID_LUMA: f64 = 128.0;
+
+/// The 8-bit RGB of chromaticities r, g (b = 1 − r − g) at luma Y (SPEC §3.5 inverted:
+/// R = r·S, G = g·S, B = b·S with S = Y / (0.299 r + 0.587 g + 0.114 b)). A colour
+/// outside the displayable range is moved toward the grey of the same luma until it
+/// fits: luma and hue are kept, saturation gives way (so brighter bins still draw
+/// lighter).
+pub fn rgb_of_rgy(r: f64, g: f64, luma: f64) -> [u8; 3] {
+    let clean = |v: f64, hi: f64| if v.is_finite() { v.clamp(0.0, hi) } else { 0.0 };
+    let (r, luma) = (clean(r, 1.0), clean(luma, 255.0));
+    let g = clean(g, 1.0 - r);
+    let b = (1.0 - r - g).max(0.0);
+    let weight = 0.299 * r + 0.587 * g + 0.114 * b;
+    let sum = if weight > 1e-9 { luma / weight } else { 0.0 };
+    let rgb = [r * sum, g * sum, b * sum];
+    let top = rgb.iter().copied().fold(0.0, f64::max);
+    let t = if top > 255.0 && top > luma {
+        (255.0 - luma) / (top - luma)
+    } else {
+        1.0
+    };
+    rgb.map(|c| (luma + t * (c - luma)).round().clamp(0.0, 255.0) as u8)
+}
+
+/// The colour each bin of a spatiogram stands for. A bin fixes one channel only,
+/// so the others are taken at the spatiogram's typical values:
+/// - an r bin: chromaticity r at the bin centre, g the spatiogram's mean g, mid luma;
+/// - a g bin: the same with the mean r;
+/// - a Y bin (absolute luma): the mean chromaticity at that luma, so the shading of a
+///   blue landmark stays blue;
+/// - a Yn bin (luma relative to the landmark's median, `rgYn`): the grey of that
+///   ratio, median = mid grey, twice the median and above = white.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Palette {
+    channels: Vec<(f64, f64, u16)>,
+    relative_luma: bool,
+    mean_r: f64,
+    mean_g: f64,
+}
+
+impl Palette {
+    pub fn of(h: &crate::spatiogram::Spatiogram) -> Palette {
+        let specs = h.scheme().channels();
+        let centre = |c: usize, bin: u16| {
+            let s = specs[c];
+            s.lo + (f64::from(bin) + 0.5) * (s.hi - s.lo) / f64::from(s.bins.max(1))
+        };
+        // n-weighted mean of a channel's bin centres; an empty channel: neutral.
+        let mean = |c: usize| {
+            let bins = h.channels().get(c).map(|ch| ch.bins()).unwrap_or_default();
+            let total: f64 = bins.iter().map(|b| b.n()).sum();
+            if total > 0.0 {
+                bins.iter()
+                    .map(|b| b.n() * centre(c, b.index()))
+                    .sum::<f64>()
+                    / total
+            } else {
+                1.0 / 3.0
+            }
+        };
+        Palette {
+            channels: specs.iter().map(|s| (s.lo, s.hi, s.bins)).collect(),
+            relative_luma: h.scheme().luma() == crate::spatiogram::Luma::Relative,
+            mean_r: mean(0),
+            mean_g: mean(1),
         }
-        _ => [0, 0, ramp],
     }
+
+    /// The centre of a bin (bins past the last are the last; never panics).
+    fn centre(&self, channel: usize, bin: u16) -> f64 {
+        let Some(&(lo, hi, bins)) = self.channels.get(channel) else {
+            return 0.0;
+        };
+        let bins = bins.max(1);
+        lo + (f64::from(bin.min(bins - 1)) + 0.5) * (hi - lo) / f64::from(bins)
+    }
+
+    pub fn colour(&self, channel: usize, bin: u16) -> [u8; 3] {
+        let v = self.centre(channel, bin);
+        match channel {
+            0 => rgb_of_rgy(v, self.mean_g, MID_LUMA),
+            1 => rgb_of_rgy(self.mean_r, v, MID_LUMA),
+            _ if self.relative_luma => {
+                let grey = (v * 128.0).round().clamp(0.0, 255.0) as u8;
+                [grey; 3]
+            }
+            _ => rgb_of_rgy(self.mean_r, self.mean_g, v),
+        }
+    }
+
+    /// What a bin holds, e.g. `r 0.34–0.38`.
+    fn describe(&self, name: &str, channel: usize, bin: u16) -> String {
+        let Some(&(lo, hi, bins)) = self.channels.get(channel) else {
+            return name.to_string();
+        };
+        let step = (hi - lo) / f64::from(bins.max(1));
+        let a = lo + f64::from(bin) * step;
+        let dec = if hi > 10.0 { 0 } else { 2 };
+        format!("{name} {a:.dec$}\u{2013}{:.dec$}", a + step)
+    }
+}
+
+/// One row of the legend: a channel's bins in their colours over its range.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LegendRow {
+    /// `r`, `g`, `Y`, `Yn`, with what it measures.
+    pub name: String,
+    /// The channel's range as its end labels.
+    pub lo: String,
+    pub hi: String,
+    /// Every bin's colour and whether the spatiogram has points in it.
+    pub bins: Vec<([u8; 3], bool)>,
+}
+
+/// What the colours of a spatiogram picture mean.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Legend {
+    pub rows: Vec<LegendRow>,
+}
+
+impl Legend {
+    pub fn of(h: &crate::spatiogram::Spatiogram, palette: &Palette) -> Legend {
+        let specs = h.scheme().channels();
+        let rows = specs
+            .iter()
+            .enumerate()
+            .map(|(c, spec)| {
+                let occupied: Vec<u16> = h
+                    .channels()
+                    .get(c)
+                    .map(|ch| ch.bins().iter().map(|b| b.index()).collect())
+                    .unwrap_or_default();
+                let what = match (c, spec.name) {
+                    (0, _) => "red share",
+                    (1, _) => "green share",
+                    (_, "Yn") => "luma / median",
+                    _ => "luma",
+                };
+                let end = |v: f64| {
+                    if spec.hi > 10.0 {
+                        format!("{v:.0}")
+                    } else {
+                        N(v).to_string()
+                    }
+                };
+                LegendRow {
+                    name: format!("{} ({what})", spec.name),
+                    lo: end(spec.lo),
+                    hi: end(spec.hi),
+                    bins: (0..spec.bins)
+                        .map(|b| (palette.colour(c, b), occupied.contains(&b)))
+                        .collect(),
+                }
+            })
+            .collect();
+        Legend { rows }
+    }
+}
+
+const LEGEND_TITLE_H: f64 = 18.0;
+const LEGEND_ROW_H: f64 = 17.0;
+
+fn legend_height(legend: Option<&Legend>) -> f64 {
+    legend.map_or(0.0, |l| {
+        if l.rows.is_empty() {
+            0.0
+        } else {
+            LEGEND_TITLE_H + LEGEND_ROW_H * l.rows.len() as f64 + 6.0
+        }
+    })
+}
+
+/// The legend under the plot: one strip of bins per channel, occupied bins opaque
+/// and outlined, with the channel's range at the ends.
+fn write_legend(o: &mut String, legend: &Legend, x0: f64, width: f64, y0: f64) {
+    if legend.rows.is_empty() {
+        return;
+    }
+    let attrs = r##"class="legend-title" font-size="11" fill="#333333""##;
+    text(
+        o,
+        x0,
+        y0 + 12.0,
+        attrs,
+        "bin colours: the colour each bin stands for (outlined: bins with points)",
+    );
+    let (name_w, end_w) = (86.0, 28.0);
+    let strip_x = x0 + name_w;
+    let strip_w = (width - name_w - end_w).max(40.0);
+    o.push_str("<g class=\"legend\">\n");
+    for (i, row) in legend.rows.iter().enumerate() {
+        let y = y0 + LEGEND_TITLE_H + LEGEND_ROW_H * i as f64;
+        let label = r##"class="legend-name" font-size="10" dy="0.35em" fill="#333333""##;
+        text(o, x0, y + 6.0, label, &row.name);
+        let cell = strip_w / row.bins.len().max(1) as f64;
+        for (b, (colour, occupied)) in row.bins.iter().enumerate() {
+            let (x, op) = (strip_x + b as f64 * cell, if *occupied { 1.0 } else { 0.3 });
+            let stroke = if *occupied {
+                r##" stroke="#222222" stroke-width="0.6""##
+            } else {
+                ""
+            };
+            let _ = writeln!(
+                o,
+                r#"<rect class="swatch" x="{}" y="{}" width="{}" height="12" fill="{}" fill-opacity="{}"{stroke}/>"#,
+                N(x),
+                N(y),
+                N(cell),
+                hex(*colour),
+                N(op)
+            );
+        }
+        let end = r##"font-size="9" dy="0.35em" fill="#666666""##;
+        text(
+            o,
+            strip_x - 3.0,
+            y + 6.0,
+            &format!(r#"{end} text-anchor="end""#),
+            &row.lo,
+        );
+        text(o, strip_x + strip_w + 3.0, y + 6.0, end, &row.hi);
+    }
+    o.push_str("</g>\n");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -144,6 +348,7 @@ pub fn bin_colour(channel: usize, bin: u16, bins: u16) -> [u8; 3] {
 
 /// A blob projected on the picture plane, in world units (m).
 struct Shape {
+    label: String,
     colour: [u8; 3],
     weight: f64,
     h: f64,
@@ -203,6 +408,7 @@ fn project(b: &Blob, ha: usize, va: usize, sigma: f64) -> Option<Shape> {
         return None;
     }
     Some(Shape {
+        label: b.label.clone(),
         colour: b.colour,
         weight: if b.weight.is_finite() {
             b.weight.max(0.0)
@@ -351,7 +557,7 @@ pub fn spatiogram_svg(p: &SpatiogramPicture) -> String {
     let f = fit_frame(&shapes, w, h, up);
 
     let mut o = String::new();
-    open_svg(&mut o, w, h);
+    open_svg(&mut o, w, h + legend_height(p.legend));
 
     // Grid, with the landmark-centre axes (the frame's origin) a little darker.
     let tx = ticks(
@@ -399,9 +605,14 @@ pub fn spatiogram_svg(p: &SpatiogramPicture) -> String {
         );
         let (cx, cy, rx, ry, op) = (N(cx), N(cy), N(rx), N(ry), N(0.15 + 0.75 * ratio));
         let (wt, [mx, my, mz]) = (N3(s.weight), s.mean.map(N3));
+        let what = if s.label.is_empty() {
+            String::new()
+        } else {
+            format!("{}: ", esc(&s.label))
+        };
         let _ = writeln!(
             o,
-            r#"<ellipse class="blob" cx="{cx}" cy="{cy}" rx="{rx}" ry="{ry}"{transform} fill="{fill}" fill-opacity="{op}" stroke="{dark}"><title>weight {wt}, mean ({mx}, {my}, {mz}) m</title></ellipse>"#
+            r#"<ellipse class="blob" cx="{cx}" cy="{cy}" rx="{rx}" ry="{ry}"{transform} fill="{fill}" fill-opacity="{op}" stroke="{dark}"><title>{what}weight {wt}, mean ({mx}, {my}, {mz}) m</title></ellipse>"#
         );
     }
     o.push_str("</g>\n");
@@ -451,6 +662,9 @@ pub fn spatiogram_svg(p: &SpatiogramPicture) -> String {
         N(sigma)
     );
     title_and_caption(&mut o, p.title, &caption, f.x0, w);
+    if let Some(legend) = p.legend {
+        write_legend(&mut o, legend, 10.0, w - 20.0, h);
+    }
     o.push_str("</svg>\n");
     o
 }
@@ -773,18 +987,22 @@ impl fmt::Display for N3 {
     }
 }
 
-/// Every component of every occupied bin as a blob: the bin's display colour,
-/// weight `n_b · α` (the share of the channel's points it stands for).
+/// Every component of every occupied bin as a blob: the colour its bin stands for
+/// ([`Palette`]), weight `n_b · α` (the share of the channel's points it stands for).
 pub fn spatiogram_blobs(h: &crate::spatiogram::Spatiogram) -> Vec<Blob> {
+    let palette = Palette::of(h);
     let specs = h.scheme().channels();
     h.channels()
         .iter()
         .zip(specs)
         .enumerate()
         .flat_map(|(c, (channel, spec))| {
+            let palette = &palette;
             channel.bins().iter().flat_map(move |bin| {
-                let colour = bin_colour(c, bin.index(), spec.bins);
+                let colour = palette.colour(c, bin.index());
+                let label = palette.describe(spec.name, c, bin.index());
                 bin.mixture().components().iter().map(move |comp| Blob {
+                    label: label.clone(),
                     colour,
                     weight: bin.n() * comp.weight,
                     mean: comp.gaussian.mean_array(),
@@ -793,6 +1011,17 @@ pub fn spatiogram_blobs(h: &crate::spatiogram::Spatiogram) -> Vec<Blob> {
             })
         })
         .collect()
+}
+
+/// A spatiogram's picture on `plane`, with the legend of its bin colours: what the
+/// service and the CLI draw.
+pub fn spatiogram_picture(title: &str, h: &crate::spatiogram::Spatiogram, plane: Plane) -> String {
+    let blobs = spatiogram_blobs(h);
+    let legend = Legend::of(h, &Palette::of(h));
+    spatiogram_svg(&SpatiogramPicture {
+        legend: Some(&legend),
+        ..SpatiogramPicture::new(title, &blobs, plane)
+    })
 }
 
 #[cfg(test)]
@@ -1022,6 +1251,7 @@ mod tests {
 
     fn blob(mean: [f64; 3], cov: [f64; 6]) -> Blob {
         Blob {
+            label: String::new(),
             colour: [200, 40, 40],
             weight: 0.5,
             mean,
@@ -1232,6 +1462,7 @@ mod tests {
                     let p = SpatiogramPicture {
                         title: "odd",
                         blobs: &all,
+                        legend: None,
                         plane,
                         sigma,
                         width_px: w,
@@ -1475,7 +1706,8 @@ mod tests {
             .map(|i| {
                 let t = f64::from(i);
                 Blob {
-                    colour: bin_colour(i as usize % 3, i as u16, 32),
+                    label: format!("bin {i}"),
+                    colour: [i as u8 * 12, 40, 200],
                     weight: t / 20.0,
                     mean: [t.sin(), t.cos(), 0.1 * t],
                     cov: [0.01 * (1.0 + t), 0.001, 0.0, 0.02, 0.003, 0.01],
@@ -1497,26 +1729,127 @@ mod tests {
         assert_eq!(similarity_matrix_svg(&m), similarity_matrix_svg(&m));
     }
 
+    /// A spatiogram whose every channel has one bin per given (bin, n).
+    fn one_gaussian_per_bin(
+        scheme: &str,
+        bins: [&[(u16, f64)]; 3],
+    ) -> crate::spatiogram::Spatiogram {
+        let channels: Vec<serde_json::Value> = ["r", "g", if scheme.starts_with("rgYn") { "Yn" } else { "Y" }]
+            .iter()
+            .zip(bins)
+            .map(|(name, bins)| {
+                let bins: Vec<serde_json::Value> = bins
+                    .iter()
+                    .map(|(index, n)| serde_json::json!({"index": index, "n": n, "components": [
+                        {"weight": 1.0, "mean": [0.0, 0.5, 0.0], "cov": [0.01, 0.0, 0.0, 0.02, 0.0, 0.01]}]}))
+                    .collect();
+                serde_json::json!({"name": name, "bins": bins})
+            })
+            .collect();
+        let pb: crate::wire::pb::Spatiogram = serde_json::from_value(
+            serde_json::json!({"scheme": scheme, "points": 100, "channels": channels}),
+        )
+        .unwrap();
+        crate::wire::spatiogram_from_pb("s", &pb).unwrap()
+    }
+
     #[test]
-    fn bin_colours_follow_the_channel_and_bin() {
-        assert_eq!(bin_colour(0, 31, 32), [252, 0, 0]);
-        assert_eq!(bin_colour(1, 0, 32), [0, 67, 0]);
-        // Y: the grey of the bin's luma centre, (b + ½)·256/bins.
-        assert_eq!(bin_colour(2, 0, 32), [4, 4, 4]);
-        assert_eq!(bin_colour(2, 31, 32), [252, 252, 252]);
-        assert_eq!(bin_colour(2, 0, 1), [128, 128, 128]);
-        assert_eq!(bin_colour(3, 0, 2)[2], bin_colour(0, 0, 2)[0]);
-        for ch in 0..3 {
-            let k = if ch == 1 { 1 } else { 0 };
-            let ramp: Vec<u8> = (0..32).map(|b| bin_colour(ch, b, 32)[k]).collect();
-            assert!(
-                ramp.windows(2).all(|w| w[0] < w[1]),
-                "channel {ch} intensity rises with the bin"
-            );
+    fn rgy_inverts_to_the_colour_it_came_from() {
+        for (r, g, b) in [
+            (200u8, 30u8, 40u8),
+            (20, 60, 220),
+            (90, 160, 70),
+            (128, 128, 128),
+        ] {
+            let [cr, cg, y] = crate::spatiogram::rgy_of_rgb(r, g, b);
+            assert_eq!(rgb_of_rgy(cr, cg, y), [r, g, b]);
         }
-        // Out-of-range input is clamped, not a panic.
-        assert_eq!(bin_colour(0, 500, 32), bin_colour(0, 31, 32));
-        assert_eq!(bin_colour(2, 3, 0), bin_colour(2, 0, 1));
+        // too bright to display: toward the grey of its luma, hue and luma kept
+        let [r, g, b] = rgb_of_rgy(0.8, 0.1, 200.0);
+        assert!(r == 255 && g == b && g < 200, "{:?}", [r, g, b]);
+        let luma = 0.299 * f64::from(r) + 0.587 * f64::from(g) + 0.114 * f64::from(b);
+        assert!((luma - 200.0).abs() < 1.0, "{luma}");
+        // odd input never panics and stays in range
+        for (r, g, y) in [
+            (f64::NAN, 0.5, 100.0),
+            (2.0, 2.0, 1e9),
+            (-1.0, -1.0, -5.0),
+            (0.0, 0.0, 0.0),
+        ] {
+            let _ = rgb_of_rgy(r, g, y);
+        }
+    }
+
+    #[test]
+    fn bins_are_drawn_in_the_colour_they_stand_for() {
+        // A blue landmark: low r, low g. Every bin, of every channel, draws blue.
+        let blue = one_gaussian_per_bin(
+            "rgY32",
+            [&[(1, 0.6), (2, 0.4)], &[(3, 1.0)], &[(8, 0.7), (20, 0.3)]],
+        );
+        let blobs = spatiogram_blobs(&blue);
+        assert_eq!(blobs.len(), 5);
+        for b in &blobs {
+            let [r, g, bl] = b.colour;
+            assert!(bl > r && bl > g, "{} drawn {:?}", b.label, b.colour);
+        }
+        // Y bins: the landmark's chromaticity at that luma, darker below brighter
+        let y: Vec<[u8; 3]> = blobs[3..].iter().map(|b| b.colour).collect();
+        assert!(y[0][0] < y[1][0] && y[0][1] < y[1][1], "{y:?}");
+        assert_eq!(blobs[0].label, "r 0.03\u{2013}0.06");
+        assert_eq!(blobs[3].label, "Y 64\u{2013}72");
+        // a red bin of the r channel is red, a neutral one grey
+        let p = Palette::of(&blue);
+        let [r, g, b] = p.colour(0, 28);
+        assert!(r > 200 && g < 100 && b < 100, "{:?}", [r, g, b]);
+        // Relative luma (rgYn): grey levels, the median a mid grey.
+        let rel = one_gaussian_per_bin("rgYn10", [&[(2, 1.0)], &[(3, 1.0)], &[(3, 0.5), (9, 0.5)]]);
+        let p = Palette::of(&rel);
+        let grey = p.colour(2, 3); // 0.75..1.0 of the median
+        assert!(
+            grey[0] == grey[1] && grey[1] == grey[2] && (100..=128).contains(&grey[0]),
+            "{grey:?}"
+        );
+        assert_eq!(p.colour(2, 9), [255, 255, 255]);
+        // out-of-range bins and channels: clamped, never a panic
+        assert_eq!(p.colour(0, 500), p.colour(0, 9));
+        let _ = p.colour(7, 0);
+    }
+
+    #[test]
+    fn the_picture_has_a_legend_of_every_bin() {
+        let h = one_gaussian_per_bin("rgYn8", [&[(1, 1.0)], &[(2, 1.0)], &[(3, 0.5), (4, 0.5)]]);
+        let s = spatiogram_picture("legend", &h, Plane::Xz);
+        assert_svg(&s);
+        let swatches = tags(&s, "rect")
+            .into_iter()
+            .filter(|a| get(a, "class") == Some("swatch"))
+            .collect::<Vec<_>>();
+        assert_eq!(swatches.len(), 3 * 8, "one swatch per bin and channel");
+        let outlined = swatches
+            .iter()
+            .filter(|a| get(a, "stroke").is_some())
+            .count();
+        assert_eq!(outlined, 4, "the occupied bins");
+        let names: Vec<String> = texts(&s, "legend-name")
+            .into_iter()
+            .map(|(_, t)| t)
+            .collect();
+        assert_eq!(
+            names,
+            ["r (red share)", "g (green share)", "Yn (luma / median)"]
+        );
+        assert!(
+            s.contains(">x (m)</text>") && s.contains(">z (m)</text>"),
+            "axes in metres"
+        );
+        // the legend is below the plot: the picture is taller than the plot's 480 px
+        let root = &tags(&s, "svg")[0];
+        assert!(attr(root, "height") > 480.0);
+        assert!(
+            s.contains("<title>r 0.12\u{2013}0.25: weight"),
+            "tooltips say what a blob is"
+        );
     }
 
     #[test]

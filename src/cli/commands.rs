@@ -486,15 +486,12 @@ pub fn landmark_svg(l: &pb::Landmark, plane: crate::svg::Plane) -> Result<String
         .as_ref()
         .ok_or("the server sent no spatiogram")?;
     let spatiogram = crate::wire::spatiogram_from_pb("spatiogram", s)?;
-    let blobs = crate::svg::spatiogram_blobs(&spatiogram);
     let title = if l.label.is_empty() {
         &l.landmark_id
     } else {
         &l.label
     };
-    Ok(crate::svg::spatiogram_svg(
-        &crate::svg::SpatiogramPicture::new(title, &blobs, plane),
-    ))
+    Ok(crate::svg::spatiogram_picture(title, &spatiogram, plane))
 }
 
 pub async fn render(a: RenderArgs) -> Result<(), Error> {

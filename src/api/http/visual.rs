@@ -58,10 +58,7 @@ fn picture(
     spatiogram: &crate::spatiogram::Spatiogram,
     plane: crate::svg::Plane,
 ) -> Response {
-    let blobs = crate::svg::spatiogram_blobs(spatiogram);
-    svg_response(crate::svg::spatiogram_svg(
-        &crate::svg::SpatiogramPicture::new(title, &blobs, plane),
-    ))
+    svg_response(crate::svg::spatiogram_picture(title, spatiogram, plane))
 }
 
 #[utoipa::path(get, path = "/v1/landmarks/{id}/spatiogram.svg", tag = "visual",
