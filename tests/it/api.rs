@@ -7,12 +7,8 @@ use std::time::Duration;
 
 use futures_util::StreamExt;
 use landmark_registry::api::http::HttpConfig;
-use landmark_registry::api::server::{Server, ServerConfig};
-use landmark_registry::auth::Role;
-use landmark_registry::cli::keys::create_key_on;
 use landmark_registry::spatiogram::Spatiogram;
 use landmark_registry::synth::{Sensor, StereoFrame};
-use landmark_registry::wire::pb::landmark_registry_client::LandmarkRegistryClient;
 use landmark_registry::wire::{pb, spatiogram_to_pb};
 use serde_json::{json, Value};
 use tonic::transport::Channel;
@@ -20,65 +16,7 @@ use tonic::transport::Channel;
 use crate::registry::view;
 use synth::meadow_frame;
 
-pub struct App {
-    pub server: Server,
-    pub base: String,
-    pub http: reqwest::Client,
-    pub grpc: LandmarkRegistryClient<Channel>,
-    _dir: tempfile::TempDir,
-}
-
-pub async fn spawn_app_with(http: HttpConfig) -> App {
-    spawn_configured(|c| c.http = http).await
-}
-
-/// A server on a temp database with `tweak` applied to its configuration.
-pub async fn spawn_configured(tweak: impl FnOnce(&mut ServerConfig)) -> App {
-    spawn_keyed(&[], tweak).await.0
-}
-
-/// A server whose database has these keys (name, role, robot id) before it
-/// starts (so auth is on), with their secrets in the same order.
-pub async fn spawn_keyed(
-    keys: &[(&str, Role, Option<&str>)],
-    tweak: impl FnOnce(&mut ServerConfig),
-) -> (App, Vec<String>) {
-    let dir = tempfile::tempdir().unwrap();
-    let db = dir.path().join("api.db");
-    let mut secrets = Vec::new();
-    for (name, role, robot) in keys {
-        secrets.push(create_key_on(&db, name, *role, *robot).await.unwrap());
-    }
-    let mut config = ServerConfig {
-        db,
-        http_addr: "127.0.0.1:0".parse().unwrap(),
-        grpc_addr: "127.0.0.1:0".parse().unwrap(),
-        registry: landmark_registry::registry::RegistryConfig {
-            backup_dir: dir.path().join("backups"),
-            ..Default::default()
-        },
-        ..ServerConfig::default()
-    };
-    tweak(&mut config);
-    let server = Server::start(config).await.unwrap();
-    let grpc = LandmarkRegistryClient::connect(format!("http://{}", server.grpc_addr))
-        .await
-        .unwrap()
-        .max_decoding_message_size(64 << 20)
-        .max_encoding_message_size(64 << 20);
-    let app = App {
-        base: format!("http://{}", server.http_addr),
-        server,
-        http: reqwest::Client::new(),
-        grpc,
-        _dir: dir,
-    };
-    (app, secrets)
-}
-
-pub async fn spawn_app() -> App {
-    spawn_app_with(HttpConfig::default()).await
-}
+pub use crate::support::{spawn_app, spawn_app_with, App};
 
 pub fn spatiogram_json(s: &Spatiogram) -> Value {
     serde_json::to_value(spatiogram_to_pb(s)).unwrap()
@@ -155,40 +93,12 @@ pub fn pb_frame(frame: &StereoFrame) -> pb::Frame {
     }
 }
 
-/// A JSON request (with an API key when given); the status and the body as
-/// JSON (a string when it is not JSON, null when empty).
-pub async fn send(
-    app: &App,
-    method: &str,
-    path: &str,
-    key: Option<&str>,
-    body: Option<Value>,
-) -> (u16, Value) {
-    let method = reqwest::Method::from_bytes(method.as_bytes()).unwrap();
-    let mut req = app.http.request(method, format!("{}{path}", app.base));
-    if let Some(k) = key {
-        req = req.bearer_auth(k);
-    }
-    if let Some(b) = body {
-        req = req.json(&b);
-    }
-    let r = req.send().await.unwrap();
-    let status = r.status().as_u16();
-    let text = r.text().await.unwrap();
-    let json = if text.is_empty() {
-        Value::Null
-    } else {
-        serde_json::from_str(&text).unwrap_or(Value::String(text))
-    };
-    (status, json)
-}
-
 pub async fn post_json(app: &App, path: &str, body: Value) -> (u16, Value) {
-    send(app, "POST", path, None, Some(body)).await
+    app.rest("POST", path, None, Some(body)).await
 }
 
 pub async fn get_json(app: &App, path: &str) -> (u16, Value) {
-    send(app, "GET", path, None, None).await
+    app.rest("GET", path, None, None).await
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -2,12 +2,10 @@
 //! transports, the listing's filters, sorts and cursors, the per-aspect view.
 //! (The page itself is driven in a real browser by tests/browser/.)
 
-use landmark_registry::auth::Role;
 use landmark_registry::wire::pb;
-use landmark_registry::wire::pb::landmark_admin_client::LandmarkAdminClient;
 use serde_json::Value;
 
-use crate::api::{send, spawn_app, spawn_keyed, App};
+use crate::support::{spawn_app, spawn_secured_app, App};
 
 async fn get_raw(app: &App, path: &str, headers: &[(&str, &str)]) -> reqwest::Response {
     let mut req = app.http.get(format!("{}{path}", app.base));
@@ -19,7 +17,8 @@ async fn get_raw(app: &App, path: &str, headers: &[(&str, &str)]) -> reqwest::Re
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_page_and_its_files_come_from_the_binary_with_their_types() {
-    let (app, keys) = spawn_keyed(&[("viewer", Role::Viewer, None)], |_| {}).await;
+    let app = spawn_secured_app().await;
+    let viewer = app.keys().viewer.clone();
     // No key needed for the assets, even with auth on; they carry no data.
     let page = get_raw(&app, "/", &[]).await;
     assert_eq!(page.status(), 200);
@@ -65,42 +64,26 @@ async fn the_page_and_its_files_come_from_the_binary_with_their_types() {
     let body: Value = r.json().await.unwrap();
     assert_eq!(body["error"]["code"], "not_found");
     // …while the API the page calls needs the key.
-    let (status, _) = send(&app, "GET", "/v1/landmarks", None, None).await;
+    let (status, _) = app.rest("GET", "/v1/landmarks", None, None).await;
     assert_eq!(status, 401);
-    let (status, _) = send(&app, "GET", "/v1/landmarks", Some(&keys[0]), None).await;
+    let (status, _) = app.rest("GET", "/v1/landmarks", Some(&viewer), None).await;
     assert_eq!(status, 200);
     app.server.shutdown().await.unwrap();
-}
-
-async fn admin_client(
-    app: &App,
-    key: Option<&str>,
-) -> LandmarkAdminClient<
-    tonic::service::interceptor::InterceptedService<
-        tonic::transport::Channel,
-        landmark_registry::cli::ApiKey,
-    >,
-> {
-    let args = landmark_registry::cli::ClientArgs {
-        server: format!("http://{}", app.server.grpc_addr),
-        api_key: key.map(str::to_string),
-        timeout_secs: 30,
-        ..Default::default()
-    };
-    args.connect().await.unwrap().admin
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn whoami_tells_the_role_on_both_transports() {
     // Without keys: a loopback caller is admin and auth is off.
     let open = spawn_app().await;
-    let (status, me) = send(&open, "GET", "/v1/auth/whoami", None, None).await;
+    let (status, me) = open.rest("GET", "/v1/auth/whoami", None, None).await;
     assert_eq!(status, 200, "{me}");
     assert_eq!(me["role"], "admin");
     assert!(me["key_id"].is_null() && me["robot_id"].is_null());
     assert_eq!(me["auth_required"], false);
-    let grpc = admin_client(&open, None)
+    let grpc = open
+        .grpc_as(None)
         .await
+        .1
         .who_am_i(pb::WhoAmIRequest {})
         .await
         .unwrap()
@@ -108,29 +91,29 @@ async fn whoami_tells_the_role_on_both_transports() {
     assert_eq!((grpc.role.as_str(), grpc.auth_required), ("admin", false));
     open.server.shutdown().await.unwrap();
 
-    let (app, keys) = spawn_keyed(
-        &[
-            ("dash", Role::Viewer, None),
-            ("rover", Role::Robot, Some("rover-1")),
-        ],
-        |_| {},
-    )
-    .await;
-    let (status, me) = send(&app, "GET", "/v1/auth/whoami", None, None).await;
+    let app = spawn_secured_app().await;
+    let keys = [app.keys().viewer.clone(), app.keys().robot.clone()];
+    let (status, me) = app.rest("GET", "/v1/auth/whoami", None, None).await;
     assert_eq!(status, 401, "{me}");
-    let (status, me) = send(&app, "GET", "/v1/auth/whoami", Some(&keys[0]), None).await;
+    let (status, me) = app
+        .rest("GET", "/v1/auth/whoami", Some(&keys[0]), None)
+        .await;
     assert_eq!(status, 200);
     assert_eq!(me["role"], "viewer");
     assert_eq!(me["auth_required"], true);
     let key_id = keys[0].split('_').nth(1).unwrap();
     assert_eq!(me["key_id"], key_id);
-    let (_, me) = send(&app, "GET", "/v1/auth/whoami", Some(&keys[1]), None).await;
+    let (_, me) = app
+        .rest("GET", "/v1/auth/whoami", Some(&keys[1]), None)
+        .await;
     assert_eq!(
         (me["role"].as_str(), me["robot_id"].as_str()),
-        (Some("robot"), Some("rover-1"))
+        (Some("robot"), Some("robot_a"))
     );
-    let grpc = admin_client(&app, Some(&keys[1]))
+    let grpc = app
+        .grpc_as(Some(&keys[1]))
         .await
+        .1
         .who_am_i(pb::WhoAmIRequest {})
         .await
         .unwrap()
@@ -140,12 +123,14 @@ async fn whoami_tells_the_role_on_both_transports() {
         pb::WhoAmIResponse {
             role: "robot".into(),
             key_id: me["key_id"].as_str().unwrap().into(),
-            robot_id: "rover-1".into(),
+            robot_id: "robot_a".into(),
             auth_required: true,
         }
     );
-    let refused = admin_client(&app, None)
+    let refused = app
+        .grpc_as(None)
         .await
+        .1
         .who_am_i(pb::WhoAmIRequest {})
         .await
         .unwrap_err();
@@ -170,7 +155,7 @@ async fn walk(app: &App, query: &str, limit: u32) -> Vec<Value> {
         if let Some(c) = &cursor {
             path.push_str(&format!("&cursor={c}"));
         }
-        let (status, page) = send(app, "GET", &path, None, None).await;
+        let (status, page) = app.rest("GET", &path, None, None).await;
         assert_eq!(status, 200, "{path}: {page}");
         out.extend(page["landmarks"].as_array().unwrap().iter().cloned());
         match page["next_cursor"].as_str() {
@@ -200,7 +185,7 @@ async fn listing_filters_sorts_and_pages_on_both_transports() {
     for (i, label) in labels.iter().enumerate() {
         let robot = if i % 2 == 0 { "robot_a" } else { "robot_b" };
         let body = landmark_body(label, robot, &format!("{robot}-stereo"), i as u64);
-        let (status, r) = send(&app, "POST", "/v1/landmarks", None, Some(body)).await;
+        let (status, r) = app.rest("POST", "/v1/landmarks", None, Some(body)).await;
         assert_eq!(status, 201, "{r}");
         made.push(r["landmark_id"].as_str().unwrap().to_string());
     }
@@ -210,14 +195,14 @@ async fn listing_filters_sorts_and_pages_on_both_transports() {
             let mut body = landmark_body("", "robot_c", "robot_c-mono", 100 + k as u64);
             body.as_object_mut().unwrap().remove("label");
             body["view_yaw_deg"] = (90.0 * (extra + 1) as f64).into();
-            let (status, r) = send(
-                &app,
-                "POST",
-                &format!("/v1/landmarks/{id}/aspects"),
-                None,
-                Some(body),
-            )
-            .await;
+            let (status, r) = app
+                .rest(
+                    "POST",
+                    &format!("/v1/landmarks/{id}/aspects"),
+                    None,
+                    Some(body),
+                )
+                .await;
             assert_eq!(status, 200, "{r}");
         }
     }
@@ -230,14 +215,9 @@ async fn listing_filters_sorts_and_pages_on_both_transports() {
         serde_json::json!(["robot_a-stereo", "robot_c-mono"])
     );
     assert!(first["created_at"].as_str().unwrap().ends_with('Z'));
-    let (_, one) = send(
-        &app,
-        "GET",
-        &format!("/v1/landmarks/{}", made[0]),
-        None,
-        None,
-    )
-    .await;
+    let (_, one) = app
+        .rest("GET", &format!("/v1/landmarks/{}", made[0]), None, None)
+        .await;
     assert_eq!(one["robots"], first["robots"]);
 
     // Every sort, both directions, paged by 2: the same rows in the order the
@@ -263,14 +243,14 @@ async fn listing_filters_sorts_and_pages_on_both_transports() {
     }
 
     // A change while paging: rows that did not change appear exactly once.
-    let (_, page) = send(
-        &app,
-        "GET",
-        "/v1/landmarks?limit=3&sort=updated_at&order=desc",
-        None,
-        None,
-    )
-    .await;
+    let (_, page) = app
+        .rest(
+            "GET",
+            "/v1/landmarks?limit=3&sort=updated_at&order=desc",
+            None,
+            None,
+        )
+        .await;
     let seen_first = ids(page["landmarks"].as_array().unwrap());
     let moved = all
         .iter()
@@ -280,26 +260,26 @@ async fn listing_filters_sorts_and_pages_on_both_transports() {
         .to_string();
     let mut body = landmark_body("", "robot_a", "robot_a-stereo", 77);
     body.as_object_mut().unwrap().remove("label");
-    let (status, _) = send(
-        &app,
-        "POST",
-        &format!("/v1/landmarks/{moved}/aspects"),
-        None,
-        Some(body),
-    )
-    .await;
+    let (status, _) = app
+        .rest(
+            "POST",
+            &format!("/v1/landmarks/{moved}/aspects"),
+            None,
+            Some(body),
+        )
+        .await;
     assert_eq!(status, 200);
     let mut rest = Vec::new();
     let mut cursor = page["next_cursor"].as_str().map(str::to_string);
     while let Some(c) = cursor {
-        let (_, p) = send(
-            &app,
-            "GET",
-            &format!("/v1/landmarks?limit=3&sort=updated_at&order=desc&cursor={c}"),
-            None,
-            None,
-        )
-        .await;
+        let (_, p) = app
+            .rest(
+                "GET",
+                &format!("/v1/landmarks?limit=3&sort=updated_at&order=desc&cursor={c}"),
+                None,
+                None,
+            )
+            .await;
         rest.extend(ids(p["landmarks"].as_array().unwrap()));
         cursor = p["next_cursor"].as_str().map(str::to_string);
     }
@@ -358,7 +338,9 @@ async fn listing_filters_sorts_and_pages_on_both_transports() {
     assert!(older.iter().all(|r| ms(&r["updated_at"]) <= cut_ms));
 
     // Bad parameters are named.
-    let (_, sorted) = send(&app, "GET", "/v1/landmarks?limit=2&sort=label", None, None).await;
+    let (_, sorted) = app
+        .rest("GET", "/v1/landmarks?limit=2&sort=label", None, None)
+        .await;
     let label_cursor = sorted["next_cursor"].as_str().unwrap().to_string();
     for (query, field) in [
         ("sort=size", "sort"),
@@ -378,7 +360,9 @@ async fn listing_filters_sorts_and_pages_on_both_transports() {
         ("colour=red", "colour"),
         ("limit=0", "limit"),
     ] {
-        let (status, e) = send(&app, "GET", &format!("/v1/landmarks?{query}"), None, None).await;
+        let (status, e) = app
+            .rest("GET", &format!("/v1/landmarks?{query}"), None, None)
+            .await;
         assert_eq!(status, 400, "{query}: {e}");
         assert_eq!(e["error"]["details"]["field"], field, "{query}: {e}");
     }
@@ -430,36 +414,36 @@ async fn listing_filters_sorts_and_pages_on_both_transports() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn one_aspect_with_its_spatiogram_and_pictures_on_both_transports() {
     let mut app = spawn_app().await;
-    let (_, made) = send(
-        &app,
-        "POST",
-        "/v1/landmarks",
-        None,
-        Some(landmark_body("cairn", "robot_a", "cam", 1)),
-    )
-    .await;
+    let (_, made) = app
+        .rest(
+            "POST",
+            "/v1/landmarks",
+            None,
+            Some(landmark_body("cairn", "robot_a", "cam", 1)),
+        )
+        .await;
     let id = made["landmark_id"].as_str().unwrap().to_string();
     let mut second = landmark_body("", "robot_b", "cam2", 2);
     second.as_object_mut().unwrap().remove("label");
     second["view_yaw_deg"] = 90.0.into();
-    let (_, added) = send(
-        &app,
-        "POST",
-        &format!("/v1/landmarks/{id}/aspects"),
-        None,
-        Some(second.clone()),
-    )
-    .await;
+    let (_, added) = app
+        .rest(
+            "POST",
+            &format!("/v1/landmarks/{id}/aspects"),
+            None,
+            Some(second.clone()),
+        )
+        .await;
     let aspect_id = added["aspect_id"].as_str().unwrap().to_string();
 
-    let (status, a) = send(
-        &app,
-        "GET",
-        &format!("/v1/landmarks/{id}/aspects/{aspect_id}"),
-        None,
-        None,
-    )
-    .await;
+    let (status, a) = app
+        .rest(
+            "GET",
+            &format!("/v1/landmarks/{id}/aspects/{aspect_id}"),
+            None,
+            None,
+        )
+        .await;
     assert_eq!(status, 200, "{a}");
     assert_eq!(a["aspect_id"], aspect_id.as_str());
     assert_eq!(
@@ -468,14 +452,9 @@ async fn one_aspect_with_its_spatiogram_and_pictures_on_both_transports() {
     );
     // its own spatiogram, as it was sent (not the fused entry)
     assert_eq!(a["spatiogram"], second["spatiogram"]);
-    let (_, listed) = send(
-        &app,
-        "GET",
-        &format!("/v1/landmarks/{id}/aspects"),
-        None,
-        None,
-    )
-    .await;
+    let (_, listed) = app
+        .rest("GET", &format!("/v1/landmarks/{id}/aspects"), None, None)
+        .await;
     let row = listed["aspects"]
         .as_array()
         .unwrap()
@@ -523,32 +502,32 @@ async fn one_aspect_with_its_spatiogram_and_pictures_on_both_transports() {
             Some("plane"),
         ),
     ] {
-        let (got, e) = send(&app, "GET", &path, None, None).await;
+        let (got, e) = app.rest("GET", &path, None, None).await;
         assert_eq!(got, status, "{path}: {e}");
         if let Some(f) = field {
             assert_eq!(e["error"]["details"]["field"], f, "{path}");
         }
     }
     // An aspect of another landmark is not found under this one.
-    let (_, other) = send(
-        &app,
-        "POST",
-        "/v1/landmarks",
-        None,
-        Some(landmark_body("other", "robot_a", "cam", 3)),
-    )
-    .await;
-    let (got, _) = send(
-        &app,
-        "GET",
-        &format!(
-            "/v1/landmarks/{}/aspects/{aspect_id}",
-            other["landmark_id"].as_str().unwrap()
-        ),
-        None,
-        None,
-    )
-    .await;
+    let (_, other) = app
+        .rest(
+            "POST",
+            "/v1/landmarks",
+            None,
+            Some(landmark_body("other", "robot_a", "cam", 3)),
+        )
+        .await;
+    let (got, _) = app
+        .rest(
+            "GET",
+            &format!(
+                "/v1/landmarks/{}/aspects/{aspect_id}",
+                other["landmark_id"].as_str().unwrap()
+            ),
+            None,
+            None,
+        )
+        .await;
     assert_eq!(got, 404);
 
     let g = app

@@ -7,4 +7,5 @@ mod dashboard;
 mod registry;
 mod registry_frames;
 mod security;
+mod support;
 mod tidy;
