@@ -303,7 +303,7 @@ fn write_legend(o: &mut String, legend: &Legend, x0: f64, width: f64, y0: f64) {
         attrs,
         "bin colours: the colour each bin stands for (outlined: bins with points)",
     );
-    let (name_w, end_w) = (86.0, 28.0);
+    let (name_w, end_w) = (100.0, 28.0);
     let strip_x = x0 + name_w;
     let strip_w = (width - name_w - end_w).max(40.0);
     o.push_str("<g class=\"legend\">\n");

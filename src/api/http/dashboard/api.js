@@ -1,6 +1,7 @@
 // The REST client: the API key (sessionStorage, this tab only), errors in the SPEC
-// shape, the caller's role, optional server features, and the SSE change feed read
-// with fetch() (EventSource cannot send an Authorization header).
+// shape, the caller's role (GET /v1/auth/whoami), and the SSE change feed read with
+// fetch() (EventSource cannot send an Authorization header). The page is served by
+// the binary it talks to, so every route it calls is there: no feature probing.
 
 const KEY_STORAGE = 'landmark-registry.api-key';
 
@@ -40,10 +41,10 @@ export function onAuthRequired(fn) {
 }
 
 export class ApiError extends Error {
-  constructor({ status, code, message, field, method, path, empty }) {
+  constructor({ status, code, message, field, method, path }) {
     super(message);
     this.name = 'ApiError';
-    Object.assign(this, { status, code, field, method, path, empty: !!empty });
+    Object.assign(this, { status, code, field, method, path });
   }
 
   describe() {
@@ -52,11 +53,6 @@ export class ApiError extends Error {
     const code = this.code ? ` ${this.code}` : '';
     const field = this.field && !this.message.startsWith(`${this.field}:`) ? ` (field: ${this.field})` : '';
     return `${what} answered ${this.status}${code}: ${this.message}${field}`;
-  }
-
-  // The route does not exist on this server (axum's fallback: an empty 404 / a 405).
-  get routeMissing() {
-    return (this.status === 404 && this.empty) || this.status === 405;
   }
 }
 
@@ -85,7 +81,7 @@ async function errorFrom(res, method, path) {
     }
   }
   if (!message) message = res.statusText || (res.status === 404 ? 'not found' : 'no error details');
-  return new ApiError({ status: res.status, code, message, field, method, path, empty: !text });
+  return new ApiError({ status: res.status, code, message, field, method, path });
 }
 
 export async function request(method, path, { json, form, signal, accept } = {}) {
@@ -151,35 +147,6 @@ export async function allPages(path, field, { signal, limit = 1000, max = 20000 
   return items;
 }
 
-// ---- optional server features ------------------------------------------------------
-
-// What this server offers beyond the first release, from its OpenAPI document and
-// from what it answers (an empty 404 = the route is not there).
-export const caps = {
-  listParams: new Set(['limit', 'cursor']),
-  paths: new Set(),
-  aspectDetail: undefined, // GET /v1/landmarks/{id}/aspects/{aspect_id}: true | false | unknown
-};
-
-export async function loadCapabilities() {
-  try {
-    const res = await fetch('/openapi.json', { cache: 'no-store' });
-    if (!res.ok) return;
-    const doc = await res.json();
-    caps.paths = new Set(Object.keys(doc.paths || {}));
-    const params = ((doc.paths || {})['/v1/landmarks'] || {}).get?.parameters || [];
-    for (const p of params) caps.listParams.add(p.name);
-    if (caps.paths.has('/v1/landmarks/{id}/aspects/{aspect_id}')) caps.aspectDetail = true;
-  } catch {
-    /* no OpenAPI document: assume the first release's API */
-  }
-}
-
-// Server-side filters and sorting of GET /v1/landmarks.
-export function serverFilters() {
-  return ['robot_id', 'sensor_id', 'label', 'since', 'until', 'sort', 'order'].every((p) => caps.listParams.has(p));
-}
-
 // ---- who am I --------------------------------------------------------------------
 
 export const ROLE_ALLOWS = {
@@ -193,48 +160,19 @@ export const session = {
   keyId: null,
   robotId: null,
   authRequired: null, // false: the server has no keys and serves loopback callers as admin
-  source: '', // 'whoami' or 'probe'
 };
 
-// Finds the caller's role: GET /v1/auth/whoami when the server has it, else by
-// probing (the admin key listing; then a write that the role check refuses before
-// the body is read). Throws the ApiError of a 401.
+// The caller's role from GET /v1/auth/whoami. Throws the ApiError of a 401 (the
+// login form is then up).
 export async function detectRole() {
-  const key = currentKey();
-  Object.assign(session, { role: null, keyId: keyIdOf(key), robotId: null, authRequired: null, source: '' });
-  try {
-    const me = await getJSON('/v1/auth/whoami');
-    Object.assign(session, {
-      role: me.role || null,
-      keyId: me.key_id || session.keyId,
-      robotId: me.robot_id || null,
-      authRequired: me.auth_required ?? !!key,
-      source: 'whoami',
-    });
-    return session;
-  } catch (e) {
-    if (!(e instanceof ApiError) || !e.routeMissing) throw e;
-  }
-  session.source = 'probe';
-  try {
-    const keys = await getJSON('/v1/admin/keys');
-    session.role = 'admin';
-    // a request without a key that succeeds: the server has no keys
-    session.authRequired = !!key || keys.keys.some((k) => !k.revoked_at);
-    return session;
-  } catch (e) {
-    if (!(e instanceof ApiError) || e.status !== 403) throw e;
-  }
-  session.authRequired = true;
-  try {
-    await postJSON('/v1/frames', {});
-    session.role = 'robot';
-  } catch (e) {
-    if (!(e instanceof ApiError)) throw e;
-    if (e.status === 403) session.role = 'viewer';
-    else if (e.status === 400) session.role = 'robot';
-    else throw e;
-  }
+  Object.assign(session, { role: null, keyId: keyIdOf(currentKey()), robotId: null, authRequired: null });
+  const me = await getJSON('/v1/auth/whoami');
+  Object.assign(session, {
+    role: me.role || null,
+    keyId: me.key_id || session.keyId,
+    robotId: me.robot_id || null,
+    authRequired: !!me.auth_required,
+  });
   return session;
 }
 

@@ -1,6 +1,6 @@
 // The dashboard shell: hash routing, the key login, the role badge, the change-feed hub.
 
-import { apiKey, setApiKey, onAuthRequired, detectRole, session, ROLE_ALLOWS, loadCapabilities, eventStream, ApiError, caps } from './api.js';
+import { apiKey, setApiKey, onAuthRequired, detectRole, session, ROLE_ALLOWS, eventStream, ApiError } from './api.js';
 import { h, clear, showError, clearBanner } from './ui.js';
 import * as landmarks from './landmarks.js';
 import * as landmark from './landmark.js';
@@ -218,11 +218,10 @@ async function boot() {
   window.addEventListener('hashchange', route);
   window.addEventListener('unhandledrejection', (e) => showError(e.reason, 'Unexpected'));
   window.addEventListener('error', (e) => showError(e.error || e.message, 'Unexpected'));
-  await loadCapabilities();
   await establish();
 }
 
 // for the browser's console and the browser test
-window.landmarkDashboard = { feed, session, caps, navigate };
+window.landmarkDashboard = { feed, session, navigate };
 
 boot();

@@ -1,7 +1,7 @@
 // One landmark: the fused spatiogram's projections, aspects with provenance, the
 // sides-seen and map plots, per-aspect views, nearest neighbours, admin actions.
 
-import { getJSON, postJSON, del, enc, allPages, objectURL, caps, isAdmin, ApiError } from './api.js';
+import { getJSON, postJSON, del, enc, allPages, objectURL, isAdmin, ApiError } from './api.js';
 import { h, clear, fmt, showError, showNotice, showNoticeAfterNavigation, simBar, figure, section } from './ui.js';
 import { sidesPlot, mapPlot } from './plots.js';
 
@@ -14,14 +14,16 @@ export const PLANES = [
 export function binLegend() {
   return h('p', { class: 'muted small legend-note' },
     'Each ellipse is one Gaussian component of a colour bin: its 1σ extent in the landmark frame (metres), ' +
-    'filled with the colour the bin stands for, more opaque for heavier components. Hover an ellipse for its weight and mean.');
+    'filled with the colour the bin stands for (the legend under each picture shows every bin), more opaque for heavier components. ' +
+    'Hover an ellipse for its bin, weight and mean.');
 }
 
 // Three projections of a spatiogram SVG endpoint (`base` + ?plane=...).
 export async function projections(base, scope, captionPrefix = '') {
   const row = h('div', { class: 'figs three' });
   const imgs = await Promise.all(PLANES.map(async ([plane, caption]) => {
-    const img = h('img', { class: 'spatiogram', alt: `${captionPrefix}${caption}`, 'data-plane': plane, width: 320, height: 320 });
+    // width only: the pictures are taller than wide (the legend of the bin colours)
+    const img = h('img', { class: 'spatiogram', alt: `${captionPrefix}${caption}`, 'data-plane': plane, width: 320 });
     row.append(figure(`${captionPrefix}${caption}`, img));
     try {
       img.src = await objectURL(`${base}?plane=${plane}`, scope);
@@ -52,7 +54,7 @@ export async function render({ main, scope, feed, navigate }, id) {
   try {
     lm = await getJSON(`/v1/landmarks/${enc(id)}`, { signal });
   } catch (e) {
-    if (e instanceof ApiError && e.status === 404 && !e.empty) {
+    if (e instanceof ApiError && e.status === 404) {
       main.append(section('Landmark not found', h('p', {}, `${e.message}. `, h('a', { href: '#/landmarks' }, 'Back to the landmarks.'))));
       return;
     }
@@ -148,7 +150,7 @@ export async function render({ main, scope, feed, navigate }, id) {
       h('tbody', {}, ...aspectRows))),
     aspectPanel));
   for (const b of main.querySelectorAll('button.view-aspect')) {
-    b.addEventListener('click', () => showAspect(b.dataset.aspect));
+    b.addEventListener('click', () => showAspect(b.dataset.aspect).catch((e) => showError(e, 'Showing the aspect')));
   }
 
   async function showAspect(aspectId) {
@@ -156,23 +158,10 @@ export async function render({ main, scope, feed, navigate }, id) {
     for (const tr of main.querySelectorAll('tr.aspect-row')) tr.classList.toggle('selected', tr.dataset.aspect === aspectId);
     const a = aspects.find((x) => x.aspect_id === aspectId);
     aspectPanel.append(h('h3', {}, `Aspect ${aspects.indexOf(a) + 1}: ${a.robot_id || '?'} at view yaw ${fmt.deg(a.view_yaw_deg)}`));
-    if (caps.aspectDetail === false) {
-      aspectPanel.append(h('p', { class: 'placeholder', id: 'aspect-gap' }, 'per-aspect view needs a newer server'));
-      return;
-    }
-    try {
-      const detail = await getJSON(`/v1/landmarks/${enc(id)}/aspects/${enc(aspectId)}`, { signal });
-      caps.aspectDetail = true;
-      const pts = detail.spatiogram ? detail.spatiogram.points : a.points;
-      aspectPanel.append(h('p', { class: 'muted small' }, `${fmt.int(pts)} points, in its own view frame (before the rotation by its yaw). `,
-        h('a', { href: `#/query?landmark=${enc(id)}&aspect=${enc(aspectId)}` }, 'Query with this aspect')));
-      aspectPanel.append(await projections(`/v1/landmarks/${enc(id)}/aspects/${enc(aspectId)}/spatiogram.svg`, scope, 'aspect · '));
-    } catch (e) {
-      if (e instanceof ApiError && e.routeMissing) {
-        caps.aspectDetail = false;
-        aspectPanel.append(h('p', { class: 'placeholder', id: 'aspect-gap' }, 'per-aspect view needs a newer server'));
-      } else throw e;
-    }
+    const detail = await getJSON(`/v1/landmarks/${enc(id)}/aspects/${enc(aspectId)}`, { signal });
+    aspectPanel.append(h('p', { class: 'muted small' }, `${fmt.int(detail.spatiogram.points)} points, in its own view frame (before the rotation by its yaw). `,
+      h('a', { href: `#/query?landmark=${enc(id)}&aspect=${enc(aspectId)}` }, 'Query with this aspect')));
+    aspectPanel.append(await projections(`/v1/landmarks/${enc(id)}/aspects/${enc(aspectId)}/spatiogram.svg`, scope, 'aspect · '));
   }
 
   // ---- where it was seen from

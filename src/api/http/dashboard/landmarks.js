@@ -1,7 +1,7 @@
 // The landmark table: search, filters, sorting, cursor paging, live updates.
 
-import { getJSON, enc, allPages, serverFilters, caps, ApiError } from './api.js';
-import { h, clear, fmt, showError, pool, debounce } from './ui.js';
+import { getJSON, enc, ApiError } from './api.js';
+import { h, clear, fmt, showError, debounce } from './ui.js';
 
 // Survives navigation within the tab.
 const state = {
@@ -13,25 +13,8 @@ const state = {
 };
 const knownRobots = new Set();
 const knownSensors = new Set();
-// robots/sensors of a landmark from its aspects, while the summaries lack them
-const provenanceCache = new Map(); // id -> {updated_at, robots, sensors}
 
 const SORTS = { updated_at: 'last update', created_at: 'created', label: 'label', aspects: 'aspects' };
-
-async function provenanceOf(lm, signal) {
-  if (Array.isArray(lm.robots)) return { robots: lm.robots, sensors: lm.sensors || [] };
-  const hit = provenanceCache.get(lm.landmark_id);
-  if (hit && hit.updated_at === lm.updated_at) return hit;
-  const aspects = await allPages(`/v1/landmarks/${enc(lm.landmark_id)}/aspects`, 'aspects', { signal });
-  const out = {
-    updated_at: lm.updated_at,
-    robots: [...new Set(aspects.map((a) => a.robot_id).filter(Boolean))].sort(),
-    sensors: [...new Set(aspects.map((a) => a.sensor_id).filter(Boolean))].sort(),
-    firstSeen: aspects.map((a) => a.captured_at).sort()[0],
-  };
-  provenanceCache.set(lm.landmark_id, out);
-  return out;
-}
 
 function localIso(v) {
   if (!v) return '';
@@ -39,51 +22,26 @@ function localIso(v) {
   return Number.isNaN(d.getTime()) ? '' : d.toISOString();
 }
 
-function compare(a, b, key) {
-  if (key === 'aspects') return a.aspects - b.aspects;
-  if (key === 'label') return (a.label || '').localeCompare(b.label || '') || a.landmark_id.localeCompare(b.landmark_id);
-  const av = a[key] || '';
-  const bv = b[key] || '';
-  return av < bv ? -1 : av > bv ? 1 : 0;
-}
-
-// The filters the server did not apply, on the rows of this page.
-function filterLocally(rows, server) {
+// The search box narrows the rows of this page (by label, id, robot or sensor);
+// the filters and the sort are the server's, across all pages.
+function searchLocally(rows) {
   const q = state.q.trim().toLowerCase();
-  let out = rows.filter((r) => {
-    if (q && !(`${r.label} ${r.landmark_id} ${r.robots.join(' ')} ${r.sensors.join(' ')}`.toLowerCase().includes(q))) return false;
-    if (server) return true;
-    if (state.robot && !r.robots.includes(state.robot)) return false;
-    if (state.sensor && !r.sensors.includes(state.sensor)) return false;
-    if (state.label && !(r.label || '').toLowerCase().includes(state.label.toLowerCase())) return false;
-    const since = localIso(state.since);
-    const until = localIso(state.until);
-    if (since && r.updated_at < since) return false;
-    if (until && r.updated_at > until) return false;
-    return true;
-  });
-  if (!server) {
-    const dir = state.order === 'asc' ? 1 : -1;
-    const key = state.sort === 'created_at' && !rows.some((r) => r.created_at) ? 'updated_at' : state.sort;
-    out = [...out].sort((a, b) => dir * compare(a, b, key));
-  }
-  return out;
+  if (!q) return rows;
+  return rows.filter((r) => `${r.label} ${r.landmark_id} ${r.robots.join(' ')} ${r.sensors.join(' ')}`.toLowerCase().includes(q));
 }
 
-function listURL(server) {
+function listURL() {
   const p = new URLSearchParams();
   p.set('limit', String(state.limit));
   const cursor = state.cursors[state.page];
   if (cursor) p.set('cursor', cursor);
-  if (server) {
-    if (state.robot) p.set('robot_id', state.robot);
-    if (state.sensor) p.set('sensor_id', state.sensor);
-    if (state.label) p.set('label', state.label);
-    if (state.since) p.set('since', localIso(state.since));
-    if (state.until) p.set('until', localIso(state.until));
-    p.set('sort', state.sort);
-    p.set('order', state.order);
-  }
+  if (state.robot) p.set('robot_id', state.robot);
+  if (state.sensor) p.set('sensor_id', state.sensor);
+  if (state.label) p.set('label', state.label);
+  if (state.since) p.set('since', localIso(state.since));
+  if (state.until) p.set('until', localIso(state.until));
+  p.set('sort', state.sort);
+  p.set('order', state.order);
   return `/v1/landmarks?${p}`;
 }
 
@@ -135,7 +93,7 @@ export async function render({ main, scope, feed, navigate }) {
   let flash = new Set();
   let loading = null;
 
-  const renderHead = (server) => {
+  const renderHead = () => {
     clear(thead);
     const th = (label, key, cls = '') => {
       if (!key) return h('th', { class: cls }, label);
@@ -147,20 +105,18 @@ export async function render({ main, scope, feed, navigate }) {
           else { state.sort = key; state.order = key === 'label' ? 'asc' : 'desc'; }
           inputs.sort.value = state.sort;
           inputs.order.value = state.order;
-          if (server) resetPaging();
+          resetPaging();
           load();
         } }, label + arrow));
     };
-    const hasCreated = rows.some((r) => r.created_at);
     thead.append(h('tr', {}, h('th', { class: 'check' }, ''), th('Label', 'label'), th('Aspects', 'aspects', 'num'), th('Robots that saw it'), th('Sensors'),
-      th('Last update', 'updated_at'), hasCreated ? th('Created', 'created_at') : null, th('Id')));
+      th('Last update', 'updated_at'), th('Created', 'created_at'), th('Id')));
   };
 
-  const renderRows = (server) => {
-    renderHead(server);
+  const renderRows = () => {
+    renderHead();
     clear(tbody);
-    const shown = filterLocally(rows, server);
-    const hasCreated = rows.some((r) => r.created_at);
+    const shown = searchLocally(rows);
     if (!shown.length) {
       tbody.append(h('tr', { class: 'empty' }, h('td', { colspan: 8 }, rows.length ? 'No landmark on this page matches the filters.' : 'No landmarks yet. Robots add them by ingesting frames (see README: “Five minutes with the CLI”).')));
     }
@@ -178,7 +134,7 @@ export async function render({ main, scope, feed, navigate }) {
         h('td', { class: 'robots' }, ...r.robots.map((x) => h('span', { class: 'chip' }, x))),
         h('td', { class: 'sensors small' }, r.sensors.join(', ')),
         h('td', { class: 'time', title: r.updated_at }, fmt.time(r.updated_at), h('span', { class: 'muted small' }, ` · ${fmt.ago(r.updated_at)}`)),
-        hasCreated ? h('td', { class: 'time', title: r.created_at || '' }, fmt.time(r.created_at)) : null,
+        h('td', { class: 'time', title: r.created_at }, fmt.time(r.created_at)),
         h('td', { class: 'mono small', title: r.landmark_id }, fmt.shortId(r.landmark_id))));
     }
     flash = new Set();
@@ -188,9 +144,7 @@ export async function render({ main, scope, feed, navigate }) {
     pageText.textContent = `page ${state.page + 1}`;
     prev.disabled = state.page === 0;
     next.disabled = !nextCursor;
-    note.textContent = server
-      ? 'Filters and sorting are applied by the server, across all pages.'
-      : 'This server filters and sorts nothing itself yet: the filters and the sort order apply to the rows of this page. Search always applies to this page.';
+    note.textContent = 'Filters and sorting are applied by the server, across all pages; the search box narrows the rows of this page.';
     for (const o of [[robotList, knownRobots], [sensorList, knownSensors]]) {
       clear(o[0]);
       for (const v of [...o[1]].sort()) o[0].append(h('option', { value: v }));
@@ -211,27 +165,12 @@ export async function render({ main, scope, feed, navigate }) {
   updateSelection();
 
   async function fetchPage() {
-    let server = serverFilters();
-    let page;
-    try {
-      page = await getJSON(listURL(server), { signal: scope.signal });
-    } catch (e) {
-      // a server without the filter parameters names the first one it refuses
-      if (server && e instanceof ApiError && e.status === 400 && ['robot_id', 'sensor_id', 'label', 'since', 'until', 'sort', 'order'].includes(e.field)) {
-        for (const p of ['robot_id', 'sensor_id', 'label', 'since', 'until', 'sort', 'order']) caps.listParams.delete(p);
-        server = false;
-        page = await getJSON(listURL(false), { signal: scope.signal });
-      } else throw e;
+    const page = await getJSON(listURL(), { signal: scope.signal });
+    for (const l of page.landmarks) {
+      l.robots.forEach((x) => knownRobots.add(x));
+      l.sensors.forEach((x) => knownSensors.add(x));
     }
-    const items = page.landmarks.map((l) => ({ ...l }));
-    await pool(items, 6, async (l) => {
-      const p = await provenanceOf(l, scope.signal);
-      l.robots = p.robots;
-      l.sensors = p.sensors;
-      p.robots.forEach((x) => knownRobots.add(x));
-      p.sensors.forEach((x) => knownSensors.add(x));
-    });
-    return { items, next: page.next_cursor, server };
+    return { items: page.landmarks, next: page.next_cursor };
   }
 
   async function load() {
@@ -244,7 +183,7 @@ export async function render({ main, scope, feed, navigate }) {
       nextCursor = res.next;
       state.cursors[state.page + 1] = nextCursor;
       state.cursors.length = state.page + 2;
-      renderRows(res.server);
+      renderRows();
     } catch (e) {
       if (e.name !== 'AbortError' && !(e instanceof ApiError && e.status === 401)) showError(e, 'Listing the landmarks');
     } finally {
@@ -269,12 +208,13 @@ export async function render({ main, scope, feed, navigate }) {
   }
   inputs.q.addEventListener('input', () => {
     state.q = inputs.q.value;
-    renderRows(serverFilters());
+    renderRows();
   });
   main.querySelector('#lm-reset').addEventListener('click', () => {
     Object.assign(state, { q: '', robot: '', sensor: '', label: '', since: '', until: '', sort: 'updated_at', order: 'desc' });
     setTimeout(() => {
-      for (const k of ['q', 'robot', 'sensor', 'label', 'since', 'until', 'sort', 'order']) inputs[k].value = state[k];
+      // the form's reset put every control back to its first option: the page size stays
+      for (const k of ['q', 'robot', 'sensor', 'label', 'since', 'until', 'sort', 'order', 'limit']) inputs[k].value = String(state[k]);
       resetPaging();
       load();
     }, 0);

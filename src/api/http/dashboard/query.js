@@ -2,7 +2,7 @@
 // landmark/aspect as the probe; top-k with similarity, the yaw as a dial, and the
 // similarity-versus-yaw curves.
 
-import { getJSON, postJSON, postForm, enc, allPages, caps, ApiError } from './api.js';
+import { getJSON, postJSON, postForm, enc, allPages } from './api.js';
 import { h, clear, fmt, showError, simBar, figure, section, pool, landmarkName } from './ui.js';
 import { yawDial, curvePlot, curvePeak, curveMeasure, PALETTE } from './plots.js';
 
@@ -134,8 +134,7 @@ export async function render({ main, scope, params }) {
     if (!id) return;
     try {
       const aspects = await allPages(`/v1/landmarks/${enc(id)}/aspects`, 'aspects', { signal });
-      aspects.forEach((a, i) => aspectSelect.append(h('option', { value: a.aspect_id, disabled: caps.aspectDetail === false }, `aspect ${i + 1}: ${a.robot_id || '?'}, view yaw ${fmt.deg(a.view_yaw_deg)}`)));
-      if (caps.aspectDetail === false) aspectNote.textContent = 'per-aspect view needs a newer server: only the fused entry can be the probe.';
+      aspects.forEach((a, i) => aspectSelect.append(h('option', { value: a.aspect_id }, `aspect ${i + 1}: ${a.robot_id || '?'}, view yaw ${fmt.deg(a.view_yaw_deg)}`)));
     } catch (e) {
       showError(e, 'Listing the aspects');
     }
@@ -148,17 +147,8 @@ export async function render({ main, scope, params }) {
       if (!id) throw new Error('choose a landmark to query with');
       const aid = aspectSelect.value;
       if (aid) {
-        try {
-          const a = await getJSON(`/v1/landmarks/${enc(id)}/aspects/${enc(aid)}`, { signal });
-          caps.aspectDetail = true;
-          return { spatiogram: a.spatiogram, what: `aspect ${aspectSelect.selectedOptions[0].textContent} of ${lmSelect.selectedOptions[0].textContent}`, self: id };
-        } catch (e) {
-          if (e instanceof ApiError && e.routeMissing) {
-            caps.aspectDetail = false;
-            throw new Error('per-aspect view needs a newer server: query with the fused entry instead');
-          }
-          throw e;
-        }
+        const a = await getJSON(`/v1/landmarks/${enc(id)}/aspects/${enc(aid)}`, { signal });
+        return { spatiogram: a.spatiogram, what: `aspect ${aspectSelect.selectedOptions[0].textContent} of ${lmSelect.selectedOptions[0].textContent}`, self: id };
       }
       const lm = await getJSON(`/v1/landmarks/${enc(id)}`, { signal });
       return { spatiogram: lm.spatiogram, ref: { landmark_id: id }, what: `the fused entry of ${lmSelect.selectedOptions[0].textContent}`, self: id };
@@ -199,8 +189,7 @@ export async function render({ main, scope, params }) {
     } catch (err) {
       if (err.name === 'AbortError') return;
       clear(results);
-      if (err instanceof ApiError) showError(err, 'Query');
-      else showError(err, 'Query');
+      showError(err, 'Query');
     } finally {
       run.disabled = false;
       main.removeAttribute('aria-busy');
