@@ -48,6 +48,22 @@ impl Role {
     }
 }
 
+/// Operations anyone may call, with or without a key: the probes (health,
+/// readiness, metrics), the API's own description, and the dashboard's page and
+/// files, which carry no data (every API call the page makes needs a key).
+pub const OPEN_OPERATIONS: &[&str] = &[
+    "healthz",
+    "readyz",
+    "metrics_text",
+    "openapi_json",
+    "dashboard_index",
+    "dashboard_asset",
+];
+
+pub fn is_open(operation: &str) -> bool {
+    OPEN_OPERATIONS.contains(&operation)
+}
+
 /// The role an operation needs (names as in the metrics). Unknown names need
 /// `admin`, so a new operation is closed until someone decides otherwise.
 pub fn required_role(operation: &str) -> Role {

@@ -64,8 +64,13 @@ pub struct Config {
     pub grpc: SocketAddr,
     /// Where the Backup operation writes.
     pub backup_dir: PathBuf,
-    /// Origins allowed by CORS (`*` for any); empty = no CORS headers.
+    /// Origins allowed by CORS (`*` for any); empty = no CORS headers. These (and
+    /// the server's own pages) may also make state-changing requests from a browser.
     pub cors_origins: Vec<String>,
+    /// Names the REST server answers to in `Host` (`*.suffix` for subdomains, `*`
+    /// for any); IP addresses always work. Keeps pages on other names out (DNS
+    /// rebinding). *Default* `localhost` and `*.localhost`.
+    pub allowed_hosts: Vec<String>,
     pub log: LogConfig,
     pub auth: AuthConfig,
     pub tls: TlsConfig,
@@ -238,6 +243,7 @@ impl Default for Config {
             grpc: server.grpc_addr,
             backup_dir: r.backup_dir.clone(),
             cors_origins: server.http.cors_origins.clone(),
+            allowed_hosts: server.http.allowed_hosts.clone(),
             log: LogConfig {
                 format: LogFormat::Text,
                 filter: "info".into(),
@@ -573,6 +579,7 @@ impl Config {
             http: HttpConfig {
                 max_request_bytes: l.max_request_bytes,
                 cors_origins: self.cors_origins.clone(),
+                allowed_hosts: self.allowed_hosts.clone(),
             },
             tls,
             require_keys: self.auth.require_keys,

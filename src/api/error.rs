@@ -36,6 +36,7 @@ pub fn http_status(e: &RegistryError) -> StatusCode {
         RegistryError::InvalidArgument { .. } => StatusCode::BAD_REQUEST,
         RegistryError::Unprocessable { .. } => StatusCode::UNPROCESSABLE_ENTITY,
         RegistryError::TooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
+        RegistryError::UnsupportedMediaType { .. } => StatusCode::UNSUPPORTED_MEDIA_TYPE,
         RegistryError::NotFound { .. } => StatusCode::NOT_FOUND,
         RegistryError::Conflict { .. } => StatusCode::CONFLICT,
         RegistryError::Unauthenticated(_) => StatusCode::UNAUTHORIZED,
@@ -47,9 +48,9 @@ pub fn http_status(e: &RegistryError) -> StatusCode {
 
 pub fn grpc_code(e: &RegistryError) -> Code {
     match e {
-        RegistryError::InvalidArgument { .. } | RegistryError::Unprocessable { .. } => {
-            Code::InvalidArgument
-        }
+        RegistryError::InvalidArgument { .. }
+        | RegistryError::Unprocessable { .. }
+        | RegistryError::UnsupportedMediaType { .. } => Code::InvalidArgument,
         RegistryError::TooLarge { .. } => Code::ResourceExhausted,
         RegistryError::NotFound { .. } => Code::NotFound,
         RegistryError::Conflict { .. } => Code::AlreadyExists,

@@ -65,6 +65,18 @@ pub async fn observe<T>(
         Ok(_) => "ok",
         Err(e) => e.code(),
     };
+    record(transport, operation, outcome, start.elapsed());
+    result
+}
+
+/// Count one call of `operation` and its outcome (`ok` or the error's code).
+pub fn record(
+    transport: Transport,
+    operation: &'static str,
+    outcome: &'static str,
+    elapsed: std::time::Duration,
+) {
+    handle();
     metrics::counter!(
         "landmark_requests_total",
         "transport" => transport.as_str(),
@@ -77,8 +89,7 @@ pub async fn observe<T>(
         "transport" => transport.as_str(),
         "operation" => operation
     )
-    .record(start.elapsed().as_secs_f64());
-    result
+    .record(elapsed.as_secs_f64());
 }
 
 /// The exposition text, after refreshing the registry gauges.

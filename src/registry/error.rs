@@ -17,6 +17,10 @@ pub enum RegistryError {
     /// Input above a configured size limit (413 / RESOURCE_EXHAUSTED).
     #[error("{field}: {message}")]
     TooLarge { field: String, message: String },
+    /// A body in a format the operation does not take, e.g. JSON sent as
+    /// `text/plain` (415 / INVALID_ARGUMENT); `field` is `content-type`.
+    #[error("{field}: {message}")]
+    UnsupportedMediaType { field: String, message: String },
     #[error("{what} {id} not found")]
     NotFound { what: &'static str, id: String },
     /// The same observation id with a different payload, or an id that exists
@@ -55,6 +59,7 @@ impl RegistryError {
             Self::InvalidArgument { field, .. }
             | Self::Unprocessable { field, .. }
             | Self::TooLarge { field, .. }
+            | Self::UnsupportedMediaType { field, .. }
             | Self::Conflict { field, .. } => Some(field),
             _ => None,
         }
@@ -66,6 +71,7 @@ impl RegistryError {
             Self::InvalidArgument { .. } => "invalid_argument",
             Self::Unprocessable { .. } => "unprocessable",
             Self::TooLarge { .. } => "too_large",
+            Self::UnsupportedMediaType { .. } => "unsupported_media_type",
             Self::NotFound { .. } => "not_found",
             Self::Conflict { .. } => "conflict",
             Self::Unauthenticated(_) => "unauthenticated",

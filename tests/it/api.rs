@@ -267,7 +267,7 @@ async fn every_rest_operation() {
     let assets: std::collections::BTreeSet<(String, String)> =
         landmark_registry::api::http::NOT_IN_OPENAPI
             .iter()
-            .map(|(method, path)| (method.to_string(), path.to_string()))
+            .map(|(method, path, _)| (method.to_string(), path.to_string()))
             .collect();
     assert!(assets.is_subset(&served), "{assets:?}");
     assert!(assets.is_disjoint(&documented), "{assets:?}");

@@ -4,6 +4,7 @@
 mod api;
 mod crash;
 mod dashboard;
+mod hardening;
 mod registry;
 mod registry_frames;
 mod security;

@@ -18,9 +18,9 @@ super::routes! {
     post "/v1/admin/backup" => backup,
     get "/v1/admin/export" => export,
     post "/v1/admin/import" => import,
-    post "/v1/admin/keys" => create_key,
-    get "/v1/admin/keys" => list_keys,
-    delete "/v1/admin/keys/{id}" => revoke_key,
+    post "/v1/admin/keys" => create_api_key,
+    get "/v1/admin/keys" => list_api_keys,
+    delete "/v1/admin/keys/{id}" => revoke_api_key,
     get "/v1/auth/whoami" => whoami,
 }
 
@@ -91,7 +91,7 @@ async fn import(
 #[utoipa::path(post, path = "/v1/admin/keys", tag = "admin", request_body = CreateKeyBody,
     responses((status = 201, body = CreateKeyResponse), (status = 400, body = ErrorBody), (status = 403, body = ErrorBody)))]
 /// Create an API key; the secret is in this response only.
-async fn create_key(
+async fn create_api_key(
     Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     ApiJson(b): ApiJson<CreateKeyBody>,
@@ -116,7 +116,7 @@ async fn create_key(
 #[utoipa::path(get, path = "/v1/admin/keys", tag = "admin",
     responses((status = 200, body = KeysResponse), (status = 403, body = ErrorBody)))]
 /// Every API key, without secrets.
-async fn list_keys(
+async fn list_api_keys(
     Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
 ) -> ApiResult<Json<KeysResponse>> {
@@ -132,7 +132,7 @@ async fn list_keys(
 #[utoipa::path(delete, path = "/v1/admin/keys/{id}", tag = "admin", params(("id" = String, Path)),
     responses((status = 200, body = ApiKeyJson), (status = 404, body = ErrorBody)))]
 /// Revoke an API key; it stops working at once.
-async fn revoke_key(
+async fn revoke_api_key(
     Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     Path(id): Path<String>,

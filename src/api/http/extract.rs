@@ -30,10 +30,41 @@ pub fn parse_json<T: DeserializeOwned>(prefix: &str, bytes: &[u8]) -> Result<T, 
 /// `Json<T>` with registry-shaped errors.
 pub struct ApiJson<T>(pub T);
 
+/// JSON bodies must say so: a browser may send `text/plain` (or a form) to any
+/// site without asking first (no CORS preflight), so accepting those would let
+/// any web page post JSON here.
+fn ensure_json(req: &Request) -> Result<(), RegistryError> {
+    let ctype = req
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or_default();
+    let essence = ctype
+        .split(';')
+        .next()
+        .unwrap_or_default()
+        .trim()
+        .to_ascii_lowercase();
+    if essence == "application/json"
+        || (essence.starts_with("application/") && essence.ends_with("+json"))
+    {
+        Ok(())
+    } else {
+        Err(RegistryError::UnsupportedMediaType {
+            field: "content-type".into(),
+            message: format!(
+                "this operation takes JSON: send content-type: application/json (got {:?})",
+                if ctype.is_empty() { "nothing" } else { ctype }
+            ),
+        })
+    }
+}
+
 impl<T: DeserializeOwned> FromRequest<AppState> for ApiJson<T> {
     type Rejection = ApiError;
 
     async fn from_request(req: Request, state: &AppState) -> Result<Self, Self::Rejection> {
+        ensure_json(&req)?;
         let bytes = Bytes::from_request(req, state).await.map_err(|e| {
             if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
                 ApiError(too_large(
@@ -61,10 +92,11 @@ pub async fn frame_upload(
     state: &AppState,
 ) -> Result<(Frame, FrameMeta), RegistryError> {
     if !is_multipart(&req) {
-        return Err(RegistryError::invalid(
-            "body",
-            "expected multipart/form-data with parts left, right|disparity|depth and meta",
-        ));
+        return Err(RegistryError::UnsupportedMediaType {
+            field: "content-type".into(),
+            message: "expected multipart/form-data with parts left, right|disparity|depth and meta"
+                .into(),
+        });
     }
     let mut multipart = Multipart::from_request(req, state)
         .await

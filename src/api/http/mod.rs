@@ -27,15 +27,21 @@ use crate::auth::{Authenticator, Principal};
 use crate::registry::{Registry, RegistryError};
 
 pub use dashboard::NOT_IN_OPENAPI;
-pub use router::{route_table, router, ApiDoc};
+pub use router::{operations, route_table, router, ApiDoc};
 
 /// Settings of the REST server.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HttpConfig {
     /// Largest request body (frames are multipart uploads): *default* 32 MiB.
     pub max_request_bytes: usize,
-    /// Origins allowed by CORS (`*` for any); empty = no CORS headers.
+    /// Origins allowed by CORS (`*` for any); empty = no CORS headers. The same
+    /// origins (and the server's own) may make state-changing requests.
     pub cors_origins: Vec<String>,
+    /// Host names requests may be addressed to (`Host`), so that a web page on a
+    /// name that resolves here (DNS rebinding) is refused; `*.suffix` matches
+    /// subdomains, `*` anything. IP addresses are always accepted (no DNS, no
+    /// rebinding).
+    pub allowed_hosts: Vec<String>,
 }
 
 impl Default for HttpConfig {
@@ -43,6 +49,7 @@ impl Default for HttpConfig {
         Self {
             max_request_bytes: 32 * 1024 * 1024,
             cors_origins: Vec::new(),
+            allowed_hosts: vec!["localhost".into(), "*.localhost".into()],
         }
     }
 }
@@ -64,15 +71,22 @@ pub(super) async fn http<T>(
 ) -> ApiResult<T> {
     Ok(observe(Transport::Http, operation, caller, work).await?)
 }
-/// A module's routes and its `(method, path)` table, written once: the table is
-/// what the OpenAPI coverage test compares with the document.
+/// A module's routes and its `(method, path, operation)` table, written once. The
+/// handler's name is the operation's (the names of the permission table and the
+/// metrics); each route checks the caller's role for it before any extractor reads
+/// the body, and the table is what the OpenAPI coverage test compares with the
+/// document.
 macro_rules! routes {
     ($($method:ident $path:literal => $handler:ident),* $(,)?) => {
         pub(super) fn routes() -> axum::Router<super::AppState> {
-            axum::Router::new()$(.route($path, axum::routing::$method($handler)))*
+            axum::Router::new()$(.route(
+                $path,
+                super::middleware::guarded(axum::routing::$method($handler), stringify!($handler)),
+            ))*
         }
 
-        pub(super) const ROUTES: &[(&str, &str)] = &[$((stringify!($method), $path)),*];
+        pub(super) const ROUTES: &[(&str, &str, &str)] =
+            &[$((stringify!($method), $path, stringify!($handler))),*];
     };
 }
 use routes;

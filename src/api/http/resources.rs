@@ -38,7 +38,7 @@ super::routes! {
     get "/v1/landmarks/{id}/aspects/{aspect_id}" => get_aspect,
     post "/v1/query" => query,
     post "/v1/compare" => compare,
-    get "/v1/events" => events,
+    get "/v1/events" => watch_landmarks,
 }
 
 #[utoipa::path(post, path = "/v1/spatiograms", tag = "frames",
@@ -374,7 +374,7 @@ async fn delete_landmark(
 #[utoipa::path(get, path = "/v1/events", tag = "landmarks",
     responses((status = 200, description = "Server-sent events: `created`, `fused`, `deleted`, `rebuilt`, data an EventJson", content_type = "text/event-stream")))]
 /// The change feed as server-sent events, from now on.
-async fn events(
+async fn watch_landmarks(
     Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
 ) -> ApiResult<Sse<impl Stream<Item = Result<Event, Infallible>>>> {

@@ -10,8 +10,9 @@ use super::{admin, dashboard, middleware, ops, resources, visual, AppState, Http
 use crate::api::error::ErrorBody;
 use crate::wire::pb;
 
-/// Every (method, path) the router serves, from the same lists it is built from.
-pub fn route_table() -> Vec<(&'static str, &'static str)> {
+/// Every (method, path, operation) the router serves, from the same lists it is
+/// built from.
+pub fn operations() -> Vec<(&'static str, &'static str, &'static str)> {
     [
         resources::ROUTES,
         admin::ROUTES,
@@ -22,6 +23,14 @@ pub fn route_table() -> Vec<(&'static str, &'static str)> {
     .concat()
 }
 
+/// Every (method, path) the router serves.
+pub fn route_table() -> Vec<(&'static str, &'static str)> {
+    operations().into_iter().map(|(m, p, _)| (m, p)).collect()
+}
+
+/// The layers, outermost first: browser checks (Host, then Origin on
+/// state-changing requests), CORS, authentication; each route then checks the
+/// caller's role before its extractors read the body (`routes!`).
 pub fn router(state: AppState, config: &HttpConfig) -> Router {
     let auth = state.auth.clone();
     let api = Router::new()
@@ -36,10 +45,14 @@ pub fn router(state: AppState, config: &HttpConfig) -> Router {
             middleware::authenticate,
         ))
         .with_state(state);
-    match middleware::cors(&config.cors_origins) {
+    let api = match middleware::cors(&config.cors_origins) {
         Some(layer) => api.layer(layer),
         None => api,
-    }
+    };
+    api.layer(axum::middleware::from_fn_with_state(
+        std::sync::Arc::new(middleware::BrowserPolicy::new(config)),
+        middleware::browser_guard,
+    ))
 }
 
 /// The OpenAPI document of this API, generated from the handlers and types.
@@ -61,14 +74,14 @@ pub fn router(state: AppState, config: &HttpConfig) -> Router {
         resources::list_aspects,
         resources::get_aspect,
         resources::delete_landmark,
-        resources::events,
+        resources::watch_landmarks,
         admin::rebuild_landmark,
         admin::backup,
         admin::export,
         admin::import,
-        admin::create_key,
-        admin::list_keys,
-        admin::revoke_key,
+        admin::create_api_key,
+        admin::list_api_keys,
+        admin::revoke_api_key,
         admin::whoami,
         visual::spatiogram_svg,
         visual::aspect_spatiogram_svg,

@@ -1,0 +1,283 @@
+//! Hardening: the caller is checked before the body is read, browsers on other
+//! sites are kept out, and the smaller items of the outside probe (issue 14).
+
+use std::time::Duration;
+
+use serde_json::{json, Value};
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+
+use crate::support::{spawn_app, spawn_app_configured, spawn_secured_app, App};
+
+/// A route's path with its parameters filled in.
+fn concrete(path: &str) -> String {
+    path.replace("{id}", "no-such-id")
+        .replace("{aspect_id}", "no-such-aspect")
+        .replace("{file}", "app.js")
+}
+
+async fn raw(
+    app: &App,
+    method: &str,
+    path: &str,
+    headers: &[(&str, &str)],
+    body: Vec<u8>,
+) -> (u16, Value) {
+    let method = reqwest::Method::from_bytes(method.as_bytes()).unwrap();
+    let mut req = app
+        .http
+        .request(method, format!("{}{path}", app.base))
+        .body(body);
+    for (k, v) in headers {
+        req = req.header(*k, *v);
+    }
+    let r = req.send().await.unwrap();
+    let status = r.status().as_u16();
+    let text = r.text().await.unwrap();
+    (
+        status,
+        serde_json::from_str(&text).unwrap_or(Value::String(text)),
+    )
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_rest_route_checks_the_caller_before_the_body() {
+    let app = spawn_secured_app().await;
+    let viewer = app.keys().viewer.clone();
+    let junk = json!({"x": 1});
+    let mut checked = 0;
+    for (method, path, operation) in landmark_registry::api::http::operations() {
+        if landmark_registry::auth::is_open(operation) {
+            continue;
+        }
+        let path = concrete(path);
+        let m = method.to_uppercase();
+        // no key: 401, whatever the body says
+        let (status, e) = app.rest(&m, &path, None, Some(junk.clone())).await;
+        assert_eq!(status, 401, "{m} {path}: {e}");
+        assert_eq!(e["error"]["code"], "unauthenticated", "{m} {path}");
+        // a viewer on a robot or admin operation: 403 before the body
+        let needed = landmark_registry::auth::required_role(operation);
+        // (the status only: the feed's body never ends)
+        let status = app
+            .http
+            .request(
+                reqwest::Method::from_bytes(m.as_bytes()).unwrap(),
+                format!("{}{path}", app.base),
+            )
+            .bearer_auth(&viewer)
+            .json(&junk)
+            .send()
+            .await
+            .unwrap()
+            .status()
+            .as_u16();
+        if needed > landmark_registry::auth::Role::Viewer {
+            assert_eq!(status, 403, "{m} {path}");
+        } else {
+            assert!(status != 401 && status != 403, "{m} {path}: {status}");
+        }
+        checked += 1;
+    }
+    assert!(checked >= 24, "{checked} routes");
+    // The issue's case: an import with junk.
+    let (status, _) = app
+        .rest("POST", "/v1/admin/import", None, Some(junk.clone()))
+        .await;
+    assert_eq!(status, 401);
+    let (status, _) = app
+        .rest("POST", "/v1/admin/import", Some(&viewer), Some(junk))
+        .await;
+    assert_eq!(status, 403);
+
+    // A 30 MiB import announced but not sent: refused from the headers alone.
+    let mut tcp = tokio::net::TcpStream::connect(app.server.http_addr)
+        .await
+        .unwrap();
+    let head = format!(
+        "POST /v1/admin/import HTTP/1.1\r\nhost: 127.0.0.1\r\ncontent-type: application/json\r\n\
+         authorization: Bearer {viewer}\r\ncontent-length: {}\r\n\r\n",
+        30 << 20
+    );
+    tcp.write_all(head.as_bytes()).await.unwrap();
+    let mut answer = vec![0u8; 4096];
+    let n = tokio::time::timeout(Duration::from_secs(30), tcp.read(&mut answer))
+        .await
+        .expect("an answer without the body")
+        .unwrap();
+    let text = String::from_utf8_lossy(&answer[..n]);
+    assert!(text.starts_with("HTTP/1.1 403"), "{text}");
+    drop(tcp);
+    app.server.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn json_routes_take_json_only() {
+    let app = spawn_app().await;
+    let body = json!({"label": "x", "robot_id": "r", "sensor_id": "s",
+        "spatiogram": crate::api::spatiogram_json(&synth::random::single_gaussian(1, 8))})
+    .to_string()
+    .into_bytes();
+    for ctype in [
+        Some("text/plain"),
+        Some("application/x-www-form-urlencoded"),
+        Some("multipart/form-data; boundary=x"),
+        None,
+    ] {
+        let headers: Vec<(&str, &str)> = ctype.iter().map(|c| ("content-type", *c)).collect();
+        let (status, e) = raw(&app, "POST", "/v1/landmarks", &headers, body.clone()).await;
+        assert_eq!(status, 415, "{ctype:?}: {e}");
+        assert_eq!(e["error"]["details"]["field"], "content-type");
+    }
+    let (status, e) = raw(
+        &app,
+        "POST",
+        "/v1/landmarks",
+        &[("content-type", "application/json; charset=utf-8")],
+        body.clone(),
+    )
+    .await;
+    assert_eq!(status, 201, "{e}");
+    // a frame route takes multipart only
+    let (status, e) = raw(
+        &app,
+        "POST",
+        "/v1/frames",
+        &[("content-type", "application/json")],
+        b"{}".to_vec(),
+    )
+    .await;
+    assert_eq!(status, 415, "{e}");
+    // a query is JSON or multipart
+    let (status, _) = raw(
+        &app,
+        "POST",
+        "/v1/query",
+        &[("content-type", "text/plain")],
+        b"{}".to_vec(),
+    )
+    .await;
+    assert_eq!(status, 415);
+    app.server.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn browsers_on_other_sites_are_kept_out() {
+    // The issue's case: a keyless loopback server, a page on evil.example posting
+    // an admin key as text/plain.
+    let app = spawn_app().await;
+    let key = json!({"name": "x", "role": "admin"})
+        .to_string()
+        .into_bytes();
+    let evil = [
+        ("content-type", "text/plain"),
+        ("origin", "http://evil.example"),
+    ];
+    let (status, e) = raw(&app, "POST", "/v1/admin/keys", &evil, key.clone()).await;
+    assert_eq!(status, 403, "{e}");
+    assert!(
+        e["error"]["message"]
+            .as_str()
+            .unwrap()
+            .starts_with("origin:"),
+        "{e}"
+    );
+    let evil_json = [
+        ("content-type", "application/json"),
+        ("origin", "http://evil.example"),
+    ];
+    let (status, _) = raw(&app, "POST", "/v1/admin/keys", &evil_json, key.clone()).await;
+    assert_eq!(status, 403);
+    let (status, _) = raw(
+        &app,
+        "DELETE",
+        "/v1/landmarks/x",
+        &[("origin", "null")],
+        Vec::new(),
+    )
+    .await;
+    assert_eq!(status, 403, "a sandboxed page");
+    // reading is CORS's business: answered, without an allow-origin header
+    let r = app
+        .http
+        .get(format!("{}/v1/landmarks", app.base))
+        .header("origin", "http://evil.example")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    assert!(r.headers().get("access-control-allow-origin").is_none());
+    // the server's own page (the dashboard) may
+    let own = format!("http://{}", app.server.http_addr);
+    let headers = [
+        ("content-type", "application/json"),
+        ("origin", own.as_str()),
+    ];
+    let (status, e) = raw(
+        &app,
+        "POST",
+        "/v1/compare",
+        &headers,
+        json!({"a": {"landmark_id": "x"}, "b": {"landmark_id": "y"}})
+            .to_string()
+            .into_bytes(),
+    )
+    .await;
+    assert_eq!(status, 404, "passes the origin check: {e}");
+    // a name that is not this server's (DNS rebinding): refused; IPs and localhost pass
+    let (status, e) = raw(
+        &app,
+        "GET",
+        "/v1/landmarks",
+        &[("host", "evil.example:8080")],
+        Vec::new(),
+    )
+    .await;
+    assert_eq!(status, 400, "{e}");
+    assert_eq!(e["error"]["details"]["field"], "host");
+    for host in [
+        "localhost",
+        "localhost:1234",
+        "dash.localhost",
+        "127.0.0.1:9",
+        "[::1]:8080",
+    ] {
+        let (status, e) = raw(&app, "GET", "/healthz", &[("host", host)], Vec::new()).await;
+        assert_eq!(status, 200, "{host}: {e}");
+    }
+    // …and no key is made by any of this
+    let (_, keys) = app.rest("GET", "/v1/admin/keys", None, None).await;
+    assert_eq!(keys["keys"], json!([]));
+    app.server.shutdown().await.unwrap();
+
+    // Configured: the names and origins of a deployment.
+    let app = spawn_app_configured(|c| {
+        c.http.allowed_hosts = vec!["basestation.lan".into()];
+        c.http.cors_origins = vec!["https://ops.example".into()];
+    })
+    .await;
+    let (status, _) = raw(
+        &app,
+        "GET",
+        "/healthz",
+        &[("host", "basestation.lan:8080")],
+        Vec::new(),
+    )
+    .await;
+    assert_eq!(status, 200);
+    let (status, _) = raw(
+        &app,
+        "GET",
+        "/healthz",
+        &[("host", "localhost")],
+        Vec::new(),
+    )
+    .await;
+    assert_eq!(status, 400, "the list replaces the default");
+    let headers = [
+        ("content-type", "application/json"),
+        ("origin", "https://ops.example"),
+    ];
+    let (status, e) = raw(&app, "POST", "/v1/admin/keys", &headers, key).await;
+    assert_eq!(status, 201, "a configured CORS origin may: {e}");
+    app.server.shutdown().await.unwrap();
+}
