@@ -458,13 +458,26 @@ impl Authenticator {
 }
 
 /// The credential in request headers or gRPC metadata (`header` looks one up):
-/// `authorization: Bearer <key>`, or `x-api-key: <key>`.
-pub fn credential<'a>(header: impl Fn(&str) -> Option<&'a str>) -> Option<&'a str> {
+/// `authorization: Bearer <key>` (the scheme in any case, RFC 7235 §2.1), or
+/// `x-api-key: <key>`.
+///
+/// Decision: `authorization` must name the Bearer scheme. A bare key there (or
+/// another scheme) is refused with a message saying what to send, rather than
+/// guessed at: one spelling per header, so a proxy or a log scrubber that knows
+/// the scheme sees every key. `x-api-key` carries the bare key.
+pub fn credential<'a>(
+    header: impl Fn(&str) -> Option<&'a str>,
+) -> Result<Option<&'a str>, RegistryError> {
     if let Some(v) = header("authorization") {
         let v = v.trim();
-        return Some(v.strip_prefix("Bearer ").unwrap_or(v).trim());
+        return match v.split_once(|c: char| c.is_ascii_whitespace()) {
+            Some((scheme, key)) if scheme.eq_ignore_ascii_case("bearer") => Ok(Some(key.trim())),
+            _ => Err(RegistryError::Unauthenticated(
+                "authorization: send `Bearer <key>` (or the key alone in x-api-key)".into(),
+            )),
+        };
     }
-    header("x-api-key").map(str::trim)
+    Ok(header("x-api-key").map(str::trim))
 }
 
 #[cfg(test)]
@@ -478,6 +491,38 @@ mod tests {
         assert_eq!(required_role("ingest_frame"), Role::Robot);
         assert_eq!(required_role("delete_landmark"), Role::Admin);
         assert_eq!(required_role("something_new"), Role::Admin);
+    }
+
+    #[test]
+    fn bearer_is_case_insensitive_and_bare_keys_are_refused_in_authorization() {
+        let from =
+            |name: &'static str, value: &'static str| move |h: &str| (h == name).then_some(value);
+        for ok in [
+            "Bearer lmk_a_b",
+            "bearer lmk_a_b",
+            "BEARER   lmk_a_b ",
+            "bEaReR\tlmk_a_b",
+        ] {
+            assert_eq!(
+                credential(from("authorization", ok)).unwrap(),
+                Some("lmk_a_b"),
+                "{ok}"
+            );
+        }
+        for bad in ["lmk_a_b", "Basic bG1r", "Bearer", "Bearerlmk_a_b"] {
+            assert!(
+                matches!(
+                    credential(from("authorization", bad)),
+                    Err(RegistryError::Unauthenticated(_))
+                ),
+                "{bad}"
+            );
+        }
+        assert_eq!(
+            credential(from("x-api-key", " lmk_a_b ")).unwrap(),
+            Some("lmk_a_b")
+        );
+        assert_eq!(credential(|_| None).unwrap(), None);
     }
 
     #[test]

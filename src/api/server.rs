@@ -112,6 +112,25 @@ fn request_span<B>(req: &axum::http::Request<B>) -> tracing::Span {
     tracing::info_span!("request", request_id = %id, method = %req.method(), path = %req.uri().path())
 }
 
+/// tonic refuses a message above `max_decoding_message_size` with OUT_OF_RANGE;
+/// REST answers the same thing (a body above `limits.max_request_bytes`) with
+/// 413, which maps to RESOURCE_EXHAUSTED: one answer on both transports.
+fn oversized_is_resource_exhausted<B>(mut res: axum::http::Response<B>) -> axum::http::Response<B> {
+    let Some(status) = tonic::Status::from_header_map(res.headers()) else {
+        return res;
+    };
+    if status.code() == tonic::Code::OutOfRange
+        && status.message().contains("message length too large")
+    {
+        let mapped = tonic::Status::resource_exhausted(format!(
+            "request: {} (limits.max_request_bytes, plus 64 KiB of framing)",
+            status.message()
+        ));
+        let _ = mapped.add_header(res.headers_mut());
+    }
+    res
+}
+
 /// Keys are checked against memory; pick up changes made by other processes.
 fn spawn_key_reload(auth: Arc<Authenticator>, every: Duration) -> JoinHandle<()> {
     tokio::spawn(async move {
@@ -222,6 +241,7 @@ impl Server {
             let credential = crate::auth::credential(|name| {
                 req.metadata().get(name).and_then(|v| v.to_str().ok())
             })
+            .map_err(super::error::to_status)?
             .map(str::to_string);
             let principal = interceptor_auth
                 .authenticate(credential.as_deref(), req.remote_addr())
@@ -238,6 +258,9 @@ impl Server {
                         .on_response(DefaultOnResponse::new().level(tracing::Level::INFO)),
                 )
                 .layer(PropagateRequestIdLayer::x_request_id())
+                .layer(tower::util::MapResponseLayer::new(
+                    oversized_is_resource_exhausted,
+                ))
                 .layer(tonic::service::InterceptorLayer::new(authenticate)),
         );
         let grpc_task = tokio::spawn(async move {

@@ -251,27 +251,67 @@ pub struct GeneratedCerts {
     pub client_certs: Vec<(PathBuf, PathBuf)>,
 }
 
+/// How long generated certificates are valid: the CA for `CA_DAYS`, server and
+/// client certificates for `days` (the `certs --days` flag, *default*
+/// [`LEAF_DAYS`]); all from a day ago, so a robot whose clock lags a little
+/// accepts them. Renew by generating a new set before they expire.
+pub const CA_DAYS: i64 = 5 * 365;
+pub const LEAF_DAYS: i64 = 397;
+
+/// Write `contents` to `path`; private keys (`secret`) are readable by their
+/// owner only (0600), created so from the start, never widened afterwards.
+fn write_file(path: &Path, contents: &str, secret: bool) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut options = std::fs::OpenOptions::new();
+    options.write(true).create(true).truncate(true);
+    #[cfg(unix)]
+    if secret {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.mode(0o600);
+    }
+    let mut file = options.open(path)?;
+    #[cfg(unix)]
+    if secret {
+        // an existing file keeps its mode on open: narrow it too
+        use std::os::unix::fs::PermissionsExt;
+        file.set_permissions(std::fs::Permissions::from_mode(0o600))?;
+    }
+    file.write_all(contents.as_bytes())
+}
+
 /// A private CA (`ca.pem`), a server certificate for `hosts` (`server.pem`,
-/// `server.key`) and one client certificate per name (`<name>.pem`, `<name>.key`).
-/// The CA key is not kept: issue new certificates by generating a new set.
+/// `server.key`) and one client certificate per name (`<name>.pem`, `<name>.key`),
+/// the leaves valid for `days`. The CA key is not kept: issue new certificates by
+/// generating a new set.
 pub fn generate(
     dir: &Path,
     hosts: &[String],
     clients: &[String],
+    days: i64,
 ) -> Result<GeneratedCerts, TlsError> {
     use rcgen::{
         BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer,
         KeyPair, KeyUsagePurpose,
     };
+    if !(1..=CA_DAYS).contains(&days) {
+        return Err(TlsError::Config(format!(
+            "--days: {days} is not within 1..={CA_DAYS} (the CA's own lifetime)"
+        )));
+    }
     let fail = |e: rcgen::Error| TlsError::Config(format!("certificate generation: {e}"));
     let write = |name: &str, contents: &str| -> Result<PathBuf, TlsError> {
         let path = dir.join(name);
-        std::fs::write(&path, contents).map_err(|e| TlsError::File {
+        write_file(&path, contents, name.ends_with(".key")).map_err(|e| TlsError::File {
             field: "out",
             path: path.clone(),
             message: e.to_string(),
         })?;
         Ok(path)
+    };
+    let now = time::OffsetDateTime::now_utc();
+    let valid = |params: &mut CertificateParams, days: i64| {
+        params.not_before = now - time::Duration::days(1);
+        params.not_after = now + time::Duration::days(days);
     };
     std::fs::create_dir_all(dir).map_err(|e| TlsError::File {
         field: "out",
@@ -284,6 +324,7 @@ pub fn generate(
         .push(DnType::CommonName, "landmark-registry private CA");
     ca_params.is_ca = IsCa::Ca(BasicConstraints::Constrained(0));
     ca_params.key_usages = vec![KeyUsagePurpose::KeyCertSign, KeyUsagePurpose::CrlSign];
+    valid(&mut ca_params, CA_DAYS);
     let ca_key = KeyPair::generate().map_err(fail)?;
     let ca_cert = ca_params.self_signed(&ca_key).map_err(fail)?;
     let issuer = Issuer::new(ca_params, ca_key);
@@ -292,6 +333,7 @@ pub fn generate(
         let mut params = CertificateParams::new(names).map_err(fail)?;
         params.distinguished_name.push(DnType::CommonName, cn);
         params.extended_key_usages = vec![usage];
+        valid(&mut params, days);
         let key = KeyPair::generate().map_err(fail)?;
         let cert = params.signed_by(&key, &issuer).map_err(fail)?;
         Ok::<_, TlsError>((cert.pem(), key.serialize_pem()))

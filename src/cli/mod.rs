@@ -160,10 +160,13 @@ pub struct CertsArgs {
     /// A client certificate per name, e.g. a robot id (repeatable).
     #[arg(long = "client")]
     pub clients: Vec<String>,
+    /// Days the server and client certificates are valid (the CA: 5 years).
+    #[arg(long, default_value_t = crate::api::tls::LEAF_DAYS)]
+    pub days: i64,
 }
 
 pub fn certs(a: CertsArgs) -> Result<(), Error> {
-    let made = crate::api::tls::generate(&a.out, &a.hosts, &a.clients)?;
+    let made = crate::api::tls::generate(&a.out, &a.hosts, &a.clients, a.days)?;
     println!("CA certificate     {}", made.ca_cert.display());
     println!("server certificate {}", made.server_cert.display());
     println!("server key         {}", made.server_key.display());

@@ -72,6 +72,13 @@ pub(super) fn validate_pose(pose: &Option<Pose>) -> Result<()> {
 }
 
 pub(super) fn validate_provenance(p: &ProvenanceInput) -> Result<Provenance> {
+    if p.robot_id.is_empty() {
+        // a robot key fills it in (`Principal::claim`); other callers must say
+        return Err(RegistryError::invalid(
+            "robot_id",
+            "is required (a robot key supplies its own)",
+        ));
+    }
     validate_id("robot_id", &p.robot_id)?;
     validate_id("sensor_id", &p.sensor_id)?;
     validate_pose(&p.pose)?;

@@ -281,3 +281,196 @@ async fn browsers_on_other_sites_are_kept_out() {
     assert_eq!(status, 201, "a configured CORS origin may: {e}");
     app.server.shutdown().await.unwrap();
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bearer_in_any_case_on_both_transports_and_no_bare_keys_in_authorization() {
+    let app = spawn_secured_app().await;
+    let viewer = app.keys().viewer.clone();
+    for scheme in ["Bearer", "bearer", "BEARER"] {
+        let (status, e) = raw(
+            &app,
+            "GET",
+            "/v1/landmarks",
+            &[("authorization", &format!("{scheme} {viewer}"))],
+            Vec::new(),
+        )
+        .await;
+        assert_eq!(status, 200, "{scheme}: {e}");
+        let mut req =
+            tonic::Request::new(landmark_registry::wire::pb::ListLandmarksRequest::default());
+        req.metadata_mut().insert(
+            "authorization",
+            format!("{scheme} {viewer}").parse().unwrap(),
+        );
+        app.grpc.clone().list_landmarks(req).await.unwrap();
+    }
+    // a bare key where a scheme belongs: refused, saying what to send
+    let (status, e) = raw(
+        &app,
+        "GET",
+        "/v1/landmarks",
+        &[("authorization", &viewer)],
+        Vec::new(),
+    )
+    .await;
+    assert_eq!(status, 401);
+    assert!(
+        e["error"]["message"].as_str().unwrap().contains("Bearer"),
+        "{e}"
+    );
+    let mut req = tonic::Request::new(landmark_registry::wire::pb::ListLandmarksRequest::default());
+    req.metadata_mut()
+        .insert("authorization", viewer.parse().unwrap());
+    let refused = app.grpc.clone().list_landmarks(req).await.unwrap_err();
+    assert_eq!(refused.code(), tonic::Code::Unauthenticated);
+    // …and x-api-key carries it bare
+    let (status, _) = raw(
+        &app,
+        "GET",
+        "/v1/landmarks",
+        &[("x-api-key", &viewer)],
+        Vec::new(),
+    )
+    .await;
+    assert_eq!(status, 200);
+    app.server.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_robot_key_supplies_the_robot_id_on_rest_writes() {
+    let app = spawn_secured_app().await;
+    let (robot, admin) = (app.keys().robot.clone(), app.keys().admin.clone());
+    let sp = crate::api::spatiogram_json(&synth::random::single_gaussian(5, 8));
+    let (status, made) = app
+        .rest(
+            "POST",
+            "/v1/landmarks",
+            Some(&robot),
+            Some(json!({"label": "cairn", "sensor_id": "s", "spatiogram": sp})),
+        )
+        .await;
+    assert_eq!(status, 201, "{made}");
+    let id = made["landmark_id"].as_str().unwrap().to_string();
+    let (status, added) = app
+        .rest(
+            "POST",
+            &format!("/v1/landmarks/{id}/aspects"),
+            Some(&robot),
+            Some(json!({"sensor_id": "s", "spatiogram": sp, "view_yaw_deg": 90.0})),
+        )
+        .await;
+    assert_eq!(status, 200, "{added}");
+    let (_, aspects) = app
+        .rest(
+            "GET",
+            &format!("/v1/landmarks/{id}/aspects"),
+            Some(&robot),
+            None,
+        )
+        .await;
+    let robots: Vec<&str> = aspects["aspects"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a["robot_id"].as_str().unwrap())
+        .collect();
+    assert_eq!(robots, ["robot_a", "robot_a"]);
+    // a key that is no robot's must say whose observation it is
+    let (status, e) = app
+        .rest(
+            "POST",
+            "/v1/landmarks",
+            Some(&admin),
+            Some(json!({"sensor_id": "s", "spatiogram": sp})),
+        )
+        .await;
+    assert_eq!(status, 400, "{e}");
+    assert_eq!(e["error"]["details"]["field"], "robot_id");
+    app.server.shutdown().await.unwrap();
+}
+
+#[test]
+fn certs_keep_private_keys_private_and_expire() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("certs");
+    let made =
+        landmark_registry::api::tls::generate(&out, &["localhost".into()], &["rover-1".into()], 30)
+            .unwrap();
+    for key in [made.server_key.clone(), made.client_certs[0].1.clone()] {
+        let mode = std::fs::metadata(&key).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o600, "{}", key.display());
+    }
+    let mode = std::fs::metadata(&made.ca_cert)
+        .unwrap()
+        .permissions()
+        .mode()
+        & 0o777;
+    assert_eq!(mode & 0o600, 0o600, "certificates stay readable");
+    let days_left = |path: &std::path::Path| {
+        let pem = std::fs::read(path).unwrap();
+        let (_, pem) = x509_parser::pem::parse_x509_pem(&pem).unwrap();
+        let cert = pem.parse_x509().unwrap();
+        let v = cert.validity();
+        let now = x509_parser::time::ASN1Time::now();
+        (
+            (v.not_after.timestamp() - now.timestamp()) / 86_400,
+            (now.timestamp() - v.not_before.timestamp()) / 3_600,
+        )
+    };
+    let (left, since_h) = days_left(&made.server_cert);
+    assert!((29..=30).contains(&left), "server: {left} days");
+    assert!(
+        (23..=25).contains(&since_h),
+        "valid from a day ago: {since_h} h"
+    );
+    assert!((29..=30).contains(&days_left(&made.client_certs[0].0).0));
+    let (ca_left, _) = days_left(&made.ca_cert);
+    assert!(
+        (5 * 365 - 1..=5 * 365).contains(&ca_left),
+        "CA: {ca_left} days"
+    );
+    // a second run over the same directory narrows what it overwrites too
+    std::fs::set_permissions(&made.server_key, std::fs::Permissions::from_mode(0o644)).unwrap();
+    landmark_registry::api::tls::generate(&out, &["localhost".into()], &[], 30).unwrap();
+    assert_eq!(
+        std::fs::metadata(&made.server_key)
+            .unwrap()
+            .permissions()
+            .mode()
+            & 0o777,
+        0o600
+    );
+    assert!(landmark_registry::api::tls::generate(&out, &[], &[], 0).is_err());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_oversized_message_is_resource_exhausted_on_grpc_like_413_on_rest() {
+    let app = crate::support::spawn_app_configured(|c| c.http.max_request_bytes = 1 << 20).await;
+    let big = vec![7u8; 2 << 20];
+    let form = reqwest::multipart::Form::new()
+        .part("left", reqwest::multipart::Part::bytes(big.clone()))
+        .text("meta", "{}");
+    let r = app
+        .http
+        .post(format!("{}/v1/spatiograms", app.base))
+        .multipart(form)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 413);
+    let e = app
+        .grpc
+        .clone()
+        .build_spatiogram(landmark_registry::wire::pb::BuildSpatiogramRequest {
+            frame: Some(landmark_registry::wire::pb::Frame {
+                left: big,
+                ..Default::default()
+            }),
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::ResourceExhausted, "{e:?}");
+    assert!(e.message().contains("too large"), "{}", e.message());
+    app.server.shutdown().await.unwrap();
+}

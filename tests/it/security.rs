@@ -433,6 +433,7 @@ async fn tls_with_client_certificates_on_both_transports() {
         &dir.path().join("certs"),
         &["localhost".to_string(), "127.0.0.1".to_string()],
         &["robot_a".to_string()],
+        landmark_registry::api::tls::LEAF_DAYS,
     )
     .unwrap();
     let (client_cert, client_key) = certs.client_certs[0].clone();
@@ -510,6 +511,7 @@ async fn tls_with_client_certificates_on_both_transports() {
         &app.dir.path().join("other"),
         &["localhost".into()],
         &[],
+        landmark_registry::api::tls::LEAF_DAYS,
     )
     .unwrap();
     let tls = ClientTlsConfig::new()

@@ -44,6 +44,8 @@ pub struct CreateLandmarkBody {
     #[serde(default)]
     pub label: Option<String>,
     pub spatiogram: pb::Spatiogram,
+    /// Optional with a robot key, which supplies it.
+    #[serde(default)]
     pub robot_id: String,
     pub sensor_id: String,
     #[serde(default)]
@@ -66,6 +68,8 @@ pub struct CreateLandmarkResponse {
 #[serde(deny_unknown_fields)]
 pub struct AddAspectBody {
     pub spatiogram: pb::Spatiogram,
+    /// Optional with a robot key, which supplies it.
+    #[serde(default)]
     pub robot_id: String,
     pub sensor_id: String,
     #[serde(default)]

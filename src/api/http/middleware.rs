@@ -29,7 +29,10 @@ pub(super) async fn authenticate(
         .get::<axum::extract::ConnectInfo<crate::api::tls::Peer>>()
         .map(|c| c.0 .0);
     let headers = req.headers();
-    let credential = crate::auth::credential(|name| headers.get(name)?.to_str().ok());
+    let credential = match crate::auth::credential(|name| headers.get(name)?.to_str().ok()) {
+        Ok(c) => c,
+        Err(e) => return ApiError::from(e).into_response(),
+    };
     match auth.authenticate(credential, peer) {
         Ok(principal) => {
             req.extensions_mut().insert(principal);
