@@ -185,49 +185,68 @@ async fn query_latency(size: usize) {
             query_view(&objects[object], (q * 47 % 360) as f64, q)
         })
         .collect();
-    // The query-origin search multiplies the work per candidate (its grid and
-    // refinement), so it is measured on the smallest registry only.
-    let modes: &[bool] = if size <= 1_000 {
-        &[false, true]
-    } else {
-        &[false]
+    // Service defaults: yaw and query-origin search, the screened top-k. Each query
+    // is also run with `exact` (on a subset at the larger sizes: it searches until
+    // it has proven its answer) to measure the default's recall@10 against it.
+    let exact_runs = match size {
+        s if s <= 1_000 => 20,
+        s if s <= 10_000 => 10,
+        _ => 4,
     };
-    for &origin_search in modes {
-        let mut latencies = Vec::new();
-        let mut correct = 0;
-        for (q, s) in queries.iter().enumerate() {
+    let ask = |s: &Spatiogram, exact: bool| QueryRequest {
+        probe: Probe::Spatiogram(s.clone()),
+        k: Some(10),
+        estimate_yaw: None,
+        measure: None,
+        filter: QueryFilter::default(),
+        origin_search: None,
+        min_similarity: None,
+        exact: Some(exact),
+    };
+    let (mut latencies, mut exact_latencies) = (Vec::new(), Vec::new());
+    let (mut correct, mut certified, mut recall_hits, mut recall_of) = (0, 0, 0, 0);
+    for (q, s) in queries.iter().enumerate() {
+        let t = Instant::now();
+        let result = reg.query(ask(s, false)).await.unwrap();
+        latencies.push(t.elapsed());
+        certified += usize::from(result.exact);
+        let object = (q * 7919) % objects.len();
+        let top: usize = result.matches[0].landmark_id[6..].parse().unwrap();
+        correct += usize::from(top / 4 == object);
+        if q < exact_runs {
             let t = Instant::now();
-            let result = reg
-                .query(QueryRequest {
-                    probe: Probe::Spatiogram(s.clone()),
-                    k: Some(10),
-                    estimate_yaw: None,
-                    measure: None,
-                    filter: QueryFilter::default(),
-                    origin_search: Some(origin_search),
-                    min_similarity: None,
+            let proven = reg.query(ask(s, true)).await.unwrap();
+            exact_latencies.push(t.elapsed());
+            assert!(proven.exact);
+            recall_of += proven.matches.len();
+            recall_hits += proven
+                .matches
+                .iter()
+                .filter(|m| {
+                    result
+                        .matches
+                        .iter()
+                        .any(|d| d.landmark_id == m.landmark_id)
                 })
-                .await
-                .unwrap();
-            latencies.push(t.elapsed());
-            let object = (q * 7919) % objects.len();
-            let top: usize = result.matches[0].landmark_id[6..].parse().unwrap();
-            correct += usize::from(top / 4 == object);
+                .count();
         }
-        latencies.sort();
-        let what = if origin_search {
-            "with yaw and origin search"
-        } else {
-            "with yaw"
-        };
-        println!(
-            "| query top-10 {what}, {size} landmarks | p50 {:.1} ms, p99 {:.1} ms | top-1 correct {correct}/20; population built in {:.1} s, imported in {:.1} s |",
-            percentile(&latencies, 0.5).as_secs_f64() * 1e3,
-            percentile(&latencies, 0.99).as_secs_f64() * 1e3,
-            built.as_secs_f64(),
-            imported.as_secs_f64(),
-        );
     }
+    latencies.sort();
+    exact_latencies.sort();
+    let ms = |d: Duration| d.as_secs_f64() * 1e3;
+    println!(
+        "| query top-10, {size} landmarks (service defaults) | p50 {:.1} ms, p99 {:.1} ms | top-1 correct {correct}/20; proven exact {certified}/20; recall@10 against exact {:.3} ({exact_runs} queries) |",
+        ms(percentile(&latencies, 0.5)),
+        ms(percentile(&latencies, 0.99)),
+        recall_hits as f64 / recall_of.max(1) as f64,
+    );
+    println!(
+        "| query top-10 with exact, {size} landmarks | p50 {:.0} ms, max {:.0} ms | {exact_runs} queries; population built in {:.1} s, imported in {:.1} s |",
+        ms(percentile(&exact_latencies, 0.5)),
+        ms(*exact_latencies.last().unwrap()),
+        built.as_secs_f64(),
+        imported.as_secs_f64(),
+    );
     reg.shutdown().await.unwrap();
     drop(reg);
 

@@ -48,6 +48,22 @@ impl Role {
     }
 }
 
+/// Operations anyone may call, with or without a key: the probes (health,
+/// readiness, metrics), the API's own description, and the dashboard's page and
+/// files, which carry no data (every API call the page makes needs a key).
+pub const OPEN_OPERATIONS: &[&str] = &[
+    "healthz",
+    "readyz",
+    "metrics_text",
+    "openapi_json",
+    "dashboard_index",
+    "dashboard_asset",
+];
+
+pub fn is_open(operation: &str) -> bool {
+    OPEN_OPERATIONS.contains(&operation)
+}
+
 /// The role an operation needs (names as in the metrics). Unknown names need
 /// `admin`, so a new operation is closed until someone decides otherwise.
 pub fn required_role(operation: &str) -> Role {
@@ -58,15 +74,22 @@ pub fn required_role(operation: &str) -> Role {
         | "get_landmark"
         | "list_landmarks"
         | "list_aspects"
+        | "get_aspect"
+        | "aspect_spatiogram_svg"
         | "watch_landmarks"
         | "spatiogram_svg"
         | "similarity_matrix"
         | "similarity_matrix_svg"
         | "get_sensor"
-        | "list_sensors" => Role::Viewer,
+        | "list_sensors"
+        | "whoami" => Role::Viewer,
         "ingest_frame" | "create_landmark" | "add_aspect" | "register_sensor" => Role::Robot,
         _ => Role::Admin,
     }
+}
+
+fn no_credential() -> RegistryError {
+    RegistryError::Unauthenticated("an API key is required (Authorization: Bearer <key>)".into())
 }
 
 /// Who is calling.
@@ -106,9 +129,7 @@ impl Principal {
     pub fn authorize(&self, operation: &str) -> Result<(), RegistryError> {
         let needed = required_role(operation);
         match self.role {
-            None => Err(RegistryError::Unauthenticated(
-                "an API key is required (Authorization: Bearer <key>)".into(),
-            )),
+            None => Err(no_credential()),
             Some(role) if role >= needed => Ok(()),
             Some(role) => Err(RegistryError::PermissionDenied(format!(
                 "{operation} needs the {} role; this key has {}",
@@ -137,6 +158,28 @@ impl Principal {
         Err(RegistryError::PermissionDenied(format!(
             "robot_id: this key belongs to robot `{own}` and cannot write as `{robot_id}`"
         )))
+    }
+}
+
+/// What a caller learns about itself (`whoami` on both transports).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct WhoAmI {
+    pub role: Role,
+    pub key_id: Option<String>,
+    pub robot_id: Option<String>,
+    /// False while the server has no keys and serves loopback callers as admin.
+    pub auth_required: bool,
+}
+
+impl Principal {
+    /// The caller as `whoami` reports it (the anonymous caller is refused).
+    pub fn whoami(&self, auth_required: bool) -> Result<WhoAmI, RegistryError> {
+        Ok(WhoAmI {
+            role: self.role.ok_or_else(no_credential)?,
+            key_id: self.key_id.clone(),
+            robot_id: self.robot_id.clone(),
+            auth_required,
+        })
     }
 }
 
@@ -420,13 +463,26 @@ impl Authenticator {
 }
 
 /// The credential in request headers or gRPC metadata (`header` looks one up):
-/// `authorization: Bearer <key>`, or `x-api-key: <key>`.
-pub fn credential<'a>(header: impl Fn(&str) -> Option<&'a str>) -> Option<&'a str> {
+/// `authorization: Bearer <key>` (the scheme in any case, RFC 7235 §2.1), or
+/// `x-api-key: <key>`.
+///
+/// Decision: `authorization` must name the Bearer scheme. A bare key there (or
+/// another scheme) is refused with a message saying what to send, rather than
+/// guessed at: one spelling per header, so a proxy or a log scrubber that knows
+/// the scheme sees every key. `x-api-key` carries the bare key.
+pub fn credential<'a>(
+    header: impl Fn(&str) -> Option<&'a str>,
+) -> Result<Option<&'a str>, RegistryError> {
     if let Some(v) = header("authorization") {
         let v = v.trim();
-        return Some(v.strip_prefix("Bearer ").unwrap_or(v).trim());
+        return match v.split_once(|c: char| c.is_ascii_whitespace()) {
+            Some((scheme, key)) if scheme.eq_ignore_ascii_case("bearer") => Ok(Some(key.trim())),
+            _ => Err(RegistryError::Unauthenticated(
+                "authorization: send `Bearer <key>` (or the key alone in x-api-key)".into(),
+            )),
+        };
     }
-    header("x-api-key").map(str::trim)
+    Ok(header("x-api-key").map(str::trim))
 }
 
 #[cfg(test)]
@@ -440,6 +496,38 @@ mod tests {
         assert_eq!(required_role("ingest_frame"), Role::Robot);
         assert_eq!(required_role("delete_landmark"), Role::Admin);
         assert_eq!(required_role("something_new"), Role::Admin);
+    }
+
+    #[test]
+    fn bearer_is_case_insensitive_and_bare_keys_are_refused_in_authorization() {
+        let from =
+            |name: &'static str, value: &'static str| move |h: &str| (h == name).then_some(value);
+        for ok in [
+            "Bearer lmk_a_b",
+            "bearer lmk_a_b",
+            "BEARER   lmk_a_b ",
+            "bEaReR\tlmk_a_b",
+        ] {
+            assert_eq!(
+                credential(from("authorization", ok)).unwrap(),
+                Some("lmk_a_b"),
+                "{ok}"
+            );
+        }
+        for bad in ["lmk_a_b", "Basic bG1r", "Bearer", "Bearerlmk_a_b"] {
+            assert!(
+                matches!(
+                    credential(from("authorization", bad)),
+                    Err(RegistryError::Unauthenticated(_))
+                ),
+                "{bad}"
+            );
+        }
+        assert_eq!(
+            credential(from("x-api-key", " lmk_a_b ")).unwrap(),
+            Some("lmk_a_b")
+        );
+        assert_eq!(credential(|_| None).unwrap(), None);
     }
 
     #[test]

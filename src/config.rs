@@ -18,7 +18,7 @@ use crate::api::server::{ServerConfig, TlsFiles};
 use crate::registry::RegistryConfig;
 use crate::spatiogram::{
     BinModel, BuildParams, CovarianceFloor, FusionParams, KMeansParams, OriginSearchParams, Scheme,
-    SimilarityParams, YawSearchParams,
+    ScreenedParams, SimilarityParams, YawSearchParams,
 };
 use crate::vision::{
     CentreDepth, CentreStatistic, DecodeLimits, OriginMode, PipelineParams, RangePolicy, Recipe,
@@ -65,8 +65,13 @@ pub struct Config {
     pub grpc: SocketAddr,
     /// Where the Backup operation writes.
     pub backup_dir: PathBuf,
-    /// Origins allowed by CORS (`*` for any); empty = no CORS headers.
+    /// Origins allowed by CORS (`*` for any); empty = no CORS headers. These (and
+    /// the server's own pages) may also make state-changing requests from a browser.
     pub cors_origins: Vec<String>,
+    /// Names the REST server answers to in `Host` (`*.suffix` for subdomains, `*`
+    /// for any); IP addresses always work. Keeps pages on other names out (DNS
+    /// rebinding). *Default* `localhost` and `*.localhost`.
+    pub allowed_hosts: Vec<String>,
     pub log: LogConfig,
     pub auth: AuthConfig,
     pub tls: TlsConfig,
@@ -272,6 +277,7 @@ impl Config {
             grpc: server.grpc_addr,
             backup_dir: r.backup_dir.clone(),
             cors_origins: server.http.cors_origins.clone(),
+            allowed_hosts: server.http.allowed_hosts.clone(),
             log: LogConfig {
                 format: LogFormat::Text,
                 filter: "info".into(),
@@ -655,10 +661,12 @@ impl Config {
                 event_buffer: self.registry.event_buffer,
                 query_origin_search: self.registry.query_origin_search,
                 origin_search,
+                screened: ScreenedParams::default(),
             },
             http: HttpConfig {
                 max_request_bytes: l.max_request_bytes,
                 cors_origins: self.cors_origins.clone(),
+                allowed_hosts: self.allowed_hosts.clone(),
             },
             tls,
             require_keys: self.auth.require_keys,

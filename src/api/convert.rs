@@ -4,8 +4,9 @@
 
 use crate::domain::{self, LandmarkEvent, Pose};
 use crate::registry::{
-    AspectInfo, DepthSource, Frame, IngestResult, LandmarkSummary, Match, ParamOverrides,
-    ProvenanceInput, QueryFilter, RegisterSensorRequest, RegistryError, Sensor, Warning,
+    AspectInfo, DepthSource, Frame, IngestResult, LandmarkSummary, ListLandmarksRequest, Match,
+    ParamOverrides, ProvenanceInput, QueryFilter, RegisterSensorRequest, RegistryError, Sensor,
+    Warning,
 };
 use crate::vision::{Camera, Window};
 use crate::wire::pb;
@@ -179,6 +180,23 @@ pub fn summary(s: &LandmarkSummary) -> pb::LandmarkSummary {
         label: s.label.clone(),
         aspects: s.aspects,
         updated_at: domain::format_time(s.updated_at_ms),
+        robots: s.robots.clone(),
+        sensors: s.sensors.clone(),
+        created_at: domain::format_time(s.created_at_ms),
+    }
+}
+
+pub fn list_request(r: pb::ListLandmarksRequest) -> ListLandmarksRequest {
+    ListLandmarksRequest {
+        limit: (r.limit != 0).then_some(r.limit),
+        cursor: non_empty(&r.cursor),
+        robot_id: non_empty(&r.robot_id),
+        sensor_id: non_empty(&r.sensor_id),
+        label: non_empty(&r.label),
+        since: non_empty(&r.since),
+        until: non_empty(&r.until),
+        sort: non_empty(&r.sort),
+        order: non_empty(&r.order),
     }
 }
 
@@ -193,6 +211,7 @@ pub fn aspect(a: &AspectInfo) -> pb::Aspect {
         captured_at: domain::format_time(a.provenance.captured_at_ms),
         points: a.points,
         observation_id: a.observation_id.clone().unwrap_or_default(),
+        spatiogram: None,
     }
 }
 

@@ -253,12 +253,14 @@ impl LandmarkRegistry for GrpcApi {
                     filter: convert::filter(r.filter.as_ref()),
                     origin_search: r.origin_search,
                     min_similarity: r.min_similarity,
+                    exact: r.exact,
                 })
                 .await?;
             Ok(Response::new(pb::QueryResponse {
                 matches: result.matches.iter().map(convert::matched).collect(),
                 measure: result.measure.as_str().to_string(),
                 warnings: convert::warnings(&result.warnings),
+                exact: result.exact,
             }))
         })
         .await
@@ -327,10 +329,9 @@ impl LandmarkRegistry for GrpcApi {
     ) -> Result<Response<pb::ListLandmarksResponse>, Status> {
         let caller = caller(&req);
         observe(Transport::Grpc, "list_landmarks", &caller, async {
-            let r = req.into_inner();
             let page = self
                 .registry
-                .list_landmarks((r.limit != 0).then_some(r.limit), non_empty(&r.cursor))
+                .list_landmarks(convert::list_request(req.into_inner()))
                 .await?;
             Ok(Response::new(pb::ListLandmarksResponse {
                 landmarks: page.items.iter().map(convert::summary).collect(),
@@ -409,6 +410,26 @@ impl LandmarkRegistry for GrpcApi {
             Ok(Response::new(pb::ListSensorsResponse {
                 sensors: page.items.iter().map(convert::sensor).collect(),
                 next_cursor: page.next_cursor.unwrap_or_default(),
+            }))
+        })
+        .await
+        .map_err(to_status)
+    }
+
+    async fn get_aspect(
+        &self,
+        req: Request<pb::GetAspectRequest>,
+    ) -> Result<Response<pb::Aspect>, Status> {
+        let caller = caller(&req);
+        observe(Transport::Grpc, "get_aspect", &caller, async {
+            let r = req.into_inner();
+            let a = self
+                .registry
+                .get_aspect(&r.landmark_id, &r.aspect_id)
+                .await?;
+            Ok(Response::new(pb::Aspect {
+                spatiogram: Some(spatiogram_to_pb(&a.spatiogram)),
+                ..convert::aspect(&a.info)
             }))
         })
         .await

@@ -172,9 +172,13 @@ pub struct QueryArgs {
     /// landmark's axis); default: the server's setting.
     #[arg(long)]
     pub origin_search: bool,
-    /// Show only matches at or above this similarity (0–1); exact, and faster.
+    /// Show only matches at or above this similarity (0–1); faster.
     #[arg(long)]
     pub min_similarity: Option<f64>,
+    /// Return exactly what scoring every stored landmark would (slower); without
+    /// it the server says whether its screened result is proven exact.
+    #[arg(long)]
+    pub exact: bool,
 }
 
 fn probe_of(path: &Path) -> Result<pb::query_request::Probe, Error> {
@@ -232,6 +236,7 @@ pub async fn query(a: QueryArgs) -> Result<(), Error> {
             }),
             origin_search: a.origin_search.then_some(true),
             min_similarity: a.min_similarity,
+            exact: a.exact.then_some(true),
         })
         .await)?;
     let t = matches_table(&r.matches);
@@ -239,7 +244,12 @@ pub async fn query(a: QueryArgs) -> Result<(), Error> {
         println!("no landmarks match");
     } else {
         print!("{}", t.render());
-        println!("measure: {}", r.measure);
+        let proof = if r.exact {
+            "exact (proven equal to exhaustive search)"
+        } else {
+            "screened (not proven exact; --exact to be sure)"
+        };
+        println!("measure: {}, {proof}", r.measure);
     }
     Ok(())
 }
@@ -251,11 +261,26 @@ pub struct ListArgs {
     /// At most this many (0 = all).
     #[arg(long, default_value_t = 0)]
     pub limit: usize,
+    /// Only landmarks with an aspect of this robot.
+    #[arg(long)]
+    pub robot: Option<String>,
+    /// Only landmarks with an aspect of this sensor.
+    #[arg(long)]
+    pub sensor: Option<String>,
+    /// Only labels containing this (case-insensitive).
+    #[arg(long)]
+    pub label: Option<String>,
+    /// Sort by updated_at, created_at (default), label or aspects.
+    #[arg(long)]
+    pub sort: Option<String>,
+    /// Largest first.
+    #[arg(long)]
+    pub desc: bool,
 }
 
 pub async fn list(a: ListArgs) -> Result<(), Error> {
     let mut c = a.client.connect().await?;
-    let mut t = Table::new(["landmark", "label", "aspects", "updated"]);
+    let mut t = Table::new(["landmark", "label", "aspects", "robots", "updated"]);
     let mut cursor = String::new();
     let mut shown = 0usize;
     loop {
@@ -264,13 +289,25 @@ pub async fn list(a: ListArgs) -> Result<(), Error> {
             .list_landmarks(pb::ListLandmarksRequest {
                 limit: 500,
                 cursor: cursor.clone(),
+                robot_id: a.robot.clone().unwrap_or_default(),
+                sensor_id: a.sensor.clone().unwrap_or_default(),
+                label: a.label.clone().unwrap_or_default(),
+                sort: a.sort.clone().unwrap_or_default(),
+                order: if a.desc { "desc" } else { "" }.into(),
+                ..Default::default()
             })
             .await)?;
         for l in page.landmarks {
             if a.limit > 0 && shown == a.limit {
                 break;
             }
-            t.row([l.landmark_id, l.label, l.aspects.to_string(), l.updated_at]);
+            t.row([
+                l.landmark_id,
+                l.label,
+                l.aspects.to_string(),
+                l.robots.join(","),
+                l.updated_at,
+            ]);
             shown += 1;
         }
         if page.next_cursor.is_empty() || (a.limit > 0 && shown == a.limit) {
@@ -459,15 +496,12 @@ pub fn landmark_svg(l: &pb::Landmark, plane: crate::svg::Plane) -> Result<String
         .as_ref()
         .ok_or("the server sent no spatiogram")?;
     let spatiogram = crate::wire::spatiogram_from_pb("spatiogram", s)?;
-    let blobs = crate::svg::spatiogram_blobs(&spatiogram);
     let title = if l.label.is_empty() {
         &l.landmark_id
     } else {
         &l.label
     };
-    Ok(crate::svg::spatiogram_svg(
-        &crate::svg::SpatiogramPicture::new(title, &blobs, plane),
-    ))
+    Ok(crate::svg::spatiogram_picture(title, &spatiogram, plane))
 }
 
 pub async fn render(a: RenderArgs) -> Result<(), Error> {

@@ -183,6 +183,7 @@ fn write_frame(
         filter: None,
         origin_search: None,
         min_similarity: None,
+        exact: None,
     };
     std::fs::write(dir.join("meta.json"), serde_json::to_vec_pretty(&meta)?)?;
     Ok(meta)

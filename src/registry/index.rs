@@ -1,12 +1,15 @@
-//! The in-memory index of every landmark's descriptor, used by queries so that a
-//! query never touches SQLite. Rebuilt from the store at start-up and updated after
-//! every commit (in commit order, under the registry's write lock), replacing whole
-//! entries, so a reader never sees a half-written one.
+//! The in-memory index a query runs on, so that a query never touches SQLite: per
+//! landmark its screen (in one contiguous [`ScreenSet`]), its stand-in and its full
+//! prepared descriptor, with the metadata filters need. Rebuilt from the store at
+//! start-up and updated after every commit (in commit order, under the registry's
+//! write lock), replacing whole entries, so a reader never sees a half-written one.
 
 use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
 
-use crate::spatiogram::Prepared;
+use crate::spatiogram::{
+    screened::stand_in, Prepared, Screen, ScreenParams, ScreenSet, Spatiogram,
+};
 use crate::store::{AspectMeta, LandmarkRow};
 
 use super::types::{QueryFilter, Region};
@@ -36,19 +39,45 @@ struct AspectKey {
 }
 
 /// What a query needs of one landmark.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct IndexEntry {
     pub id: Arc<str>,
     pub label: String,
     pub position: Option<[f64; 3]>,
-    pub prepared: Prepared,
+    /// Where its screen sits in the index's [`ScreenSet`].
+    pub slot: u32,
+    /// The grid stage's stand-in (mixtures merged to 2 per bin).
+    pub stand_in: Prepared,
+    /// The descriptor every reported score is computed on.
+    pub full: Arc<Prepared>,
     provenance: Vec<AspectKey>,
 }
+
+/// What the index derives from a descriptor (pure, so it can run in parallel).
+struct Compiled {
+    full: Prepared,
+    stand_in: Prepared,
+    screen: Screen,
+}
+
+fn compile(descriptor: &Spatiogram, params: &ScreenParams) -> Compiled {
+    let full = Prepared::new(descriptor);
+    Compiled {
+        screen: Screen::new(descriptor, &full, params),
+        stand_in: Prepared::new(&stand_in(descriptor)),
+        full,
+    }
+}
+
+/// Share of holes in the screen set at which it is compacted.
+const COMPACT_AT: f64 = 0.25;
 
 #[derive(Debug, Default)]
 pub struct Index {
     entries: BTreeMap<Arc<str>, Arc<IndexEntry>>,
     names: Interner,
+    screens: ScreenSet,
+    screen_params: ScreenParams,
 }
 
 /// A filter resolved against the index's interned names.
@@ -66,26 +95,35 @@ impl Index {
         self.entries.len()
     }
 
-    /// Insert or replace the entry of a stored landmark.
-    pub fn upsert(&mut self, row: &LandmarkRow, provenance: &[AspectMeta]) {
-        self.insert(row, provenance, Prepared::new(&row.descriptor));
+    pub fn screens(&self) -> &ScreenSet {
+        &self.screens
     }
 
-    /// Insert or replace many stored landmarks, preparing their descriptors in
+    pub fn screen_params(&self) -> &ScreenParams {
+        &self.screen_params
+    }
+
+    /// Insert or replace the entry of a stored landmark.
+    pub fn upsert(&mut self, row: &LandmarkRow, provenance: &[AspectMeta]) {
+        let compiled = compile(&row.descriptor, &self.screen_params);
+        self.insert(row, provenance, compiled);
+    }
+
+    /// Insert or replace many stored landmarks, compiling their descriptors in
     /// parallel (start-up, import).
     pub fn insert_all(&mut self, rows: &[(LandmarkRow, Vec<AspectMeta>)]) {
         use rayon::prelude::*;
-        let prepared: Vec<Prepared> = rows
+        let params = self.screen_params;
+        let compiled: Vec<Compiled> = rows
             .par_iter()
-            .map(|(row, _)| Prepared::new(&row.descriptor))
+            .map(|(row, _)| compile(&row.descriptor, &params))
             .collect();
-        for ((row, meta), p) in rows.iter().zip(prepared) {
-            self.insert(row, meta, p);
+        for ((row, meta), c) in rows.iter().zip(compiled) {
+            self.insert(row, meta, c);
         }
     }
 
-    /// Insert or replace, with the descriptor already prepared.
-    fn insert(&mut self, row: &LandmarkRow, provenance: &[AspectMeta], prepared: Prepared) {
+    fn insert(&mut self, row: &LandmarkRow, provenance: &[AspectMeta], compiled: Compiled) {
         let provenance = provenance
             .iter()
             .map(|m| AspectKey {
@@ -95,18 +133,43 @@ impl Index {
             })
             .collect();
         let id: Arc<str> = Arc::from(row.id.as_str());
+        let slot = self.screens.push(&compiled.screen);
         let entry = IndexEntry {
             id: id.clone(),
             label: row.label.clone(),
             position: row.position,
-            prepared,
+            slot,
+            stand_in: compiled.stand_in,
+            full: Arc::new(compiled.full),
             provenance,
         };
-        self.entries.insert(id, Arc::new(entry));
+        if let Some(old) = self.entries.insert(id, Arc::new(entry)) {
+            self.release(old.slot);
+        }
     }
 
     pub fn remove(&mut self, id: &str) {
-        self.entries.remove(id);
+        if let Some(old) = self.entries.remove(id) {
+            self.release(old.slot);
+        }
+    }
+
+    /// Free a replaced or removed entry's screen; compact once holes pile up. A
+    /// query holds a read lock for its whole search, so no slot moves under it.
+    fn release(&mut self, slot: u32) {
+        self.screens.remove(slot);
+        if self.screens.garbage() < COMPACT_AT {
+            return;
+        }
+        let moved = self.screens.compact();
+        for entry in self.entries.values_mut() {
+            let Some(Some(slot)) = moved.get(entry.slot as usize).copied() else {
+                continue;
+            };
+            if slot != entry.slot {
+                Arc::make_mut(entry).slot = slot;
+            }
+        }
     }
 
     pub fn resolve<'a>(
@@ -133,12 +196,18 @@ impl Index {
         self.entries.values().filter(move |e| filter.admits(e))
     }
 
-    /// Approximate heap bytes of the descriptors held (for metrics).
+    /// Approximate heap bytes of what the index holds (for metrics).
     pub fn descriptor_bytes(&self) -> usize {
-        self.entries
-            .values()
-            .map(|e| e.prepared.heap_bytes() + std::mem::size_of::<IndexEntry>())
-            .sum()
+        self.screens.heap_bytes()
+            + self
+                .entries
+                .values()
+                .map(|e| {
+                    e.full.heap_bytes()
+                        + e.stand_in.heap_bytes()
+                        + std::mem::size_of::<IndexEntry>()
+                })
+                .sum::<usize>()
     }
 }
 

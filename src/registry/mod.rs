@@ -30,8 +30,8 @@ use tokio::sync::{broadcast, Mutex, RwLock};
 
 use crate::domain::LandmarkEvent;
 use crate::spatiogram::{
-    fuse, Aspect, FusionParams, OriginSearchParams, SimilarityParams, Spatiogram, YawCue,
-    YawSearchParams,
+    fuse, Aspect, FusionParams, OriginSearchParams, ScreenedParams, SimilarityParams, Spatiogram,
+    YawCue, YawSearchParams,
 };
 use crate::store::{AspectMeta, AspectRow, Counts, LandmarkRow, Store};
 use crate::vision::{DecodeLimits, PipelineParams, RangePolicy, Recipe, SgmParams};
@@ -85,6 +85,9 @@ pub struct RegistryConfig {
     /// (*default* on, the recognising recipe; off in the paper's).
     pub query_origin_search: bool,
     pub origin_search: OriginSearchParams,
+    /// How deep a default query's screened search goes (its `k`, `min_similarity`
+    /// and `exact` come from each query).
+    pub screened: ScreenedParams,
 }
 
 impl Default for RegistryConfig {
@@ -121,6 +124,7 @@ impl RegistryConfig {
             event_buffer: 1024,
             query_origin_search: recipe.query_origin_search(),
             origin_search: OriginSearchParams::default(),
+            screened: ScreenedParams::default(),
         }
     }
 }
@@ -135,9 +139,16 @@ pub struct Registry {
     events: broadcast::Sender<LandmarkEvent>,
     /// Set when shutdown begins, so long-lived feeds end and let it finish.
     closing: tokio::sync::watch::Sender<bool>,
+    /// Searches computing at once (each uses every core); the queue is FIFO, so a
+    /// burst from one client cannot starve another.
+    query_turns: tokio::sync::Semaphore,
 }
 
 use index::Index;
+
+/// Concurrent searches: two, so one waiting on its blocking thread never idles
+/// the cores while the other computes.
+const QUERIES_AT_ONCE: usize = 2;
 
 /// Run CPU-bound work off the async runtime.
 pub(super) async fn blocking<T: Send + 'static>(
@@ -195,6 +206,7 @@ impl Registry {
             landmark_locks: StdMutex::new(HashMap::new()),
             events,
             closing: tokio::sync::watch::channel(false).0,
+            query_turns: tokio::sync::Semaphore::new(QUERIES_AT_ONCE),
         })
     }
 

@@ -4,9 +4,10 @@
 use std::sync::Arc;
 
 use crate::domain;
+use crate::spatiogram::screened::scoring;
 use crate::spatiogram::{
-    rank, yaw_on_channels, Measure, OriginSearchParams, Prepared, SimilarityParams, Spatiogram,
-    TopKParams, YawSearch,
+    screened_top_k, yaw_on_channels, Candidate, Measure, OriginSearchParams, Prepared, QueryPlan,
+    ScreenedParams, SimilarityParams, Spatiogram, TopKParams, YawSearch,
 };
 use crate::vision::Recipe;
 
@@ -19,6 +20,12 @@ use super::{blocking, Registry};
 /// Largest similarity matrix the service computes (N² yaw searches).
 pub const MAX_MATRIX_LANDMARKS: usize = 50;
 
+/// A search's matches, and whether they are proven equal to exhaustive search.
+struct Found {
+    matches: Vec<(Arc<IndexEntry>, crate::spatiogram::Match<u32>)>,
+    exact: bool,
+}
+
 impl Registry {
     /// The best landmark above the auto-fuse threshold, if any.
     pub(super) async fn best_match(&self, spatiogram: &Spatiogram) -> Result<Option<String>> {
@@ -29,7 +36,7 @@ impl Registry {
             // prunes every candidate whose bound is below the threshold
             min_similarity: Some(self.config.auto_fuse_threshold),
         };
-        let matches = self
+        let found = self
             .search(
                 spatiogram.clone(),
                 QueryFilter::default(),
@@ -39,15 +46,19 @@ impl Registry {
                 self.config
                     .query_origin_search
                     .then_some(self.config.origin_search),
+                false,
             )
             .await?;
-        Ok(matches
+        Ok(found
+            .matches
             .into_iter()
             .next()
             .map(|(entry, _)| entry.id.to_string()))
     }
 
-    /// Top-k over the index entries passing `filter` (off the runtime, under a read lock).
+    /// The screened top-k over the index entries passing `filter` (off the
+    /// runtime, under a read lock); with `exact`, proven equal to exhaustive search.
+    #[allow(clippy::too_many_arguments)]
     async fn search(
         &self,
         query: Spatiogram,
@@ -56,32 +67,57 @@ impl Registry {
         until: Option<i64>,
         params: TopKParams,
         origin_search: Option<OriginSearchParams>,
-    ) -> Result<Vec<(Arc<IndexEntry>, crate::spatiogram::Match<u32>)>> {
+        exact: bool,
+    ) -> Result<Found> {
         let index = self.index.clone().read_owned().await;
         let (yaw, cue, similarity) = (self.config.yaw, self.config.yaw_cue, params.similarity);
+        let depth = ScreenedParams {
+            k: params.k,
+            min_similarity: params.min_similarity,
+            exact,
+            ..self.config.screened
+        };
+        let _turn = self.query_turns.acquire().await;
         blocking(move || {
             let resolved = index.resolve(&filter, since, until);
             let entries: Vec<&Arc<IndexEntry>> = index.candidates(&resolved).collect();
-            let candidates: Vec<(u32, &Prepared)> = entries
+            let candidates: Vec<Candidate<'_, u32>> = entries
                 .iter()
                 .enumerate()
-                .map(|(i, e)| (i as u32, &e.prepared))
+                .map(|(i, e)| Candidate {
+                    id: i as u32,
+                    slot: e.slot,
+                    stand_in: &e.stand_in,
+                })
                 .collect();
-            let matches = rank(&query, &candidates, &params, origin_search)?;
+            let plan = QueryPlan::new(
+                &query,
+                scoring(params.yaw, origin_search),
+                similarity,
+                index.screen_params(),
+            )?;
+            let screened = screened_top_k(&plan, &candidates, index.screens(), &depth, |ids| {
+                Ok(ids
+                    .iter()
+                    .map(|&i| Arc::clone(&entries[i as usize].full))
+                    .collect())
+            })?;
             let channels = cue
                 .channels(query.scheme())
                 .filter(|_| params.yaw.is_some());
-            matches
+            let matches = screened
+                .matches
                 .into_iter()
-                .map(|(mut m, offset)| {
+                .map(|found| {
+                    let mut m = found.found;
                     let entry = entries[m.id as usize];
                     // The yaw from the cue's channels at the origin the search found;
                     // the similarity that ranked the match stays.
                     if let Some(keep) = &channels {
                         m.yaw = Some(yaw_on_channels(
                             &query,
-                            offset,
-                            &entry.prepared,
+                            found.offset_m,
+                            &found.full,
                             keep,
                             yaw,
                             similarity,
@@ -89,7 +125,11 @@ impl Registry {
                     }
                     Ok((Arc::clone(entry), m))
                 })
-                .collect()
+                .collect::<Result<_>>()?;
+            Ok(Found {
+                matches,
+                exact: screened.exact,
+            })
         })
         .await
     }
@@ -180,9 +220,18 @@ impl Registry {
             ));
         }
         let found = self
-            .search(spatiogram, req.filter, since, until, params, origin_search)
+            .search(
+                spatiogram,
+                req.filter,
+                since,
+                until,
+                params,
+                origin_search,
+                req.exact.unwrap_or(false),
+            )
             .await?;
         let matches = found
+            .matches
             .into_iter()
             .map(|(entry, m)| Match {
                 landmark_id: entry.id.to_string(),
@@ -203,6 +252,7 @@ impl Registry {
         Ok(QueryResult {
             matches,
             measure,
+            exact: found.exact,
             warnings,
         })
     }
@@ -276,7 +326,10 @@ impl Registry {
         for r in &rows {
             first.ensure_same(r.descriptor.scheme())?;
         }
-        let summaries = rows.iter().map(Self::summary).collect();
+        let mut summaries = Vec::with_capacity(rows.len());
+        for row in &rows {
+            summaries.push(self.summarize(row).await?);
+        }
         let (sim, yaw) = (self.config.similarity, self.config.yaw);
         let estimate = estimate_yaw.unwrap_or(true);
         let values = blocking(move || {

@@ -162,6 +162,9 @@ pub struct QueryRequest {
     pub origin_search: Option<bool>,
     /// Only matches at or above this similarity, in [0, 1].
     pub min_similarity: Option<f64>,
+    /// Search until the result is proven equal to exhaustive search (absent = false:
+    /// the screened search, which says whether it was).
+    pub exact: Option<bool>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -181,6 +184,9 @@ pub struct Match {
 pub struct QueryResult {
     pub matches: Vec<Match>,
     pub measure: Measure,
+    /// Proven equal to what scoring every candidate would return (always when the
+    /// request asked for `exact`).
+    pub exact: bool,
     /// About the probe frame, when the probe is a frame.
     pub warnings: Vec<Warning>,
 }
@@ -214,7 +220,32 @@ pub struct LandmarkSummary {
     pub landmark_id: String,
     pub label: String,
     pub aspects: u32,
+    pub created_at_ms: i64,
     pub updated_at_ms: i64,
+    /// The distinct robots and sensors of its aspects, sorted.
+    pub robots: Vec<String>,
+    pub sensors: Vec<String>,
+}
+
+/// A listing of landmarks as a client asks for it: strings arrive raw and are
+/// validated by the registry (field-named errors), absent = no filter.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ListLandmarksRequest {
+    pub limit: Option<u32>,
+    /// `next_cursor` of the previous page, with the same sort and order.
+    pub cursor: Option<String>,
+    /// Landmarks with an aspect of this robot (and sensor, when both are given).
+    pub robot_id: Option<String>,
+    pub sensor_id: Option<String>,
+    /// A case-insensitive substring of the label.
+    pub label: Option<String>,
+    /// RFC 3339 bounds on the last update, inclusive.
+    pub since: Option<String>,
+    pub until: Option<String>,
+    /// "updated_at" | "created_at" (default) | "label" | "aspects"
+    pub sort: Option<String>,
+    /// "asc" (default) | "desc"
+    pub order: Option<String>,
 }
 
 #[derive(Debug, Clone, PartialEq)]

@@ -16,7 +16,9 @@ use sqlx::sqlite::{
 use sqlx::{Row, SqlitePool};
 
 mod keys;
+mod list;
 pub use keys::KeyRow;
+pub use list::{Listing, SortValue, SummaryRow};
 
 use crate::domain::{
     AspectInfo, AspectSource, EventKind, LandmarkEvent, Pose, Provenance, Sensor, YawSource,
@@ -355,6 +357,16 @@ impl Store {
             .fetch_all(&self.pool)
             .await?;
         rows.iter().map(Self::aspect_from_row).collect()
+    }
+
+    /// One aspect of a landmark with its spatiogram, if both exist.
+    pub async fn aspect(&self, landmark_id: &str, aspect_id: &str) -> Result<Option<AspectRow>> {
+        let row = sqlx::query("SELECT * FROM aspects WHERE landmark_id = ? AND id = ?")
+            .bind(landmark_id)
+            .bind(aspect_id)
+            .fetch_optional(&self.pool)
+            .await?;
+        row.as_ref().map(Self::aspect_from_row).transpose()
     }
 
     /// A page of landmarks in id order (ids are time-ordered UUIDv7s).

@@ -130,6 +130,8 @@ pub struct FrameMeta {
     pub origin_search: Option<bool>,
     #[serde(default)]
     pub min_similarity: Option<f64>,
+    #[serde(default)]
+    pub exact: Option<bool>,
 }
 
 impl From<&CameraJson> for Camera {

@@ -18,11 +18,11 @@ use synth::meadow_frame;
 
 pub use crate::support::{spawn_app, spawn_app_with, App};
 
-fn spatiogram_json(s: &Spatiogram) -> Value {
+pub fn spatiogram_json(s: &Spatiogram) -> Value {
     serde_json::to_value(spatiogram_to_pb(s)).unwrap()
 }
 
-fn png(width: u32, height: u32, rgb: &[u8]) -> Vec<u8> {
+pub fn png(width: u32, height: u32, rgb: &[u8]) -> Vec<u8> {
     let img = image::RgbImage::from_raw(width, height, rgb.to_vec()).unwrap();
     let mut out = Vec::new();
     img.write_to(&mut Cursor::new(&mut out), image::ImageFormat::Png)
@@ -30,7 +30,7 @@ fn png(width: u32, height: u32, rgb: &[u8]) -> Vec<u8> {
     out
 }
 
-fn disparity_f32(frame: &StereoFrame) -> Vec<u8> {
+pub fn disparity_f32(frame: &StereoFrame) -> Vec<u8> {
     frame
         .disparity
         .iter()
@@ -38,7 +38,7 @@ fn disparity_f32(frame: &StereoFrame) -> Vec<u8> {
         .collect()
 }
 
-fn frame_meta(frame: &StereoFrame, extra: Value) -> Value {
+pub fn frame_meta(frame: &StereoFrame, extra: Value) -> Value {
     let c = frame.rig.camera();
     let w = frame.window.unwrap();
     let mut meta = json!({
@@ -54,7 +54,7 @@ fn frame_meta(frame: &StereoFrame, extra: Value) -> Value {
     meta
 }
 
-fn frame_form(frame: &StereoFrame, meta: Value) -> reqwest::multipart::Form {
+pub fn frame_form(frame: &StereoFrame, meta: Value) -> reqwest::multipart::Form {
     use reqwest::multipart::{Form, Part};
     Form::new()
         .part(
@@ -65,7 +65,7 @@ fn frame_form(frame: &StereoFrame, meta: Value) -> reqwest::multipart::Form {
         .text("meta", meta.to_string())
 }
 
-fn pb_frame(frame: &StereoFrame) -> pb::Frame {
+pub fn pb_frame(frame: &StereoFrame) -> pb::Frame {
     let c = frame.rig.camera();
     let w = frame.window.unwrap();
     pb::Frame {
@@ -94,27 +94,12 @@ fn pb_frame(frame: &StereoFrame) -> pb::Frame {
     }
 }
 
-async fn post_json(app: &App, path: &str, body: Value) -> (u16, Value) {
-    let r = app
-        .http
-        .post(format!("{}{path}", app.base))
-        .json(&body)
-        .send()
-        .await
-        .unwrap();
-    let status = r.status().as_u16();
-    (status, r.json().await.unwrap_or(Value::Null))
+pub async fn post_json(app: &App, path: &str, body: Value) -> (u16, Value) {
+    app.rest("POST", path, None, Some(body)).await
 }
 
-async fn get_json(app: &App, path: &str) -> (u16, Value) {
-    let r = app
-        .http
-        .get(format!("{}{path}", app.base))
-        .send()
-        .await
-        .unwrap();
-    let status = r.status().as_u16();
-    (status, r.json().await.unwrap_or(Value::Null))
+pub async fn get_json(app: &App, path: &str) -> (u16, Value) {
+    app.rest("GET", path, None, None).await
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -278,8 +263,18 @@ async fn every_rest_operation() {
             .into_iter()
             .map(|(method, path)| (method.to_string(), path.to_string()))
             .collect();
-    let undocumented: Vec<_> = served.difference(&documented).collect();
-    let unserved: Vec<_> = documented.difference(&served).collect();
+    // The dashboard's page and files are served but are not API operations: the one
+    // explicit exception list, which must name served routes only.
+    let assets: std::collections::BTreeSet<(String, String)> =
+        landmark_registry::api::http::NOT_IN_OPENAPI
+            .iter()
+            .map(|(method, path, _)| (method.to_string(), path.to_string()))
+            .collect();
+    assert!(assets.is_subset(&served), "{assets:?}");
+    assert!(assets.is_disjoint(&documented), "{assets:?}");
+    let api: std::collections::BTreeSet<_> = served.difference(&assets).cloned().collect();
+    let undocumented: Vec<_> = api.difference(&documented).collect();
+    let unserved: Vec<_> = documented.difference(&api).collect();
     assert!(
         undocumented.is_empty() && unserved.is_empty(),
         "served but not in /openapi.json: {undocumented:?}; documented but not served: {unserved:?}"
@@ -290,7 +285,11 @@ async fn every_rest_operation() {
         if path == "/v1/events" {
             continue; // a stream: answers 200 and stays open
         }
-        let url = format!("{}{}", app.base, path.replace("{id}", "no-such-id"));
+        let concrete = path
+            .replace("{id}", "no-such-id")
+            .replace("{aspect_id}", "no-such-aspect")
+            .replace("{file}", "no-such-file");
+        let url = format!("{}{concrete}", app.base);
         let method = reqwest::Method::from_bytes(method.to_uppercase().as_bytes()).unwrap();
         let r = app.http.request(method.clone(), &url).send().await.unwrap();
         let status = r.status().as_u16();
@@ -441,7 +440,7 @@ async fn every_grpc_operation_and_its_errors() {
     let list = g
         .list_landmarks(pb::ListLandmarksRequest {
             limit: 5,
-            cursor: String::new(),
+            ..Default::default()
         })
         .await
         .unwrap()

@@ -3,6 +3,8 @@
 
 mod api;
 mod crash;
+mod dashboard;
+mod hardening;
 mod out_of_the_box;
 mod registry;
 mod registry_frames;

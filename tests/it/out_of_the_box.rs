@@ -145,6 +145,7 @@ async fn a_landmark_nearer_than_64_disparities_is_recognised_with_the_defaults()
             filter: QueryFilter::default(),
             origin_search: None,
             min_similarity: None,
+            exact: None,
         })
         .await
         .unwrap();

@@ -147,6 +147,7 @@ async fn frames_create_locate_and_auto_fuse() {
             filter: QueryFilter::default(),
             origin_search: None,
             min_similarity: None,
+            exact: None,
         })
         .await
         .unwrap();
@@ -242,6 +243,7 @@ async fn a_raw_stereo_pair_is_matched_by_the_service() {
             filter: QueryFilter::default(),
             origin_search: None,
             min_similarity: None,
+            exact: None,
         })
         .await
         .unwrap();

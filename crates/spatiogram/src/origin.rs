@@ -37,7 +37,8 @@ pub struct OriginSearchParams {
 impl Default for OriginSearchParams {
     /// ±0.2 m across, ±0.4 m along in 0.2 m steps (15 offsets), refined twice (to
     /// 5 cm): the measured best in the recognition benchmark. The grid at 15° with
-    /// the query's mixtures merged to one Gaussian per bin: as good, 20× cheaper
+    /// the query's mixtures merged to two Gaussians per bin: as good as the full
+    /// grid at 10° (one per bin loses two of 128 at test size), and far cheaper
     /// (BENCHMARKS.md, "Fleet scale").
     fn default() -> Self {
         Self {
@@ -46,7 +47,7 @@ impl Default for OriginSearchParams {
             step_m: 0.2,
             refine_levels: 2,
             grid_yaw_step_deg: 15.0,
-            grid_components: 1,
+            grid_components: 2,
         }
     }
 }

@@ -7,8 +7,8 @@
 //! 2. The grid stage of the search on the best `shortlist` by bound, against
 //!    resident stand-ins ([`stand_in`]: the entries' mixtures merged to
 //!    [`STAND_IN_COMPONENTS`] per bin): a cheap estimate of each one's score.
-//! 3. The full search (the refinement on the stand-in, then the yaw search on the
-//!    full descriptor, which the caller loads on demand) on the best `refine` by
+//! 3. The full search (the refinement, then the yaw search, on the full
+//!    descriptor, which the caller loads on demand) on the best `refine` by
 //!    that estimate.
 //! 4. Certification: candidates not yet searched are searched in bound order
 //!    while their bound reaches the k-th score (a tie could still enter), up to a
@@ -128,7 +128,10 @@ impl QueryPlan {
             ));
         };
         let start = start.unwrap_or_else(|| search.grid_best(stand_in, self.similarity));
-        let found = search.refine(stand_in, full, start, self.similarity)?;
+        // The refinement runs on the full descriptor: on the stand-in it finds
+        // offsets a few centimetres off, and the yaw read there doubles its median
+        // error (mixed benchmark: 14.1° against 7.1°; BENCHMARKS.md "Fleet scale").
+        let found = search.refine(full, full, start, self.similarity)?;
         Ok((
             Match {
                 id,

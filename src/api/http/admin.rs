@@ -1,6 +1,7 @@
-//! Administration over REST: rebuild, backup, export/import and API keys.
+//! Administration over REST: rebuild, backup, export/import, API keys, and who
+//! the caller is.
 
-use super::convert::{key_json, landmark_json};
+use super::convert::{key_json, landmark_json, whoami_json};
 use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
@@ -17,9 +18,10 @@ super::routes! {
     post "/v1/admin/backup" => backup,
     get "/v1/admin/export" => export,
     post "/v1/admin/import" => import,
-    post "/v1/admin/keys" => create_key,
-    get "/v1/admin/keys" => list_keys,
-    delete "/v1/admin/keys/{id}" => revoke_key,
+    post "/v1/admin/keys" => create_api_key,
+    get "/v1/admin/keys" => list_api_keys,
+    delete "/v1/admin/keys/{id}" => revoke_api_key,
+    get "/v1/auth/whoami" => whoami,
 }
 
 #[utoipa::path(post, path = "/v1/landmarks/{id}/rebuild", tag = "admin", params(("id" = String, Path)),
@@ -89,7 +91,7 @@ async fn import(
 #[utoipa::path(post, path = "/v1/admin/keys", tag = "admin", request_body = CreateKeyBody,
     responses((status = 201, body = CreateKeyResponse), (status = 400, body = ErrorBody), (status = 403, body = ErrorBody)))]
 /// Create an API key; the secret is in this response only.
-async fn create_key(
+async fn create_api_key(
     Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     ApiJson(b): ApiJson<CreateKeyBody>,
@@ -114,7 +116,7 @@ async fn create_key(
 #[utoipa::path(get, path = "/v1/admin/keys", tag = "admin",
     responses((status = 200, body = KeysResponse), (status = 403, body = ErrorBody)))]
 /// Every API key, without secrets.
-async fn list_keys(
+async fn list_api_keys(
     Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
 ) -> ApiResult<Json<KeysResponse>> {
@@ -130,13 +132,26 @@ async fn list_keys(
 #[utoipa::path(delete, path = "/v1/admin/keys/{id}", tag = "admin", params(("id" = String, Path)),
     responses((status = 200, body = ApiKeyJson), (status = 404, body = ErrorBody)))]
 /// Revoke an API key; it stops working at once.
-async fn revoke_key(
+async fn revoke_api_key(
     Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     Path(id): Path<String>,
 ) -> ApiResult<Json<ApiKeyJson>> {
     http(&caller, "revoke_api_key", async {
         Ok(Json(key_json(&s.auth.revoke_key(&id).await?)))
+    })
+    .await
+}
+
+#[utoipa::path(get, path = "/v1/auth/whoami", tag = "admin",
+    responses((status = 200, body = WhoAmIResponse), (status = 401, body = ErrorBody)))]
+/// The caller's role, key and robot, and whether this server requires keys.
+async fn whoami(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+) -> ApiResult<Json<WhoAmIResponse>> {
+    http(&caller, "whoami", async {
+        Ok(Json(whoami_json(&caller.whoami(s.auth.required())?)))
     })
     .await
 }

@@ -2,7 +2,7 @@
 //! every handler that returns it.
 
 use super::dto::*;
-use crate::auth::KeyInfo;
+use crate::auth::{KeyInfo, WhoAmI};
 use crate::domain;
 use crate::wire::spatiogram_to_pb;
 
@@ -57,6 +57,9 @@ pub(super) fn summary_json(s: &crate::registry::LandmarkSummary) -> LandmarkSumm
         landmark_id: s.landmark_id.clone(),
         label: s.label.clone(),
         aspects: s.aspects,
+        robots: s.robots.clone(),
+        sensors: s.sensors.clone(),
+        created_at: domain::format_time(s.created_at_ms),
         updated_at: domain::format_time(s.updated_at_ms),
     }
 }
@@ -67,8 +70,10 @@ pub(super) fn landmark_json(d: &crate::registry::LandmarkDetail) -> LandmarkJson
         landmark_id: summary.landmark_id,
         label: summary.label,
         aspects: summary.aspects,
+        robots: summary.robots,
+        sensors: summary.sensors,
         updated_at: summary.updated_at,
-        created_at: domain::format_time(d.created_at_ms),
+        created_at: summary.created_at,
         version: d.version,
         position: d.position,
         spatiogram: spatiogram_to_pb(&d.spatiogram),
@@ -84,5 +89,28 @@ pub(super) fn key_json(k: &KeyInfo) -> ApiKeyJson {
         created_at: domain::format_time(k.created_at_ms),
         expires_at: k.expires_at_ms.map(domain::format_time),
         revoked_at: k.revoked_at_ms.map(domain::format_time),
+    }
+}
+
+pub(super) fn whoami_json(w: &WhoAmI) -> WhoAmIResponse {
+    WhoAmIResponse {
+        role: w.role.as_str().into(),
+        key_id: w.key_id.clone(),
+        robot_id: w.robot_id.clone(),
+        auth_required: w.auth_required,
+    }
+}
+
+pub(super) fn aspect_json(a: &crate::registry::AspectInfo) -> AspectJson {
+    AspectJson {
+        aspect_id: a.id.clone(),
+        robot_id: a.provenance.robot_id.clone(),
+        sensor_id: a.provenance.sensor_id.clone(),
+        pose: a.provenance.pose.map(PoseJson::from),
+        view_yaw_deg: a.view_yaw_deg,
+        yaw_source: a.yaw_source.as_str().into(),
+        captured_at: domain::format_time(a.provenance.captured_at_ms),
+        points: a.points,
+        observation_id: a.observation_id.clone(),
     }
 }

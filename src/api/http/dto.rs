@@ -89,6 +89,8 @@ pub struct CreateLandmarkBody {
     #[serde(default)]
     pub label: Option<String>,
     pub spatiogram: pb::Spatiogram,
+    /// Optional with a robot key, which supplies it.
+    #[serde(default)]
     pub robot_id: String,
     pub sensor_id: String,
     #[serde(default)]
@@ -111,6 +113,8 @@ pub struct CreateLandmarkResponse {
 #[serde(deny_unknown_fields)]
 pub struct AddAspectBody {
     pub spatiogram: pb::Spatiogram,
+    /// Optional with a robot key, which supplies it.
+    #[serde(default)]
     pub robot_id: String,
     pub sensor_id: String,
     #[serde(default)]
@@ -150,6 +154,9 @@ pub struct QueryBody {
     /// Return only matches at or above this similarity, in [0, 1].
     #[serde(default)]
     pub min_similarity: Option<f64>,
+    /// Return exactly what scoring every candidate would (absent = false).
+    #[serde(default)]
+    pub exact: Option<bool>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema, PartialEq)]
@@ -168,6 +175,8 @@ pub struct MatchJson {
 pub struct QueryResponse {
     pub matches: Vec<MatchJson>,
     pub measure: String,
+    /// The matches are proven equal to exhaustive search.
+    pub exact: bool,
     /// About the probe frame; absent when none.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub warnings: Vec<WarningJson>,
@@ -209,6 +218,10 @@ pub struct LandmarkSummaryJson {
     pub landmark_id: String,
     pub label: String,
     pub aspects: u32,
+    /// The distinct robots and sensors of its aspects, sorted.
+    pub robots: Vec<String>,
+    pub sensors: Vec<String>,
+    pub created_at: String,
     pub updated_at: String,
 }
 
@@ -223,6 +236,8 @@ pub struct LandmarkJson {
     pub landmark_id: String,
     pub label: String,
     pub aspects: u32,
+    pub robots: Vec<String>,
+    pub sensors: Vec<String>,
     pub updated_at: String,
     pub created_at: String,
     pub version: i64,
@@ -241,6 +256,15 @@ pub struct AspectJson {
     pub captured_at: String,
     pub points: u64,
     pub observation_id: Option<String>,
+}
+
+/// One aspect with its own spatiogram (`GET /v1/landmarks/{id}/aspects/{aspect_id}`).
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct AspectDetailJson {
+    #[serde(flatten)]
+    pub aspect: AspectJson,
+    /// In the aspect's view frame, before the rotation by its yaw.
+    pub spatiogram: pb::Spatiogram,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
@@ -334,4 +358,17 @@ pub struct CreateKeyResponse {
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
 pub struct KeysResponse {
     pub keys: Vec<ApiKeyJson>,
+}
+
+/// Who the caller is (`GET /v1/auth/whoami`).
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct WhoAmIResponse {
+    /// `viewer`, `robot` or `admin` (`admin` for loopback callers of a server without keys).
+    pub role: String,
+    /// The key's public id; null without a key.
+    pub key_id: Option<String>,
+    /// For robot keys: the only robot id the key may write as.
+    pub robot_id: Option<String>,
+    /// False while the server has no keys (loopback callers are then trusted as admin).
+    pub auth_required: bool,
 }

@@ -9,7 +9,9 @@ use serde::de::DeserializeOwned;
 use super::dto::{FilterJson, FrameMeta, PoseJson};
 use super::AppState;
 use crate::api::error::ApiError;
-use crate::registry::{DepthSource, Frame, ProvenanceInput, QueryFilter, Region, RegistryError};
+use crate::registry::{
+    DepthSource, Frame, ListLandmarksRequest, ProvenanceInput, QueryFilter, Region, RegistryError,
+};
 use crate::vision::{Camera, Window};
 
 fn too_large(field: &str, message: impl Into<String>) -> RegistryError {
@@ -27,10 +29,41 @@ pub fn parse_json<T: DeserializeOwned>(prefix: &str, bytes: &[u8]) -> Result<T, 
 /// `Json<T>` with registry-shaped errors.
 pub struct ApiJson<T>(pub T);
 
+/// JSON bodies must say so: a browser may send `text/plain` (or a form) to any
+/// site without asking first (no CORS preflight), so accepting those would let
+/// any web page post JSON here.
+fn ensure_json(req: &Request) -> Result<(), RegistryError> {
+    let ctype = req
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or_default();
+    let essence = ctype
+        .split(';')
+        .next()
+        .unwrap_or_default()
+        .trim()
+        .to_ascii_lowercase();
+    if essence == "application/json"
+        || (essence.starts_with("application/") && essence.ends_with("+json"))
+    {
+        Ok(())
+    } else {
+        Err(RegistryError::UnsupportedMediaType {
+            field: "content-type".into(),
+            message: format!(
+                "this operation takes JSON: send content-type: application/json (got {:?})",
+                if ctype.is_empty() { "nothing" } else { ctype }
+            ),
+        })
+    }
+}
+
 impl<T: DeserializeOwned> FromRequest<AppState> for ApiJson<T> {
     type Rejection = ApiError;
 
     async fn from_request(req: Request, state: &AppState) -> Result<Self, Self::Rejection> {
+        ensure_json(&req)?;
         let bytes = Bytes::from_request(req, state).await.map_err(|e| {
             if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
                 ApiError(too_large(
@@ -58,10 +91,11 @@ pub async fn frame_upload(
     state: &AppState,
 ) -> Result<(Frame, FrameMeta), RegistryError> {
     if !is_multipart(&req) {
-        return Err(RegistryError::invalid(
-            "body",
-            "expected multipart/form-data with parts left, right|disparity|depth and meta",
-        ));
+        return Err(RegistryError::UnsupportedMediaType {
+            field: "content-type".into(),
+            message: "expected multipart/form-data with parts left, right|disparity|depth and meta"
+                .into(),
+        });
     }
     let mut multipart = Multipart::from_request(req, state)
         .await
@@ -174,30 +208,66 @@ pub fn filter(f: Option<FilterJson>) -> Result<QueryFilter, RegistryError> {
     })
 }
 
+/// The decoded `key=value` pairs of a query string (`+` and `%XX` as forms and
+/// `URLSearchParams` write them).
+pub fn query_pairs(query: Option<&str>) -> Vec<(String, String)> {
+    form_urlencoded::parse(query.unwrap_or_default().as_bytes())
+        .map(|(k, v)| (k.into_owned(), v.into_owned()))
+        .collect()
+}
+
+fn unknown_parameter(key: &str, expected: &str) -> RegistryError {
+    RegistryError::invalid(
+        key,
+        format!("unknown query parameter (expected {expected})"),
+    )
+}
+
+fn limit_of(value: &str) -> Result<u32, RegistryError> {
+    value
+        .parse::<u32>()
+        .map_err(|_| RegistryError::invalid("limit", format!("{value:?} is not a whole number")))
+}
+
 /// `limit` and `cursor` from a query string.
 pub fn page_params(query: Option<&str>) -> Result<(Option<u32>, Option<String>), RegistryError> {
     let mut limit = None;
     let mut cursor = None;
-    for pair in query
-        .unwrap_or_default()
-        .split('&')
-        .filter(|p| !p.is_empty())
-    {
-        let (key, value) = pair.split_once('=').unwrap_or((pair, ""));
-        match key {
-            "limit" => {
-                limit = Some(value.parse::<u32>().map_err(|_| {
-                    RegistryError::invalid("limit", format!("{value:?} is not a whole number"))
-                })?)
-            }
-            "cursor" => cursor = Some(value.to_string()),
-            other => {
-                return Err(RegistryError::invalid(
-                    other,
-                    "unknown query parameter (expected limit, cursor)",
-                ))
-            }
+    for (key, value) in query_pairs(query) {
+        match key.as_str() {
+            "limit" => limit = Some(limit_of(&value)?),
+            "cursor" => cursor = Some(value),
+            other => return Err(unknown_parameter(other, "limit, cursor")),
         }
     }
     Ok((limit, cursor))
+}
+
+/// The landmark listing's parameters: paging, filters and sort.
+pub fn list_params(query: Option<&str>) -> Result<ListLandmarksRequest, RegistryError> {
+    let mut r = ListLandmarksRequest::default();
+    for (key, value) in query_pairs(query) {
+        let slot = match key.as_str() {
+            "limit" => {
+                r.limit = Some(limit_of(&value)?);
+                continue;
+            }
+            "cursor" => &mut r.cursor,
+            "robot_id" => &mut r.robot_id,
+            "sensor_id" => &mut r.sensor_id,
+            "label" => &mut r.label,
+            "since" => &mut r.since,
+            "until" => &mut r.until,
+            "sort" => &mut r.sort,
+            "order" => &mut r.order,
+            other => {
+                return Err(unknown_parameter(
+                    other,
+                    "limit, cursor, robot_id, sensor_id, label, since, until, sort, order",
+                ))
+            }
+        };
+        *slot = Some(value);
+    }
+    Ok(r)
 }

@@ -9,7 +9,7 @@ use futures_util::{Stream, StreamExt};
 use tokio_stream::wrappers::BroadcastStream;
 
 use super::convert::{
-    ingest_json, landmark_json, match_json, sensor_json, summary_json, warnings_json,
+    aspect_json, ingest_json, landmark_json, match_json, sensor_json, summary_json, warnings_json,
 };
 use crate::registry::{
     AddAspectRequest, CompareRequest, CreateLandmarkRequest, Probe, QueryRequest, SpatiogramRef,
@@ -37,9 +37,10 @@ super::routes! {
     delete "/v1/landmarks/{id}" => delete_landmark,
     post "/v1/landmarks/{id}/aspects" => add_aspect,
     get "/v1/landmarks/{id}/aspects" => list_aspects,
+    get "/v1/landmarks/{id}/aspects/{aspect_id}" => get_aspect,
     post "/v1/query" => query,
     post "/v1/compare" => compare,
-    get "/v1/events" => events,
+    get "/v1/events" => watch_landmarks,
     put "/v1/sensors/{id}" => register_sensor,
     get "/v1/sensors/{id}" => get_sensor,
     get "/v1/sensors" => list_sensors,
@@ -185,7 +186,7 @@ async fn query(
     req: Request,
 ) -> ApiResult<Json<QueryResponse>> {
     http(&caller, "query", async {
-        let (probe, k, estimate_yaw, measure, filter, origin_search, min_similarity) =
+        let (probe, k, estimate_yaw, measure, filter, origin_search, min_similarity, exact) =
             if extract::is_multipart(&req) {
                 let (frame, meta) = frame_upload(req, &s).await?;
                 (
@@ -196,6 +197,7 @@ async fn query(
                     meta.filter,
                     meta.origin_search,
                     meta.min_similarity,
+                    meta.exact,
                 )
             } else {
                 let ApiJson(b) = ApiJson::<QueryBody>::from_request(req, &s)
@@ -210,6 +212,7 @@ async fn query(
                     b.filter,
                     b.origin_search,
                     b.min_similarity,
+                    b.exact,
                 )
             };
         let result = s
@@ -222,11 +225,13 @@ async fn query(
                 filter: extract::filter(filter)?,
                 origin_search,
                 min_similarity,
+                exact,
             })
             .await?;
         Ok(Json(QueryResponse {
             matches: result.matches.iter().map(match_json).collect(),
             measure: result.measure.as_str().into(),
+            exact: result.exact,
             warnings: warnings_json(&result.warnings),
         }))
     })
@@ -275,17 +280,27 @@ async fn compare(
 }
 
 #[utoipa::path(get, path = "/v1/landmarks", tag = "landmarks",
-    params(("limit" = Option<u32>, Query), ("cursor" = Option<String>, Query)),
+    params(("limit" = Option<u32>, Query, description = "page size (default 50)"),
+        ("cursor" = Option<String>, Query, description = "next_cursor of the previous page, with the same sort and order"),
+        ("robot_id" = Option<String>, Query, description = "only landmarks with an aspect of this robot"),
+        ("sensor_id" = Option<String>, Query, description = "only landmarks with an aspect of this sensor (with robot_id: the same aspect)"),
+        ("label" = Option<String>, Query, description = "a case-insensitive substring of the label"),
+        ("since" = Option<String>, Query, description = "RFC 3339: last update at or after"),
+        ("until" = Option<String>, Query, description = "RFC 3339: last update at or before"),
+        ("sort" = Option<String>, Query, description = "updated_at | created_at (default) | label | aspects; ties by id"),
+        ("order" = Option<String>, Query, description = "asc (default) | desc")),
     responses((status = 200, body = LandmarkListResponse), (status = 400, body = ErrorBody)))]
-/// A page of landmarks, oldest first.
+/// A page of landmarks, filtered and sorted (default: oldest first).
 async fn list_landmarks(
     Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     RawQuery(query): RawQuery,
 ) -> ApiResult<Json<LandmarkListResponse>> {
     http(&caller, "list_landmarks", async {
-        let (limit, cursor) = page_params(query.as_deref())?;
-        let page = s.registry.list_landmarks(limit, cursor).await?;
+        let page = s
+            .registry
+            .list_landmarks(extract::list_params(query.as_deref())?)
+            .await?;
         Ok(Json(LandmarkListResponse {
             landmarks: page.items.iter().map(summary_json).collect(),
             next_cursor: page.next_cursor,
@@ -323,22 +338,28 @@ async fn list_aspects(
         let (limit, cursor) = page_params(query.as_deref())?;
         let page = s.registry.list_aspects(&id, limit, cursor).await?;
         Ok(Json(AspectListResponse {
-            aspects: page
-                .items
-                .iter()
-                .map(|a| AspectJson {
-                    aspect_id: a.id.clone(),
-                    robot_id: a.provenance.robot_id.clone(),
-                    sensor_id: a.provenance.sensor_id.clone(),
-                    pose: a.provenance.pose.map(PoseJson::from),
-                    view_yaw_deg: a.view_yaw_deg,
-                    yaw_source: a.yaw_source.as_str().into(),
-                    captured_at: domain::format_time(a.provenance.captured_at_ms),
-                    points: a.points,
-                    observation_id: a.observation_id.clone(),
-                })
-                .collect(),
+            aspects: page.items.iter().map(aspect_json).collect(),
             next_cursor: page.next_cursor,
+        }))
+    })
+    .await
+}
+
+#[utoipa::path(get, path = "/v1/landmarks/{id}/aspects/{aspect_id}", tag = "landmarks",
+    params(("id" = String, Path), ("aspect_id" = String, Path)),
+    responses((status = 200, body = AspectDetailJson), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+/// One aspect with its provenance and its own spatiogram (in its view frame, before
+/// the rotation by its yaw).
+async fn get_aspect(
+    Extension(caller): Extension<Principal>,
+    State(s): State<AppState>,
+    Path((id, aspect_id)): Path<(String, String)>,
+) -> ApiResult<Json<AspectDetailJson>> {
+    http(&caller, "get_aspect", async {
+        let a = s.registry.get_aspect(&id, &aspect_id).await?;
+        Ok(Json(AspectDetailJson {
+            aspect: aspect_json(&a.info),
+            spatiogram: spatiogram_to_pb(&a.spatiogram),
         }))
     })
     .await
@@ -362,7 +383,7 @@ async fn delete_landmark(
 #[utoipa::path(get, path = "/v1/events", tag = "landmarks",
     responses((status = 200, description = "Server-sent events: `created`, `fused`, `deleted`, `rebuilt`, data an EventJson", content_type = "text/event-stream")))]
 /// The change feed as server-sent events, from now on.
-async fn events(
+async fn watch_landmarks(
     Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
 ) -> ApiResult<Sse<impl Stream<Item = Result<Event, Infallible>>>> {

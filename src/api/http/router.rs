@@ -6,21 +6,31 @@ use axum::Router;
 use utoipa::OpenApi;
 
 use super::dto::*;
-use super::{admin, middleware, ops, resources, visual, AppState, HttpConfig};
+use super::{admin, dashboard, middleware, ops, resources, visual, AppState, HttpConfig};
 use crate::api::error::ErrorBody;
 use crate::wire::pb;
 
-/// Every (method, path) the router serves, from the same lists it is built from.
-pub fn route_table() -> Vec<(&'static str, &'static str)> {
+/// Every (method, path, operation) the router serves, from the same lists it is
+/// built from.
+pub fn operations() -> Vec<(&'static str, &'static str, &'static str)> {
     [
         resources::ROUTES,
         admin::ROUTES,
         visual::ROUTES,
         ops::ROUTES,
+        dashboard::ROUTES,
     ]
     .concat()
 }
 
+/// Every (method, path) the router serves.
+pub fn route_table() -> Vec<(&'static str, &'static str)> {
+    operations().into_iter().map(|(m, p, _)| (m, p)).collect()
+}
+
+/// The layers, outermost first: browser checks (Host, then Origin on
+/// state-changing requests), CORS, authentication; each route then checks the
+/// caller's role before its extractors read the body (`routes!`).
 pub fn router(state: AppState, config: &HttpConfig) -> Router {
     let auth = state.auth.clone();
     let api = Router::new()
@@ -28,16 +38,21 @@ pub fn router(state: AppState, config: &HttpConfig) -> Router {
         .merge(admin::routes())
         .merge(visual::routes())
         .merge(ops::routes())
+        .merge(dashboard::routes())
         .layer(DefaultBodyLimit::max(config.max_request_bytes))
         .layer(axum::middleware::from_fn_with_state(
             auth,
             middleware::authenticate,
         ))
         .with_state(state);
-    match middleware::cors(&config.cors_origins) {
+    let api = match middleware::cors(&config.cors_origins) {
         Some(layer) => api.layer(layer),
         None => api,
-    }
+    };
+    api.layer(axum::middleware::from_fn_with_state(
+        std::sync::Arc::new(middleware::BrowserPolicy::new(config)),
+        middleware::browser_guard,
+    ))
 }
 
 /// The OpenAPI document of this API, generated from the handlers and types.
@@ -57,8 +72,9 @@ pub fn router(state: AppState, config: &HttpConfig) -> Router {
         resources::list_landmarks,
         resources::get_landmark,
         resources::list_aspects,
+        resources::get_aspect,
         resources::delete_landmark,
-        resources::events,
+        resources::watch_landmarks,
         resources::register_sensor,
         resources::get_sensor,
         resources::list_sensors,
@@ -66,10 +82,12 @@ pub fn router(state: AppState, config: &HttpConfig) -> Router {
         admin::backup,
         admin::export,
         admin::import,
-        admin::create_key,
-        admin::list_keys,
-        admin::revoke_key,
+        admin::create_api_key,
+        admin::list_api_keys,
+        admin::revoke_api_key,
+        admin::whoami,
         visual::spatiogram_svg,
+        visual::aspect_spatiogram_svg,
         visual::similarity_matrix,
         visual::similarity_matrix_svg,
         ops::healthz,

@@ -434,24 +434,44 @@ class Landmark(_message.Message):
     def __init__(self, landmark_id: _Optional[str] = ..., label: _Optional[str] = ..., aspects: _Optional[int] = ..., updated_at: _Optional[str] = ..., spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ...) -> None: ...
 
 class LandmarkSummary(_message.Message):
-    __slots__ = ("landmark_id", "label", "aspects", "updated_at")
+    __slots__ = ("landmark_id", "label", "aspects", "updated_at", "robots", "sensors", "created_at")
     LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
     LABEL_FIELD_NUMBER: _ClassVar[int]
     ASPECTS_FIELD_NUMBER: _ClassVar[int]
     UPDATED_AT_FIELD_NUMBER: _ClassVar[int]
+    ROBOTS_FIELD_NUMBER: _ClassVar[int]
+    SENSORS_FIELD_NUMBER: _ClassVar[int]
+    CREATED_AT_FIELD_NUMBER: _ClassVar[int]
     landmark_id: str
     label: str
     aspects: int
     updated_at: str
-    def __init__(self, landmark_id: _Optional[str] = ..., label: _Optional[str] = ..., aspects: _Optional[int] = ..., updated_at: _Optional[str] = ...) -> None: ...
+    robots: _containers.RepeatedScalarFieldContainer[str]
+    sensors: _containers.RepeatedScalarFieldContainer[str]
+    created_at: str
+    def __init__(self, landmark_id: _Optional[str] = ..., label: _Optional[str] = ..., aspects: _Optional[int] = ..., updated_at: _Optional[str] = ..., robots: _Optional[_Iterable[str]] = ..., sensors: _Optional[_Iterable[str]] = ..., created_at: _Optional[str] = ...) -> None: ...
 
 class ListLandmarksRequest(_message.Message):
-    __slots__ = ("limit", "cursor")
+    __slots__ = ("limit", "cursor", "robot_id", "sensor_id", "label", "since", "until", "sort", "order")
     LIMIT_FIELD_NUMBER: _ClassVar[int]
     CURSOR_FIELD_NUMBER: _ClassVar[int]
+    ROBOT_ID_FIELD_NUMBER: _ClassVar[int]
+    SENSOR_ID_FIELD_NUMBER: _ClassVar[int]
+    LABEL_FIELD_NUMBER: _ClassVar[int]
+    SINCE_FIELD_NUMBER: _ClassVar[int]
+    UNTIL_FIELD_NUMBER: _ClassVar[int]
+    SORT_FIELD_NUMBER: _ClassVar[int]
+    ORDER_FIELD_NUMBER: _ClassVar[int]
     limit: int
     cursor: str
-    def __init__(self, limit: _Optional[int] = ..., cursor: _Optional[str] = ...) -> None: ...
+    robot_id: str
+    sensor_id: str
+    label: str
+    since: str
+    until: str
+    sort: str
+    order: str
+    def __init__(self, limit: _Optional[int] = ..., cursor: _Optional[str] = ..., robot_id: _Optional[str] = ..., sensor_id: _Optional[str] = ..., label: _Optional[str] = ..., since: _Optional[str] = ..., until: _Optional[str] = ..., sort: _Optional[str] = ..., order: _Optional[str] = ...) -> None: ...
 
 class ListLandmarksResponse(_message.Message):
     __slots__ = ("landmarks", "next_cursor")
@@ -462,7 +482,7 @@ class ListLandmarksResponse(_message.Message):
     def __init__(self, landmarks: _Optional[_Iterable[_Union[LandmarkSummary, _Mapping]]] = ..., next_cursor: _Optional[str] = ...) -> None: ...
 
 class Aspect(_message.Message):
-    __slots__ = ("aspect_id", "robot_id", "sensor_id", "pose", "view_yaw_deg", "yaw_source", "captured_at", "points", "observation_id")
+    __slots__ = ("aspect_id", "robot_id", "sensor_id", "pose", "view_yaw_deg", "yaw_source", "captured_at", "points", "observation_id", "spatiogram")
     ASPECT_ID_FIELD_NUMBER: _ClassVar[int]
     ROBOT_ID_FIELD_NUMBER: _ClassVar[int]
     SENSOR_ID_FIELD_NUMBER: _ClassVar[int]
@@ -472,6 +492,7 @@ class Aspect(_message.Message):
     CAPTURED_AT_FIELD_NUMBER: _ClassVar[int]
     POINTS_FIELD_NUMBER: _ClassVar[int]
     OBSERVATION_ID_FIELD_NUMBER: _ClassVar[int]
+    SPATIOGRAM_FIELD_NUMBER: _ClassVar[int]
     aspect_id: str
     robot_id: str
     sensor_id: str
@@ -481,7 +502,16 @@ class Aspect(_message.Message):
     captured_at: str
     points: int
     observation_id: str
-    def __init__(self, aspect_id: _Optional[str] = ..., robot_id: _Optional[str] = ..., sensor_id: _Optional[str] = ..., pose: _Optional[_Union[Pose, _Mapping]] = ..., view_yaw_deg: _Optional[float] = ..., yaw_source: _Optional[str] = ..., captured_at: _Optional[str] = ..., points: _Optional[int] = ..., observation_id: _Optional[str] = ...) -> None: ...
+    spatiogram: _spatiogram_pb2.Spatiogram
+    def __init__(self, aspect_id: _Optional[str] = ..., robot_id: _Optional[str] = ..., sensor_id: _Optional[str] = ..., pose: _Optional[_Union[Pose, _Mapping]] = ..., view_yaw_deg: _Optional[float] = ..., yaw_source: _Optional[str] = ..., captured_at: _Optional[str] = ..., points: _Optional[int] = ..., observation_id: _Optional[str] = ..., spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ...) -> None: ...
+
+class GetAspectRequest(_message.Message):
+    __slots__ = ("landmark_id", "aspect_id")
+    LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
+    ASPECT_ID_FIELD_NUMBER: _ClassVar[int]
+    landmark_id: str
+    aspect_id: str
+    def __init__(self, landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ...) -> None: ...
 
 class ListAspectsRequest(_message.Message):
     __slots__ = ("landmark_id", "limit", "cursor")
@@ -532,6 +562,22 @@ class LandmarkEvent(_message.Message):
     version: int
     at: str
     def __init__(self, sequence: _Optional[int] = ..., kind: _Optional[str] = ..., landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ..., version: _Optional[int] = ..., at: _Optional[str] = ...) -> None: ...
+
+class WhoAmIRequest(_message.Message):
+    __slots__ = ()
+    def __init__(self) -> None: ...
+
+class WhoAmIResponse(_message.Message):
+    __slots__ = ("role", "key_id", "robot_id", "auth_required")
+    ROLE_FIELD_NUMBER: _ClassVar[int]
+    KEY_ID_FIELD_NUMBER: _ClassVar[int]
+    ROBOT_ID_FIELD_NUMBER: _ClassVar[int]
+    AUTH_REQUIRED_FIELD_NUMBER: _ClassVar[int]
+    role: str
+    key_id: str
+    robot_id: str
+    auth_required: bool
+    def __init__(self, role: _Optional[str] = ..., key_id: _Optional[str] = ..., robot_id: _Optional[str] = ..., auth_required: bool = ...) -> None: ...
 
 class ApiKey(_message.Message):
     __slots__ = ("key_id", "name", "role", "robot_id", "created_at", "expires_at", "revoked_at")

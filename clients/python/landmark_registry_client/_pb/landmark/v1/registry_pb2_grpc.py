@@ -85,6 +85,11 @@ class LandmarkRegistryStub(object):
                 request_serializer=landmark_dot_v1_dot_registry__pb2.ListAspectsRequest.SerializeToString,
                 response_deserializer=landmark_dot_v1_dot_registry__pb2.ListAspectsResponse.FromString,
                 _registered_method=True)
+        self.GetAspect = channel.unary_unary(
+                '/landmark.v1.LandmarkRegistry/GetAspect',
+                request_serializer=landmark_dot_v1_dot_registry__pb2.GetAspectRequest.SerializeToString,
+                response_deserializer=landmark_dot_v1_dot_registry__pb2.Aspect.FromString,
+                _registered_method=True)
         self.DeleteLandmark = channel.unary_unary(
                 '/landmark.v1.LandmarkRegistry/DeleteLandmark',
                 request_serializer=landmark_dot_v1_dot_registry__pb2.DeleteLandmarkRequest.SerializeToString,
@@ -179,6 +184,13 @@ class LandmarkRegistryServicer(object):
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def GetAspect(self, request, context):
+        """One aspect with its own spatiogram (in its view frame).
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
     def DeleteLandmark(self, request, context):
         """Missing associated documentation comment in .proto file."""
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
@@ -266,6 +278,11 @@ def add_LandmarkRegistryServicer_to_server(servicer, server):
                     servicer.ListAspects,
                     request_deserializer=landmark_dot_v1_dot_registry__pb2.ListAspectsRequest.FromString,
                     response_serializer=landmark_dot_v1_dot_registry__pb2.ListAspectsResponse.SerializeToString,
+            ),
+            'GetAspect': grpc.unary_unary_rpc_method_handler(
+                    servicer.GetAspect,
+                    request_deserializer=landmark_dot_v1_dot_registry__pb2.GetAspectRequest.FromString,
+                    response_serializer=landmark_dot_v1_dot_registry__pb2.Aspect.SerializeToString,
             ),
             'DeleteLandmark': grpc.unary_unary_rpc_method_handler(
                     servicer.DeleteLandmark,
@@ -574,6 +591,33 @@ class LandmarkRegistry(object):
             _registered_method=True)
 
     @staticmethod
+    def GetAspect(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/landmark.v1.LandmarkRegistry/GetAspect',
+            landmark_dot_v1_dot_registry__pb2.GetAspectRequest.SerializeToString,
+            landmark_dot_v1_dot_registry__pb2.Aspect.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
     def DeleteLandmark(request,
             target,
             options=(),
@@ -755,6 +799,11 @@ class LandmarkAdminStub(object):
                 request_serializer=landmark_dot_v1_dot_registry__pb2.RevokeApiKeyRequest.SerializeToString,
                 response_deserializer=landmark_dot_v1_dot_registry__pb2.ApiKey.FromString,
                 _registered_method=True)
+        self.WhoAmI = channel.unary_unary(
+                '/landmark.v1.LandmarkAdmin/WhoAmI',
+                request_serializer=landmark_dot_v1_dot_registry__pb2.WhoAmIRequest.SerializeToString,
+                response_deserializer=landmark_dot_v1_dot_registry__pb2.WhoAmIResponse.FromString,
+                _registered_method=True)
 
 
 class LandmarkAdminServicer(object):
@@ -811,6 +860,13 @@ class LandmarkAdminServicer(object):
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def WhoAmI(self, request, context):
+        """Who the caller is: its role, key and robot (viewer role: any key may ask).
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
 
 def add_LandmarkAdminServicer_to_server(servicer, server):
     rpc_method_handlers = {
@@ -848,6 +904,11 @@ def add_LandmarkAdminServicer_to_server(servicer, server):
                     servicer.RevokeApiKey,
                     request_deserializer=landmark_dot_v1_dot_registry__pb2.RevokeApiKeyRequest.FromString,
                     response_serializer=landmark_dot_v1_dot_registry__pb2.ApiKey.SerializeToString,
+            ),
+            'WhoAmI': grpc.unary_unary_rpc_method_handler(
+                    servicer.WhoAmI,
+                    request_deserializer=landmark_dot_v1_dot_registry__pb2.WhoAmIRequest.FromString,
+                    response_serializer=landmark_dot_v1_dot_registry__pb2.WhoAmIResponse.SerializeToString,
             ),
     }
     generic_handler = grpc.method_handlers_generic_handler(
@@ -1041,6 +1102,33 @@ class LandmarkAdmin(object):
             '/landmark.v1.LandmarkAdmin/RevokeApiKey',
             landmark_dot_v1_dot_registry__pb2.RevokeApiKeyRequest.SerializeToString,
             landmark_dot_v1_dot_registry__pb2.ApiKey.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def WhoAmI(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/landmark.v1.LandmarkAdmin/WhoAmI',
+            landmark_dot_v1_dot_registry__pb2.WhoAmIRequest.SerializeToString,
+            landmark_dot_v1_dot_registry__pb2.WhoAmIResponse.FromString,
             options,
             channel_credentials,
             insecure,
