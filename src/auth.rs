@@ -8,6 +8,7 @@
 //! by operation name; the transports authenticate the caller and pass it on.
 
 use std::collections::HashMap;
+use std::future::Future;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, RwLock};
 
@@ -214,7 +215,18 @@ impl KeyInfo {
     }
 
     fn active(&self, now_ms: i64) -> bool {
-        self.revoked_at_ms.is_none() && self.expires_at_ms.is_none_or(|t| t > now_ms)
+        self.usable(now_ms).is_ok()
+    }
+
+    /// Why the key no longer lets anyone in, if it does not.
+    fn usable(&self, now_ms: i64) -> Result<(), &'static str> {
+        if self.revoked_at_ms.is_some() {
+            Err("was revoked")
+        } else if self.expires_at_ms.is_some_and(|t| t <= now_ms) {
+            Err("has expired")
+        } else {
+            Ok(())
+        }
     }
 }
 
@@ -265,6 +277,8 @@ pub struct Authenticator {
     /// Once true, stays true: a server that ever had a key, was told to require
     /// keys, or listens beyond loopback never falls back to open access.
     required: AtomicBool,
+    /// Ticks after every reload, so long-lived feeds re-check their caller's key.
+    changed: tokio::sync::watch::Sender<()>,
 }
 
 fn sha256(bytes: &[u8]) -> [u8; 32] {
@@ -296,6 +310,7 @@ impl Authenticator {
             store,
             keys: RwLock::new(HashMap::new()),
             required: AtomicBool::new(require_keys),
+            changed: tokio::sync::watch::channel(()).0,
         });
         auth.reload().await?;
         Ok(auth)
@@ -319,7 +334,74 @@ impl Authenticator {
             self.required.store(true, Ordering::SeqCst);
         }
         *self.keys.write().unwrap_or_else(|p| p.into_inner()) = map;
+        self.changed.send_replace(());
         Ok(())
+    }
+
+    /// `Err` when the caller's key has stopped working since it was checked
+    /// (revoked, expired, deleted); callers without a key always pass.
+    pub fn still_valid(&self, caller: &Principal) -> Result<(), RegistryError> {
+        let Some(key_id) = &caller.key_id else {
+            return Ok(());
+        };
+        let keys = self.keys.read().unwrap_or_else(|p| p.into_inner());
+        let reason = match keys.get(key_id) {
+            None => Err("is unknown"),
+            Some(entry) => entry.info.usable(domain::now_ms()),
+        };
+        reason.map_err(|r| RegistryError::Unauthenticated(format!("API key {r}")))
+    }
+
+    /// Resolves when the caller's key stops working: at its expiry, or at the
+    /// first reload that finds it revoked (a revocation through the API reloads at
+    /// once; one made on the database file by another process within
+    /// `auth.reload_secs`). Never for callers without a key. Long-lived feeds end
+    /// with it, so that revoking a key takes effect on them too.
+    pub fn key_ends(
+        self: &Arc<Self>,
+        caller: &Principal,
+    ) -> impl Future<Output = ()> + Send + 'static {
+        let auth = Arc::clone(self);
+        let key_id = caller.key_id.clone();
+        let mut changed = self.changed.subscribe();
+        async move {
+            if key_id.is_none() {
+                return std::future::pending().await;
+            }
+            let probe = Principal {
+                key_id,
+                ..Principal::anonymous()
+            };
+            loop {
+                if auth.still_valid(&probe).is_err() {
+                    return;
+                }
+                let expires_in = probe
+                    .key_id
+                    .as_deref()
+                    .and_then(|id| {
+                        auth.keys
+                            .read()
+                            .unwrap_or_else(|p| p.into_inner())
+                            .get(id)?
+                            .info
+                            .expires_at_ms
+                    })
+                    .map(
+                        |t| std::time::Duration::from_millis((t - domain::now_ms()).max(0) as u64),
+                    );
+                let expiry = async {
+                    match expires_in {
+                        Some(d) => tokio::time::sleep(d).await,
+                        None => std::future::pending().await,
+                    }
+                };
+                tokio::select! {
+                    changed = changed.changed() => if changed.is_err() { return },
+                    () = expiry => {}
+                }
+            }
+        }
     }
 
     pub fn require(&self) {
@@ -369,15 +451,8 @@ impl Authenticator {
         if !constant_time_eq(&presented, &entry.secret_sha256) {
             return refuse(key_id, "is wrong");
         }
-        if entry.info.revoked_at_ms.is_some() {
-            return refuse(key_id, "was revoked");
-        }
-        if entry
-            .info
-            .expires_at_ms
-            .is_some_and(|t| t <= domain::now_ms())
-        {
-            return refuse(key_id, "has expired");
+        if let Err(reason) = entry.info.usable(domain::now_ms()) {
+            return refuse(key_id, reason);
         }
         Ok(Principal {
             key_id: Some(entry.info.key_id.clone()),

@@ -100,21 +100,26 @@ impl From<RegistryError> for ApiError {
     }
 }
 
-impl IntoResponse for ApiError {
-    fn into_response(self) -> Response {
-        log_internal(&self.0);
-        let status = http_status(&self.0);
+impl ApiError {
+    /// The SPEC §8 error body (also what an SSE `error` event carries).
+    pub fn body(&self) -> ErrorBody {
         let details = match self.0.field() {
             Some(f) => serde_json::json!({ "field": f }),
             None => serde_json::json!({}),
         };
-        let body = ErrorBody {
+        ErrorBody {
             error: ErrorInfo {
                 code: self.0.code().to_string(),
                 message: public_message(&self.0),
                 details,
             },
-        };
-        (status, axum::Json(body)).into_response()
+        }
+    }
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        log_internal(&self.0);
+        (http_status(&self.0), axum::Json(self.body())).into_response()
     }
 }

@@ -4,13 +4,13 @@ use std::pin::Pin;
 use std::sync::Arc;
 
 use futures_util::{Stream, StreamExt};
-use tokio_stream::wrappers::BroadcastStream;
 use tonic::{Request, Response, Status, Streaming};
 
 use super::convert::{self, non_empty};
 use super::error::to_status;
 use super::metrics::{caller, observe, Transport};
-use crate::auth::Principal;
+use crate::api::feed::FeedItem;
+use crate::auth::{Authenticator, Principal};
 use crate::registry::{
     AddAspectRequest, CompareRequest, CreateLandmarkRequest, IngestFrameRequest, Probe,
     QueryRequest, Registry, RegistryError, SpatiogramRef,
@@ -20,11 +20,13 @@ use crate::wire::{pb, spatiogram_from_pb, spatiogram_to_pb};
 
 pub struct GrpcApi {
     registry: Arc<Registry>,
+    /// For the feeds: they end when their caller's key stops working.
+    auth: Arc<Authenticator>,
 }
 
 impl GrpcApi {
-    pub fn new(registry: Arc<Registry>) -> Self {
-        Self { registry }
+    pub fn new(registry: Arc<Registry>, auth: Arc<Authenticator>) -> Self {
+        Self { registry, auth }
     }
 }
 
@@ -458,19 +460,15 @@ impl LandmarkRegistry for GrpcApi {
         &self,
         req: Request<pb::WatchLandmarksRequest>,
     ) -> Result<Response<EventStream>, Status> {
-        caller(&req)
-            .authorize("watch_landmarks")
-            .map_err(to_status)?;
-        let closing = self.registry.closing();
-        let stream = BroadcastStream::new(self.registry.subscribe())
-            .take_until(closing)
-            .map(|item| match item {
-                Ok(event) => Ok(convert::event(&event)),
-                Err(tokio_stream::wrappers::errors::BroadcastStreamRecvError::Lagged(n)) => {
-                    Err(Status::resource_exhausted(format!(
-                        "watcher fell {n} events behind; resubscribe and re-read the listing"
-                    )))
-                }
+        let caller = caller(&req);
+        caller.authorize("watch_landmarks").map_err(to_status)?;
+        let stream =
+            crate::api::feed::feed(&self.registry, &self.auth, &caller).map(|item| match item {
+                FeedItem::Event(event) => Ok(convert::event(&event)),
+                FeedItem::Lagged(n) => Err(Status::resource_exhausted(format!(
+                    "watcher fell {n} events behind; resubscribe and re-read the listing"
+                ))),
+                FeedItem::Ended(refused) => Err(to_status(refused)),
             });
         Ok(Response::new(Box::pin(stream)))
     }

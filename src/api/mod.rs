@@ -4,6 +4,7 @@
 pub mod admin;
 pub mod convert;
 pub mod error;
+pub mod feed;
 pub mod grpc;
 pub mod http;
 pub mod metrics;

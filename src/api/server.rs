@@ -215,7 +215,7 @@ impl Server {
 
         // gRPC messages carry frames: allow what REST allows, plus framing.
         let max_message = config.http.max_request_bytes + 64 * 1024;
-        let api = LandmarkRegistryServer::new(GrpcApi::new(registry.clone()))
+        let api = LandmarkRegistryServer::new(GrpcApi::new(registry.clone(), auth.clone()))
             .max_decoding_message_size(max_message)
             .max_encoding_message_size(max_message);
         let admin = LandmarkAdminServer::new(AdminApi::new(registry.clone(), auth.clone()))

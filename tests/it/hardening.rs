@@ -474,3 +474,139 @@ async fn an_oversized_message_is_resource_exhausted_on_grpc_like_413_on_rest() {
     assert!(e.message().contains("too large"), "{}", e.message());
     app.server.shutdown().await.unwrap();
 }
+
+/// Everything an SSE response sends until it ends (within `limit`).
+async fn read_to_end(resp: reqwest::Response, limit: Duration) -> String {
+    use futures_util::StreamExt;
+    let mut body = resp.bytes_stream();
+    let mut text = String::new();
+    let deadline = tokio::time::Instant::now() + limit;
+    loop {
+        match tokio::time::timeout_at(deadline, body.next()).await {
+            Ok(Some(Ok(chunk))) => text.push_str(&String::from_utf8_lossy(&chunk)),
+            Ok(Some(Err(_))) | Ok(None) => return text,
+            Err(_) => panic!("the feed did not end within {limit:?}; so far: {text}"),
+        }
+    }
+}
+
+async fn open_sse(app: &App, key: &str) -> reqwest::Response {
+    let r = app
+        .http
+        .get(format!("{}/v1/events", app.base))
+        .bearer_auth(key)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    r
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn feeds_end_when_their_key_is_revoked_or_expires() {
+    use futures_util::StreamExt;
+    let app = spawn_secured_app().await;
+    let (admin, viewer, robot) = (
+        app.keys().admin.clone(),
+        app.keys().viewer.clone(),
+        app.keys().robot.clone(),
+    );
+    let viewer_id = viewer.split('_').nth(1).unwrap().to_string();
+    let sse = open_sse(&app, &viewer).await;
+    let robot_sse = open_sse(&app, &robot).await;
+    let (mut grpc, _) = app.grpc_as(Some(&viewer)).await;
+    let mut watch = grpc
+        .watch_landmarks(landmark_registry::wire::pb::WatchLandmarksRequest::default())
+        .await
+        .unwrap()
+        .into_inner();
+    let body = |seed| {
+        json!({"robot_id": "robot_a", "sensor_id": "s",
+        "spatiogram": crate::api::spatiogram_json(&synth::random::single_gaussian(seed, 8))})
+    };
+    let (status, _) = app
+        .rest("POST", "/v1/landmarks", Some(&admin), Some(body(1)))
+        .await;
+    assert_eq!(status, 201);
+    let first = tokio::time::timeout(Duration::from_secs(10), watch.next())
+        .await
+        .unwrap()
+        .unwrap()
+        .unwrap();
+    assert_eq!(first.kind, "created");
+
+    let (status, e) = app
+        .rest(
+            "DELETE",
+            &format!("/v1/admin/keys/{viewer_id}"),
+            Some(&admin),
+            None,
+        )
+        .await;
+    assert_eq!(status, 200, "{e}");
+    // Both of the viewer's feeds end at once, saying why.
+    let text = read_to_end(sse, Duration::from_secs(10)).await;
+    assert!(text.contains("event: created"), "{text}");
+    let last = text.trim_end().rsplit("\n\n").next().unwrap();
+    assert!(
+        last.contains("event: error") && last.contains("was revoked"),
+        "{last}"
+    );
+    let ended = tokio::time::timeout(Duration::from_secs(10), watch.next())
+        .await
+        .unwrap()
+        .unwrap();
+    let status = ended.unwrap_err();
+    assert_eq!(status.code(), tonic::Code::Unauthenticated);
+    assert!(status.message().contains("revoked"), "{}", status.message());
+    assert!(tokio::time::timeout(Duration::from_secs(10), watch.next())
+        .await
+        .unwrap()
+        .is_none());
+    // …while a feed whose key still works goes on.
+    let (status, _) = app
+        .rest("POST", "/v1/landmarks", Some(&admin), Some(body(2)))
+        .await;
+    assert_eq!(status, 201);
+    let mut robot_body = robot_sse.bytes_stream();
+    let mut seen = String::new();
+    while seen.matches("event: created").count() < 2 {
+        let chunk = tokio::time::timeout(Duration::from_secs(10), robot_body.next())
+            .await
+            .unwrap()
+            .unwrap()
+            .unwrap();
+        seen.push_str(&String::from_utf8_lossy(&chunk));
+    }
+    drop(robot_body);
+
+    // A key that expires: its feed ends at the expiry, no request needed.
+    let expires =
+        landmark_registry::domain::format_time(landmark_registry::domain::now_ms() + 1500);
+    let (status, made) = app
+        .rest(
+            "POST",
+            "/v1/admin/keys",
+            Some(&admin),
+            Some(json!({"name": "brief", "role": "viewer", "expires_at": expires})),
+        )
+        .await;
+    assert_eq!(status, 201, "{made}");
+    let brief = made["secret"].as_str().unwrap().to_string();
+    let text = read_to_end(open_sse(&app, &brief).await, Duration::from_secs(15)).await;
+    assert!(
+        text.contains("event: error") && text.contains("has expired"),
+        "{text}"
+    );
+    let (mut grpc, _) = app.grpc_as(Some(&brief)).await;
+    let refused = grpc
+        .watch_landmarks(landmark_registry::wire::pb::WatchLandmarksRequest::default())
+        .await
+        .unwrap_err();
+    assert_eq!(
+        refused.code(),
+        tonic::Code::Unauthenticated,
+        "and it cannot reopen one"
+    );
+    app.server.shutdown().await.unwrap();
+}

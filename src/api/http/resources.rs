@@ -3,10 +3,11 @@
 
 use std::convert::Infallible;
 
+use crate::api::error::ApiError;
+use crate::api::feed::FeedItem;
 use axum::extract::FromRequest;
 use axum::response::sse::{Event, KeepAlive, Sse};
 use futures_util::{Stream, StreamExt};
-use tokio_stream::wrappers::BroadcastStream;
 
 use super::convert::{
     aspect_json, ingest_json, landmark_json, match_json, sensor_json, summary_json, warnings_json,
@@ -387,34 +388,32 @@ async fn watch_landmarks(
     Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
 ) -> ApiResult<Sse<impl Stream<Item = Result<Event, Infallible>>>> {
-    caller.authorize("watch_landmarks")?;
-    let closing = s.registry.closing();
-    let stream = BroadcastStream::new(s.registry.subscribe())
-        .take_until(closing)
-        .map(|item| {
-            Ok(match item {
-                Ok(e) => {
-                    let json = EventJson {
-                        sequence: e.sequence,
-                        kind: e.kind.as_str().into(),
-                        landmark_id: e.landmark_id.clone(),
-                        aspect_id: e.aspect_id.clone(),
-                        version: e.version,
-                        at: domain::format_time(e.at_ms),
-                    };
-                    Event::default()
-                        .event(e.kind.as_str())
-                        .id(e.sequence.to_string())
-                        .json_data(json)
-                        .unwrap_or_else(|_| Event::default().comment("unserialisable event"))
-                }
-                Err(tokio_stream::wrappers::errors::BroadcastStreamRecvError::Lagged(n)) => {
-                    Event::default()
-                        .event("lagged")
-                        .data(format!("{n} events were dropped; re-read the listing"))
-                }
-            })
-        });
+    let stream = crate::api::feed::feed(&s.registry, &s.auth, &caller).map(|item| {
+        Ok(match item {
+            FeedItem::Event(e) => {
+                let json = EventJson {
+                    sequence: e.sequence,
+                    kind: e.kind.as_str().into(),
+                    landmark_id: e.landmark_id.clone(),
+                    aspect_id: e.aspect_id.clone(),
+                    version: e.version,
+                    at: domain::format_time(e.at_ms),
+                };
+                Event::default()
+                    .event(e.kind.as_str())
+                    .id(e.sequence.to_string())
+                    .json_data(json)
+                    .unwrap_or_else(|_| Event::default().comment("unserialisable event"))
+            }
+            FeedItem::Lagged(n) => Event::default()
+                .event("lagged")
+                .data(format!("{n} events were dropped; re-read the listing")),
+            FeedItem::Ended(refused) => Event::default()
+                .event("error")
+                .json_data(ApiError(refused).body())
+                .unwrap_or_else(|_| Event::default().event("error")),
+        })
+    });
     Ok(Sse::new(stream).keep_alive(KeepAlive::default()))
 }
 
