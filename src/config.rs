@@ -243,6 +243,9 @@ pub struct RegistrySection {
     /// Queries search their origin (±across × ±along, see [origin_search]) with
     /// the yaw by default (*default* false: the SPEC's yaw-only search).
     pub query_origin_search: bool,
+    /// Memory for full descriptors loaded on demand by queries (MiB); the
+    /// screens and stand-ins every query ranks by stay resident besides.
+    pub descriptor_cache_mib: usize,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -374,6 +377,7 @@ impl Config {
                 auto_fuse_threshold: r.auto_fuse_threshold,
                 event_buffer: r.event_buffer,
                 query_origin_search: r.query_origin_search,
+                descriptor_cache_mib: r.descriptor_cache_bytes >> 20,
             },
             origin_search: OriginSearchConfig {
                 across_m: r.origin_search.across_m,
@@ -606,6 +610,12 @@ impl Config {
         origin_search
             .validate()
             .map_err(|e| invalid("origin_search", e.to_string()))?;
+        if self.registry.descriptor_cache_mib > 1 << 20 {
+            return Err(invalid(
+                "registry.descriptor_cache_mib",
+                "must be at most 1048576 (1 TiB)",
+            ));
+        }
         if self.registry.event_buffer == 0 {
             return Err(invalid("registry.event_buffer", "must be at least 1"));
         }
@@ -659,6 +669,7 @@ impl Config {
                 max_page: l.max_page,
                 backup_dir: self.backup_dir.clone(),
                 event_buffer: self.registry.event_buffer,
+                descriptor_cache_bytes: self.registry.descriptor_cache_mib << 20,
                 query_origin_search: self.registry.query_origin_search,
                 origin_search,
                 screened: ScreenedParams::default(),

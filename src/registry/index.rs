@@ -1,17 +1,20 @@
-//! The in-memory index a query runs on, so that a query never touches SQLite: per
-//! landmark its screen (in one contiguous [`ScreenSet`]), its stand-in and its full
-//! prepared descriptor, with the metadata filters need. Rebuilt from the store at
-//! start-up and updated after every commit (in commit order, under the registry's
-//! write lock), replacing whole entries, so a reader never sees a half-written one.
+//! The in-memory index a query runs on: per landmark its screen (in one contiguous
+//! [`ScreenSet`]) and its stand-in, with the metadata filters need, all resident;
+//! full prepared descriptors are loaded from the store on demand (only the few
+//! candidates a query searches need them) and kept in a [`FullCache`] up to a
+//! byte budget. Rebuilt from the store at start-up and updated after every commit
+//! (in commit order, under the registry's write lock), replacing whole entries,
+//! so a reader never sees a half-written one.
 
 use std::collections::{BTreeMap, HashMap};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 use crate::spatiogram::{
     screened::stand_in, Prepared, Screen, ScreenParams, ScreenSet, Spatiogram,
 };
 use crate::store::{AspectMeta, LandmarkRow};
 
+use super::error::RegistryError;
 use super::types::{QueryFilter, Region};
 
 /// Small integer ids for robot and sensor names, so per-aspect metadata is compact.
@@ -46,11 +49,113 @@ pub struct IndexEntry {
     pub position: Option<[f64; 3]>,
     /// Where its screen sits in the index's [`ScreenSet`].
     pub slot: u32,
+    /// The stored descriptor's version (what a loaded full descriptor must match).
+    pub version: i64,
     /// The grid stage's stand-in (mixtures merged to 2 per bin).
     pub stand_in: Prepared,
-    /// The descriptor every reported score is computed on.
-    pub full: Arc<Prepared>,
     provenance: Vec<AspectKey>,
+}
+
+/// Full prepared descriptors by landmark, loaded on demand and kept up to a byte
+/// budget, the least recently used leaving first.
+#[derive(Debug)]
+pub struct FullCache {
+    budget: usize,
+    inner: Mutex<CacheInner>,
+}
+
+#[derive(Debug, Default)]
+struct CacheInner {
+    map: HashMap<Arc<str>, Cached>,
+    bytes: usize,
+    tick: u64,
+}
+
+#[derive(Debug)]
+struct Cached {
+    full: Arc<Prepared>,
+    version: i64,
+    used: u64,
+    bytes: usize,
+}
+
+impl FullCache {
+    pub fn new(budget_bytes: usize) -> Self {
+        Self {
+            budget: budget_bytes,
+            inner: Mutex::default(),
+        }
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, CacheInner> {
+        self.inner.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    fn get(&self, id: &str, version: i64) -> Option<Arc<Prepared>> {
+        let mut inner = self.lock();
+        inner.tick += 1;
+        let tick = inner.tick;
+        let cached = inner.map.get_mut(id).filter(|c| c.version == version)?;
+        cached.used = tick;
+        Some(Arc::clone(&cached.full))
+    }
+
+    fn put(&self, id: Arc<str>, version: i64, full: Arc<Prepared>) {
+        let bytes = full.heap_bytes() + std::mem::size_of::<Prepared>();
+        if bytes > self.budget {
+            return;
+        }
+        let mut inner = self.lock();
+        inner.tick += 1;
+        let used = inner.tick;
+        if let Some(old) = inner.map.insert(
+            id,
+            Cached {
+                full,
+                version,
+                used,
+                bytes,
+            },
+        ) {
+            inner.bytes -= old.bytes;
+        }
+        inner.bytes += bytes;
+        if inner.bytes > self.budget {
+            // Down to 90 % at once, so a full cache does not sort on every insert.
+            let mut by_age: Vec<(u64, Arc<str>)> = inner
+                .map
+                .iter()
+                .map(|(k, c)| (c.used, Arc::clone(k)))
+                .collect();
+            by_age.sort_unstable();
+            for (_, key) in by_age {
+                if inner.bytes <= self.budget / 10 * 9 {
+                    break;
+                }
+                if let Some(c) = inner.map.remove(&key) {
+                    inner.bytes -= c.bytes;
+                }
+            }
+        }
+    }
+
+    fn remove(&self, id: &str) {
+        let mut inner = self.lock();
+        if let Some(c) = inner.map.remove(id) {
+            inner.bytes -= c.bytes;
+        }
+    }
+
+    pub fn bytes(&self) -> usize {
+        self.lock().bytes
+    }
+}
+
+/// Full descriptors of some candidates, and whether any was not the version the
+/// index screened (a write committed whose index update waits on this query).
+pub struct Loaded {
+    pub fulls: Vec<Arc<Prepared>>,
+    pub stale: bool,
 }
 
 /// What the index derives from a descriptor (pure, so it can run in parallel).
@@ -72,12 +177,13 @@ fn compile(descriptor: &Spatiogram, params: &ScreenParams) -> Compiled {
 /// Share of holes in the screen set at which it is compacted.
 const COMPACT_AT: f64 = 0.25;
 
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub struct Index {
     entries: BTreeMap<Arc<str>, Arc<IndexEntry>>,
     names: Interner,
     screens: ScreenSet,
     screen_params: ScreenParams,
+    fulls: FullCache,
 }
 
 /// A filter resolved against the index's interned names.
@@ -91,6 +197,17 @@ pub struct ResolvedFilter<'a> {
 }
 
 impl Index {
+    /// An empty index keeping up to `cache_bytes` of full descriptors.
+    pub fn new(cache_bytes: usize) -> Self {
+        Self {
+            entries: BTreeMap::new(),
+            names: Interner::default(),
+            screens: ScreenSet::default(),
+            screen_params: ScreenParams::default(),
+            fulls: FullCache::new(cache_bytes),
+        }
+    }
+
     pub fn len(&self) -> usize {
         self.entries.len()
     }
@@ -114,12 +231,16 @@ impl Index {
     pub fn insert_all(&mut self, rows: &[(LandmarkRow, Vec<AspectMeta>)]) {
         use rayon::prelude::*;
         let params = self.screen_params;
-        let compiled: Vec<Compiled> = rows
-            .par_iter()
-            .map(|(row, _)| compile(&row.descriptor, &params))
-            .collect();
-        for ((row, meta), c) in rows.iter().zip(compiled) {
-            self.insert(row, meta, c);
+        // in chunks: every compiled entry holds its full descriptor until the
+        // cache takes or drops it
+        for chunk in rows.chunks(1024) {
+            let compiled: Vec<Compiled> = chunk
+                .par_iter()
+                .map(|(row, _)| compile(&row.descriptor, &params))
+                .collect();
+            for ((row, meta), c) in chunk.iter().zip(compiled) {
+                self.insert(row, meta, c);
+            }
         }
     }
 
@@ -134,13 +255,16 @@ impl Index {
             .collect();
         let id: Arc<str> = Arc::from(row.id.as_str());
         let slot = self.screens.push(&compiled.screen);
+        // the newest version is the likeliest to be asked for next
+        self.fulls
+            .put(id.clone(), row.version, Arc::new(compiled.full));
         let entry = IndexEntry {
             id: id.clone(),
             label: row.label.clone(),
             position: row.position,
             slot,
+            version: row.version,
             stand_in: compiled.stand_in,
-            full: Arc::new(compiled.full),
             provenance,
         };
         if let Some(old) = self.entries.insert(id, Arc::new(entry)) {
@@ -152,6 +276,61 @@ impl Index {
         if let Some(old) = self.entries.remove(id) {
             self.release(old.slot);
         }
+        self.fulls.remove(id);
+    }
+
+    /// The full descriptors of `entries`, in order: from the cache, else from
+    /// `fetch` (the store: id, version, descriptor of those still stored), then
+    /// cached. An entry whose stored version differs from the index's, or that is
+    /// gone, is marked stale (it gets the newer descriptor, or its stand-in).
+    pub fn load_fulls(
+        &self,
+        entries: &[&IndexEntry],
+        fetch: impl FnOnce(&[&str]) -> Result<Vec<(String, i64, Spatiogram)>, RegistryError>,
+    ) -> Result<Loaded, RegistryError> {
+        let mut fulls: Vec<Option<Arc<Prepared>>> = entries
+            .iter()
+            .map(|e| self.fulls.get(&e.id, e.version))
+            .collect();
+        let missing: Vec<&str> = entries
+            .iter()
+            .zip(&fulls)
+            .filter(|(_, f)| f.is_none())
+            .map(|(e, _)| &*e.id)
+            .collect();
+        let mut stale = false;
+        if !missing.is_empty() {
+            use rayon::prelude::*;
+            let rows = fetch(&missing)?;
+            let prepared: Vec<(String, i64, Arc<Prepared>)> = rows
+                .into_par_iter()
+                .map(|(id, version, s)| (id, version, Arc::new(Prepared::new(&s))))
+                .collect();
+            let by_id: HashMap<&str, (i64, &Arc<Prepared>)> = prepared
+                .iter()
+                .map(|(id, v, p)| (id.as_str(), (*v, p)))
+                .collect();
+            for (e, slot) in entries.iter().zip(fulls.iter_mut()) {
+                if slot.is_some() {
+                    continue;
+                }
+                *slot = Some(match by_id.get(&*e.id) {
+                    Some(&(version, p)) => {
+                        stale |= version != e.version;
+                        self.fulls.put(e.id.clone(), version, Arc::clone(p));
+                        Arc::clone(p)
+                    }
+                    None => {
+                        stale = true;
+                        Arc::new(e.stand_in.clone())
+                    }
+                });
+            }
+        }
+        Ok(Loaded {
+            fulls: fulls.into_iter().flatten().collect(),
+            stale,
+        })
     }
 
     /// Free a replaced or removed entry's screen; compact once holes pile up. A
@@ -202,12 +381,13 @@ impl Index {
             + self
                 .entries
                 .values()
-                .map(|e| {
-                    e.full.heap_bytes()
-                        + e.stand_in.heap_bytes()
-                        + std::mem::size_of::<IndexEntry>()
-                })
+                .map(|e| e.stand_in.heap_bytes() + std::mem::size_of::<IndexEntry>())
                 .sum::<usize>()
+    }
+
+    /// Heap bytes of the cached full descriptors (bounded by the budget).
+    pub fn cached_bytes(&self) -> usize {
+        self.fulls.bytes()
     }
 }
 

@@ -81,6 +81,8 @@ pub struct RegistryConfig {
     pub backup_dir: std::path::PathBuf,
     /// Capacity of the live change feed; slower watchers are told they lagged.
     pub event_buffer: usize,
+    /// Bytes of full descriptors the index keeps cached for queries.
+    pub descriptor_cache_bytes: usize,
     /// Queries search their origin with the yaw unless they say otherwise
     /// (*default* on, the recognising recipe; off in the paper's).
     pub query_origin_search: bool,
@@ -122,6 +124,7 @@ impl RegistryConfig {
             max_page: 1000,
             backup_dir: std::path::PathBuf::from("backups"),
             event_buffer: 1024,
+            descriptor_cache_bytes: 256 << 20,
             query_origin_search: recipe.query_origin_search(),
             origin_search: OriginSearchParams::default(),
             screened: ScreenedParams::default(),
@@ -191,8 +194,9 @@ impl Registry {
             .validate()
             .map_err(|e| RegistryError::invalid("stereo", e.to_string()))?;
         let rows = store.load_index().await?;
+        let cache_bytes = config.descriptor_cache_bytes;
         let index = blocking(move || {
-            let mut index = Index::default();
+            let mut index = Index::new(cache_bytes);
             index.insert_all(&rows);
             Ok(index)
         })
@@ -224,10 +228,11 @@ impl Registry {
         &self.store
     }
 
-    /// Landmarks in the index and the bytes their descriptors hold.
+    /// Landmarks in the index and the bytes it holds (resident screens and
+    /// stand-ins, and the cached full descriptors).
     pub async fn index_stats(&self) -> (usize, usize) {
         let index = self.index.read().await;
-        (index.len(), index.descriptor_bytes())
+        (index.len(), index.descriptor_bytes() + index.cached_bytes())
     }
 
     pub async fn counts(&self) -> Result<Counts> {

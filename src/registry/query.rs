@@ -78,6 +78,7 @@ impl Registry {
             ..self.config.screened
         };
         let _turn = self.query_turns.acquire().await;
+        let (store, runtime) = (self.store.clone(), tokio::runtime::Handle::current());
         blocking(move || {
             let resolved = index.resolve(&filter, since, until);
             let entries: Vec<&Arc<IndexEntry>> = index.candidates(&resolved).collect();
@@ -96,12 +97,31 @@ impl Registry {
                 similarity,
                 index.screen_params(),
             )?;
+            let mut stale = false;
+            let mut failure = None;
             let screened = screened_top_k(&plan, &candidates, index.screens(), &depth, |ids| {
-                Ok(ids
-                    .iter()
-                    .map(|&i| Arc::clone(&entries[i as usize].full))
-                    .collect())
-            })?;
+                let wanted: Vec<&IndexEntry> =
+                    ids.iter().map(|&i| &**entries[i as usize]).collect();
+                let loaded = index.load_fulls(&wanted, |missing| {
+                    // a blocking thread may wait on the runtime
+                    Ok(runtime.block_on(store.descriptors(missing))?)
+                });
+                match loaded {
+                    Ok(l) => {
+                        stale |= l.stale;
+                        Ok(l.fulls)
+                    }
+                    Err(e) => {
+                        let reason = e.to_string();
+                        failure = Some(e);
+                        Err(crate::spatiogram::SpatiogramError::invalid("store", reason))
+                    }
+                }
+            });
+            if let Some(e) = failure {
+                return Err(e);
+            }
+            let screened = screened?;
             let channels = cue
                 .channels(query.scheme())
                 .filter(|_| params.yaw.is_some());
@@ -128,7 +148,8 @@ impl Registry {
                 .collect::<Result<_>>()?;
             Ok(Found {
                 matches,
-                exact: screened.exact,
+                // a descriptor newer than its screen: the proof does not cover it
+                exact: screened.exact && !stale,
             })
         })
         .await

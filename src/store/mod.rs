@@ -312,6 +312,32 @@ impl Store {
         row.as_ref().map(Self::landmark_from_row).transpose()
     }
 
+    /// The current descriptors of `ids` with their versions (those still stored),
+    /// for the index's on-demand loading of full descriptors.
+    pub async fn descriptors(&self, ids: &[&str]) -> Result<Vec<(String, i64, Spatiogram)>> {
+        if ids.is_empty() {
+            return Ok(Vec::new());
+        }
+        let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
+            "SELECT id, version, descriptor FROM landmarks WHERE id IN (",
+        );
+        let mut list = q.separated(", ");
+        for id in ids {
+            list.push_bind(*id);
+        }
+        q.push(")");
+        let rows = q.build().fetch_all(&self.pool).await?;
+        rows.iter()
+            .map(|row| {
+                let c = Columns::new(row, "landmarks", "id")?;
+                let blob: Vec<u8> = c.get("descriptor")?;
+                let descriptor =
+                    decode_spatiogram_blob(&blob).map_err(|e| c.corrupt(e.to_string()))?;
+                Ok((c.id.clone(), c.get("version")?, descriptor))
+            })
+            .collect()
+    }
+
     /// Every landmark with its aspects' provenance, for building the index.
     pub async fn load_index(&self) -> Result<Vec<(LandmarkRow, Vec<AspectMeta>)>> {
         let landmarks = sqlx::query("SELECT * FROM landmarks ORDER BY id")

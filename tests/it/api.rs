@@ -721,6 +721,36 @@ async fn rest_and_grpc_answer_the_same() {
         assert_eq!(r["yaw_confidence"].as_f64(), g.yaw_confidence);
     }
     assert_eq!(rest["measure"], grpc.measure.as_str());
+    assert_eq!(rest["exact"].as_bool(), Some(grpc.exact));
+
+    // `exact` on request is proven on both transports, and a default result that
+    // says it is exact has the same matches.
+    let (_, rest_exact) = post_json(
+        &app,
+        "/v1/query",
+        json!({"spatiogram": spatiogram_json(&probe), "k": 4, "exact": true}),
+    )
+    .await;
+    assert_eq!(rest_exact["exact"], true);
+    let grpc_exact = app
+        .grpc
+        .query(pb::QueryRequest {
+            probe: Some(pb::query_request::Probe::Spatiogram(spatiogram_to_pb(
+                &probe,
+            ))),
+            k: 4,
+            exact: Some(true),
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(grpc_exact.exact);
+    assert_eq!(
+        rest_exact["matches"], rest["matches"],
+        "a small registry is searched whole"
+    );
+    assert_eq!(grpc_exact.matches, grpc.matches);
 
     // A similarity floor between the best two keeps exactly the matches above it,
     // on both transports; one outside [0, 1] is refused naming the field.

@@ -473,3 +473,116 @@ async fn a_damaged_database_is_refused_at_start_up_naming_row_and_column() {
     assert!(stderr.contains("column version"), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
+
+/// Full descriptors are loaded from the store on demand: with no cache at all a
+/// query ranks as with a warm one, `exact` holds, a default result that says it
+/// is exact is, and a fused landmark is searched at its new version.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn full_descriptors_load_on_demand_and_follow_new_versions() {
+    use landmark_registry::registry::{CompareRequest, SpatiogramRef};
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("landmarks.db");
+    let uncached = RegistryConfig {
+        descriptor_cache_bytes: 0,
+        ..RegistryConfig::default()
+    };
+    let reg = Registry::open_path(&path, uncached.clone()).await.unwrap();
+    let mut ids = Vec::new();
+    for object in 0..24u64 {
+        let made = reg
+            .create_landmark(create(
+                &format!("pile-{object}"),
+                view(object, 0.0, 1),
+                None,
+            ))
+            .await
+            .unwrap();
+        ids.push(made.landmark_id);
+    }
+    let probes: Vec<Spatiogram> = (0..4u64).map(|o| view(o * 5, 30.0, 70 + o)).collect();
+    let ranked = |r: &landmark_registry::registry::QueryResult| -> Vec<(String, f64)> {
+        r.matches
+            .iter()
+            .map(|m| (m.landmark_id.clone(), m.similarity))
+            .collect()
+    };
+    let mut cold = Vec::new();
+    for p in &probes {
+        let exact = reg
+            .query(QueryRequest {
+                exact: Some(true),
+                ..query(p.clone(), 5)
+            })
+            .await
+            .unwrap();
+        assert!(exact.exact, "exact on request is proven");
+        let default = reg.query(query(p.clone(), 5)).await.unwrap();
+        if default.exact {
+            assert_eq!(ranked(&default), ranked(&exact));
+        }
+        cold.push(ranked(&exact));
+    }
+    reg.shutdown().await.unwrap();
+    drop(reg);
+
+    let reg = Registry::open_path(&path, RegistryConfig::default())
+        .await
+        .unwrap();
+    for (p, cold) in probes.iter().zip(&cold) {
+        let warm = reg
+            .query(QueryRequest {
+                exact: Some(true),
+                ..query(p.clone(), 5)
+            })
+            .await
+            .unwrap();
+        assert_eq!(
+            &ranked(&warm),
+            cold,
+            "cached and loaded descriptors rank alike"
+        );
+    }
+    reg.shutdown().await.unwrap();
+    drop(reg);
+
+    // A new aspect changes the entry: the query scores the new version, as
+    // compare (which reads the store) does.
+    let reg = Registry::open_path(&path, uncached).await.unwrap();
+    let probe = view(7, 180.0, 5);
+    let before = reg
+        .query(QueryRequest {
+            exact: Some(true),
+            origin_search: Some(false),
+            ..query(probe.clone(), 1)
+        })
+        .await
+        .unwrap();
+    reg.add_aspect(add(&ids[7], view(7, 180.0, 6), Some(180.0), "r2"))
+        .await
+        .unwrap();
+    let after = reg
+        .query(QueryRequest {
+            exact: Some(true),
+            origin_search: Some(false),
+            ..query(probe.clone(), 1)
+        })
+        .await
+        .unwrap();
+    assert_eq!(after.matches[0].landmark_id, ids[7]);
+    assert!(after.matches[0].similarity > before.matches[0].similarity);
+    let compared = reg
+        .compare(CompareRequest {
+            a: SpatiogramRef::Spatiogram(probe),
+            b: SpatiogramRef::Landmark(ids[7].clone()),
+            estimate_yaw: Some(true),
+        })
+        .await
+        .unwrap();
+    assert!(
+        (compared.normalized_similarity - after.matches[0].similarity).abs() < 1e-6,
+        "query {} vs compare {}",
+        after.matches[0].similarity,
+        compared.normalized_similarity
+    );
+    reg.shutdown().await.unwrap();
+}

@@ -365,18 +365,19 @@ class Client:
               min_similarity: Optional[float] = None, estimate_yaw: Optional[bool] = None,
               measure: Optional[str] = None,
               filter: Union[Mapping[str, Any], Message, None] = None,
-              origin_search: Optional[bool] = None, timeout: Optional[float] = None,
-              **fields: Any) -> list[Match]:
+              origin_search: Optional[bool] = None, exact: Optional[bool] = None,
+              timeout: Optional[float] = None, **fields: Any) -> list[Match]:
         """The top-``k`` landmarks most similar to ``probe`` (a Frame, a spatiogram,
         or a path to a frame directory / spatiogram JSON), best first, each with the
         estimated yaw of the probe's view. ``min_similarity`` keeps only matches at
         or above it; ``filter``: ``{"robot_id", "sensor_id", "label", "since",
-        "until"}``. A Frame's meta (k, filter, ...) fills arguments not given."""
+        "until"}``; ``exact=True`` returns exactly what scoring every landmark would
+        (slower). A Frame's meta (k, filter, ...) fills arguments not given."""
         probe = _probe(probe)
         meta = probe.meta if isinstance(probe, Frame) else None
         request = _request(pb.QueryRequest, dict(
             k=k, min_similarity=min_similarity, estimate_yaw=estimate_yaw, measure=measure,
-            filter=filter, origin_search=origin_search, **fields), meta,
+            filter=filter, origin_search=origin_search, exact=exact, **fields), meta,
             skip=("frame", "spatiogram"))
         if isinstance(probe, Frame):
             request.frame.CopyFrom(probe.to_proto())

@@ -328,7 +328,7 @@ class QueryFilter(_message.Message):
     def __init__(self, robot_id: _Optional[str] = ..., sensor_id: _Optional[str] = ..., label: _Optional[str] = ..., since: _Optional[str] = ..., until: _Optional[str] = ...) -> None: ...
 
 class QueryRequest(_message.Message):
-    __slots__ = ("spatiogram", "frame", "k", "estimate_yaw", "measure", "filter", "origin_search", "min_similarity")
+    __slots__ = ("spatiogram", "frame", "k", "estimate_yaw", "measure", "filter", "origin_search", "min_similarity", "exact")
     SPATIOGRAM_FIELD_NUMBER: _ClassVar[int]
     FRAME_FIELD_NUMBER: _ClassVar[int]
     K_FIELD_NUMBER: _ClassVar[int]
@@ -337,6 +337,7 @@ class QueryRequest(_message.Message):
     FILTER_FIELD_NUMBER: _ClassVar[int]
     ORIGIN_SEARCH_FIELD_NUMBER: _ClassVar[int]
     MIN_SIMILARITY_FIELD_NUMBER: _ClassVar[int]
+    EXACT_FIELD_NUMBER: _ClassVar[int]
     spatiogram: _spatiogram_pb2.Spatiogram
     frame: Frame
     k: int
@@ -345,7 +346,8 @@ class QueryRequest(_message.Message):
     filter: QueryFilter
     origin_search: bool
     min_similarity: float
-    def __init__(self, spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ..., frame: _Optional[_Union[Frame, _Mapping]] = ..., k: _Optional[int] = ..., estimate_yaw: bool = ..., measure: _Optional[str] = ..., filter: _Optional[_Union[QueryFilter, _Mapping]] = ..., origin_search: bool = ..., min_similarity: _Optional[float] = ...) -> None: ...
+    exact: bool
+    def __init__(self, spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ..., frame: _Optional[_Union[Frame, _Mapping]] = ..., k: _Optional[int] = ..., estimate_yaw: bool = ..., measure: _Optional[str] = ..., filter: _Optional[_Union[QueryFilter, _Mapping]] = ..., origin_search: bool = ..., min_similarity: _Optional[float] = ..., exact: bool = ...) -> None: ...
 
 class Match(_message.Message):
     __slots__ = ("landmark_id", "label", "similarity", "yaw_deg", "yaw_confidence", "runner_up_yaw_deg", "yaw_ambiguous")
@@ -366,14 +368,16 @@ class Match(_message.Message):
     def __init__(self, landmark_id: _Optional[str] = ..., label: _Optional[str] = ..., similarity: _Optional[float] = ..., yaw_deg: _Optional[float] = ..., yaw_confidence: _Optional[float] = ..., runner_up_yaw_deg: _Optional[float] = ..., yaw_ambiguous: bool = ...) -> None: ...
 
 class QueryResponse(_message.Message):
-    __slots__ = ("matches", "measure", "warnings")
+    __slots__ = ("matches", "measure", "warnings", "exact")
     MATCHES_FIELD_NUMBER: _ClassVar[int]
     MEASURE_FIELD_NUMBER: _ClassVar[int]
     WARNINGS_FIELD_NUMBER: _ClassVar[int]
+    EXACT_FIELD_NUMBER: _ClassVar[int]
     matches: _containers.RepeatedCompositeFieldContainer[Match]
     measure: str
     warnings: _containers.RepeatedCompositeFieldContainer[Warning]
-    def __init__(self, matches: _Optional[_Iterable[_Union[Match, _Mapping]]] = ..., measure: _Optional[str] = ..., warnings: _Optional[_Iterable[_Union[Warning, _Mapping]]] = ...) -> None: ...
+    exact: bool
+    def __init__(self, matches: _Optional[_Iterable[_Union[Match, _Mapping]]] = ..., measure: _Optional[str] = ..., warnings: _Optional[_Iterable[_Union[Warning, _Mapping]]] = ..., exact: bool = ...) -> None: ...
 
 class SpatiogramRef(_message.Message):
     __slots__ = ("spatiogram", "landmark_id")
