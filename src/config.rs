@@ -13,6 +13,7 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 use toml::{Table, Value};
 
+use crate::api::conn::ConnectionLimits;
 use crate::api::http::HttpConfig;
 use crate::api::server::{ServerConfig, TlsFiles};
 use crate::registry::RegistryConfig;
@@ -130,6 +131,17 @@ pub struct LimitsConfig {
     pub max_image_width: u32,
     pub max_image_height: u32,
     pub max_image_pixels: u64,
+    /// Memory all frames processed at once may take, estimated at 96 B per
+    /// pixel (MiB; *default* 4096): a frame that could never fit is refused (413),
+    /// one that finds no room within 10 s gets 503.
+    pub frame_memory_mib: u32,
+    /// REST connections: time to send a request's headers, time with no byte
+    /// either way before a connection is closed, time a request (body included)
+    /// may take, and open connections at most (*defaults* 10 s, 60 s, 300 s, 1024).
+    pub http_header_timeout_secs: f64,
+    pub http_idle_timeout_secs: f64,
+    pub http_request_timeout_secs: f64,
+    pub http_max_connections: usize,
     pub default_k: u32,
     pub max_k: u32,
     /// Incoming spatiograms may not have more components in any bin.
@@ -299,6 +311,11 @@ impl Config {
                 max_image_width: r.decode.max_width,
                 max_image_height: r.decode.max_height,
                 max_image_pixels: r.decode.max_pixels,
+                frame_memory_mib: r.frame_memory_mib,
+                http_header_timeout_secs: server.connections.header_timeout.as_secs_f64(),
+                http_idle_timeout_secs: server.connections.idle_timeout.as_secs_f64(),
+                http_request_timeout_secs: server.connections.request_timeout.as_secs_f64(),
+                http_max_connections: server.connections.max_connections,
                 default_k: r.default_k,
                 max_k: r.max_k,
                 max_components_per_bin: r.max_components_per_bin,
@@ -610,6 +627,27 @@ impl Config {
         origin_search
             .validate()
             .map_err(|e| invalid("origin_search", e.to_string()))?;
+        for (key, v) in [
+            (
+                "limits.http_header_timeout_secs",
+                l.http_header_timeout_secs,
+            ),
+            ("limits.http_idle_timeout_secs", l.http_idle_timeout_secs),
+            (
+                "limits.http_request_timeout_secs",
+                l.http_request_timeout_secs,
+            ),
+        ] {
+            if !(v.is_finite() && (0.1..=86_400.0).contains(&v)) {
+                return Err(invalid(key, "must be a number of seconds in [0.1, 86400]"));
+            }
+        }
+        if l.http_max_connections == 0 {
+            return Err(invalid("limits.http_max_connections", "must be at least 1"));
+        }
+        if self.limits.frame_memory_mib == 0 {
+            return Err(invalid("limits.frame_memory_mib", "must be at least 1"));
+        }
         if self.registry.descriptor_cache_mib > 1 << 20 {
             return Err(invalid(
                 "registry.descriptor_cache_mib",
@@ -669,6 +707,7 @@ impl Config {
                 max_page: l.max_page,
                 backup_dir: self.backup_dir.clone(),
                 event_buffer: self.registry.event_buffer,
+                frame_memory_mib: l.frame_memory_mib,
                 descriptor_cache_bytes: self.registry.descriptor_cache_mib << 20,
                 query_origin_search: self.registry.query_origin_search,
                 origin_search,
@@ -678,6 +717,12 @@ impl Config {
                 max_request_bytes: l.max_request_bytes,
                 cors_origins: self.cors_origins.clone(),
                 allowed_hosts: self.allowed_hosts.clone(),
+            },
+            connections: ConnectionLimits {
+                header_timeout: secs(l.http_header_timeout_secs),
+                idle_timeout: secs(l.http_idle_timeout_secs),
+                request_timeout: secs(l.http_request_timeout_secs),
+                max_connections: l.http_max_connections,
             },
             tls,
             require_keys: self.auth.require_keys,
@@ -997,4 +1042,8 @@ mod tests {
             BinModel::Single
         );
     }
+}
+
+fn secs(v: f64) -> std::time::Duration {
+    std::time::Duration::from_secs_f64(v)
 }

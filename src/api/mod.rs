@@ -2,6 +2,7 @@
 //! and the one error mapping both use.
 
 pub mod admin;
+pub mod conn;
 pub mod convert;
 pub mod error;
 pub mod feed;

@@ -18,10 +18,11 @@ use tokio::task::JoinHandle;
 use tokio_stream::wrappers::TcpListenerStream;
 
 use super::admin::AdminApi;
+use super::conn::{self, ConnectionLimits};
 use super::grpc::GrpcApi;
 use super::http::{self, AppState, HttpConfig};
 pub use super::tls::TlsFiles;
-use super::tls::{Peer, TlsError, TlsListener, TlsMaterial};
+use super::tls::{TlsError, TlsListener, TlsMaterial};
 use crate::auth::Authenticator;
 use crate::registry::{Registry, RegistryConfig, RegistryError};
 use crate::wire::pb::landmark_admin_server::LandmarkAdminServer;
@@ -36,6 +37,8 @@ pub struct ServerConfig {
     pub grpc_addr: SocketAddr,
     pub registry: RegistryConfig,
     pub http: HttpConfig,
+    /// REST connection timeouts and cap.
+    pub connections: ConnectionLimits,
     /// TLS on both ports when set.
     pub tls: Option<TlsFiles>,
     /// Require API keys even on loopback while no key exists.
@@ -52,6 +55,7 @@ impl Default for ServerConfig {
             grpc_addr: SocketAddr::from(([127, 0, 0, 1], 50051)),
             registry: RegistryConfig::default(),
             http: HttpConfig::default(),
+            connections: ConnectionLimits::default(),
             tls: None,
             require_keys: false,
             key_reload: Duration::from_secs(5),
@@ -91,7 +95,7 @@ pub struct Server {
     ready: Arc<AtomicBool>,
     key_reload_task: JoinHandle<()>,
     stop: watch::Sender<bool>,
-    http_task: JoinHandle<std::io::Result<()>>,
+    http_task: JoinHandle<()>,
     grpc_task: JoinHandle<Result<(), tonic::transport::Error>>,
 }
 
@@ -192,24 +196,13 @@ impl Server {
         let http_shutdown = async move {
             let _ = http_stop.wait_for(|s| *s).await;
         };
+        let limits = config.connections;
         let http_task = match &tls {
-            None => {
-                let service = app.into_make_service_with_connect_info::<Peer>();
-                tokio::spawn(async move {
-                    axum::serve(http_listener, service)
-                        .with_graceful_shutdown(http_shutdown)
-                        .await
-                })
-            }
+            None => tokio::spawn(conn::serve(http_listener, app, limits, http_shutdown)),
             Some(material) => {
                 let listener = TlsListener::new(http_listener, material.rest_config()?)
                     .map_err(|e| ServeError::Server(e.to_string()))?;
-                let service = app.into_make_service_with_connect_info::<Peer>();
-                tokio::spawn(async move {
-                    axum::serve(listener, service)
-                        .with_graceful_shutdown(http_shutdown)
-                        .await
-                })
+                tokio::spawn(conn::serve(listener, app, limits, http_shutdown))
             }
         };
 
@@ -295,15 +288,13 @@ impl Server {
         // Feeds never finish on their own: end them so in-flight requests can drain.
         self.registry.begin_shutdown();
         let _ = self.stop.send(true);
-        let http = self
-            .http_task
+        self.http_task
             .await
             .map_err(|e| ServeError::Server(e.to_string()))?;
         let grpc = self
             .grpc_task
             .await
             .map_err(|e| ServeError::Server(e.to_string()))?;
-        http.map_err(|e| ServeError::Server(e.to_string()))?;
         grpc.map_err(|e| ServeError::Server(e.to_string()))?;
         self.registry.shutdown().await?;
         Ok(())

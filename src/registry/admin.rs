@@ -128,16 +128,27 @@ impl Registry {
             ));
         }
         let mut parsed = Vec::with_capacity(doc.landmarks.len());
-        let mut seen = std::collections::HashSet::new();
+        // aspect id → its field, landmark id → its index: duplicates are refused
+        let mut seen = std::collections::HashMap::new();
+        let mut landmark_at = std::collections::HashMap::new();
         for (i, l) in doc.landmarks.iter().enumerate() {
             let at = format!("landmarks[{i}]");
             validate_id(&format!("{at}.landmark_id"), &l.landmark_id)?;
+            if let Some(first) = landmark_at.insert(l.landmark_id.clone(), i) {
+                return Err(RegistryError::invalid(
+                    format!("{at}.landmark_id"),
+                    format!(
+                        "landmark id {} appears twice in the document (also landmarks[{first}])",
+                        l.landmark_id
+                    ),
+                ));
+            }
             validate_label(&l.label).map_err(|e| e.within(&at))?;
             let imported = export::import_landmark(&at, l)?;
             for (k, a) in imported.aspects.iter().enumerate() {
                 let here = format!("{at}.aspects[{k}]");
                 validate_id(&format!("{here}.aspect_id"), &a.info.id)?;
-                if !seen.insert(a.info.id.clone()) {
+                if seen.insert(a.info.id.clone(), here.clone()).is_some() {
                     return Err(RegistryError::Conflict {
                         field: format!("{here}.aspect_id"),
                         message: format!("aspect id {} appears twice in the document", a.info.id),
@@ -160,6 +171,21 @@ impl Registry {
             } else {
                 fresh.push(l);
             }
+        }
+        // An aspect id already stored under another landmark (an export whose
+        // landmark ids were changed) is a conflict, found before anything is written.
+        let fresh_aspects: Vec<&str> = fresh
+            .iter()
+            .flat_map(|l| l.aspects.iter().map(|a| a.info.id.as_str()))
+            .collect();
+        if let Some((aspect, owner)) = self
+            .store
+            .stored_aspects(&fresh_aspects)
+            .await?
+            .into_iter()
+            .next()
+        {
+            return Err(aspect_conflict(&seen, &aspect, &owner));
         }
         let fusion = self.config.fusion;
         let built: Vec<(LandmarkRow, Vec<AspectRow>)> = blocking(move || {
@@ -197,10 +223,16 @@ impl Registry {
                             Err(StoreError::DuplicateLandmark(id)) => {
                                 report.skipped_existing.push(id)
                             }
+                            Err(StoreError::DuplicateAspect(id)) => {
+                                return Err(aspect_conflict(&seen, &id, "another landmark"))
+                            }
                             Err(e) => return Err(e.into()),
                         }
                     }
                     events
+                }
+                Err(StoreError::DuplicateAspect(id)) => {
+                    return Err(aspect_conflict(&seen, &id, "another landmark"))
                 }
                 Err(e) => return Err(e.into()),
             };
@@ -221,5 +253,23 @@ impl Registry {
             }
         }
         Ok(report)
+    }
+}
+
+/// The 409 for an imported aspect whose id is already stored (`owner`: where).
+fn aspect_conflict(
+    fields: &std::collections::HashMap<String, String>,
+    aspect: &str,
+    owner: &str,
+) -> RegistryError {
+    RegistryError::Conflict {
+        field: fields
+            .get(aspect)
+            .map(|f| format!("{f}.aspect_id"))
+            .unwrap_or_else(|| "landmarks".into()),
+        message: format!(
+            "aspect id {aspect} is already stored, under landmark {owner}: import the \
+             document with its original landmark ids, or give the aspects new ids"
+        ),
     }
 }

@@ -83,6 +83,9 @@ pub struct RegistryConfig {
     pub event_buffer: usize,
     /// Bytes of full descriptors the index keeps cached for queries.
     pub descriptor_cache_bytes: usize,
+    /// Memory all frames being processed at once may take (MiB, estimated at
+    /// [`FRAME_BYTES_PER_PIXEL`]); a frame waits up to [`FRAME_WAIT`] for room.
+    pub frame_memory_mib: u32,
     /// Queries search their origin with the yaw unless they say otherwise
     /// (*default* on, the recognising recipe; off in the paper's).
     pub query_origin_search: bool,
@@ -125,6 +128,7 @@ impl RegistryConfig {
             backup_dir: std::path::PathBuf::from("backups"),
             event_buffer: 1024,
             descriptor_cache_bytes: 256 << 20,
+            frame_memory_mib: 4096,
             query_origin_search: recipe.query_origin_search(),
             origin_search: OriginSearchParams::default(),
             screened: ScreenedParams::default(),
@@ -145,7 +149,18 @@ pub struct Registry {
     /// Searches computing at once (each uses every core); the queue is FIFO, so a
     /// burst from one client cannot starve another.
     query_turns: tokio::sync::Semaphore,
+    /// Permits are MiB of [`RegistryConfig::frame_memory_mib`].
+    frame_budget: tokio::sync::Semaphore,
 }
+
+/// Peak working set of processing a frame, per pixel of its left image: decoded
+/// images, grey and float planes, the matcher's costs and the point cloud.
+/// Measured by an outside probe: six 8192 × 4096 frames at once peaked at
+/// 16.9 GiB, ≈ 90 B/px each.
+pub const FRAME_BYTES_PER_PIXEL: u64 = 96;
+
+/// How long a frame waits for room in the frame budget before a 503.
+pub const FRAME_WAIT: std::time::Duration = std::time::Duration::from_secs(10);
 
 use index::Index;
 
@@ -202,6 +217,7 @@ impl Registry {
         })
         .await?;
         let (events, _) = broadcast::channel(config.event_buffer.max(1));
+        let frame_budget = tokio::sync::Semaphore::new(config.frame_memory_mib.max(1) as usize);
         Ok(Registry {
             store,
             config,
@@ -211,6 +227,7 @@ impl Registry {
             events,
             closing: tokio::sync::watch::channel(false).0,
             query_turns: tokio::sync::Semaphore::new(QUERIES_AT_ONCE),
+            frame_budget,
         })
     }
 
@@ -321,9 +338,48 @@ impl Registry {
             .map_err(|e| e.within("frame"))?;
         let stereo = self.config.stereo.clone();
         let limits = self.config.decode;
+        let _room = self.frame_room(&frame).await?;
         blocking(move || {
             frames::process_frame(&frame, &setup, &stereo, &limits).map_err(|e| e.within("frame"))
         })
         .await
+    }
+
+    /// Reserve the frame's estimated working set in the frame budget: refused at
+    /// once if it could never fit, 503 if there is no room within [`FRAME_WAIT`].
+    async fn frame_room(&self, frame: &Frame) -> Result<tokio::sync::SemaphorePermit<'_>> {
+        let (w, h) = crate::vision::image_size("frame.left", &frame.left)?;
+        let limits = self.config.decode;
+        if w > limits.max_width
+            || h > limits.max_height
+            || u64::from(w) * u64::from(h) > limits.max_pixels
+        {
+            return Err(RegistryError::TooLarge {
+                field: "frame.left".into(),
+                message: format!(
+                    "{w}×{h} is above the limits ({}×{}, {} pixels)",
+                    limits.max_width, limits.max_height, limits.max_pixels
+                ),
+            });
+        }
+        let budget = self.config.frame_memory_mib.max(1);
+        let need = (u64::from(w) * u64::from(h) * FRAME_BYTES_PER_PIXEL).div_ceil(1 << 20);
+        let need = u32::try_from(need.max(1)).unwrap_or(u32::MAX);
+        if need > budget {
+            return Err(RegistryError::TooLarge {
+                field: "frame.left".into(),
+                message: format!(
+                    "a {w}×{h} frame needs about {need} MiB to process, more than the \
+                     frame budget of {budget} MiB (limits.frame_memory_mib)"
+                ),
+            });
+        }
+        match tokio::time::timeout(FRAME_WAIT, self.frame_budget.acquire_many(need)).await {
+            Ok(Ok(permit)) => Ok(permit),
+            Ok(Err(_)) => Err(RegistryError::Unavailable("shutting down".into())),
+            Err(_) => Err(RegistryError::Unavailable(format!(
+                "frames being processed fill the frame budget ({budget} MiB); retry in a few seconds"
+            ))),
+        }
     }
 }

@@ -47,6 +47,8 @@ pub enum StoreError {
     VersionConflict(String),
     #[error("landmark {0} already exists")]
     DuplicateLandmark(String),
+    #[error("aspect {0} already exists")]
+    DuplicateAspect(String),
 }
 
 pub type Result<T, E = StoreError> = std::result::Result<T, E>;
@@ -336,6 +338,27 @@ impl Store {
                 Ok((c.id.clone(), c.get("version")?, descriptor))
             })
             .collect()
+    }
+
+    /// Which of `aspect_ids` are stored, with the landmark each belongs to.
+    pub async fn stored_aspects(&self, aspect_ids: &[&str]) -> Result<Vec<(String, String)>> {
+        let mut found = Vec::new();
+        // SQLite's bound-parameter limit is 32766; stay well below it
+        for chunk in aspect_ids.chunks(500) {
+            let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
+                "SELECT id, landmark_id FROM aspects WHERE id IN (",
+            );
+            let mut list = q.separated(", ");
+            for id in chunk {
+                list.push_bind(*id);
+            }
+            q.push(")");
+            for row in q.build().fetch_all(&self.pool).await? {
+                let c = Columns::new(&row, "aspects", "id")?;
+                found.push((c.id.clone(), c.get("landmark_id")?));
+            }
+        }
+        Ok(found)
     }
 
     /// Every landmark with its aspects' provenance, for building the index.
@@ -833,7 +856,14 @@ async fn insert_aspect(tx: &mut Tx<'_>, row: &AspectRow) -> Result<()> {
     .bind(a.created_at_ms)
     .bind(i64::from(a.anchored))
     .execute(&mut **tx)
-    .await?;
+    .await
+    .map_err(|e| {
+        if is_unique_violation(&e) {
+            StoreError::DuplicateAspect(a.id.clone())
+        } else {
+            e.into()
+        }
+    })?;
     Ok(())
 }
 

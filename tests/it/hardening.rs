@@ -610,3 +610,79 @@ async fn feeds_end_when_their_key_is_revoked_or_expires() {
     );
     app.server.shutdown().await.unwrap();
 }
+
+/// Bytes until the server closes the connection, or `None` if it is still open
+/// after `within`.
+async fn closed_within(stream: &mut tokio::net::TcpStream, within: Duration) -> Option<String> {
+    let mut got = Vec::new();
+    let mut buf = [0u8; 4096];
+    let deadline = tokio::time::Instant::now() + within;
+    loop {
+        match tokio::time::timeout_at(deadline, stream.read(&mut buf)).await {
+            Ok(Ok(0)) | Ok(Err(_)) => return Some(String::from_utf8_lossy(&got).into_owned()),
+            Ok(Ok(n)) => got.extend_from_slice(&buf[..n]),
+            Err(_) => return None,
+        }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn plain_http_connections_time_out() {
+    let app = spawn_app_configured(|c| {
+        c.connections.header_timeout = Duration::from_secs(1);
+        c.connections.idle_timeout = Duration::from_secs(2);
+    })
+    .await;
+    let addr = app.base.trim_start_matches("http://").to_string();
+    let connect = || tokio::net::TcpStream::connect(addr.clone());
+
+    // Headers sent in part and never finished: cut at the header deadline.
+    let mut partial = connect().await.unwrap();
+    partial
+        .write_all(b"GET /healthz HTTP/1.1\r\nHost: localhost\r\n")
+        .await
+        .unwrap();
+    // Nothing sent at all: cut too.
+    let mut silent = connect().await.unwrap();
+    // A request answered on a keep-alive connection that then stays idle.
+    let mut idle = connect().await.unwrap();
+    idle.write_all(b"GET /healthz HTTP/1.1\r\nHost: localhost\r\n\r\n")
+        .await
+        .unwrap();
+    // A body announced and never sent: the idle timeout ends it.
+    let mut slow_body = connect().await.unwrap();
+    slow_body
+        .write_all(
+            b"POST /v1/compare HTTP/1.1\r\nHost: localhost\r\ncontent-type: application/json\r\ncontent-length: 100\r\n\r\n{",
+        )
+        .await
+        .unwrap();
+
+    // Meanwhile the server answers others.
+    let health = app
+        .http
+        .get(format!("{}/healthz", app.base))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(health.status(), 200);
+
+    let limit = Duration::from_secs(8);
+    assert!(
+        closed_within(&mut partial, limit).await.is_some(),
+        "partial headers"
+    );
+    assert!(
+        closed_within(&mut silent, limit).await.is_some(),
+        "silent connection"
+    );
+    let answered = closed_within(&mut idle, limit)
+        .await
+        .expect("idle keep-alive");
+    assert!(answered.starts_with("HTTP/1.1 200"), "{answered}");
+    assert!(
+        closed_within(&mut slow_body, limit).await.is_some(),
+        "stalled body"
+    );
+    app.server.shutdown().await.unwrap();
+}

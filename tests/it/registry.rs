@@ -411,6 +411,7 @@ async fn export_then_import_reproduces_the_registry() {
             a.aspect_id = format!("{}-copy", a.aspect_id);
         }
     }
+    let renamed = bad.clone();
     bad.landmarks[2].aspects[1].spatiogram.channels[0].bins[0].components[0].cov = vec![0.0; 6];
     let before = b.counts().await.unwrap();
     let err = b.import(bad).await.unwrap_err();
@@ -420,6 +421,46 @@ async fn export_then_import_reproduces_the_registry() {
         "{err}"
     );
     assert_eq!(b.counts().await.unwrap(), before);
+
+    // A landmark id twice in one document: refused naming the second, before any
+    // write, so index and database cannot disagree.
+    let mut twice = renamed.clone();
+    let mut copy = twice.landmarks[0].clone();
+    for a in &mut copy.aspects {
+        a.aspect_id = format!("{}-again", a.aspect_id);
+    }
+    twice.landmarks.push(copy);
+    let err = b.import(twice).await.unwrap_err();
+    assert!(
+        matches!(err, RegistryError::InvalidArgument { .. }),
+        "{err:?}"
+    );
+    assert_eq!(err.field(), Some("landmarks[3].landmark_id"), "{err}");
+    assert!(err.to_string().contains("landmarks[0]"), "{err}");
+    assert_eq!(b.counts().await.unwrap(), before);
+
+    // An export whose landmark ids were changed but not its aspect ids: a conflict
+    // naming the aspect (it is stored under the original landmark), never a 500.
+    let mut changed = parsed_again(&text);
+    changed.landmarks[0].landmark_id = format!("{}-moved", changed.landmarks[0].landmark_id);
+    let err = b.import(changed).await.unwrap_err();
+    assert!(matches!(err, RegistryError::Conflict { .. }), "{err:?}");
+    assert_eq!(
+        err.field(),
+        Some("landmarks[0].aspects[0].aspect_id"),
+        "{err}"
+    );
+    assert_eq!(b.counts().await.unwrap(), before);
+    // and the index agrees with the database: each original still answers itself
+    for l in &doc.landmarks {
+        let stored = b.get_landmark(&l.landmark_id).await.unwrap();
+        let found = b.query(query(stored.spatiogram, 1)).await.unwrap();
+        assert_eq!(found.matches[0].landmark_id, l.landmark_id);
+    }
+}
+
+fn parsed_again(text: &str) -> landmark_registry::wire::json::ExportDocument {
+    serde_json::from_str(text).unwrap()
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -250,3 +250,52 @@ async fn a_raw_stereo_pair_is_matched_by_the_service() {
     assert_eq!(found.matches[0].landmark_id, made.landmark_id);
     assert!(found.matches[0].similarity > 0.75);
 }
+
+/// Frames share a memory budget (96 B per pixel of the left image): a frame that
+/// could never fit is refused naming the image, and frames beyond the room left
+/// wait their turn instead of all decoding at once.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn frames_share_a_memory_budget() {
+    use landmark_registry::registry::{Registry, RegistryConfig, FRAME_BYTES_PER_PIXEL};
+    let good = frame_request("cairn", 0.0, "create", false);
+    let camera = good.frame.camera.clone().unwrap();
+    let need_mib = (u64::from(camera.width) * u64::from(camera.height) * FRAME_BYTES_PER_PIXEL)
+        .div_ceil(1 << 20);
+    let open_with = |mib: u64, dir: &tempfile::TempDir| {
+        let path = dir.path().join("landmarks.db");
+        let config = RegistryConfig {
+            frame_memory_mib: mib as u32,
+            ..RegistryConfig::default()
+        };
+        async move { Registry::open_path(&path, config).await.unwrap() }
+    };
+
+    let dir = tempfile::tempdir().unwrap();
+    let small = open_with(need_mib - 1, &dir).await;
+    let err = small.ingest_frame(good.clone()).await.unwrap_err();
+    assert!(
+        matches!(err, RegistryError::TooLarge { ref field, ref message } if field == "frame.left" && message.contains("frame budget")),
+        "{err:?}"
+    );
+    assert_eq!(small.counts().await.unwrap().aspects, 0);
+    small.shutdown().await.unwrap();
+    drop(small);
+
+    // Room for one frame at a time: three at once are all processed, in turn.
+    let dir = tempfile::tempdir().unwrap();
+    let one = std::sync::Arc::new(open_with(need_mib + need_mib / 2, &dir).await);
+    let tasks: Vec<_> = ["cairn", "kiosk", "snowman"]
+        .into_iter()
+        .map(|name| {
+            let reg = one.clone();
+            tokio::spawn(async move {
+                reg.ingest_frame(frame_request(name, 0.0, "create", false))
+                    .await
+            })
+        })
+        .collect();
+    for t in tasks {
+        assert!(t.await.unwrap().unwrap().created);
+    }
+    assert_eq!(one.counts().await.unwrap().aspects, 3);
+}

@@ -29,7 +29,9 @@ impl Default for DecodeLimits {
         Self {
             max_width: super::camera::MAX_IMAGE_SIDE,
             max_height: super::camera::MAX_IMAGE_SIDE,
-            max_pixels: 32 * 1024 * 1024,
+            // 16 Mpx: above every stereo camera a robot carries (a 4096 × 4096
+            // pair), and a frame's working set (~96 B/px) within a few GiB
+            max_pixels: 16 * 1024 * 1024,
         }
     }
 }
@@ -57,6 +59,16 @@ impl DecodeLimits {
 }
 
 const PNG_MAGIC: &[u8] = b"\x89PNG\r\n\x1a\n";
+
+/// The width and height of a PNG or JPEG from its header, without decoding it
+/// (what a frame's memory budget is reserved from).
+pub fn image_size(field: &str, bytes: &[u8]) -> Result<(u32, u32)> {
+    ImageReader::new(Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| VisionError::decode(field, e.to_string()))?
+        .into_dimensions()
+        .map_err(|e| VisionError::decode(field, e.to_string()))
+}
 
 fn decode_image(
     field: &str,

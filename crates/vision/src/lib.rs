@@ -13,7 +13,7 @@ pub mod range;
 pub mod stereo;
 
 pub use camera::{Camera, MAX_IMAGE_SIDE};
-pub use decode::{decode_map, decode_rgb, DecodeLimits, MapKind};
+pub use decode::{decode_map, decode_rgb, image_size, DecodeLimits, MapKind};
 pub use error::{Result, VisionError};
 pub use frame::{disparity_of_pair, spatiogram_of_frame, EncodedDepth, EncodedFrame, FrameOutcome};
 pub use image::{RgbImage, Window};
