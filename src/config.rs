@@ -847,6 +847,10 @@ fn merge(base: &mut Table, overlay: Table, origin: &str) -> Result<(), ConfigErr
     Ok(())
 }
 
+fn secs(v: f64) -> std::time::Duration {
+    std::time::Duration::from_secs_f64(v)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1042,8 +1046,4 @@ mod tests {
             BinModel::Single
         );
     }
-}
-
-fn secs(v: f64) -> std::time::Duration {
-    std::time::Duration::from_secs_f64(v)
 }

@@ -56,11 +56,15 @@ pub struct DemoArgs {
 
 /// The server configuration for a recipe name, through the config keys a lab
 /// would set in its file.
-/// `tuned` is the lab's config file `docker/landmark-registry.toml` (compiled in),
-/// so the demo runs what the README tells a lab to run.
+/// `tuned` is the lab's config file `docker/landmark-registry.toml` (compiled in;
+/// the built-in recognising recipe), so the demo runs what the README tells a lab
+/// to run; `paper` is the one key that restores the paper's recipe.
 pub fn recipe_config(name: &str) -> Result<crate::config::Config, Error> {
     let text = match name {
-        "paper" => None,
+        "paper" => Some((
+            "--recipe paper".to_string(),
+            "[pipeline]\nrecipe = \"paper\"\n".to_string(),
+        )),
         "tuned" => Some((
             "docker/landmark-registry.toml".to_string(),
             include_str!("../../docker/landmark-registry.toml").to_string(),

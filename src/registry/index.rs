@@ -159,13 +159,13 @@ pub struct Loaded {
 }
 
 /// What the index derives from a descriptor (pure, so it can run in parallel).
-struct Compiled {
+pub struct Compiled {
     full: Prepared,
     stand_in: Prepared,
     screen: Screen,
 }
 
-fn compile(descriptor: &Spatiogram, params: &ScreenParams) -> Compiled {
+pub fn compile(descriptor: &Spatiogram, params: &ScreenParams) -> Compiled {
     let full = Prepared::new(descriptor);
     Compiled {
         screen: Screen::new(descriptor, &full, params),
@@ -220,9 +220,10 @@ impl Index {
         &self.screen_params
     }
 
-    /// Insert or replace the entry of a stored landmark.
-    pub fn upsert(&mut self, row: &LandmarkRow, provenance: &[AspectMeta]) {
-        let compiled = compile(&row.descriptor, &self.screen_params);
+    /// Insert or replace the entry of a stored landmark, its descriptor compiled
+    /// beforehand ([`compile`], outside the index's lock, so queries are not held
+    /// up by it).
+    pub fn upsert(&mut self, row: &LandmarkRow, provenance: &[AspectMeta], compiled: Compiled) {
         self.insert(row, provenance, compiled);
     }
 

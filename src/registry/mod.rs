@@ -310,14 +310,14 @@ impl Registry {
             })
     }
 
-    /// Swap a landmark's index entry (preparing it off the runtime).
+    /// Swap a landmark's index entry, compiled off the runtime before the index
+    /// is locked (the caller's write lock keeps index updates in commit order).
     pub(super) async fn reindex(&self, landmark: LandmarkRow, meta: Vec<AspectMeta>) -> Result<()> {
-        let mut index = self.index.clone().write_owned().await;
-        blocking(move || {
-            index.upsert(&landmark, &meta);
-            Ok(())
-        })
-        .await
+        let params = *self.index.read().await.screen_params();
+        let (compiled, landmark) =
+            blocking(move || Ok((index::compile(&landmark.descriptor, &params), landmark))).await?;
+        self.index.write().await.upsert(&landmark, &meta, compiled);
+        Ok(())
     }
 
     /// A frame's spatiogram, with the camera, mount height and depth range of the

@@ -258,7 +258,7 @@ async fn a_raw_stereo_pair_is_matched_by_the_service() {
 async fn frames_share_a_memory_budget() {
     use landmark_registry::registry::{Registry, RegistryConfig, FRAME_BYTES_PER_PIXEL};
     let good = frame_request("cairn", 0.0, "create", false);
-    let camera = good.frame.camera.clone().unwrap();
+    let camera = good.frame.camera.unwrap();
     let need_mib = (u64::from(camera.width) * u64::from(camera.height) * FRAME_BYTES_PER_PIXEL)
         .div_ceil(1 << 20);
     let open_with = |mib: u64, dir: &tempfile::TempDir| {

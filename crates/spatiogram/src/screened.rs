@@ -170,7 +170,10 @@ pub struct ScreenedParams {
 }
 
 impl Default for ScreenedParams {
-    /// k = 10, shortlist 160, refine 32, certify 32: BENCHMARKS.md, "Fleet scale".
+    /// k = 10, shortlist 160, refine 32, certify 0: on the benchmark population a
+    /// budget of 32 more searches never certified a result at 1k or 10k landmarks
+    /// (certifying takes thousands) and cost a third of the query (BENCHMARKS.md,
+    /// "Fleet scale"); a result is still proven when the bounds alone show it.
     fn default() -> Self {
         Self {
             k: 10,
@@ -178,7 +181,7 @@ impl Default for ScreenedParams {
             exact: false,
             shortlist: 160,
             refine: 32,
-            certify: 32,
+            certify: 0,
         }
     }
 }
