@@ -49,7 +49,7 @@ impl Registry {
         let _guard = lock.lock().await;
         let current = self.stored_landmark("landmark_id", id).await?;
         let rows = self.store.aspects_of(id).await?;
-        let (descriptor, rows) = self.fuse_rows(rows).await?;
+        let (descriptor, compiled, rows) = self.fuse_rows(rows).await?;
         let landmark = LandmarkRow {
             version: current.version + 1,
             aspect_count: rows.len() as i64,
@@ -60,7 +60,7 @@ impl Registry {
         let _write = self.write_lock.lock().await;
         let event = self.store.replace_entry(&landmark, current.version).await?;
         let meta: Vec<AspectMeta> = rows.iter().map(|r| meta_of(&r.info)).collect();
-        self.reindex(landmark.clone(), meta).await?;
+        self.reindex(&landmark, &meta, compiled).await;
         let _ = self.events.send(event);
         self.detail(landmark).await
     }

@@ -9,6 +9,7 @@ use crate::vision::{PointReport, Warning};
 use super::error::{RegistryError, Result};
 use super::fingerprint::Fingerprint;
 use super::geometry::{azimuth_from_map, locate};
+use super::index::{compile, Compiled};
 use super::types::*;
 use super::validate::{validate_id, validate_label, validate_provenance, validate_yaw};
 use super::{blocking, fuse_aspect_rows, meta_of, Registry};
@@ -336,12 +337,20 @@ impl Registry {
         }
     }
 
+    /// The entry of `rows` and its index form, both computed off the runtime
+    /// before any lock is taken.
     pub(super) async fn fuse_rows(
         &self,
         rows: Vec<AspectRow>,
-    ) -> Result<(Spatiogram, Vec<AspectRow>)> {
+    ) -> Result<(Spatiogram, Compiled, Vec<AspectRow>)> {
         let params = self.config.fusion;
-        blocking(move || Ok((fuse_aspect_rows(&rows, &params)?, rows))).await
+        let screen = *self.index.read().await.screen_params();
+        blocking(move || {
+            let descriptor = fuse_aspect_rows(&rows, &params)?;
+            let compiled = compile(&descriptor, &screen);
+            Ok((descriptor, compiled, rows))
+        })
+        .await
     }
 
     async fn create(
@@ -368,7 +377,7 @@ impl Registry {
             (None, None) => (0.0, YawSource::Given),
         };
         let row = Self::aspect_row(aspect, &landmark_id, yaw, source, obs);
-        let (descriptor, mut rows) = self.fuse_rows(vec![row]).await?;
+        let (descriptor, compiled, mut rows) = self.fuse_rows(vec![row]).await?;
         let row = rows.pop().expect("one row in, one row out");
         let now = domain::now_ms();
         let landmark = LandmarkRow {
@@ -404,7 +413,7 @@ impl Registry {
             Err(e) => return self.lost_race(robot, obs, e).await,
         };
         let meta = vec![meta_of(&row.info)];
-        self.reindex(landmark, meta).await?;
+        self.reindex(&landmark, &meta, compiled).await;
         Ok(Written::Done(result, event))
     }
 
@@ -453,7 +462,7 @@ impl Registry {
         let row = Self::aspect_row(aspect, landmark_id, yaw, source, obs);
         let mut rows = self.store.aspects_of(landmark_id).await?;
         rows.push(row);
-        let (descriptor, rows) = self.fuse_rows(rows).await?;
+        let (descriptor, compiled, rows) = self.fuse_rows(rows).await?;
         let row = rows.last().expect("the new row is there").clone();
         let landmark = LandmarkRow {
             version: current.version + 1,
@@ -484,7 +493,7 @@ impl Registry {
             Err(e) => return self.lost_race(robot, obs, e).await,
         };
         let meta: Vec<AspectMeta> = rows.iter().map(|r| meta_of(&r.info)).collect();
-        self.reindex(landmark, meta).await?;
+        self.reindex(&landmark, &meta, compiled).await;
         Ok(Written::Done(result, event))
     }
 }

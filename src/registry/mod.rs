@@ -310,14 +310,16 @@ impl Registry {
             })
     }
 
-    /// Swap a landmark's index entry, compiled off the runtime before the index
-    /// is locked (the caller's write lock keeps index updates in commit order).
-    pub(super) async fn reindex(&self, landmark: LandmarkRow, meta: Vec<AspectMeta>) -> Result<()> {
-        let params = *self.index.read().await.screen_params();
-        let (compiled, landmark) =
-            blocking(move || Ok((index::compile(&landmark.descriptor, &params), landmark))).await?;
-        self.index.write().await.upsert(&landmark, &meta, compiled);
-        Ok(())
+    /// Swap a landmark's index entry for its committed version, compiled before
+    /// the write lock by `fuse_rows` (the caller's write lock keeps index updates
+    /// in commit order).
+    pub(super) async fn reindex(
+        &self,
+        landmark: &LandmarkRow,
+        meta: &[AspectMeta],
+        compiled: index::Compiled,
+    ) {
+        self.index.write().await.upsert(landmark, meta, compiled);
     }
 
     /// A frame's spatiogram, with the camera, mount height and depth range of the

@@ -448,17 +448,25 @@ fn certs_keep_private_keys_private_and_expire() {
 async fn an_oversized_message_is_resource_exhausted_on_grpc_like_413_on_rest() {
     let app = crate::support::spawn_app_configured(|c| c.http.max_request_bytes = 1 << 20).await;
     let big = vec![7u8; 2 << 20];
-    let form = reqwest::multipart::Form::new()
-        .part("left", reqwest::multipart::Part::bytes(big.clone()))
-        .text("meta", "{}");
-    let r = app
-        .http
-        .post(format!("{}/v1/spatiograms", app.base))
-        .multipart(form)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(r.status(), 413);
+    // The server answers 413 and closes while the client may still be uploading:
+    // the client then sometimes sees the reset before the answer. Ask again.
+    let mut answered = None;
+    for _ in 0..5 {
+        let form = reqwest::multipart::Form::new()
+            .part("left", reqwest::multipart::Part::bytes(big.clone()))
+            .text("meta", "{}");
+        let sent = app
+            .http
+            .post(format!("{}/v1/spatiograms", app.base))
+            .multipart(form)
+            .send()
+            .await;
+        if let Ok(r) = sent {
+            answered = Some(r.status());
+            break;
+        }
+    }
+    assert_eq!(answered, Some(reqwest::StatusCode::PAYLOAD_TOO_LARGE));
     let e = app
         .grpc
         .clone()
