@@ -49,7 +49,7 @@ wait_for() {
 started=$(date +%s)
 # the demo renders the frames (with its own embedded server) while ours starts;
 # BROWSER_DEMO_OUT=DIR reuses a demo's output (e.g. the one .ci/run rendered)
-demo=${BROWSER_DEMO_OUT:-$work/demo}
+demo=$(realpath -m "${BROWSER_DEMO_OUT:-$work/demo}")  # the browser needs absolute paths
 if [[ -n "${BROWSER_DEMO_OUT:-}" ]]; then
   [[ -d "$demo/frames/robot_a" ]] || { echo "BROWSER_DEMO_OUT=$demo has no frames/robot_a" >&2; exit 1; }
   true & demo_pid=$!

@@ -384,7 +384,8 @@ def check_query(b, api, args):
     frame, label, truth = pick_query_frame(api, args.frames)
     b.go("query")
     files = b.one("#q-files")
-    files.send_keys("\n".join(str(frame / n) for n in ("left.png", "right.png", "meta.json")))
+    # the driver takes absolute paths only
+    files.send_keys("\n".join(str((frame / n).resolve()) for n in ("left.png", "right.png", "meta.json")))
     b.wait(lambda: b.one("#q-meta").get_attribute("value").strip().startswith("{"), "the meta to be prefilled")
     check("left: left.png" in text(b.one("#q-files-status")), "the files were assigned")
     b.one("#q-run").click()
@@ -412,7 +413,7 @@ def check_query(b, api, args):
     top = b.one("#q-matches tr.match-row[data-rank='1']")
     check(text(top.find_element(By.CSS_SELECTOR, ".simbar-text")) == "1.000", "a landmark is its own best match")
     b.go("query")
-    b.one("#q-files").send_keys("\n".join(str(frame / n) for n in ("left.png", "right.png", "meta.json")))
+    b.one("#q-files").send_keys("\n".join(str((frame / n).resolve()) for n in ("left.png", "right.png", "meta.json")))
     b.wait(lambda: b.one("#q-meta").get_attribute("value").strip().startswith("{"), "the meta again")
 
     step("an API error is shown in words")
