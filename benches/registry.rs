@@ -258,10 +258,15 @@ async fn query_latency(size: usize) {
     let startup = t.elapsed();
     let after = rss_bytes();
     let (count, bytes) = reg.index_stats().await;
+    let from = reg.startup_stats();
+    let cached = reg.cached_descriptor_bytes().await;
     println!(
-        "| start-up with {count} landmarks | {:.2} s | index {:.1} KiB per landmark (descriptors), RSS +{:.1} KiB per landmark |",
+        "| start-up with {count} landmarks | {:.2} s | {} entries from stored index records, {} compiled; index {:.1} KiB resident per landmark (+ {:.0} MiB of cached descriptors), RSS +{:.1} KiB per landmark |",
         startup.as_secs_f64(),
-        bytes as f64 / count as f64 / 1024.0,
+        from.from_records,
+        from.compiled,
+        (bytes - cached) as f64 / count as f64 / 1024.0,
+        cached as f64 / (1 << 20) as f64,
         after.saturating_sub(before) as f64 / count as f64 / 1024.0,
     );
 }

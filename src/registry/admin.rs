@@ -242,11 +242,15 @@ impl Registry {
                 .map(|(l, rows)| (l.clone(), rows.iter().map(|r| meta_of(&r.info)).collect()))
                 .collect();
             let mut index = self.index.clone().write_owned().await;
-            let ids = blocking(move || {
-                index.insert_all(&written);
-                Ok(written.into_iter().map(|(l, _)| l.id).collect::<Vec<_>>())
+            let (ids, records) = blocking(move || {
+                let records = index.insert_all(&written);
+                Ok((
+                    written.into_iter().map(|(l, _)| l.id).collect::<Vec<_>>(),
+                    records,
+                ))
             })
             .await?;
+            self.store_records(&records).await;
             report.imported.extend(ids);
             for e in events {
                 let _ = self.events.send(e);

@@ -12,7 +12,8 @@ use std::sync::{Arc, Mutex};
 use crate::spatiogram::{
     screened::stand_in, Prepared, Screen, ScreenParams, ScreenSet, Spatiogram,
 };
-use crate::store::{AspectMeta, LandmarkRow};
+use crate::store::{AspectMeta, IndexSeed, LandmarkRow};
+use crate::wire::index_record::{decode_index_record, encode_index_record};
 
 use super::error::RegistryError;
 use super::types::{QueryFilter, Region};
@@ -158,21 +159,66 @@ pub struct Loaded {
     pub stale: bool,
 }
 
-/// What the index derives from a descriptor (pure, so it can run in parallel).
+/// What the index derives from a descriptor (pure, so it can run in parallel),
+/// and its stored form.
 pub struct Compiled {
     full: Prepared,
     stand_in: Prepared,
     screen: Screen,
+    /// For `index_records` ([`crate::wire::index_record`]).
+    pub record: Vec<u8>,
 }
 
 pub fn compile(descriptor: &Spatiogram, params: &ScreenParams) -> Compiled {
     let full = Prepared::new(descriptor);
+    let screen = Screen::new(descriptor, &full, params);
+    let stand_in = stand_in(descriptor);
     Compiled {
-        screen: Screen::new(descriptor, &full, params),
-        stand_in: Prepared::new(&stand_in(descriptor)),
+        record: encode_index_record(&stand_in, &screen),
+        stand_in: Prepared::new(&stand_in),
+        screen,
         full,
     }
 }
+
+/// An entry's parts from its stored record; `None` if the record is damaged.
+fn restore(record: &[u8]) -> Option<(Prepared, Screen)> {
+    let (stand_in, screen) = decode_index_record(record)?;
+    Some((Prepared::new(&stand_in), screen))
+}
+
+/// What identifies an entry and what filters read, apart from its descriptor.
+struct Head<'a> {
+    id: &'a str,
+    label: &'a str,
+    position: Option<[f64; 3]>,
+    version: i64,
+}
+
+impl<'a> From<&'a LandmarkRow> for Head<'a> {
+    fn from(row: &'a LandmarkRow) -> Self {
+        Head {
+            id: &row.id,
+            label: &row.label,
+            position: row.position,
+            version: row.version,
+        }
+    }
+}
+
+impl<'a> From<&'a IndexSeed> for Head<'a> {
+    fn from(seed: &'a IndexSeed) -> Self {
+        Head {
+            id: &seed.id,
+            label: &seed.label,
+            position: seed.position,
+            version: seed.version,
+        }
+    }
+}
+
+/// A stored landmark's index record, to be written.
+pub type Record = (String, i64, Vec<u8>);
 
 /// Share of holes in the screen set at which it is compacted.
 const COMPACT_AT: f64 = 0.25;
@@ -224,14 +270,21 @@ impl Index {
     /// beforehand ([`compile`], outside the index's lock, so queries are not held
     /// up by it).
     pub fn upsert(&mut self, row: &LandmarkRow, provenance: &[AspectMeta], compiled: Compiled) {
-        self.insert(row, provenance, compiled);
+        self.insert(
+            row.into(),
+            provenance,
+            &compiled.screen,
+            compiled.stand_in,
+            Some(compiled.full),
+        );
     }
 
     /// Insert or replace many stored landmarks, compiling their descriptors in
-    /// parallel (start-up, import).
-    pub fn insert_all(&mut self, rows: &[(LandmarkRow, Vec<AspectMeta>)]) {
+    /// parallel (import); their records, to be stored.
+    pub fn insert_all(&mut self, rows: &[(LandmarkRow, Vec<AspectMeta>)]) -> Vec<Record> {
         use rayon::prelude::*;
         let params = self.screen_params;
+        let mut records = Vec::with_capacity(rows.len());
         // in chunks: every compiled entry holds its full descriptor until the
         // cache takes or drops it
         for chunk in rows.chunks(1024) {
@@ -240,12 +293,66 @@ impl Index {
                 .map(|(row, _)| compile(&row.descriptor, &params))
                 .collect();
             for ((row, meta), c) in chunk.iter().zip(compiled) {
-                self.insert(row, meta, c);
+                records.push((row.id.clone(), row.version, c.record));
+                self.insert(row.into(), meta, &c.screen, c.stand_in, Some(c.full));
             }
         }
+        records
     }
 
-    fn insert(&mut self, row: &LandmarkRow, provenance: &[AspectMeta], compiled: Compiled) {
+    /// Insert the seeds whose stored records decode (in parallel); the others
+    /// are returned, to be compiled from their descriptors.
+    pub fn restore_all(
+        &mut self,
+        seeds: Vec<(IndexSeed, Vec<AspectMeta>)>,
+    ) -> Vec<(IndexSeed, Vec<AspectMeta>)> {
+        use rayon::prelude::*;
+        let restored: Vec<Option<(Prepared, Screen)>> = seeds
+            .par_iter()
+            .map(|(seed, _)| seed.record.as_deref().and_then(restore))
+            .collect();
+        let mut missing = Vec::new();
+        for ((seed, meta), parts) in seeds.into_iter().zip(restored) {
+            match parts {
+                Some((stand_in, screen)) => {
+                    self.insert((&seed).into(), &meta, &screen, stand_in, None)
+                }
+                None => missing.push((seed, meta)),
+            }
+        }
+        missing
+    }
+
+    /// Insert seeds with their descriptors compiled (in parallel); their records.
+    pub fn insert_compiled_seeds(
+        &mut self,
+        seeds: &[(IndexSeed, Vec<AspectMeta>)],
+        descriptors: &HashMap<String, Spatiogram>,
+    ) -> Vec<Record> {
+        use rayon::prelude::*;
+        let params = self.screen_params;
+        let compiled: Vec<Option<Compiled>> = seeds
+            .par_iter()
+            .map(|(seed, _)| descriptors.get(&seed.id).map(|d| compile(d, &params)))
+            .collect();
+        let mut records = Vec::new();
+        for ((seed, meta), c) in seeds.iter().zip(compiled) {
+            // a landmark deleted since its seed was read has no descriptor
+            let Some(c) = c else { continue };
+            records.push((seed.id.clone(), seed.version, c.record));
+            self.insert(seed.into(), meta, &c.screen, c.stand_in, Some(c.full));
+        }
+        records
+    }
+
+    fn insert(
+        &mut self,
+        head: Head<'_>,
+        provenance: &[AspectMeta],
+        screen: &Screen,
+        stand_in: Prepared,
+        full: Option<Prepared>,
+    ) {
         let provenance = provenance
             .iter()
             .map(|m| AspectKey {
@@ -254,18 +361,20 @@ impl Index {
                 captured_at_ms: m.captured_at_ms,
             })
             .collect();
-        let id: Arc<str> = Arc::from(row.id.as_str());
-        let slot = self.screens.push(&compiled.screen);
+        let id: Arc<str> = Arc::from(head.id);
+        let slot = self.screens.push(screen);
         // the newest version is the likeliest to be asked for next
-        self.fulls
-            .put(id.clone(), row.version, Arc::new(compiled.full));
+        match full {
+            Some(full) => self.fulls.put(id.clone(), head.version, Arc::new(full)),
+            None => self.fulls.remove(head.id),
+        }
         let entry = IndexEntry {
             id: id.clone(),
-            label: row.label.clone(),
-            position: row.position,
+            label: head.label.to_string(),
+            position: head.position,
             slot,
-            version: row.version,
-            stand_in: compiled.stand_in,
+            version: head.version,
+            stand_in,
             provenance,
         };
         if let Some(old) = self.entries.insert(id, Arc::new(entry)) {

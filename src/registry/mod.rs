@@ -151,6 +151,21 @@ pub struct Registry {
     query_turns: tokio::sync::Semaphore,
     /// Permits are MiB of [`RegistryConfig::frame_memory_mib`].
     frame_budget: tokio::sync::Semaphore,
+    /// Index records of committed entries not yet stored (a crash loses at most
+    /// a batch: those entries are compiled again at the next start).
+    pending_records: StdMutex<Vec<index::Record>>,
+    startup: StartupStats,
+}
+
+/// Index records stored per batch.
+const RECORD_BATCH: usize = 256;
+
+/// How the index was built at start-up: entries read from their stored records,
+/// and entries compiled from their descriptors (no current, intact record).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct StartupStats {
+    pub from_records: usize,
+    pub compiled: usize,
 }
 
 /// Peak working set of processing a frame, per pixel of its left image: decoded
@@ -162,6 +177,7 @@ pub const FRAME_BYTES_PER_PIXEL: u64 = 96;
 /// How long a frame waits for room in the frame budget before a 503.
 pub const FRAME_WAIT: std::time::Duration = std::time::Duration::from_secs(10);
 
+use crate::wire::index_record::INDEX_RECORD_FORMAT;
 use index::Index;
 
 /// Concurrent searches: two, so one waiting on its blocking thread never idles
@@ -199,7 +215,8 @@ pub(super) fn meta_of(a: &AspectInfo) -> AspectMeta {
 }
 
 impl Registry {
-    /// Open the registry on a store: load every descriptor into the index.
+    /// Open the registry on a store: build the index from the stored index
+    /// records, compiling (and storing records for) landmarks without a current one.
     pub async fn open(store: Store, config: RegistryConfig) -> Result<Registry> {
         config.pipeline.validate()?;
         config.fusion.validate()?;
@@ -208,14 +225,13 @@ impl Registry {
             .stereo
             .validate()
             .map_err(|e| RegistryError::invalid("stereo", e.to_string()))?;
-        let rows = store.load_index().await?;
-        let cache_bytes = config.descriptor_cache_bytes;
-        let index = blocking(move || {
-            let mut index = Index::new(cache_bytes);
-            index.insert_all(&rows);
-            Ok(index)
-        })
-        .await?;
+        let (index, startup) = Self::load_index(&store, config.descriptor_cache_bytes).await?;
+        tracing::info!(
+            landmarks = index.len(),
+            from_records = startup.from_records,
+            compiled = startup.compiled,
+            "index loaded"
+        );
         let (events, _) = broadcast::channel(config.event_buffer.max(1));
         let frame_budget = tokio::sync::Semaphore::new(config.frame_memory_mib.max(1) as usize);
         Ok(Registry {
@@ -228,7 +244,94 @@ impl Registry {
             closing: tokio::sync::watch::channel(false).0,
             query_turns: tokio::sync::Semaphore::new(QUERIES_AT_ONCE),
             frame_budget,
+            pending_records: StdMutex::new(Vec::new()),
+            startup,
         })
+    }
+
+    /// The index from the stored records; landmarks without a current, intact
+    /// record are compiled from their descriptors, in chunks, and their records
+    /// stored.
+    async fn load_index(store: &Store, cache_bytes: usize) -> Result<(Index, StartupStats)> {
+        let seeds = store.load_index_seeds(INDEX_RECORD_FORMAT).await?;
+        store.prune_index_records().await?;
+        let total = seeds.len();
+        let (mut index, missing) = blocking(move || {
+            let mut index = Index::new(cache_bytes);
+            let missing = index.restore_all(seeds);
+            Ok((index, missing))
+        })
+        .await?;
+        let stats = StartupStats {
+            from_records: total - missing.len(),
+            compiled: missing.len(),
+        };
+        for chunk in missing.chunks(1024) {
+            let ids: Vec<&str> = chunk.iter().map(|(s, _)| s.id.as_str()).collect();
+            let descriptors: HashMap<String, Spatiogram> = store
+                .descriptors(&ids)
+                .await?
+                .into_iter()
+                .map(|(id, _, d)| (id, d))
+                .collect();
+            let chunk = chunk.to_vec();
+            let (back, records) = blocking(move || {
+                let records = index.insert_compiled_seeds(&chunk, &descriptors);
+                Ok((index, records))
+            })
+            .await?;
+            index = back;
+            store
+                .put_index_records(&records, INDEX_RECORD_FORMAT)
+                .await?;
+        }
+        Ok((index, stats))
+    }
+
+    /// How the index was built at start-up.
+    pub fn startup_stats(&self) -> StartupStats {
+        self.startup
+    }
+
+    /// Queue a committed entry's index record; stored with the next batch (the
+    /// caller holds the write lock, so the batch's write does not race a commit).
+    /// Records are a cache: a failure to store them is logged, the write stands.
+    async fn queue_record(&self, record: index::Record) {
+        let batch = {
+            let mut pending = self
+                .pending_records
+                .lock()
+                .unwrap_or_else(|p| p.into_inner());
+            pending.push(record);
+            if pending.len() < RECORD_BATCH {
+                return;
+            }
+            std::mem::take(&mut *pending)
+        };
+        self.store_records(&batch).await;
+    }
+
+    pub(super) async fn store_records(&self, batch: &[index::Record]) {
+        if let Err(e) = self
+            .store
+            .put_index_records(batch, INDEX_RECORD_FORMAT)
+            .await
+        {
+            tracing::warn!(error = %e, records = batch.len(), "index records not stored; they are compiled again at the next start");
+        }
+    }
+
+    /// Store the queued index records (shutdown).
+    async fn flush_records(&self) {
+        let batch = std::mem::take(
+            &mut *self
+                .pending_records
+                .lock()
+                .unwrap_or_else(|p| p.into_inner()),
+        );
+        if !batch.is_empty() {
+            self.store_records(&batch).await;
+        }
     }
 
     /// Open the SQLite file at `path` (created if missing) and the registry on it.
@@ -247,6 +350,11 @@ impl Registry {
 
     /// Landmarks in the index and the bytes it holds (resident screens and
     /// stand-ins, and the cached full descriptors).
+    /// Bytes of full descriptors in the query cache (part of `index_stats`).
+    pub async fn cached_descriptor_bytes(&self) -> usize {
+        self.index.read().await.cached_bytes()
+    }
+
     pub async fn index_stats(&self) -> (usize, usize) {
         let index = self.index.read().await;
         (index.len(), index.descriptor_bytes() + index.cached_bytes())
@@ -277,6 +385,7 @@ impl Registry {
     /// Fold the WAL into the database (shutdown) and close the pool.
     pub async fn shutdown(&self) -> Result<()> {
         let _guard = self.write_lock.lock().await;
+        self.flush_records().await;
         self.store.checkpoint().await?;
         self.store.close().await;
         Ok(())
@@ -317,9 +426,12 @@ impl Registry {
         &self,
         landmark: &LandmarkRow,
         meta: &[AspectMeta],
-        compiled: index::Compiled,
+        mut compiled: index::Compiled,
     ) {
+        let record = std::mem::take(&mut compiled.record);
         self.index.write().await.upsert(landmark, meta, compiled);
+        self.queue_record((landmark.id.clone(), landmark.version, record))
+            .await;
     }
 
     /// A frame's spatiogram, with the camera, mount height and depth range of the

@@ -97,6 +97,17 @@ pub struct ObservationRow {
     pub points: u64,
 }
 
+/// What building a landmark's index entry needs besides its descriptor, with its
+/// stored index record when that is of `format` and of the landmark's version.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IndexSeed {
+    pub id: String,
+    pub label: String,
+    pub position: Option<[f64; 3]>,
+    pub version: i64,
+    pub record: Option<Vec<u8>>,
+}
+
 /// Row counts, for tests and metrics.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Counts {
@@ -361,11 +372,79 @@ impl Store {
         Ok(found)
     }
 
-    /// Every landmark with its aspects' provenance, for building the index.
-    pub async fn load_index(&self) -> Result<Vec<(LandmarkRow, Vec<AspectMeta>)>> {
-        let landmarks = sqlx::query("SELECT * FROM landmarks ORDER BY id")
-            .fetch_all(&self.pool)
+    /// Every landmark's index seed with its aspects' provenance, without decoding
+    /// a descriptor; index records of another format or version are left out.
+    pub async fn load_index_seeds(&self, format: i64) -> Result<Vec<(IndexSeed, Vec<AspectMeta>)>> {
+        let rows = sqlx::query(
+            "SELECT l.id, l.label, l.map_x, l.map_y, l.map_z, l.version, r.record \
+             FROM landmarks l LEFT JOIN index_records r \
+             ON r.landmark_id = l.id AND r.version = l.version AND r.format = ? ORDER BY l.id",
+        )
+        .bind(format)
+        .fetch_all(&self.pool)
+        .await?;
+        let mut by_landmark = self.aspect_metas().await?;
+        rows.iter()
+            .map(|row| {
+                let c = Columns::new(row, "landmarks", "id")?;
+                let position = match (
+                    c.get::<Option<f64>>("map_x")?,
+                    c.get::<Option<f64>>("map_y")?,
+                    c.get::<Option<f64>>("map_z")?,
+                ) {
+                    (Some(x), Some(y), Some(z)) => Some([x, y, z]),
+                    _ => None,
+                };
+                let seed = IndexSeed {
+                    label: c.get("label")?,
+                    position,
+                    version: c.get("version")?,
+                    record: c.get("record")?,
+                    id: c.id.clone(),
+                };
+                let meta = by_landmark.remove(&seed.id).unwrap_or_default();
+                Ok((seed, meta))
+            })
+            .collect()
+    }
+
+    /// Store index records (landmark id, version, record) in one transaction,
+    /// replacing older ones.
+    pub async fn put_index_records(
+        &self,
+        records: &[(String, i64, Vec<u8>)],
+        format: i64,
+    ) -> Result<()> {
+        let mut tx = self.pool.begin().await?;
+        for (id, version, record) in records {
+            sqlx::query(
+                "INSERT INTO index_records (landmark_id, version, format, record) VALUES (?, ?, ?, ?) \
+                 ON CONFLICT(landmark_id) DO UPDATE SET version = excluded.version, \
+                 format = excluded.format, record = excluded.record",
+            )
+            .bind(id)
+            .bind(version)
+            .bind(format)
+            .bind(record)
+            .execute(&mut *tx)
             .await?;
+        }
+        tx.commit().await?;
+        Ok(())
+    }
+
+    /// Forget index records of landmarks no longer stored.
+    pub async fn prune_index_records(&self) -> Result<u64> {
+        Ok(sqlx::query(
+            "DELETE FROM index_records WHERE landmark_id NOT IN (SELECT id FROM landmarks)",
+        )
+        .execute(&self.pool)
+        .await?
+        .rows_affected())
+    }
+
+    /// Every aspect's provenance by landmark.
+    async fn aspect_metas(&self) -> Result<std::collections::HashMap<String, Vec<AspectMeta>>> {
         let metas = sqlx::query("SELECT landmark_id, robot_id, sensor_id, captured_at FROM aspects ORDER BY landmark_id")
             .fetch_all(&self.pool)
             .await?;
@@ -380,23 +459,7 @@ impl Store {
             };
             by_landmark.entry(c.id).or_default().push(meta);
         }
-        // Decoding re-validates every descriptor: spread it over the cores.
-        let decoded = tokio::task::spawn_blocking(move || {
-            use rayon::prelude::*;
-            landmarks
-                .par_iter()
-                .map(Self::landmark_from_row)
-                .collect::<Result<Vec<_>>>()
-        })
-        .await
-        .map_err(|e| corrupt("landmarks", "*", format!("decoding task failed: {e}")))??;
-        Ok(decoded
-            .into_iter()
-            .map(|lm| {
-                let meta = by_landmark.remove(&lm.id).unwrap_or_default();
-                (lm, meta)
-            })
-            .collect())
+        Ok(by_landmark)
     }
 
     /// All aspects of a landmark with their spatiograms (for fusion and rebuild).

@@ -11,6 +11,7 @@ pub mod pb {
 pub const FILE_DESCRIPTOR_SET: &[u8] = tonic::include_file_descriptor_set!("landmark_descriptor");
 
 mod convert;
+pub mod index_record;
 pub mod json;
 pub mod meta;
 mod spatiogram;

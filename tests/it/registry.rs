@@ -627,3 +627,72 @@ async fn full_descriptors_load_on_demand_and_follow_new_versions() {
     );
     reg.shutdown().await.unwrap();
 }
+
+/// Start-up reads each entry's stored index record instead of recompiling it;
+/// a damaged, stale or missing record is compiled again, and every way gives the
+/// same answers.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn start_up_reads_index_records_and_recompiles_bad_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("landmarks.db");
+    let reg = open(&dir).await;
+    let mut ids = Vec::new();
+    for object in 0..6u64 {
+        let made = reg
+            .create_landmark(create(
+                &format!("pile-{object}"),
+                view(object, 0.0, 1),
+                None,
+            ))
+            .await
+            .unwrap();
+        ids.push(made.landmark_id);
+    }
+    reg.add_aspect(add(&ids[2], view(2, 90.0, 2), Some(90.0), "r2"))
+        .await
+        .unwrap();
+    let probe = view(2, 45.0, 9);
+    let exact = |s: Spatiogram| QueryRequest {
+        exact: Some(true),
+        ..query(s, 4)
+    };
+    let before = reg.query(exact(probe.clone())).await.unwrap();
+    reg.shutdown().await.unwrap();
+    drop(reg);
+
+    let reg = open(&dir).await;
+    let stats = reg.startup_stats();
+    assert_eq!((stats.from_records, stats.compiled), (6, 0), "{stats:?}");
+    assert_eq!(reg.query(exact(probe.clone())).await.unwrap(), before);
+    reg.shutdown().await.unwrap();
+    drop(reg);
+
+    // Damage one record, make another stale, delete a third.
+    let pool = sqlx::SqlitePool::connect(&format!("sqlite://{}", path.display()))
+        .await
+        .unwrap();
+    for (sql, id) in [
+        (
+            "UPDATE index_records SET record = x'00ff' WHERE landmark_id = ?",
+            &ids[0],
+        ),
+        (
+            "UPDATE index_records SET version = version - 1 WHERE landmark_id = ?",
+            &ids[2],
+        ),
+        ("DELETE FROM index_records WHERE landmark_id = ?", &ids[4]),
+    ] {
+        sqlx::query(sql).bind(id).execute(&pool).await.unwrap();
+    }
+    pool.close().await;
+    let reg = open(&dir).await;
+    let stats = reg.startup_stats();
+    assert_eq!((stats.from_records, stats.compiled), (3, 3), "{stats:?}");
+    assert_eq!(reg.query(exact(probe.clone())).await.unwrap(), before);
+    reg.shutdown().await.unwrap();
+    drop(reg);
+    // …and their records were stored again.
+    let reg = open(&dir).await;
+    assert_eq!(reg.startup_stats().compiled, 0);
+    reg.shutdown().await.unwrap();
+}
