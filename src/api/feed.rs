@@ -1,6 +1,8 @@
-//! The change feed as each transport serves it: live events until shutdown or
-//! until the caller's key stops working (revoked, expired), then the refusal that
-//! key would get now, so a dashboard or robot learns why its feed ended.
+//! The change feed as each transport serves it: the stored events after the
+//! caller's last seen sequence number, if it gives one (a reconnect loses
+//! nothing), then live events until shutdown or until the caller's key stops
+//! working (revoked, expired), then the refusal that key would get now, so a
+//! dashboard or robot learns why its feed ended.
 
 use std::sync::Arc;
 
@@ -20,12 +22,44 @@ pub enum FeedItem {
     Ended(RegistryError),
 }
 
-/// `caller`'s feed, from now on.
+/// Events a reconnect may replay; a watcher further behind is told it lagged
+/// (and re-reads the listing), as a live watcher that falls behind is.
+pub const MAX_REPLAY: usize = 10_000;
+
+/// `caller`'s feed: the stored events after `after` (when given), then live ones.
 pub fn feed(
-    registry: &Registry,
+    registry: &Arc<Registry>,
     auth: &Arc<Authenticator>,
     caller: &Principal,
+    after: Option<i64>,
 ) -> impl Stream<Item = FeedItem> + Send + 'static {
+    // subscribed before the replay is read, so no event falls between the two;
+    // live events the replay already gave are skipped by sequence number
+    let live = BroadcastStream::new(registry.subscribe());
+    let last_replayed = Arc::new(std::sync::atomic::AtomicI64::new(i64::MIN));
+    let replay = {
+        let (registry, last) = (Arc::clone(registry), Arc::clone(&last_replayed));
+        stream::once(async move {
+            let Some(after) = after else {
+                return Vec::new();
+            };
+            match registry.events_after(after, MAX_REPLAY).await {
+                Ok((events, missed)) => {
+                    if let Some(e) = events.last() {
+                        last.store(e.sequence, std::sync::atomic::Ordering::SeqCst);
+                    }
+                    let mut items: Vec<FeedItem> =
+                        events.into_iter().map(FeedItem::Event).collect();
+                    if missed > 0 {
+                        items.insert(0, FeedItem::Lagged(missed));
+                    }
+                    items
+                }
+                Err(e) => vec![FeedItem::Ended(e)],
+            }
+        })
+        .flat_map(stream::iter)
+    };
     let closing = registry.closing();
     let key_ends = auth.key_ends(caller);
     let stop = async move {
@@ -34,12 +68,16 @@ pub fn feed(
             () = key_ends => {}
         }
     };
-    let events = BroadcastStream::new(registry.subscribe())
-        .take_until(stop)
+    let live = live
+        .filter(move |item| {
+            let seen = last_replayed.load(std::sync::atomic::Ordering::SeqCst);
+            future::ready(!matches!(item, Ok(e) if e.sequence <= seen))
+        })
         .map(|item| match item {
             Ok(e) => FeedItem::Event(e),
             Err(BroadcastStreamRecvError::Lagged(n)) => FeedItem::Lagged(n),
         });
+    let events = replay.chain(live).take_until(stop);
     let (auth, caller) = (Arc::clone(auth), caller.clone());
     let why = stream::once(async move { auth.still_valid(&caller).err() })
         .filter_map(|refused| future::ready(refused.map(FeedItem::Ended)));

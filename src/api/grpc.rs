@@ -462,14 +462,24 @@ impl LandmarkRegistry for GrpcApi {
     ) -> Result<Response<EventStream>, Status> {
         let caller = caller(&req);
         caller.authorize("watch_landmarks").map_err(to_status)?;
-        let stream =
-            crate::api::feed::feed(&self.registry, &self.auth, &caller).map(|item| match item {
+        let after = req
+            .get_ref()
+            .after
+            .map(|a| {
+                i64::try_from(a)
+                    .map_err(|_| RegistryError::invalid("after", "is not a sequence number"))
+            })
+            .transpose()
+            .map_err(to_status)?;
+        let stream = crate::api::feed::feed(&self.registry, &self.auth, &caller, after).map(
+            |item| match item {
                 FeedItem::Event(event) => Ok(convert::event(&event)),
                 FeedItem::Lagged(n) => Err(Status::resource_exhausted(format!(
                     "watcher fell {n} events behind; resubscribe and re-read the listing"
                 ))),
                 FeedItem::Ended(refused) => Err(to_status(refused)),
-            });
+            },
+        );
         Ok(Response::new(Box::pin(stream)))
     }
 }

@@ -365,6 +365,32 @@ impl Registry {
     }
 
     /// Live change feed from now on.
+    /// The stored events after sequence number `after`, oldest first, at most
+    /// `max` of them (the newest), and how many older ones that left out.
+    pub async fn events_after(&self, after: i64, max: usize) -> Result<(Vec<LandmarkEvent>, u64)> {
+        if after < 0 {
+            return Err(RegistryError::invalid(
+                "last-event-id",
+                "must be an event's sequence number (≥ 0)",
+            ));
+        }
+        let last = self.store.last_event_sequence().await?;
+        let start = after.max(last - max as i64);
+        let mut events = Vec::new();
+        let mut cursor = start;
+        loop {
+            let page = self.store.events_after(cursor, 1000).await?;
+            let Some(e) = page.last() else { break };
+            cursor = e.sequence;
+            events.extend(page);
+            if events.len() >= max {
+                events.truncate(max);
+                break;
+            }
+        }
+        Ok((events, (start - after) as u64))
+    }
+
     pub fn subscribe(&self) -> broadcast::Receiver<LandmarkEvent> {
         self.events.subscribe()
     }

@@ -596,6 +596,15 @@ impl Store {
         rows.iter().map(Self::sensor_from_row).collect()
     }
 
+    /// The newest event's sequence number (0 when there is none).
+    pub async fn last_event_sequence(&self) -> Result<i64> {
+        let row = sqlx::query("SELECT COALESCE(MAX(seq), 0) AS last FROM events")
+            .fetch_one(&self.pool)
+            .await?;
+        row.try_get("last")
+            .map_err(|e| corrupt("events", "*", format!("column seq: {e}")))
+    }
+
     /// Events after `sequence`, oldest first (for watchers catching up).
     pub async fn events_after(&self, sequence: i64, limit: u32) -> Result<Vec<LandmarkEvent>> {
         let rows = sqlx::query("SELECT * FROM events WHERE seq > ? ORDER BY seq LIMIT ?")

@@ -619,7 +619,7 @@ async fn feeds_deliver_events_on_both_transports() {
     let mut app = spawn_app().await;
     let mut stream = app
         .grpc
-        .watch_landmarks(pb::WatchLandmarksRequest {})
+        .watch_landmarks(pb::WatchLandmarksRequest::default())
         .await
         .unwrap()
         .into_inner();

@@ -694,3 +694,70 @@ async fn plain_http_connections_time_out() {
     );
     app.server.shutdown().await.unwrap();
 }
+
+/// A reconnecting watcher gives the last sequence number it saw and gets what it
+/// missed first, then live events, with none twice — on both transports.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn feeds_replay_what_a_reconnecting_watcher_missed() {
+    use futures_util::StreamExt;
+    let app = spawn_app().await;
+    let body = |seed| {
+        json!({"robot_id": "robot_a", "sensor_id": "s",
+        "spatiogram": crate::api::spatiogram_json(&synth::random::single_gaussian(seed, 8))})
+    };
+    for seed in 1..=3 {
+        let (status, _) = app
+            .rest("POST", "/v1/landmarks", None, Some(body(seed)))
+            .await;
+        assert_eq!(status, 201);
+    }
+    // Events 1..=3 are stored; a watcher that saw 1 reconnects.
+    let sse = app
+        .http
+        .get(format!("{}/v1/events", app.base))
+        .header("last-event-id", "1")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(sse.status(), 200);
+    let (mut grpc, _) = app.grpc_as(None).await;
+    let mut watch = grpc
+        .watch_landmarks(landmark_registry::wire::pb::WatchLandmarksRequest { after: Some(1) })
+        .await
+        .unwrap()
+        .into_inner();
+    let (status, _) = app.rest("POST", "/v1/landmarks", None, Some(body(4))).await;
+    assert_eq!(status, 201);
+
+    let mut seen = Vec::new();
+    while seen.len() < 3 {
+        let e = tokio::time::timeout(Duration::from_secs(10), watch.next())
+            .await
+            .unwrap()
+            .unwrap()
+            .unwrap();
+        seen.push(e.sequence);
+    }
+    assert_eq!(seen, [2, 3, 4], "replayed, then live, none twice");
+
+    let mut text = String::new();
+    let mut body_stream = sse.bytes_stream();
+    while text.matches("event: created").count() < 3 {
+        let chunk = tokio::time::timeout(Duration::from_secs(10), body_stream.next())
+            .await
+            .unwrap()
+            .unwrap()
+            .unwrap();
+        text.push_str(&String::from_utf8_lossy(&chunk));
+    }
+    let ids: Vec<&str> = text
+        .lines()
+        .filter_map(|l| l.strip_prefix("id: "))
+        .collect();
+    assert_eq!(ids, ["2", "3", "4"], "{text}");
+
+    let (status, e) = app.rest("GET", "/v1/events?after=x", None, None).await;
+    assert_eq!(status, 400);
+    assert_eq!(e["error"]["details"]["field"], "after");
+    app.server.shutdown().await.unwrap();
+}

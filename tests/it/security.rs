@@ -286,7 +286,7 @@ async fn grpc_roles_are_enforced() {
     );
     // A viewer may watch; the stream opens.
     viewer
-        .watch_landmarks(pb::WatchLandmarksRequest {})
+        .watch_landmarks(pb::WatchLandmarksRequest::default())
         .await
         .unwrap();
 

@@ -382,13 +382,40 @@ async fn delete_landmark(
 }
 
 #[utoipa::path(get, path = "/v1/events", tag = "landmarks",
-    responses((status = 200, description = "Server-sent events: `created`, `fused`, `deleted`, `rebuilt`, data an EventJson", content_type = "text/event-stream")))]
-/// The change feed as server-sent events, from now on.
+    params(("last-event-id" = Option<u64>, Header, description = "Replay the stored events after this sequence number first (what a reconnecting EventSource sends)"),
+        ("after" = Option<u64>, Query, description = "The same as a query parameter")),
+    responses((status = 200, description = "Server-sent events: `created`, `fused`, `deleted`, `rebuilt`, data an EventJson; `lagged` when events were dropped", content_type = "text/event-stream"),
+        (status = 400, body = ErrorBody)))]
+/// The change feed as server-sent events: the stored events after
+/// `Last-Event-ID` (or `?after=`) first, then live ones.
 async fn watch_landmarks(
     Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
+    headers: axum::http::HeaderMap,
+    RawQuery(query): RawQuery,
 ) -> ApiResult<Sse<impl Stream<Item = Result<Event, Infallible>>>> {
-    let stream = crate::api::feed::feed(&s.registry, &s.auth, &caller).map(|item| {
+    let from_query = form_urlencoded::parse(query.as_deref().unwrap_or("").as_bytes())
+        .find(|(k, _)| k == "after")
+        .map(|(_, v)| ("after", v.into_owned()));
+    let from_header = headers
+        .get("last-event-id")
+        .map(|v| ("last-event-id", v.to_str().unwrap_or("?").to_string()));
+    let after = from_query
+        .or(from_header)
+        .map(|(field, v)| {
+            v.trim()
+                .parse::<i64>()
+                .ok()
+                .filter(|n| *n >= 0)
+                .ok_or_else(|| {
+                    RegistryError::invalid(
+                        field,
+                        format!("{v:?} is not an event's sequence number"),
+                    )
+                })
+        })
+        .transpose()?;
+    let stream = crate::api::feed::feed(&s.registry, &s.auth, &caller, after).map(|item| {
         Ok(match item {
             FeedItem::Event(e) => {
                 let json = EventJson {

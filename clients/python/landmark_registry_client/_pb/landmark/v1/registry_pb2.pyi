@@ -548,8 +548,10 @@ class DeleteLandmarkResponse(_message.Message):
     def __init__(self, landmark_id: _Optional[str] = ...) -> None: ...
 
 class WatchLandmarksRequest(_message.Message):
-    __slots__ = ()
-    def __init__(self) -> None: ...
+    __slots__ = ("after",)
+    AFTER_FIELD_NUMBER: _ClassVar[int]
+    after: int
+    def __init__(self, after: _Optional[int] = ...) -> None: ...
 
 class LandmarkEvent(_message.Message):
     __slots__ = ("sequence", "kind", "landmark_id", "aspect_id", "version", "at")
