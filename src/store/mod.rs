@@ -167,6 +167,17 @@ impl<'r> Columns<'r> {
     }
 }
 
+/// `head` (ending in `IN (`) followed by `ids` as bound parameters and `)`.
+fn in_list(head: &'static str, ids: &[&str]) -> sqlx::QueryBuilder<sqlx::Sqlite> {
+    let mut q = sqlx::QueryBuilder::new(head);
+    let mut list = q.separated(", ");
+    for id in ids {
+        list.push_bind(id.to_string());
+    }
+    q.push(")");
+    q
+}
+
 fn is_unique_violation(e: &sqlx::Error) -> bool {
     matches!(e, sqlx::Error::Database(db) if db.is_unique_violation())
 }
@@ -331,15 +342,13 @@ impl Store {
         if ids.is_empty() {
             return Ok(Vec::new());
         }
-        let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
+        let rows = in_list(
             "SELECT id, version, descriptor FROM landmarks WHERE id IN (",
-        );
-        let mut list = q.separated(", ");
-        for id in ids {
-            list.push_bind(*id);
-        }
-        q.push(")");
-        let rows = q.build().fetch_all(&self.pool).await?;
+            ids,
+        )
+        .build()
+        .fetch_all(&self.pool)
+        .await?;
         rows.iter()
             .map(|row| {
                 let c = Columns::new(row, "landmarks", "id")?;
@@ -356,14 +365,7 @@ impl Store {
         let mut found = Vec::new();
         // SQLite's bound-parameter limit is 32766; stay well below it
         for chunk in aspect_ids.chunks(500) {
-            let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
-                "SELECT id, landmark_id FROM aspects WHERE id IN (",
-            );
-            let mut list = q.separated(", ");
-            for id in chunk {
-                list.push_bind(*id);
-            }
-            q.push(")");
+            let mut q = in_list("SELECT id, landmark_id FROM aspects WHERE id IN (", chunk);
             for row in q.build().fetch_all(&self.pool).await? {
                 let c = Columns::new(&row, "aspects", "id")?;
                 found.push((c.id.clone(), c.get("landmark_id")?));
