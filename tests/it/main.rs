@@ -4,6 +4,7 @@
 mod api;
 mod crash;
 mod dashboard;
+mod fuzz;
 mod hardening;
 mod out_of_the_box;
 mod registry;
