@@ -5,8 +5,8 @@
 use crate::domain::{self, LandmarkEvent, Pose};
 use crate::registry::{
     AspectInfo, DepthSource, Frame, IngestResult, LandmarkSummary, ListLandmarksRequest, Match,
-    ParamOverrides, ProvenanceInput, QueryFilter, RegisterSensorRequest, RegistryError, Sensor,
-    Warning,
+    ParamOverrides, ProvenanceInput, QueryFilter, Region, RegisterSensorRequest, RegistryError,
+    Sensor, Warning,
 };
 use crate::vision::{Camera, Window};
 use crate::wire::pb;
@@ -102,7 +102,12 @@ pub fn filter(f: Option<&pb::QueryFilter>) -> QueryFilter {
         label: non_empty(&f.label),
         since: non_empty(&f.since),
         until: non_empty(&f.until),
-        region: None,
+        region: f.region.as_ref().map(|r| Region {
+            min_x: r.min_x,
+            min_y: r.min_y,
+            max_x: r.max_x,
+            max_y: r.max_y,
+        }),
     })
     .unwrap_or_default()
 }

@@ -746,6 +746,43 @@ async fn rest_and_grpc_answer_the_same() {
         .unwrap()
         .into_inner();
     assert!(grpc_exact.exact);
+
+    // A map region filters on both transports: these landmarks came without a
+    // pose, so have no map position, and no region admits them.
+    let (_, rest_region) = post_json(
+        &app,
+        "/v1/query",
+        json!({"spatiogram": spatiogram_json(&probe), "k": 4,
+               "filter": {"region": [-100.0, -100.0, 100.0, 100.0]}}),
+    )
+    .await;
+    assert_eq!(
+        rest_region["matches"].as_array().unwrap().len(),
+        0,
+        "{rest_region}"
+    );
+    let grpc_region = app
+        .grpc
+        .query(pb::QueryRequest {
+            probe: Some(pb::query_request::Probe::Spatiogram(spatiogram_to_pb(
+                &probe,
+            ))),
+            k: 4,
+            filter: Some(pb::QueryFilter {
+                region: Some(pb::MapRegion {
+                    min_x: -100.0,
+                    min_y: -100.0,
+                    max_x: 100.0,
+                    max_y: 100.0,
+                }),
+                ..Default::default()
+            }),
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(grpc_region.matches.is_empty());
     assert_eq!(
         rest_exact["matches"], rest["matches"],
         "a small registry is searched whole"

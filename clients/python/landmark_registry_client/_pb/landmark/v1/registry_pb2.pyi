@@ -314,18 +314,32 @@ class AddAspectResponse(_message.Message):
     def __init__(self, landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ..., view_yaw_deg: _Optional[float] = ..., yaw_source: _Optional[str] = ...) -> None: ...
 
 class QueryFilter(_message.Message):
-    __slots__ = ("robot_id", "sensor_id", "label", "since", "until")
+    __slots__ = ("robot_id", "sensor_id", "label", "since", "until", "region")
     ROBOT_ID_FIELD_NUMBER: _ClassVar[int]
     SENSOR_ID_FIELD_NUMBER: _ClassVar[int]
     LABEL_FIELD_NUMBER: _ClassVar[int]
     SINCE_FIELD_NUMBER: _ClassVar[int]
     UNTIL_FIELD_NUMBER: _ClassVar[int]
+    REGION_FIELD_NUMBER: _ClassVar[int]
     robot_id: str
     sensor_id: str
     label: str
     since: str
     until: str
-    def __init__(self, robot_id: _Optional[str] = ..., sensor_id: _Optional[str] = ..., label: _Optional[str] = ..., since: _Optional[str] = ..., until: _Optional[str] = ...) -> None: ...
+    region: MapRegion
+    def __init__(self, robot_id: _Optional[str] = ..., sensor_id: _Optional[str] = ..., label: _Optional[str] = ..., since: _Optional[str] = ..., until: _Optional[str] = ..., region: _Optional[_Union[MapRegion, _Mapping]] = ...) -> None: ...
+
+class MapRegion(_message.Message):
+    __slots__ = ("min_x", "min_y", "max_x", "max_y")
+    MIN_X_FIELD_NUMBER: _ClassVar[int]
+    MIN_Y_FIELD_NUMBER: _ClassVar[int]
+    MAX_X_FIELD_NUMBER: _ClassVar[int]
+    MAX_Y_FIELD_NUMBER: _ClassVar[int]
+    min_x: float
+    min_y: float
+    max_x: float
+    max_y: float
+    def __init__(self, min_x: _Optional[float] = ..., min_y: _Optional[float] = ..., max_x: _Optional[float] = ..., max_y: _Optional[float] = ...) -> None: ...
 
 class QueryRequest(_message.Message):
     __slots__ = ("spatiogram", "frame", "k", "estimate_yaw", "measure", "filter", "origin_search", "min_similarity", "exact")
