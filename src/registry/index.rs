@@ -228,8 +228,12 @@ pub struct Index {
     entries: BTreeMap<Arc<str>, Arc<IndexEntry>>,
     names: Interner,
     screens: ScreenSet,
-    screen_params: ScreenParams,
     fulls: FullCache,
+}
+
+/// The screen every entry and query of the index is built with.
+pub fn screen_params() -> ScreenParams {
+    ScreenParams::default()
 }
 
 /// A filter resolved against the index's interned names.
@@ -249,7 +253,6 @@ impl Index {
             entries: BTreeMap::new(),
             names: Interner::default(),
             screens: ScreenSet::default(),
-            screen_params: ScreenParams::default(),
             fulls: FullCache::new(cache_bytes),
         }
     }
@@ -260,10 +263,6 @@ impl Index {
 
     pub fn screens(&self) -> &ScreenSet {
         &self.screens
-    }
-
-    pub fn screen_params(&self) -> &ScreenParams {
-        &self.screen_params
     }
 
     /// Insert or replace the entry of a stored landmark, its descriptor compiled
@@ -283,7 +282,7 @@ impl Index {
     /// parallel (import); their records, to be stored.
     pub fn insert_all(&mut self, rows: &[(LandmarkRow, Vec<AspectMeta>)]) -> Vec<Record> {
         use rayon::prelude::*;
-        let params = self.screen_params;
+        let params = screen_params();
         let mut records = Vec::with_capacity(rows.len());
         // in chunks: every compiled entry holds its full descriptor until the
         // cache takes or drops it
@@ -330,7 +329,7 @@ impl Index {
         descriptors: &HashMap<String, Spatiogram>,
     ) -> Vec<Record> {
         use rayon::prelude::*;
-        let params = self.screen_params;
+        let params = screen_params();
         let compiled: Vec<Option<Compiled>> = seeds
             .par_iter()
             .map(|(seed, _)| descriptors.get(&seed.id).map(|d| compile(d, &params)))

@@ -9,7 +9,7 @@ use crate::vision::{PointReport, Warning};
 use super::error::{RegistryError, Result};
 use super::fingerprint::Fingerprint;
 use super::geometry::{azimuth_from_map, locate};
-use super::index::{compile, Compiled};
+use super::index::{compile, screen_params, Compiled};
 use super::types::*;
 use super::validate::{validate_id, validate_label, validate_provenance, validate_yaw};
 use super::{blocking, fuse_aspect_rows, meta_of, Registry};
@@ -344,7 +344,7 @@ impl Registry {
         rows: Vec<AspectRow>,
     ) -> Result<(Spatiogram, Compiled, Vec<AspectRow>)> {
         let params = self.config.fusion;
-        let screen = *self.index.read().await.screen_params();
+        let screen = screen_params();
         blocking(move || {
             let descriptor = fuse_aspect_rows(&rows, &params)?;
             let compiled = compile(&descriptor, &screen);

@@ -489,19 +489,9 @@ impl Registry {
     /// once if it could never fit, 503 if there is no room within [`FRAME_WAIT`].
     async fn frame_room(&self, frame: &Frame) -> Result<tokio::sync::SemaphorePermit<'_>> {
         let (w, h) = crate::vision::image_size("frame.left", &frame.left)?;
-        let limits = self.config.decode;
-        if w > limits.max_width
-            || h > limits.max_height
-            || u64::from(w) * u64::from(h) > limits.max_pixels
-        {
-            return Err(RegistryError::TooLarge {
-                field: "frame.left".into(),
-                message: format!(
-                    "{w}×{h} is above the limits ({}×{}, {} pixels)",
-                    limits.max_width, limits.max_height, limits.max_pixels
-                ),
-            });
-        }
+        self.config
+            .decode
+            .check("frame.left", u64::from(w), u64::from(h))?;
         let budget = self.config.frame_memory_mib.max(1);
         let need = (u64::from(w) * u64::from(h) * FRAME_BYTES_PER_PIXEL).div_ceil(1 << 20);
         let need = u32::try_from(need.max(1)).unwrap_or(u32::MAX);

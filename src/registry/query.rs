@@ -95,7 +95,7 @@ impl Registry {
                 &query,
                 scoring(params.yaw, origin_search),
                 similarity,
-                index.screen_params(),
+                &super::index::screen_params(),
             )?;
             let mut stale = false;
             let mut failure = None;

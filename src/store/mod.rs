@@ -182,6 +182,17 @@ fn is_unique_violation(e: &sqlx::Error) -> bool {
     matches!(e, sqlx::Error::Database(db) if db.is_unique_violation())
 }
 
+/// A unique-constraint violation as `duplicate`, anything else as it is.
+fn unique_as(duplicate: impl FnOnce() -> StoreError) -> impl FnOnce(sqlx::Error) -> StoreError {
+    move |e| {
+        if is_unique_violation(&e) {
+            duplicate()
+        } else {
+            e.into()
+        }
+    }
+}
+
 impl Store {
     /// Open (creating if needed) the database file and apply migrations.
     pub async fn open(path: &Path) -> Result<Store> {
@@ -820,7 +831,7 @@ async fn insert_observation(tx: &mut Tx<'_>, obs: &ObservationRow) -> Result<()>
     .bind(crate::domain::now_ms())
     .execute(&mut **tx)
     .await
-    .map_err(|e| if is_unique_violation(&e) { StoreError::DuplicateObservation } else { e.into() })?;
+    .map_err(unique_as(|| StoreError::DuplicateObservation))?;
     Ok(())
 }
 
@@ -858,13 +869,7 @@ async fn insert_landmark_row(tx: &mut Tx<'_>, landmark: &LandmarkRow) -> Result<
     .bind(landmark.updated_at_ms)
     .execute(&mut **tx)
     .await
-    .map_err(|e| {
-        if is_unique_violation(&e) {
-            StoreError::DuplicateLandmark(landmark.id.clone())
-        } else {
-            e.into()
-        }
-    })?;
+    .map_err(unique_as(|| StoreError::DuplicateLandmark(landmark.id.clone())))?;
     Ok(())
 }
 
@@ -931,13 +936,7 @@ async fn insert_aspect(tx: &mut Tx<'_>, row: &AspectRow) -> Result<()> {
     .bind(i64::from(a.anchored))
     .execute(&mut **tx)
     .await
-    .map_err(|e| {
-        if is_unique_violation(&e) {
-            StoreError::DuplicateAspect(a.id.clone())
-        } else {
-            e.into()
-        }
-    })?;
+    .map_err(unique_as(|| StoreError::DuplicateAspect(a.id.clone())))?;
     Ok(())
 }
 

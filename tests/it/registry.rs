@@ -50,6 +50,23 @@ fn create(label: &str, s: Spatiogram, yaw: Option<f64>) -> CreateLandmarkRequest
     }
 }
 
+/// `n` landmarks, one view each of random objects 0..n; their ids.
+async fn create_piles(reg: &Registry, n: u64) -> Vec<String> {
+    let mut ids = Vec::new();
+    for object in 0..n {
+        let made = reg
+            .create_landmark(create(
+                &format!("pile-{object}"),
+                view(object, 0.0, 1),
+                None,
+            ))
+            .await
+            .unwrap();
+        ids.push(made.landmark_id);
+    }
+    ids
+}
+
 fn add(id: &str, s: Spatiogram, yaw: Option<f64>, robot: &str) -> AddAspectRequest {
     AddAspectRequest {
         landmark_id: id.into(),
@@ -528,18 +545,7 @@ async fn full_descriptors_load_on_demand_and_follow_new_versions() {
         ..RegistryConfig::default()
     };
     let reg = Registry::open_path(&path, uncached.clone()).await.unwrap();
-    let mut ids = Vec::new();
-    for object in 0..24u64 {
-        let made = reg
-            .create_landmark(create(
-                &format!("pile-{object}"),
-                view(object, 0.0, 1),
-                None,
-            ))
-            .await
-            .unwrap();
-        ids.push(made.landmark_id);
-    }
+    let ids = create_piles(&reg, 24).await;
     let probes: Vec<Spatiogram> = (0..4u64).map(|o| view(o * 5, 30.0, 70 + o)).collect();
     let ranked = |r: &landmark_registry::registry::QueryResult| -> Vec<(String, f64)> {
         r.matches
@@ -636,18 +642,7 @@ async fn start_up_reads_index_records_and_recompiles_bad_ones() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("landmarks.db");
     let reg = open(&dir).await;
-    let mut ids = Vec::new();
-    for object in 0..6u64 {
-        let made = reg
-            .create_landmark(create(
-                &format!("pile-{object}"),
-                view(object, 0.0, 1),
-                None,
-            ))
-            .await
-            .unwrap();
-        ids.push(made.landmark_id);
-    }
+    let ids = create_piles(&reg, 6).await;
     reg.add_aspect(add(&ids[2], view(2, 90.0, 2), Some(90.0), "r2"))
         .await
         .unwrap();

@@ -37,7 +37,8 @@ impl Default for DecodeLimits {
 }
 
 impl DecodeLimits {
-    fn check(&self, field: &str, width: u64, height: u64) -> Result<()> {
+    /// Refuse an image of `width` × `height` above the limits (or empty).
+    pub fn check(&self, field: &str, width: u64, height: u64) -> Result<()> {
         if width > u64::from(self.max_width)
             || height > u64::from(self.max_height)
             || width * height > self.max_pixels
