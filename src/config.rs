@@ -58,7 +58,8 @@ fn named<T: std::str::FromStr<Err = crate::spatiogram::names::UnknownName>>(
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Config {
-    /// SQLite database file (created if missing).
+    /// Database: a SQLite file (created if missing), or a `postgres://` URL that
+    /// several service processes may share.
     pub db: PathBuf,
     /// REST listen address.
     pub http: SocketAddr,

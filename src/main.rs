@@ -58,7 +58,8 @@ struct ServeArgs {
     /// TOML config file (see `serve --print-config` for every key).
     #[arg(long, env = "LANDMARK_CONFIG")]
     config: Option<PathBuf>,
-    /// SQLite database file (created if missing) [default: landmarks.db].
+    /// Database: a SQLite file (created if missing) or a PostgreSQL URL
+    /// (`postgres://user@host/db`, shared by several `serve` processes) [default: landmarks.db].
     #[arg(long)]
     db: Option<String>,
     /// REST listen address; port 0 picks a free port [default: 127.0.0.1:8080].

@@ -38,7 +38,7 @@ impl Registry {
                 id: id.to_string(),
             })?;
         self.index.write().await.remove(id);
-        let _ = self.events.send(event);
+        self.publish(event);
         Ok(())
     }
 
@@ -61,7 +61,7 @@ impl Registry {
         let event = self.store.replace_entry(&landmark, current.version).await?;
         let meta: Vec<AspectMeta> = rows.iter().map(|r| meta_of(&r.info)).collect();
         self.reindex(&landmark, &meta, compiled).await;
-        let _ = self.events.send(event);
+        self.publish(event);
         self.detail(landmark).await
     }
 
@@ -253,7 +253,7 @@ impl Registry {
             self.store_records(&records).await;
             report.imported.extend(ids);
             for e in events {
-                let _ = self.events.send(e);
+                self.publish(e);
             }
         }
         Ok(report)

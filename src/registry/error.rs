@@ -154,6 +154,16 @@ impl From<VisionError> for RegistryError {
 
 impl From<StoreError> for RegistryError {
     fn from(e: StoreError) -> Self {
-        Self::internal(e)
+        match e {
+            StoreError::Unsupported(message) => Self::Unprocessable {
+                field: "database".into(),
+                message: message.into(),
+            },
+            StoreError::VersionConflict(id) => Self::Conflict {
+                field: "landmark_id".into(),
+                message: format!("landmark {id} changed while this request ran; retry it"),
+            },
+            e => Self::internal(e),
+        }
     }
 }

@@ -381,6 +381,11 @@ impl Index {
         }
     }
 
+    /// The version of a landmark's entry, if it has one.
+    pub fn version_of(&self, id: &str) -> Option<i64> {
+        self.entries.get(id).map(|e| e.version)
+    }
+
     pub fn remove(&mut self, id: &str) {
         if let Some(old) = self.entries.remove(id) {
             self.release(old.slot);

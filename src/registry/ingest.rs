@@ -52,7 +52,13 @@ struct Observation {
 enum Written {
     Done(IngestResult, LandmarkEvent),
     Replayed(IngestResult),
+    /// The landmark changed between reading and committing (another process
+    /// wrote to a shared database): read it again and redo the fusion.
+    Stale,
 }
+
+/// Fusions into one landmark retried after losing a race to another process.
+const FUSE_ATTEMPTS: usize = 8;
 
 pub(super) fn new_id() -> String {
     uuid::Uuid::now_v7().to_string()
@@ -267,11 +273,13 @@ impl Registry {
         };
         match outcome {
             Written::Done(result, event) => {
-                // No receivers is fine: nobody is watching.
-                let _ = self.events.send(event);
+                self.publish(event);
                 Ok(result)
             }
             Written::Replayed(result) => Ok(result),
+            Written::Stale => Err(RegistryError::Unavailable(format!(
+                "the landmark kept changing under this fusion ({FUSE_ATTEMPTS} attempts); retry"
+            ))),
         }
     }
 
@@ -290,6 +298,7 @@ impl Registry {
                     None => Err(RegistryError::internal(StoreError::DuplicateObservation)),
                 }
             }
+            (StoreError::VersionConflict(_), _) => Ok(Written::Stale),
             (e, _) => Err(e.into()),
         }
     }
@@ -418,6 +427,26 @@ impl Registry {
     }
 
     async fn fuse_into(
+        &self,
+        landmark_id: &str,
+        aspect: &NewAspect,
+        view_yaw_deg: Option<f64>,
+        obs: Option<&Observation>,
+    ) -> Result<Written> {
+        for _ in 1..FUSE_ATTEMPTS {
+            match self
+                .fuse_once(landmark_id, aspect, view_yaw_deg, obs)
+                .await?
+            {
+                Written::Stale => continue,
+                done => return Ok(done),
+            }
+        }
+        self.fuse_once(landmark_id, aspect, view_yaw_deg, obs).await
+    }
+
+    /// One attempt of [`Registry::fuse_into`], on the landmark as read now.
+    async fn fuse_once(
         &self,
         landmark_id: &str,
         aspect: &NewAspect,

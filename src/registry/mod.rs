@@ -12,6 +12,7 @@ mod admin;
 mod error;
 mod export;
 mod fingerprint;
+mod follow;
 mod frames;
 mod geometry;
 mod index;
@@ -140,8 +141,9 @@ pub struct Registry {
     store: Store,
     config: RegistryConfig,
     index: Arc<RwLock<Index>>,
-    /// SQLite has one writer; holding this also keeps index updates in commit order.
-    write_lock: Mutex<()>,
+    /// SQLite has one writer; holding this also keeps index updates in commit
+    /// order (and, on a shared database, out of the follower's way).
+    write_lock: Arc<Mutex<()>>,
     landmark_locks: StdMutex<HashMap<String, Weak<Mutex<()>>>>,
     events: broadcast::Sender<LandmarkEvent>,
     /// Set when shutdown begins, so long-lived feeds end and let it finish.
@@ -155,6 +157,11 @@ pub struct Registry {
     /// a batch: those entries are compiled again at the next start).
     pending_records: StdMutex<Vec<index::Record>>,
     startup: StartupStats,
+    /// On a shared database: the task applying every process's writes to the
+    /// index and the change feed ([`follow`]), and its wake-up for this
+    /// process's own writes.
+    follower: Option<follow::TaskGuard>,
+    own_write: Arc<tokio::sync::Notify>,
 }
 
 /// Index records stored per batch.
@@ -225,6 +232,12 @@ impl Registry {
             .stereo
             .validate()
             .map_err(|e| RegistryError::invalid("stereo", e.to_string()))?;
+        // Read before the index: writes of other processes while it loads are
+        // applied again by the follower (applying is idempotent).
+        let follow_from = match store.is_shared() {
+            true => Some(store.last_event_sequence().await?),
+            false => None,
+        };
         let (index, startup) = Self::load_index(&store, config.descriptor_cache_bytes).await?;
         tracing::info!(
             landmarks = index.len(),
@@ -234,18 +247,35 @@ impl Registry {
         );
         let (events, _) = broadcast::channel(config.event_buffer.max(1));
         let frame_budget = tokio::sync::Semaphore::new(config.frame_memory_mib.max(1) as usize);
+        let index = Arc::new(RwLock::new(index));
+        let write_lock = Arc::new(Mutex::new(()));
+        let own_write = Arc::new(tokio::sync::Notify::new());
+        let closing = tokio::sync::watch::channel(false).0;
+        let follower = follow_from.map(|applied| {
+            let follower = follow::Follower {
+                store: store.clone(),
+                index: index.clone(),
+                write_lock: write_lock.clone(),
+                events: events.clone(),
+                own_write: own_write.clone(),
+                closing: closing.subscribe(),
+            };
+            follow::TaskGuard(tokio::spawn(follower.run(applied)))
+        });
         Ok(Registry {
             store,
             config,
-            index: Arc::new(RwLock::new(index)),
-            write_lock: Mutex::new(()),
+            index,
+            write_lock,
             landmark_locks: StdMutex::new(HashMap::new()),
             events,
-            closing: tokio::sync::watch::channel(false).0,
+            closing,
             query_turns: tokio::sync::Semaphore::new(QUERIES_AT_ONCE),
             frame_budget,
             pending_records: StdMutex::new(Vec::new()),
             startup,
+            follower,
+            own_write,
         })
     }
 
@@ -391,6 +421,18 @@ impl Registry {
         Ok((events, (start - after) as u64))
     }
 
+    /// Announce a committed write on the change feed. On a shared database the
+    /// follower announces every process's events, this one's included, in log
+    /// order, so this only wakes it.
+    pub(super) fn publish(&self, event: LandmarkEvent) {
+        if self.follower.is_some() {
+            self.own_write.notify_one();
+        } else {
+            // No receivers is fine: nobody is watching.
+            let _ = self.events.send(event);
+        }
+    }
+
     pub fn subscribe(&self) -> broadcast::Receiver<LandmarkEvent> {
         self.events.subscribe()
     }
@@ -410,6 +452,7 @@ impl Registry {
 
     /// Fold the WAL into the database (shutdown) and close the pool.
     pub async fn shutdown(&self) -> Result<()> {
+        self.begin_shutdown();
         let _guard = self.write_lock.lock().await;
         self.flush_records().await;
         self.store.checkpoint().await?;

@@ -20,7 +20,7 @@ impl Store {
     pub async fn insert_key(&self, key: &KeyRow) -> Result<()> {
         sqlx::query(
             "INSERT INTO api_keys (key_id, name, role, robot_id, secret_sha256, created_at, expires_at, revoked_at) \
-             VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8)",
         )
         .bind(&key.key_id)
         .bind(&key.name)
@@ -67,7 +67,7 @@ impl Store {
     /// the first time).
     pub async fn revoke_key(&self, key_id: &str, at_ms: i64) -> Result<bool> {
         let done = sqlx::query(
-            "UPDATE api_keys SET revoked_at = coalesce(revoked_at, ?) WHERE key_id = ?",
+            "UPDATE api_keys SET revoked_at = coalesce(revoked_at, $1) WHERE key_id = $2",
         )
         .bind(at_ms)
         .bind(key_id)

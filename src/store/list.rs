@@ -1,11 +1,9 @@
 //! Pages of landmark summaries: filtered by provenance, label and update time,
 //! ordered by any of the sort keys, paged by keyset (the last row's sort key and
 //! id), so a page costs one index range scan however deep it is and stays correct
-//! while rows are added (`migrations/0004_listing.sql` has the indexes).
+//! while rows are added (`migrations/sqlite/0004_listing.sql` has the indexes).
 
-use sqlx::{QueryBuilder, Sqlite};
-
-use super::{Columns, Result, Store};
+use super::{Columns, Engine, Result, Sql, Store};
 use crate::domain::{LandmarkSort, SortOrder};
 
 /// A sort key's value in one row: where the next page starts.
@@ -56,26 +54,42 @@ impl SummaryRow {
     }
 }
 
-/// The SQL expression a sort orders by; the label compares without case, in the
-/// ORDER BY and in the keyset condition alike.
-fn key_column(sort: LandmarkSort) -> &'static str {
+/// The SQL expression a sort orders by (`column` may be a placeholder: the
+/// keyset condition compares the bound value the same way); the label compares
+/// without case, in the ORDER BY and in the keyset condition alike.
+fn sort_key(engine: Engine, sort: LandmarkSort, column: &str) -> String {
+    match sort {
+        LandmarkSort::Label => engine.folded(column),
+        _ => column.to_string(),
+    }
+}
+
+fn sort_column(sort: LandmarkSort) -> &'static str {
     match sort {
         LandmarkSort::UpdatedAt => "l.updated_at",
         LandmarkSort::CreatedAt => "l.created_at",
-        LandmarkSort::Label => "l.label COLLATE NOCASE",
+        LandmarkSort::Label => "l.label",
         LandmarkSort::Aspects => "l.aspect_count",
     }
 }
 
-const SUMMARY_COLUMNS: &str = "SELECT l.id, l.label, l.aspect_count, l.created_at, l.updated_at, \
-     (SELECT group_concat(DISTINCT a.robot_id) FROM aspects a WHERE a.landmark_id = l.id) AS robots, \
-     (SELECT group_concat(DISTINCT a.sensor_id) FROM aspects a WHERE a.landmark_id = l.id) AS sensors \
-     FROM landmarks l";
+fn summary_columns(engine: Engine) -> String {
+    format!(
+        "SELECT l.id, l.label, l.aspect_count, l.created_at, l.updated_at, \
+         (SELECT {} FROM aspects a WHERE a.landmark_id = l.id) AS robots, \
+         (SELECT {} FROM aspects a WHERE a.landmark_id = l.id) AS sensors \
+         FROM landmarks l",
+        engine.joined_distinct("a.robot_id"),
+        engine.joined_distinct("a.sensor_id"),
+    )
+}
 
-fn push_value(q: &mut QueryBuilder<Sqlite>, v: &SortValue) {
+/// The keyset bound `v` as a placeholder, folded like the sort key.
+fn push_value(q: &mut Sql, engine: Engine, sort: LandmarkSort, v: &SortValue) {
+    let fold = |placeholder: &str| sort_key(engine, sort, placeholder);
     match v {
-        SortValue::Int(i) => q.push_bind(*i),
-        SortValue::Text(t) => q.push_bind(t.clone()),
+        SortValue::Int(i) => q.bind_with(*i, fold),
+        SortValue::Text(t) => q.bind_with(t.clone(), fold),
     };
 }
 
@@ -91,7 +105,7 @@ fn id_list(joined: Option<String>) -> Vec<String> {
     ids
 }
 
-fn summary_from_row(row: &sqlx::sqlite::SqliteRow) -> Result<SummaryRow> {
+fn summary_from_row(row: &sqlx::any::AnyRow) -> Result<SummaryRow> {
     let c = Columns::new(row, "landmarks", "id")?;
     Ok(SummaryRow {
         label: c.get("label")?,
@@ -107,57 +121,59 @@ fn summary_from_row(row: &sqlx::sqlite::SqliteRow) -> Result<SummaryRow> {
 impl Store {
     /// One page of summaries (`limit` rows at most).
     pub async fn list_summaries(&self, l: &Listing<'_>) -> Result<Vec<SummaryRow>> {
-        let mut q = QueryBuilder::<Sqlite>::new(SUMMARY_COLUMNS);
+        let engine = self.engine;
+        let mut q = Sql::new(&summary_columns(engine));
         q.push(" WHERE 1 = 1");
         if l.robot_id.is_some() || l.sensor_id.is_some() {
             q.push(" AND EXISTS (SELECT 1 FROM aspects a WHERE a.landmark_id = l.id");
             if let Some(robot) = l.robot_id {
-                q.push(" AND a.robot_id = ").push_bind(robot.to_string());
+                q.push(" AND a.robot_id = ").bind(robot.to_string());
             }
             if let Some(sensor) = l.sensor_id {
-                q.push(" AND a.sensor_id = ").push_bind(sensor.to_string());
+                q.push(" AND a.sensor_id = ").bind(sensor.to_string());
             }
             q.push(")");
         }
         if let Some(needle) = l.label_contains {
-            // SQLite's lower() folds ASCII only: fold the needle the same way.
-            q.push(" AND instr(lower(l.label), ")
-                .push_bind(needle.to_ascii_lowercase())
+            // lower() folds ASCII only (SQLite; PostgreSQL under the C collation
+            // the schema gives labels): fold the needle the same way.
+            q.push(&format!(" AND {}(lower(l.label), ", engine.position_fn()))
+                .bind(needle.to_ascii_lowercase())
                 .push(") > 0");
         }
         if let Some(since) = l.updated_since_ms {
-            q.push(" AND l.updated_at >= ").push_bind(since);
+            q.push(" AND l.updated_at >= ").bind(since);
         }
         if let Some(until) = l.updated_until_ms {
-            q.push(" AND l.updated_at <= ").push_bind(until);
+            q.push(" AND l.updated_at <= ").bind(until);
         }
-        let key = key_column(l.sort);
+        let key = sort_key(engine, l.sort, sort_column(l.sort));
         let (beyond, direction) = match l.order {
             SortOrder::Asc => (">", "ASC"),
             SortOrder::Desc => ("<", "DESC"),
         };
         if let Some((value, id)) = &l.after {
-            q.push(format_args!(" AND ({key} {beyond} "));
-            push_value(&mut q, value);
-            q.push(format_args!(" OR ({key} = "));
-            push_value(&mut q, value);
-            q.push(format_args!(" AND l.id {beyond} "))
-                .push_bind(id.to_string())
+            q.push(&format!(" AND ({key} {beyond} "));
+            push_value(&mut q, engine, l.sort, value);
+            q.push(&format!(" OR ({key} = "));
+            push_value(&mut q, engine, l.sort, value);
+            q.push(&format!(" AND l.id {beyond} "))
+                .bind(id.to_string())
                 .push("))");
         }
-        q.push(format_args!(
+        q.push(&format!(
             " ORDER BY {key} {direction}, l.id {direction} LIMIT "
         ))
-        .push_bind(i64::from(l.limit));
-        let rows = q.build().fetch_all(&self.pool).await?;
+        .bind(i64::from(l.limit));
+        let rows = q.fetch_all(&self.pool).await?;
         rows.iter().map(summary_from_row).collect()
     }
 
     /// The summary of one landmark, if it exists.
     pub async fn summary(&self, id: &str) -> Result<Option<SummaryRow>> {
-        let mut q = QueryBuilder::<Sqlite>::new(SUMMARY_COLUMNS);
-        q.push(" WHERE l.id = ").push_bind(id.to_string());
-        let row = q.build().fetch_optional(&self.pool).await?;
+        let mut q = Sql::new(&summary_columns(self.engine));
+        q.push(" WHERE l.id = ").bind(id.to_string());
+        let row = q.fetch_optional(&self.pool).await?;
         row.as_ref().map(summary_from_row).transpose()
     }
 }

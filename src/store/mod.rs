@@ -1,19 +1,27 @@
-//! SQLite storage (sqlx): landmarks, aspects with provenance, idempotency records,
-//! robots, sensors and the event log. The source of truth; the registry's
-//! in-memory index is rebuilt from it at start-up.
+//! Storage through sqlx on SQLite (the embedded default) or PostgreSQL (shared by
+//! several service processes): landmarks, aspects with provenance, idempotency
+//! records, robots, sensors and the event log. The source of truth; each
+//! process's in-memory index is built from it at start-up and, on PostgreSQL,
+//! follows the other processes' writes through the event log ([`ChangeFeed`]).
 //!
-//! Durability: WAL journal with `synchronous = FULL`, so a transaction is on disk
-//! (WAL fsynced) before `commit` returns — an acknowledged write survives a killed
-//! process and a power cut. Writers are serialised by the caller (one registry per
-//! database file); readers run concurrently with them (WAL).
+//! One code path serves both engines: queries are written once with `$N`
+//! placeholders (both accept them) and run on sqlx's `Any` driver; the few
+//! dialect differences are [`Engine`] methods, and each engine has its own
+//! migrations (`migrations/sqlite`, `migrations/postgres`) of the same schema.
+//!
+//! Durability: SQLite runs a WAL journal with `synchronous = FULL`; PostgreSQL
+//! commits are durable by its defaults. Either way a transaction is on disk
+//! before `commit` returns, so an acknowledged write survives a killed process.
+//! On SQLite writers are serialised by the caller (one registry per database
+//! file); on PostgreSQL several processes write at once, guarded by unique keys
+//! (idempotency) and version checks (fusion), and the event log is numbered in
+//! commit order (see the events trigger in `migrations/postgres`).
 
 use std::path::Path;
 use std::time::Duration;
 
-use sqlx::sqlite::{
-    SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteRow, SqliteSynchronous,
-};
-use sqlx::{Row, SqlitePool};
+use sqlx::any::{AnyArguments, AnyConnectOptions, AnyPoolOptions, AnyRow};
+use sqlx::{AnyPool, Arguments, ConnectOptions, Row};
 
 mod keys;
 mod list;
@@ -49,6 +57,9 @@ pub enum StoreError {
     DuplicateLandmark(String),
     #[error("aspect {0} already exists")]
     DuplicateAspect(String),
+    /// An operation this database engine does not offer.
+    #[error("{0}")]
+    Unsupported(&'static str),
 }
 
 pub type Result<T, E = StoreError> = std::result::Result<T, E>;
@@ -117,9 +128,133 @@ pub struct Counts {
     pub events: i64,
 }
 
+/// The database engine behind a [`Store`], and its dialect.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Engine {
+    Sqlite,
+    Postgres,
+}
+
+impl Engine {
+    /// A case-folded sort key for `column` (ASCII folding on both engines).
+    pub(crate) fn folded(self, column: &str) -> String {
+        match self {
+            Engine::Sqlite => format!("{column} COLLATE NOCASE"),
+            Engine::Postgres => format!("lower({column})"),
+        }
+    }
+
+    /// The distinct values of `column` over a group, comma-separated.
+    pub(crate) fn joined_distinct(self, column: &str) -> String {
+        match self {
+            Engine::Sqlite => format!("group_concat(DISTINCT {column})"),
+            Engine::Postgres => format!("string_agg(DISTINCT {column}, ',')"),
+        }
+    }
+
+    /// The SQL function giving the 1-based position of a substring (0: absent).
+    pub(crate) fn position_fn(self) -> &'static str {
+        match self {
+            Engine::Sqlite => "instr",
+            Engine::Postgres => "strpos",
+        }
+    }
+}
+
+/// Where a store lives: a `postgres://` (or `postgresql://`) URL, or else the
+/// path of a SQLite file.
+pub fn engine_of(db: &Path) -> Engine {
+    match db.to_str() {
+        Some(s) if s.starts_with("postgres://") || s.starts_with("postgresql://") => {
+            Engine::Postgres
+        }
+        _ => Engine::Sqlite,
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct Store {
-    pool: SqlitePool,
+    pool: AnyPool,
+    engine: Engine,
+    /// The PostgreSQL URL, for the change feed's own connection.
+    url: Option<String>,
+}
+
+/// The channel the events trigger announces on (`migrations/postgres`).
+const EVENTS_CHANNEL: &str = "landmark_events";
+
+/// A listening connection to a shared database's event announcements. An
+/// announcement is only a hint to read the event log (which is what counts):
+/// notifications sent while the connection was down are lost, so a reader
+/// catches up from the log after every wake-up, and polls it now and then.
+pub struct ChangeFeed {
+    listener: sqlx::postgres::PgListener,
+}
+
+impl ChangeFeed {
+    /// Wait for an announcement, or for the connection to drop (it reconnects
+    /// on the next call); an error means reconnecting failed.
+    pub async fn wait(&mut self) -> Result<()> {
+        self.listener.try_recv().await?;
+        Ok(())
+    }
+}
+
+/// A statement built piece by piece with numbered placeholders (`$1`, `$2`, …),
+/// which both engines accept (sqlx's own builder writes `?` for `Any`).
+pub(crate) struct Sql {
+    text: String,
+    args: AnyArguments,
+}
+
+impl Sql {
+    pub(crate) fn new(head: &str) -> Self {
+        Self {
+            text: head.to_string(),
+            args: AnyArguments::default(),
+        }
+    }
+
+    pub(crate) fn push(&mut self, sql: &str) -> &mut Self {
+        self.text.push_str(sql);
+        self
+    }
+
+    pub(crate) fn bind<T>(&mut self, value: T) -> &mut Self
+    where
+        T: for<'q> sqlx::Encode<'q, sqlx::Any> + sqlx::Type<sqlx::Any> + Send,
+    {
+        self.bind_with(value, str::to_string)
+    }
+
+    /// Bind `value` and write `expression(its placeholder)`.
+    pub(crate) fn bind_with<T>(
+        &mut self,
+        value: T,
+        expression: impl Fn(&str) -> String,
+    ) -> &mut Self
+    where
+        T: for<'q> sqlx::Encode<'q, sqlx::Any> + sqlx::Type<sqlx::Any> + Send,
+    {
+        self.args
+            .add(value)
+            .expect("encoding a plain value into Any arguments does not fail");
+        let placeholder = format!("${}", self.args.len());
+        self.text.push_str(&expression(&placeholder));
+        self
+    }
+
+    pub(crate) async fn fetch_all(self, pool: &AnyPool) -> Result<Vec<AnyRow>> {
+        Ok(sqlx::query_with(sqlx::AssertSqlSafe(self.text), self.args)
+            .fetch_all(pool)
+            .await?)
+    }
+
+    pub(crate) async fn fetch_optional(self, pool: &AnyPool) -> Result<Option<AnyRow>> {
+        Ok(sqlx::query_with(sqlx::AssertSqlSafe(self.text), self.args)
+            .fetch_optional(pool)
+            .await?)
+    }
 }
 
 fn corrupt(table: &'static str, id: &str, reason: impl Into<String>) -> StoreError {
@@ -133,14 +268,14 @@ fn corrupt(table: &'static str, id: &str, reason: impl Into<String>) -> StoreErr
 /// Typed column reads that report a foreign or damaged database as
 /// [`StoreError::Corrupt`] (naming table, row and column) instead of panicking.
 struct Columns<'r> {
-    row: &'r SqliteRow,
+    row: &'r AnyRow,
     table: &'static str,
     id: String,
 }
 
 impl<'r> Columns<'r> {
     /// A reader for `row` of `table`, identified in errors by its `key` column.
-    fn new(row: &'r SqliteRow, table: &'static str, key: &str) -> Result<Self> {
+    fn new(row: &'r AnyRow, table: &'static str, key: &str) -> Result<Self> {
         let id = match row.try_get::<String, _>(key) {
             Ok(id) => id,
             Err(e) => return Err(corrupt(table, "?", format!("column {key}: {e}"))),
@@ -149,13 +284,13 @@ impl<'r> Columns<'r> {
     }
 
     /// A reader for a row without a text key (e.g. events, keyed by sequence).
-    fn keyed(row: &'r SqliteRow, table: &'static str, id: String) -> Self {
+    fn keyed(row: &'r AnyRow, table: &'static str, id: String) -> Self {
         Self { row, table, id }
     }
 
     fn get<T>(&self, column: &str) -> Result<T>
     where
-        T: sqlx::Decode<'r, sqlx::Sqlite> + sqlx::Type<sqlx::Sqlite>,
+        T: sqlx::Decode<'r, sqlx::Any> + sqlx::Type<sqlx::Any>,
     {
         self.row
             .try_get(column)
@@ -168,11 +303,13 @@ impl<'r> Columns<'r> {
 }
 
 /// `head` (ending in `IN (`) followed by `ids` as bound parameters and `)`.
-fn in_list(head: &'static str, ids: &[&str]) -> sqlx::QueryBuilder<sqlx::Sqlite> {
-    let mut q = sqlx::QueryBuilder::new(head);
-    let mut list = q.separated(", ");
-    for id in ids {
-        list.push_bind(id.to_string());
+fn in_list(head: &'static str, ids: &[&str]) -> Sql {
+    let mut q = Sql::new(head);
+    for (i, id) in ids.iter().enumerate() {
+        if i > 0 {
+            q.push(", ");
+        }
+        q.bind(id.to_string());
     }
     q.push(")");
     q
@@ -194,42 +331,94 @@ fn unique_as(duplicate: impl FnOnce() -> StoreError) -> impl FnOnce(sqlx::Error)
 }
 
 impl Store {
-    /// Open (creating if needed) the database file and apply migrations.
-    pub async fn open(path: &Path) -> Result<Store> {
-        let options = SqliteConnectOptions::new()
-            .filename(path)
-            .create_if_missing(true)
-            .journal_mode(SqliteJournalMode::Wal)
-            .synchronous(SqliteSynchronous::Full)
-            .foreign_keys(true)
-            .busy_timeout(Duration::from_secs(10));
-        Self::connect(options).await
+    /// Open the store at `db` and apply its engine's migrations: a `postgres://`
+    /// URL, or else a SQLite file (created if missing).
+    pub async fn open(db: &Path) -> Result<Store> {
+        sqlx::any::install_default_drivers();
+        match engine_of(db) {
+            Engine::Postgres => {
+                let url = db.to_string_lossy().into_owned();
+                let options: AnyConnectOptions = url.parse()?;
+                let pool = AnyPoolOptions::new()
+                    .max_connections(8)
+                    .acquire_timeout(Duration::from_secs(30))
+                    .connect_with(options)
+                    .await?;
+                // The migrator holds an advisory lock: replicas starting at once
+                // migrate one after the other.
+                sqlx::migrate!("./migrations/postgres").run(&pool).await?;
+                Ok(Store {
+                    pool,
+                    engine: Engine::Postgres,
+                    url: Some(url),
+                })
+            }
+            Engine::Sqlite => {
+                let options = sqlx::sqlite::SqliteConnectOptions::new()
+                    .filename(db)
+                    .create_if_missing(true);
+                let options = AnyConnectOptions::from_url(&options.to_url_lossy())?;
+                let pool = AnyPoolOptions::new()
+                    .max_connections(8)
+                    .after_connect(|conn, _| {
+                        Box::pin(async move {
+                            // WAL: readers run beside the writer; FULL: the WAL is
+                            // fsynced at every commit.
+                            sqlx::raw_sql(
+                                "PRAGMA journal_mode = WAL; PRAGMA synchronous = FULL; \
+                                 PRAGMA foreign_keys = ON; PRAGMA busy_timeout = 10000;",
+                            )
+                            .execute(conn)
+                            .await?;
+                            Ok(())
+                        })
+                    })
+                    .connect_with(options)
+                    .await?;
+                sqlx::migrate!("./migrations/sqlite").run(&pool).await?;
+                Ok(Store {
+                    pool,
+                    engine: Engine::Sqlite,
+                    url: None,
+                })
+            }
+        }
     }
 
-    async fn connect(options: SqliteConnectOptions) -> Result<Store> {
-        let pool = SqlitePoolOptions::new()
-            .max_connections(8)
-            .connect_with(options)
-            .await?;
-        sqlx::migrate!("./migrations").run(&pool).await?;
-        Ok(Store { pool })
+    pub fn engine(&self) -> Engine {
+        self.engine
+    }
+
+    /// Whether other service processes may write to this database (PostgreSQL):
+    /// then the index follows the event log ([`Store::change_feed`]).
+    pub fn is_shared(&self) -> bool {
+        self.engine == Engine::Postgres
     }
 
     pub async fn close(&self) {
         self.pool.close().await;
     }
 
-    /// Fold the WAL into the main file (on shutdown; also keeps the WAL small).
+    /// Fold the WAL into the main file (SQLite, on shutdown; keeps the WAL small).
     pub async fn checkpoint(&self) -> Result<()> {
-        sqlx::query("PRAGMA wal_checkpoint(TRUNCATE)")
-            .execute(&self.pool)
-            .await?;
+        if self.engine == Engine::Sqlite {
+            sqlx::query("PRAGMA wal_checkpoint(TRUNCATE)")
+                .execute(&self.pool)
+                .await?;
+        }
         Ok(())
     }
 
-    /// A consistent copy of the whole database, taken online (`VACUUM INTO`).
+    /// A consistent copy of the whole database, taken online (SQLite's `VACUUM
+    /// INTO`). On PostgreSQL the database's own tools do this better.
     pub async fn backup_to(&self, path: &Path) -> Result<()> {
-        sqlx::query("VACUUM INTO ?")
+        if self.engine == Engine::Postgres {
+            return Err(StoreError::Unsupported(
+                "backup files are for SQLite; on PostgreSQL use pg_dump (or the \
+                 export operation for a portable document)",
+            ));
+        }
+        sqlx::query("VACUUM INTO $1")
             .bind(path.to_string_lossy().into_owned())
             .execute(&self.pool)
             .await?;
@@ -257,7 +446,7 @@ impl Store {
 
     // ---- reads ----
 
-    fn landmark_from_row(row: &SqliteRow) -> Result<LandmarkRow> {
+    fn landmark_from_row(row: &AnyRow) -> Result<LandmarkRow> {
         let c = Columns::new(row, "landmarks", "id")?;
         let blob: Vec<u8> = c.get("descriptor")?;
         let descriptor = decode_spatiogram_blob(&blob).map_err(|e| c.corrupt(e.to_string()))?;
@@ -282,7 +471,7 @@ impl Store {
         })
     }
 
-    fn aspect_info_from_row(row: &SqliteRow) -> Result<AspectInfo> {
+    fn aspect_info_from_row(row: &AnyRow) -> Result<AspectInfo> {
         let c = Columns::new(row, "aspects", "id")?;
         let yaw_source = YawSource::parse(&c.get::<String>("yaw_source")?)
             .ok_or_else(|| c.corrupt("yaw_source"))?;
@@ -331,7 +520,7 @@ impl Store {
         })
     }
 
-    fn aspect_from_row(row: &SqliteRow) -> Result<AspectRow> {
+    fn aspect_from_row(row: &AnyRow) -> Result<AspectRow> {
         let info = Self::aspect_info_from_row(row)?;
         let c = Columns::keyed(row, "aspects", info.id.clone());
         let blob: Vec<u8> = c.get("spatiogram")?;
@@ -340,7 +529,7 @@ impl Store {
     }
 
     pub async fn landmark(&self, id: &str) -> Result<Option<LandmarkRow>> {
-        let row = sqlx::query("SELECT * FROM landmarks WHERE id = ?")
+        let row = sqlx::query("SELECT * FROM landmarks WHERE id = $1")
             .bind(id)
             .fetch_optional(&self.pool)
             .await?;
@@ -357,7 +546,6 @@ impl Store {
             "SELECT id, version, descriptor FROM landmarks WHERE id IN (",
             ids,
         )
-        .build()
         .fetch_all(&self.pool)
         .await?;
         rows.iter()
@@ -376,8 +564,8 @@ impl Store {
         let mut found = Vec::new();
         // SQLite's bound-parameter limit is 32766; stay well below it
         for chunk in aspect_ids.chunks(500) {
-            let mut q = in_list("SELECT id, landmark_id FROM aspects WHERE id IN (", chunk);
-            for row in q.build().fetch_all(&self.pool).await? {
+            let q = in_list("SELECT id, landmark_id FROM aspects WHERE id IN (", chunk);
+            for row in q.fetch_all(&self.pool).await? {
                 let c = Columns::new(&row, "aspects", "id")?;
                 found.push((c.id.clone(), c.get("landmark_id")?));
             }
@@ -391,7 +579,7 @@ impl Store {
         let rows = sqlx::query(
             "SELECT l.id, l.label, l.map_x, l.map_y, l.map_z, l.version, r.record \
              FROM landmarks l LEFT JOIN index_records r \
-             ON r.landmark_id = l.id AND r.version = l.version AND r.format = ? ORDER BY l.id",
+             ON r.landmark_id = l.id AND r.version = l.version AND r.format = $1 ORDER BY l.id",
         )
         .bind(format)
         .fetch_all(&self.pool)
@@ -431,7 +619,7 @@ impl Store {
         let mut tx = self.pool.begin().await?;
         for (id, version, record) in records {
             sqlx::query(
-                "INSERT INTO index_records (landmark_id, version, format, record) VALUES (?, ?, ?, ?) \
+                "INSERT INTO index_records (landmark_id, version, format, record) VALUES ($1, $2, $3, $4) \
                  ON CONFLICT(landmark_id) DO UPDATE SET version = excluded.version, \
                  format = excluded.format, record = excluded.record",
             )
@@ -477,7 +665,7 @@ impl Store {
 
     /// All aspects of a landmark with their spatiograms (for fusion and rebuild).
     pub async fn aspects_of(&self, landmark_id: &str) -> Result<Vec<AspectRow>> {
-        let rows = sqlx::query("SELECT * FROM aspects WHERE landmark_id = ? ORDER BY id")
+        let rows = sqlx::query("SELECT * FROM aspects WHERE landmark_id = $1 ORDER BY id")
             .bind(landmark_id)
             .fetch_all(&self.pool)
             .await?;
@@ -486,7 +674,7 @@ impl Store {
 
     /// One aspect of a landmark with its spatiogram, if both exist.
     pub async fn aspect(&self, landmark_id: &str, aspect_id: &str) -> Result<Option<AspectRow>> {
-        let row = sqlx::query("SELECT * FROM aspects WHERE landmark_id = ? AND id = ?")
+        let row = sqlx::query("SELECT * FROM aspects WHERE landmark_id = $1 AND id = $2")
             .bind(landmark_id)
             .bind(aspect_id)
             .fetch_optional(&self.pool)
@@ -500,7 +688,7 @@ impl Store {
         limit: u32,
         after: Option<&str>,
     ) -> Result<Vec<LandmarkRow>> {
-        let rows = sqlx::query("SELECT * FROM landmarks WHERE id > ? ORDER BY id LIMIT ?")
+        let rows = sqlx::query("SELECT * FROM landmarks WHERE id > $1 ORDER BY id LIMIT $2")
             .bind(after.unwrap_or(""))
             .bind(i64::from(limit))
             .fetch_all(&self.pool)
@@ -518,7 +706,7 @@ impl Store {
         let rows = sqlx::query(
             "SELECT id, landmark_id, robot_id, sensor_id, pose_x, pose_y, pose_z, pose_yaw_deg, pose_qw, pose_qx, \
              pose_qy, pose_qz, view_yaw_deg, yaw_source, source, captured_at, points, observation_id, created_at, \
-             anchored FROM aspects WHERE landmark_id = ? AND id > ? ORDER BY id LIMIT ?",
+             anchored FROM aspects WHERE landmark_id = $1 AND id > $2 ORDER BY id LIMIT $3",
         )
         .bind(landmark_id)
         .bind(after.unwrap_or(""))
@@ -534,7 +722,7 @@ impl Store {
         observation_id: &str,
     ) -> Result<Option<ObservationRow>> {
         let row =
-            sqlx::query("SELECT * FROM observations WHERE robot_id = ? AND observation_id = ?")
+            sqlx::query("SELECT * FROM observations WHERE robot_id = $1 AND observation_id = $2")
                 .bind(robot_id)
                 .bind(observation_id)
                 .fetch_optional(&self.pool)
@@ -558,7 +746,7 @@ impl Store {
         .transpose()
     }
 
-    fn sensor_from_row(r: &SqliteRow) -> Result<Sensor> {
+    fn sensor_from_row(r: &AnyRow) -> Result<Sensor> {
         let c = Columns::new(r, "sensors", "id")?;
         let camera = match (c.get::<Option<f64>>("fx")?, c.get::<Option<i64>>("width")?) {
             (Some(fx), Some(width)) => Some(crate::vision::Camera {
@@ -592,7 +780,7 @@ impl Store {
     }
 
     pub async fn sensor(&self, id: &str) -> Result<Option<Sensor>> {
-        let row = sqlx::query("SELECT * FROM sensors WHERE id = ?")
+        let row = sqlx::query("SELECT * FROM sensors WHERE id = $1")
             .bind(id)
             .fetch_optional(&self.pool)
             .await?;
@@ -601,12 +789,59 @@ impl Store {
 
     /// A page of sensors in id order (registered and only-seen ones).
     pub async fn list_sensors(&self, limit: u32, after: Option<&str>) -> Result<Vec<Sensor>> {
-        let rows = sqlx::query("SELECT * FROM sensors WHERE id > ? ORDER BY id LIMIT ?")
+        let rows = sqlx::query("SELECT * FROM sensors WHERE id > $1 ORDER BY id LIMIT $2")
             .bind(after.unwrap_or(""))
             .bind(i64::from(limit))
             .fetch_all(&self.pool)
             .await?;
         rows.iter().map(Self::sensor_from_row).collect()
+    }
+
+    /// The stored versions of those of `ids` still stored.
+    pub async fn versions(&self, ids: &[&str]) -> Result<Vec<(String, i64)>> {
+        if ids.is_empty() {
+            return Ok(Vec::new());
+        }
+        let rows = in_list("SELECT id, version FROM landmarks WHERE id IN (", ids)
+            .fetch_all(&self.pool)
+            .await?;
+        rows.iter()
+            .map(|row| {
+                let c = Columns::new(row, "landmarks", "id")?;
+                Ok((c.id.clone(), c.get("version")?))
+            })
+            .collect()
+    }
+
+    /// The provenance of one landmark's aspects (what its index entry filters on).
+    pub async fn aspect_metas_of(&self, landmark_id: &str) -> Result<Vec<AspectMeta>> {
+        let rows = sqlx::query(
+            "SELECT id, robot_id, sensor_id, captured_at FROM aspects WHERE landmark_id = $1 ORDER BY id",
+        )
+        .bind(landmark_id)
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter()
+            .map(|row| {
+                let c = Columns::new(row, "aspects", "id")?;
+                Ok(AspectMeta {
+                    robot_id: c.get("robot_id")?,
+                    sensor_id: c.get("sensor_id")?,
+                    captured_at_ms: c.get("captured_at")?,
+                })
+            })
+            .collect()
+    }
+
+    /// Announcements of new events from every process writing to this database
+    /// (PostgreSQL's LISTEN/NOTIFY); `None` on SQLite, which has one writer.
+    pub async fn change_feed(&self) -> Result<Option<ChangeFeed>> {
+        let Some(url) = &self.url else {
+            return Ok(None);
+        };
+        let mut listener = sqlx::postgres::PgListener::connect(url).await?;
+        listener.listen(EVENTS_CHANNEL).await?;
+        Ok(Some(ChangeFeed { listener }))
     }
 
     /// The newest event's sequence number (0 when there is none).
@@ -620,7 +855,7 @@ impl Store {
 
     /// Events after `sequence`, oldest first (for watchers catching up).
     pub async fn events_after(&self, sequence: i64, limit: u32) -> Result<Vec<LandmarkEvent>> {
-        let rows = sqlx::query("SELECT * FROM events WHERE seq > ? ORDER BY seq LIMIT ?")
+        let rows = sqlx::query("SELECT * FROM events WHERE seq > $1 ORDER BY seq LIMIT $2")
             .bind(sequence)
             .bind(i64::from(limit))
             .fetch_all(&self.pool)
@@ -758,14 +993,15 @@ impl Store {
     /// Delete a landmark and its aspects; `None` if it does not exist.
     pub async fn delete_landmark(&self, id: &str, at_ms: i64) -> Result<Option<LandmarkEvent>> {
         let mut tx = self.pool.begin().await?;
-        let version: Option<i64> = sqlx::query_scalar("SELECT version FROM landmarks WHERE id = ?")
-            .bind(id)
-            .fetch_optional(&mut *tx)
-            .await?;
+        let version: Option<i64> =
+            sqlx::query_scalar("SELECT version FROM landmarks WHERE id = $1")
+                .bind(id)
+                .fetch_optional(&mut *tx)
+                .await?;
         let Some(version) = version else {
             return Ok(None);
         };
-        sqlx::query("DELETE FROM landmarks WHERE id = ?")
+        sqlx::query("DELETE FROM landmarks WHERE id = $1")
             .bind(id)
             .execute(&mut *tx)
             .await?;
@@ -782,12 +1018,12 @@ impl Store {
         sqlx::query(
             "INSERT INTO sensors (id, robot_id, fx, fy, cx, cy, baseline_m, doffs, width, height, \
              mount_height_m, near_m, far_m, registered_at, updated_at) \
-             VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) ON CONFLICT (id) DO UPDATE SET \
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15) ON CONFLICT (id) DO UPDATE SET \
              robot_id = excluded.robot_id, fx = excluded.fx, fy = excluded.fy, cx = excluded.cx, \
              cy = excluded.cy, baseline_m = excluded.baseline_m, doffs = excluded.doffs, \
              width = excluded.width, height = excluded.height, \
              mount_height_m = excluded.mount_height_m, near_m = excluded.near_m, \
-             far_m = excluded.far_m, registered_at = coalesce(registered_at, excluded.registered_at), \
+             far_m = excluded.far_m, registered_at = coalesce(sensors.registered_at, excluded.registered_at), \
              updated_at = excluded.updated_at",
         )
         .bind(&sensor.id)
@@ -811,12 +1047,12 @@ impl Store {
     }
 }
 
-type Tx<'a> = sqlx::Transaction<'a, sqlx::Sqlite>;
+type Tx<'a> = sqlx::Transaction<'a, sqlx::Any>;
 
 async fn insert_observation(tx: &mut Tx<'_>, obs: &ObservationRow) -> Result<()> {
     sqlx::query(
         "INSERT INTO observations (robot_id, observation_id, request_hash, landmark_id, aspect_id, created, \
-         view_yaw_deg, yaw_source, similarity, points, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+         view_yaw_deg, yaw_source, similarity, points, created_at) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11)",
     )
     .bind(&obs.robot_id)
     .bind(&obs.observation_id)
@@ -836,12 +1072,12 @@ async fn insert_observation(tx: &mut Tx<'_>, obs: &ObservationRow) -> Result<()>
 }
 
 async fn upsert_provenance(tx: &mut Tx<'_>, p: &Provenance, at_ms: i64) -> Result<()> {
-    sqlx::query("INSERT INTO robots (id, created_at) VALUES (?, ?) ON CONFLICT (id) DO NOTHING")
+    sqlx::query("INSERT INTO robots (id, created_at) VALUES ($1, $2) ON CONFLICT (id) DO NOTHING")
         .bind(&p.robot_id)
         .bind(at_ms)
         .execute(&mut **tx)
         .await?;
-    sqlx::query("INSERT INTO sensors (id, robot_id, updated_at) VALUES (?, ?, ?) ON CONFLICT (id) DO NOTHING")
+    sqlx::query("INSERT INTO sensors (id, robot_id, updated_at) VALUES ($1, $2, $3) ON CONFLICT (id) DO NOTHING")
         .bind(&p.sensor_id)
         .bind(&p.robot_id)
         .bind(at_ms)
@@ -853,7 +1089,7 @@ async fn upsert_provenance(tx: &mut Tx<'_>, p: &Provenance, at_ms: i64) -> Resul
 async fn insert_landmark_row(tx: &mut Tx<'_>, landmark: &LandmarkRow) -> Result<()> {
     sqlx::query(
         "INSERT INTO landmarks (id, label, map_x, map_y, map_z, map_aligned, version, aspect_count, scheme, \
-         descriptor, created_at, updated_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+         descriptor, created_at, updated_at) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12)",
     )
     .bind(&landmark.id)
     .bind(&landmark.label)
@@ -879,8 +1115,8 @@ async fn update_landmark(
     expected_version: i64,
 ) -> Result<()> {
     let done = sqlx::query(
-        "UPDATE landmarks SET label = ?, map_x = ?, map_y = ?, map_z = ?, map_aligned = ?, version = ?, \
-         aspect_count = ?, scheme = ?, descriptor = ?, updated_at = ? WHERE id = ? AND version = ?",
+        "UPDATE landmarks SET label = $1, map_x = $2, map_y = $3, map_z = $4, map_aligned = $5, version = $6, \
+         aspect_count = $7, scheme = $8, descriptor = $9, updated_at = $10 WHERE id = $11 AND version = $12",
     )
     .bind(&landmark.label)
     .bind(landmark.position.map(|p| p[0]))
@@ -911,7 +1147,7 @@ async fn insert_aspect(tx: &mut Tx<'_>, row: &AspectRow) -> Result<()> {
         "INSERT INTO aspects (id, landmark_id, robot_id, sensor_id, pose_x, pose_y, pose_z, pose_yaw_deg, pose_qw, \
          pose_qx, pose_qy, pose_qz, view_yaw_deg, yaw_source, source, captured_at, points, spatiogram, \
          observation_id, created_at, anchored) \
-         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17, $18, $19, $20, $21)",
     )
     .bind(&a.id)
     .bind(&a.landmark_id)
@@ -949,7 +1185,7 @@ async fn insert_event(
     at_ms: i64,
 ) -> Result<LandmarkEvent> {
     let seq: i64 =
-        sqlx::query_scalar("INSERT INTO events (kind, landmark_id, aspect_id, version, at) VALUES (?, ?, ?, ?, ?) RETURNING seq")
+        sqlx::query_scalar("INSERT INTO events (kind, landmark_id, aspect_id, version, at) VALUES ($1, $2, $3, $4, $5) RETURNING seq")
             .bind(kind.as_str())
             .bind(landmark_id)
             .bind(aspect_id)

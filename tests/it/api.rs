@@ -951,23 +951,33 @@ async fn admin_operations_on_both_transports() {
     assert_eq!(rebuilt["version"], 2);
     let backup_name = format!("api-test-{}.db", std::process::id());
     let (status, b) = post_json(&app, "/v1/admin/backup", json!({"name": backup_name})).await;
-    assert_eq!(status, 200, "{b}");
-    let path = std::path::PathBuf::from(b["path"].as_str().unwrap());
-    assert!(path.exists());
-    assert_eq!(
-        post_json(&app, "/v1/admin/backup", json!({"name": backup_name}))
-            .await
-            .0,
-        409,
-        "never overwrites"
-    );
+    if crate::support::on_postgres() {
+        // backup files are SQLite's: the answer points at pg_dump
+        assert_eq!(status, 422, "{b}");
+        assert_eq!(b["error"]["details"]["field"], "database", "{b}");
+        assert!(
+            b["error"]["message"].as_str().unwrap().contains("pg_dump"),
+            "{b}"
+        );
+    } else {
+        assert_eq!(status, 200, "{b}");
+        let path = std::path::PathBuf::from(b["path"].as_str().unwrap());
+        assert!(path.exists());
+        assert_eq!(
+            post_json(&app, "/v1/admin/backup", json!({"name": backup_name}))
+                .await
+                .0,
+            409,
+            "never overwrites"
+        );
+        std::fs::remove_file(&path).unwrap();
+    }
     assert_eq!(
         post_json(&app, "/v1/admin/backup", json!({"name": "../escape.db"}))
             .await
             .0,
         400
     );
-    std::fs::remove_file(&path).unwrap();
     let (status, doc) = get_json(&app, "/v1/admin/export").await;
     assert_eq!(status, 200);
     assert_eq!(doc["landmarks"][0]["landmark_id"], id.as_str());

@@ -79,7 +79,7 @@ fn crash_child() {
 #[test]
 fn acknowledged_ingests_survive_sigkill() {
     let dir = tempfile::tempdir().unwrap();
-    let db = dir.path().join("crash.db");
+    let db = crate::support::test_db(dir.path(), "crash.db");
     let mut child = Command::new(std::env::current_exe().unwrap())
         .args([
             "--ignored",

@@ -80,7 +80,7 @@ fn ingest(frame: Frame, mode: &str, landmark_id: Option<String>, yaw: f64) -> In
 }
 
 async fn open_with(dir: &tempfile::TempDir, config: RegistryConfig) -> Registry {
-    Registry::open_path(&dir.path().join("registry.db"), config)
+    Registry::open_path(&crate::support::test_db(dir.path(), "registry.db"), config)
         .await
         .unwrap()
 }

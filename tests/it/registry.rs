@@ -34,8 +34,13 @@ pub fn provenance(robot: &str) -> ProvenanceInput {
     }
 }
 
+/// The registry database of a test's temp dir (PostgreSQL under the switch).
+pub fn db_path(dir: &tempfile::TempDir) -> std::path::PathBuf {
+    crate::support::test_db(dir.path(), "landmarks.db")
+}
+
 pub async fn open(dir: &tempfile::TempDir) -> Registry {
-    Registry::open_path(&dir.path().join("landmarks.db"), RegistryConfig::default())
+    Registry::open_path(&db_path(dir), RegistryConfig::default())
         .await
         .unwrap()
 }
@@ -349,10 +354,26 @@ async fn watchers_see_created_fused_deleted_and_rebuild_and_backup_work() {
     let rebuilt = reg.rebuild(&made.landmark_id).await.unwrap();
     assert_eq!(rebuilt.version, 3);
     let backup = dir.path().join("backup.db");
-    reg.backup(&backup).await.unwrap();
-    assert!(reg.backup(&backup).await.is_err(), "never overwrites");
+    let backed_up = reg.backup(&backup).await;
+    if crate::support::on_postgres() {
+        // backup files are SQLite's; PostgreSQL has pg_dump, and the error says so
+        let err = backed_up.unwrap_err();
+        assert!(
+            matches!(&err, RegistryError::Unprocessable { field, message }
+                if field == "database" && message.contains("pg_dump")),
+            "{err:?}"
+        );
+    } else {
+        backed_up.unwrap();
+        assert!(reg.backup(&backup).await.is_err(), "never overwrites");
+    }
     reg.delete_landmark(&made.landmark_id).await.unwrap();
-    let kinds: Vec<EventKind> = (0..4).map(|_| feed.try_recv().unwrap().kind).collect();
+    let mut kinds = Vec::new();
+    for _ in 0..4 {
+        // on a shared database the feed comes from the follower, a moment later
+        let event = tokio::time::timeout(std::time::Duration::from_secs(10), feed.recv());
+        kinds.push(event.await.expect("an event within 10 s").unwrap().kind);
+    }
     assert_eq!(
         kinds,
         [
@@ -363,6 +384,9 @@ async fn watchers_see_created_fused_deleted_and_rebuild_and_backup_work() {
         ]
     );
 
+    if crate::support::on_postgres() {
+        return;
+    }
     // the backup is a working database holding the landmark as it was
     let copy = Registry::open_path(&backup, RegistryConfig::default())
         .await
@@ -482,10 +506,13 @@ fn parsed_again(text: &str) -> landmark_registry::wire::json::ExportDocument {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_damaged_database_is_refused_at_start_up_naming_row_and_column() {
+    // SQLite file on either switch: PostgreSQL's column types refuse this damage.
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("landmarks.db");
     let id = {
-        let registry = open(&dir).await;
+        let registry = Registry::open_path(&path, RegistryConfig::default())
+            .await
+            .unwrap();
         let made = registry
             .create_landmark(create("cairn", view(3, 0.0, 1), Some(0.0)))
             .await
@@ -539,7 +566,7 @@ async fn a_damaged_database_is_refused_at_start_up_naming_row_and_column() {
 async fn full_descriptors_load_on_demand_and_follow_new_versions() {
     use landmark_registry::registry::{CompareRequest, SpatiogramRef};
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("landmarks.db");
+    let path = db_path(&dir);
     let uncached = RegistryConfig {
         descriptor_cache_bytes: 0,
         ..RegistryConfig::default()
@@ -640,7 +667,7 @@ async fn full_descriptors_load_on_demand_and_follow_new_versions() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn start_up_reads_index_records_and_recompiles_bad_ones() {
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("landmarks.db");
+    let path = db_path(&dir);
     let reg = open(&dir).await;
     let ids = create_piles(&reg, 6).await;
     reg.add_aspect(add(&ids[2], view(2, 90.0, 2), Some(90.0), "r2"))
@@ -663,19 +690,19 @@ async fn start_up_reads_index_records_and_recompiles_bad_ones() {
     drop(reg);
 
     // Damage one record, make another stale, delete a third.
-    let pool = sqlx::SqlitePool::connect(&format!("sqlite://{}", path.display()))
+    let pool = crate::support::raw_pool(&path).await;
+    sqlx::query("UPDATE index_records SET record = $1 WHERE landmark_id = $2")
+        .bind(vec![0u8, 0xff])
+        .bind(&ids[0])
+        .execute(&pool)
         .await
         .unwrap();
     for (sql, id) in [
         (
-            "UPDATE index_records SET record = x'00ff' WHERE landmark_id = ?",
-            &ids[0],
-        ),
-        (
-            "UPDATE index_records SET version = version - 1 WHERE landmark_id = ?",
+            "UPDATE index_records SET version = version - 1 WHERE landmark_id = $1",
             &ids[2],
         ),
-        ("DELETE FROM index_records WHERE landmark_id = ?", &ids[4]),
+        ("DELETE FROM index_records WHERE landmark_id = $1", &ids[4]),
     ] {
         sqlx::query(sql).bind(id).execute(&pool).await.unwrap();
     }

@@ -262,7 +262,7 @@ async fn frames_share_a_memory_budget() {
     let need_mib = (u64::from(camera.width) * u64::from(camera.height) * FRAME_BYTES_PER_PIXEL)
         .div_ceil(1 << 20);
     let open_with = |mib: u64, dir: &tempfile::TempDir| {
-        let path = dir.path().join("landmarks.db");
+        let path = crate::support::test_db(dir.path(), "landmarks.db");
         let config = RegistryConfig {
             frame_memory_mib: mib as u32,
             ..RegistryConfig::default()

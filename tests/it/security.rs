@@ -355,10 +355,8 @@ async fn grpc_roles_are_enforced() {
         .list_landmarks(pb::ListLandmarksRequest::default())
         .await
         .unwrap();
-    let pool = sqlx::SqlitePool::connect(&format!("sqlite://{}", s.db.display()))
-        .await
-        .unwrap();
-    sqlx::query("UPDATE api_keys SET expires_at = ? WHERE key_id = ?")
+    let pool = crate::support::raw_pool(&s.db).await;
+    sqlx::query("UPDATE api_keys SET expires_at = $1 WHERE key_id = $2")
         .bind(landmark_registry::domain::now_ms() - 1_000)
         .bind(&temp.key.as_ref().unwrap().key_id)
         .execute(&pool)
@@ -623,10 +621,12 @@ async fn graceful_shutdown_keeps_every_acknowledged_ingest() {
         "the load ran: {} acknowledged",
         acknowledged.len()
     );
-    // Checkpointed: the WAL was folded into the main file.
+    // Checkpointed: the WAL was folded into the main file (SQLite's).
     let wal = app.db.with_extension("db-wal");
     assert!(
-        !wal.exists() || std::fs::metadata(&wal).unwrap().len() == 0,
+        crate::support::on_postgres()
+            || !wal.exists()
+            || std::fs::metadata(&wal).unwrap().len() == 0,
         "WAL not checkpointed"
     );
     let store = landmark_registry::store::Store::open(&app.db)

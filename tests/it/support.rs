@@ -38,11 +38,63 @@ pub struct App {
     pub dir: tempfile::TempDir,
 }
 
+/// The environment variable that switches the suite to PostgreSQL: the URL of a
+/// server's maintenance database (e.g. `postgres://postgres@127.0.0.1:54329/postgres`,
+/// no query string), on which each test gets a database of its own.
+pub const POSTGRES_SWITCH: &str = "LANDMARK_TEST_POSTGRES";
+
+/// Where a test keeps database `name` of its temp dir `dir`: that SQLite file,
+/// or, when [`POSTGRES_SWITCH`] is set, a PostgreSQL database made for this
+/// dir and name (the same one each time, so a test can reopen it).
+pub fn test_db(dir: &std::path::Path, name: &str) -> PathBuf {
+    let path = dir.join(name);
+    let Some(server) = std::env::var(POSTGRES_SWITCH)
+        .ok()
+        .filter(|s| !s.is_empty())
+    else {
+        return path;
+    };
+    use sha2::Digest;
+    let digest = sha2::Sha256::digest(path.to_string_lossy().as_bytes());
+    let hex: String = digest[..8].iter().map(|b| format!("{b:02x}")).collect();
+    let database = format!("t{}_{hex}", std::process::id());
+    let output = std::process::Command::new("psql")
+        .args([server.as_str(), "-v", "ON_ERROR_STOP=1", "-qc"])
+        .arg(format!("CREATE DATABASE {database}"))
+        .output()
+        .expect("psql runs (install PostgreSQL's client: tests/postgres/install.sh)");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        output.status.success() || stderr.contains("already exists"),
+        "creating test database {database} on {server}: {stderr}"
+    );
+    let (base, _) = server
+        .rsplit_once('/')
+        .expect("LANDMARK_TEST_POSTGRES is a postgres:// URL ending in a database name");
+    PathBuf::from(format!("{base}/{database}"))
+}
+
+/// A plain connection to a test's database, to damage or age rows as another
+/// tool would (statements with `$N` placeholders work on both engines).
+pub async fn raw_pool(db: &std::path::Path) -> sqlx::AnyPool {
+    sqlx::any::install_default_drivers();
+    let url = match db.to_str() {
+        Some(s) if s.starts_with("postgres") => s.to_string(),
+        _ => format!("sqlite://{}", db.display()),
+    };
+    sqlx::AnyPool::connect(&url).await.unwrap()
+}
+
+/// Whether the suite runs on PostgreSQL ([`POSTGRES_SWITCH`]).
+pub fn on_postgres() -> bool {
+    std::env::var(POSTGRES_SWITCH).is_ok_and(|s| !s.is_empty())
+}
+
 /// The settings every test server starts from: port 0 on loopback, the database
-/// and the backup directory in `dir`.
+/// ([`test_db`]) and the backup directory in `dir`.
 pub fn test_config(dir: &std::path::Path) -> ServerConfig {
     ServerConfig {
-        db: dir.join("registry.db"),
+        db: test_db(dir, "registry.db"),
         http_addr: "127.0.0.1:0".parse().unwrap(),
         grpc_addr: "127.0.0.1:0".parse().unwrap(),
         registry: landmark_registry::registry::RegistryConfig {
