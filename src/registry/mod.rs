@@ -385,6 +385,12 @@ impl Registry {
         self.index.read().await.cached_bytes()
     }
 
+    /// The version of a landmark that queries search here (`None`: not indexed);
+    /// on a shared database it trails the store by the follower's lag.
+    pub async fn indexed_version(&self, id: &str) -> Option<i64> {
+        self.index.read().await.version_of(id)
+    }
+
     pub async fn index_stats(&self) -> (usize, usize) {
         let index = self.index.read().await;
         (index.len(), index.descriptor_bytes() + index.cached_bytes())

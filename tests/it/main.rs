@@ -9,6 +9,7 @@ mod hardening;
 mod out_of_the_box;
 mod registry;
 mod registry_frames;
+mod replicas;
 mod security;
 mod support;
 mod tidy;
