@@ -9,26 +9,15 @@ use std::time::{Duration, Instant};
 
 use landmark_registry::domain::format_time;
 use landmark_registry::registry::{
-    CreateLandmarkRequest, Probe, ProvenanceInput, QueryFilter, QueryRequest, Registry,
-    RegistryConfig,
+    CreateLandmarkRequest, Probe, QueryFilter, QueryRequest, Registry, RegistryConfig,
 };
 use landmark_registry::spatiogram::Spatiogram;
 use landmark_registry::synth::population::{population, query_view};
 use landmark_registry::wire::json::{ExportDocument, ExportedLandmark, EXPORT_FORMAT};
 use landmark_registry::wire::{encode_spatiogram_blob, spatiogram_to_pb};
 
-fn provenance(robot: &str) -> ProvenanceInput {
-    ProvenanceInput {
-        robot_id: robot.into(),
-        sensor_id: format!("{robot}-stereo"),
-        pose: None,
-        captured_at: Some("2026-12-13T10:00:00Z".into()),
-    }
-}
-
-fn percentile(sorted: &[Duration], p: f64) -> Duration {
-    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
-}
+mod support;
+use support::{percentile, provenance};
 
 fn rss_bytes() -> u64 {
     std::fs::read_to_string("/proc/self/statm")

@@ -159,6 +159,11 @@ impl From<StoreError> for RegistryError {
                 field: "database".into(),
                 message: message.into(),
             },
+            // the database (a PostgreSQL server, most likely) is out of reach:
+            // the client may retry, unlike after a fault of ours
+            StoreError::Database(
+                e @ (sqlx::Error::PoolTimedOut | sqlx::Error::PoolClosed | sqlx::Error::Io(_)),
+            ) => Self::Unavailable(format!("the database is unreachable ({e}); retry shortly")),
             StoreError::VersionConflict(id) => Self::Conflict {
                 field: "landmark_id".into(),
                 message: format!("landmark {id} changed while this request ran; retry it"),

@@ -167,6 +167,22 @@ pub struct QueryRequest {
     pub exact: Option<bool>,
 }
 
+impl QueryRequest {
+    /// The `k` best matches of `probe`, every other setting at its default.
+    pub fn top(probe: Probe, k: u32) -> Self {
+        Self {
+            probe,
+            k: Some(k),
+            estimate_yaw: None,
+            measure: None,
+            filter: QueryFilter::default(),
+            origin_search: None,
+            min_similarity: None,
+            exact: None,
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Match {
     pub landmark_id: String,

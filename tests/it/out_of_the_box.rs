@@ -4,8 +4,8 @@
 //! sensor stands in for the camera a frame leaves out.
 
 use landmark_registry::registry::{
-    DepthSource, Frame, IngestFrameRequest, ParamOverrides, Probe, ProvenanceInput, QueryFilter,
-    QueryRequest, RegisterSensorRequest, Registry, RegistryConfig,
+    DepthSource, Frame, IngestFrameRequest, ParamOverrides, Probe, ProvenanceInput, QueryRequest,
+    RegisterSensorRequest, Registry, RegistryConfig,
 };
 use landmark_registry::vision::{
     landmark_spatiogram, DepthInput, FrameInput, PipelineParams, RangePolicy, Recipe,
@@ -137,16 +137,10 @@ async fn a_landmark_nearer_than_64_disparities_is_recognised_with_the_defaults()
         assert!(fused.warnings.is_empty(), "{:?}", fused.warnings);
     }
     let found = reg
-        .query(QueryRequest {
-            probe: Probe::Frame(Box::new(raw_pair(&views[4]))),
-            k: Some(3),
-            estimate_yaw: None,
-            measure: None,
-            filter: QueryFilter::default(),
-            origin_search: None,
-            min_similarity: None,
-            exact: None,
-        })
+        .query(QueryRequest::top(
+            Probe::Frame(Box::new(raw_pair(&views[4]))),
+            3,
+        ))
         .await
         .unwrap();
     assert!(found.warnings.is_empty(), "{:?}", found.warnings);

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use landmark_registry::domain::{EventKind, YawSource};
 use landmark_registry::registry::{
     AddAspectRequest, CreateLandmarkRequest, ListLandmarksRequest, Probe, ProvenanceInput,
-    QueryFilter, QueryRequest, Registry, RegistryConfig, RegistryError,
+    QueryRequest, Registry, RegistryConfig, RegistryError,
 };
 use landmark_registry::spatiogram::{fuse, Aspect, Spatiogram};
 use landmark_registry::synth::cloud::{CloudObject, ViewSampling, DEBRIS_PALETTE};
@@ -83,16 +83,7 @@ fn add(id: &str, s: Spatiogram, yaw: Option<f64>, robot: &str) -> AddAspectReque
 }
 
 fn query(s: Spatiogram, k: u32) -> QueryRequest {
-    QueryRequest {
-        probe: Probe::Spatiogram(s),
-        k: Some(k),
-        estimate_yaw: None,
-        measure: None,
-        filter: QueryFilter::default(),
-        origin_search: None,
-        min_similarity: None,
-        exact: None,
-    }
+    QueryRequest::top(Probe::Spatiogram(s), k)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

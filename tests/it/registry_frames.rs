@@ -140,14 +140,8 @@ async fn frames_create_locate_and_auto_fuse() {
     let probe = frame_request("snowman", 10.0, "auto", false).frame;
     let found = reg
         .query(QueryRequest {
-            probe: Probe::Frame(Box::new(probe)),
-            k: Some(2),
             estimate_yaw: Some(true),
-            measure: None,
-            filter: QueryFilter::default(),
-            origin_search: None,
-            min_similarity: None,
-            exact: None,
+            ..QueryRequest::top(Probe::Frame(Box::new(probe)), 2)
         })
         .await
         .unwrap();
