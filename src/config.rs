@@ -136,6 +136,10 @@ pub struct LimitsConfig {
     /// pixel (MiB; *default* 4096): a frame that could never fit is refused (413),
     /// one that finds no room within 10 s gets 503.
     pub frame_memory_mib: u32,
+    /// How long a query may wait and compute before it is stopped with 503 /
+    /// DEADLINE_EXCEEDED (*default* 30 s; `exact` over a large registry is the
+    /// query that needs it).
+    pub query_deadline_secs: f64,
     /// REST connections: time to send a request's headers, time with no byte
     /// either way before a connection is closed, time a request (body included)
     /// may take, and open connections at most (*defaults* 10 s, 60 s, 300 s, 1024).
@@ -313,6 +317,7 @@ impl Config {
                 max_image_height: r.decode.max_height,
                 max_image_pixels: r.decode.max_pixels,
                 frame_memory_mib: r.frame_memory_mib,
+                query_deadline_secs: r.query_deadline.as_secs_f64(),
                 http_header_timeout_secs: server.connections.header_timeout.as_secs_f64(),
                 http_idle_timeout_secs: server.connections.idle_timeout.as_secs_f64(),
                 http_request_timeout_secs: server.connections.request_timeout.as_secs_f64(),
@@ -638,6 +643,7 @@ impl Config {
                 "limits.http_request_timeout_secs",
                 l.http_request_timeout_secs,
             ),
+            ("limits.query_deadline_secs", l.query_deadline_secs),
         ] {
             if !(v.is_finite() && (0.1..=86_400.0).contains(&v)) {
                 return Err(invalid(key, "must be a number of seconds in [0.1, 86400]"));
@@ -709,6 +715,7 @@ impl Config {
                 backup_dir: self.backup_dir.clone(),
                 event_buffer: self.registry.event_buffer,
                 frame_memory_mib: l.frame_memory_mib,
+                query_deadline: std::time::Duration::from_secs_f64(l.query_deadline_secs),
                 descriptor_cache_bytes: self.registry.descriptor_cache_mib << 20,
                 query_origin_search: self.registry.query_origin_search,
                 origin_search,

@@ -41,7 +41,9 @@ pub fn http_status(e: &RegistryError) -> StatusCode {
         RegistryError::Conflict { .. } => StatusCode::CONFLICT,
         RegistryError::Unauthenticated(_) => StatusCode::UNAUTHORIZED,
         RegistryError::PermissionDenied(_) => StatusCode::FORBIDDEN,
-        RegistryError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
+        RegistryError::Unavailable(_) | RegistryError::DeadlineExceeded(_) => {
+            StatusCode::SERVICE_UNAVAILABLE
+        }
         RegistryError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
     }
 }
@@ -57,6 +59,7 @@ pub fn grpc_code(e: &RegistryError) -> Code {
         RegistryError::Unauthenticated(_) => Code::Unauthenticated,
         RegistryError::PermissionDenied(_) => Code::PermissionDenied,
         RegistryError::Unavailable(_) => Code::Unavailable,
+        RegistryError::DeadlineExceeded(_) => Code::DeadlineExceeded,
         RegistryError::Internal(_) => Code::Internal,
     }
 }

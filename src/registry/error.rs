@@ -34,6 +34,10 @@ pub enum RegistryError {
     /// Shutting down, or a dependency is not ready (503 / UNAVAILABLE).
     #[error("{0}")]
     Unavailable(String),
+    /// The request's compute ran past its deadline and was stopped (503 /
+    /// DEADLINE_EXCEEDED): asking again the same way will not help.
+    #[error("{0}")]
+    DeadlineExceeded(String),
     /// Anything else; logged with its cause, reported to clients without details.
     #[error("internal error")]
     Internal(#[source] Box<dyn std::error::Error + Send + Sync>),
@@ -77,6 +81,7 @@ impl RegistryError {
             Self::Unauthenticated(_) => "unauthenticated",
             Self::PermissionDenied(_) => "permission_denied",
             Self::Unavailable(_) => "unavailable",
+            Self::DeadlineExceeded(_) => "deadline_exceeded",
             Self::Internal(_) => "internal",
         }
     }

@@ -87,6 +87,11 @@ pub struct RegistryConfig {
     /// Memory all frames being processed at once may take (MiB, estimated at
     /// [`FRAME_BYTES_PER_PIXEL`]); a frame waits up to [`FRAME_WAIT`] for room.
     pub frame_memory_mib: u32,
+    /// How long a query may wait for its turn and compute (*default* 30 s): past
+    /// it the search stops at its next batch and the caller gets
+    /// [`RegistryError::DeadlineExceeded`], so one expensive query (`exact` over a
+    /// large registry) cannot hold the cores indefinitely.
+    pub query_deadline: std::time::Duration,
     /// Queries search their origin with the yaw unless they say otherwise
     /// (*default* on, the recognising recipe; off in the paper's).
     pub query_origin_search: bool,
@@ -130,6 +135,7 @@ impl RegistryConfig {
             event_buffer: 1024,
             descriptor_cache_bytes: 256 << 20,
             frame_memory_mib: 4096,
+            query_deadline: std::time::Duration::from_secs(30),
             query_origin_search: recipe.query_origin_search(),
             origin_search: OriginSearchParams::default(),
             screened: ScreenedParams::default(),

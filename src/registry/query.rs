@@ -77,7 +77,19 @@ impl Registry {
             exact,
             ..self.config.screened
         };
-        let _turn = self.query_turns.acquire().await;
+        let limit = self.config.query_deadline;
+        let deadline = tokio::time::Instant::now() + limit;
+        let past_deadline = move || {
+            RegistryError::DeadlineExceeded(format!(
+                "the query ran past its deadline of {:.0} s (limits.query_deadline_secs) and was \
+                 stopped; narrow it (a filter, a smaller k, no exact) or raise the limit",
+                limit.as_secs_f64()
+            ))
+        };
+        let Ok(_turn) = tokio::time::timeout_at(deadline, self.query_turns.acquire()).await else {
+            return Err(past_deadline());
+        };
+        let deadline = deadline.into_std();
         let (store, runtime) = (self.store.clone(), tokio::runtime::Handle::current());
         blocking(move || {
             let resolved = index.resolve(&filter, since, until);
@@ -100,6 +112,15 @@ impl Registry {
             let mut stale = false;
             let mut failure = None;
             let screened = screened_top_k(&plan, &candidates, index.screens(), &depth, |ids| {
+                // the search asks for each batch it scores: the place to stop it
+                if std::time::Instant::now() >= deadline {
+                    let e = past_deadline();
+                    let reason = e.to_string();
+                    failure = Some(e);
+                    return Err(crate::spatiogram::SpatiogramError::invalid(
+                        "deadline", reason,
+                    ));
+                }
                 let wanted: Vec<&IndexEntry> =
                     ids.iter().map(|&i| &**entries[i as usize]).collect();
                 let loaded = index.load_fulls(&wanted, |missing| {

@@ -761,3 +761,70 @@ async fn feeds_replay_what_a_reconnecting_watcher_missed() {
     assert_eq!(e["error"]["details"]["field"], "after");
     app.server.shutdown().await.unwrap();
 }
+
+/// A query past its deadline is stopped in its search and answered 503 /
+/// DEADLINE_EXCEEDED on both transports, with the setting to change; the same
+/// query under the default deadline answers.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_query_past_its_deadline_is_stopped_on_both_transports() {
+    use crate::api::{post_json, spatiogram_json};
+    use crate::registry::view;
+    use landmark_registry::wire::{pb, spatiogram_to_pb};
+    let mut app = spawn_app_configured(|c| c.registry.query_deadline = Duration::ZERO).await;
+    for object in 0..3u64 {
+        let (status, made) = post_json(
+            &app,
+            "/v1/landmarks",
+            json!({"spatiogram": spatiogram_json(&view(object, 0.0, 1)), "robot_id": "r", "sensor_id": "s"}),
+        )
+        .await;
+        assert_eq!(status, 201, "{made}");
+    }
+    let probe = view(1, 30.0, 2);
+    let (status, err) = post_json(
+        &app,
+        "/v1/query",
+        json!({"spatiogram": spatiogram_json(&probe), "k": 2}),
+    )
+    .await;
+    assert_eq!(status, 503, "{err}");
+    assert_eq!(err["error"]["code"], "deadline_exceeded");
+    assert!(
+        err["error"]["message"]
+            .as_str()
+            .unwrap()
+            .contains("limits.query_deadline_secs"),
+        "{err}"
+    );
+    let status = app
+        .grpc
+        .query(pb::QueryRequest {
+            probe: Some(pb::query_request::Probe::Spatiogram(spatiogram_to_pb(
+                &probe,
+            ))),
+            k: 2,
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(status.code(), tonic::Code::DeadlineExceeded, "{status:?}");
+    app.server.shutdown().await.unwrap();
+
+    let app = spawn_app().await;
+    for object in 0..3u64 {
+        post_json(
+            &app,
+            "/v1/landmarks",
+            json!({"spatiogram": spatiogram_json(&view(object, 0.0, 1)), "robot_id": "r", "sensor_id": "s"}),
+        )
+        .await;
+    }
+    let (status, found) = post_json(
+        &app,
+        "/v1/query",
+        json!({"spatiogram": spatiogram_json(&probe), "k": 2}),
+    )
+    .await;
+    assert_eq!(status, 200, "{found}");
+    app.server.shutdown().await.unwrap();
+}
