@@ -132,9 +132,9 @@ pub struct LimitsConfig {
     pub max_image_width: u32,
     pub max_image_height: u32,
     pub max_image_pixels: u64,
-    /// Memory all frames processed at once may take, estimated at 96 B per
-    /// pixel (MiB; *default* 4096): a frame that could never fit is refused (413),
-    /// one that finds no room within 10 s gets 503.
+    /// Memory all frames processed at once may take (MiB; *default* 4096), each
+    /// budgeted at 72 B per pixel plus its stereo cost volume: a frame that could
+    /// never fit is refused (413), one that finds no room within 10 s gets 503.
     pub frame_memory_mib: u32,
     /// How long a query may wait and compute before it is stopped with 503 /
     /// DEADLINE_EXCEEDED (*default* 30 s; `exact` over a large registry is the

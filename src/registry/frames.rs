@@ -25,6 +25,26 @@ pub struct ProcessedFrame {
     pub anchored: bool,
 }
 
+/// Bytes processing `frame` (a `width × height` left image) may take at its peak:
+/// [`super::FRAME_BYTES_PER_PIXEL`] per pixel for the decoded images, grey and
+/// float planes and the point cloud, plus, for a raw pair, the most the matcher's
+/// cost volume can take for the window and the disparity range `setup` chose.
+pub fn frame_working_set(
+    frame: &Frame,
+    setup: &FrameSetup,
+    stereo: &SgmParams,
+    (width, height): (u32, u32),
+) -> u64 {
+    let base = u64::from(width) * u64::from(height) * super::FRAME_BYTES_PER_PIXEL;
+    let volume = match frame.depth {
+        DepthSource::Right(_) => {
+            crate::vision::matcher_volume_bound(&setup.camera, frame.window, setup.range, stereo)
+        }
+        _ => 0,
+    };
+    base + volume
+}
+
 /// Everything one frame is processed with.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrameSetup {

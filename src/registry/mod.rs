@@ -181,11 +181,14 @@ pub struct StartupStats {
     pub compiled: usize,
 }
 
-/// Peak working set of processing a frame, per pixel of its left image: decoded
-/// images, grey and float planes, the matcher's costs and the point cloud.
-/// Measured by an outside probe: six 8192 × 4096 frames at once peaked at
-/// 16.9 GiB, ≈ 90 B/px each.
-pub const FRAME_BYTES_PER_PIXEL: u64 = 96;
+/// Peak working set of processing a frame, per pixel of its left image, besides
+/// the matcher's cost volume (budgeted from the window and the disparity range,
+/// `vision::matcher_volume_bound`): decoded images, grey and float planes, the
+/// disparity map and the point cloud. Measured (2026-12-18, VmHWM of the server,
+/// `hardening.rs::many_large_frames_at_once_stay_within_the_frame_budget`):
+/// 1024 × 768 raw pairs grow the peak by ≈ 72 MiB each, 23 MiB of it the volume,
+/// i.e. ≈ 65 B/px besides it; 72 leaves a margin.
+pub const FRAME_BYTES_PER_PIXEL: u64 = 72;
 
 /// How long a frame waits for room in the frame budget before a 503.
 pub const FRAME_WAIT: std::time::Duration = std::time::Duration::from_secs(10);
@@ -533,29 +536,41 @@ impl Registry {
             .map_err(|e| e.within("frame"))?;
         let stereo = self.config.stereo.clone();
         let limits = self.config.decode;
-        let _room = self.frame_room(&frame).await?;
+        let _room = self.frame_room(&frame, &setup).await?;
         blocking(move || {
             frames::process_frame(&frame, &setup, &stereo, &limits).map_err(|e| e.within("frame"))
         })
         .await
     }
 
-    /// Reserve the frame's estimated working set in the frame budget: refused at
-    /// once if it could never fit, 503 if there is no room within [`FRAME_WAIT`].
-    async fn frame_room(&self, frame: &Frame) -> Result<tokio::sync::SemaphorePermit<'_>> {
+    /// Reserve the frame's working set ([`frames::frame_working_set`]) in the
+    /// frame budget: refused at once if it could never fit, 503 if there is no
+    /// room within [`FRAME_WAIT`].
+    async fn frame_room(
+        &self,
+        frame: &Frame,
+        setup: &FrameSetup,
+    ) -> Result<tokio::sync::SemaphorePermit<'_>> {
         let (w, h) = crate::vision::image_size("frame.left", &frame.left)?;
         self.config
             .decode
             .check("frame.left", u64::from(w), u64::from(h))?;
         let budget = self.config.frame_memory_mib.max(1);
-        let need = (u64::from(w) * u64::from(h) * FRAME_BYTES_PER_PIXEL).div_ceil(1 << 20);
-        let need = u32::try_from(need.max(1)).unwrap_or(u32::MAX);
+        let bytes = frames::frame_working_set(frame, setup, &self.config.stereo, (w, h));
+        let need = u32::try_from(bytes.div_ceil(1 << 20).max(1)).unwrap_or(u32::MAX);
         if need > budget {
+            let hint = match frame.depth {
+                DepthSource::Right(_) => {
+                    "; a depth range (params.depth_range_m, or the sensor's) narrows the \
+                     disparity search, a smaller window the pixels matched"
+                }
+                _ => "",
+            };
             return Err(RegistryError::TooLarge {
                 field: "frame.left".into(),
                 message: format!(
-                    "a {w}×{h} frame needs about {need} MiB to process, more than the \
-                     frame budget of {budget} MiB (limits.frame_memory_mib)"
+                    "a {w}×{h} frame needs up to {need} MiB to process, more than the \
+                     frame budget of {budget} MiB (limits.frame_memory_mib){hint}"
                 ),
             });
         }

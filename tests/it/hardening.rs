@@ -828,3 +828,169 @@ async fn a_query_past_its_deadline_is_stopped_on_both_transports() {
     assert_eq!(status, 200, "{found}");
     app.server.shutdown().await.unwrap();
 }
+
+/// Peak resident memory (VmHWM) of a process, in bytes.
+fn peak_memory(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    let kib: u64 = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .expect("VmHWM in /proc/PID/status");
+    kib * 1024
+}
+
+/// A textured raw stereo pair, `width` × `height`: seeded noise on the left, the
+/// same shifted by `shift` pixels on the right (a fronto-parallel plane), as PNGs.
+fn noise_pair(width: u32, height: u32, shift: u32, seed: u64) -> (Vec<u8>, Vec<u8>) {
+    let mut state = seed | 1;
+    let mut next = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 24) as u8
+    };
+    let left: Vec<u8> = (0..width * height * 3).map(|_| next()).collect();
+    let mut right = vec![0u8; left.len()];
+    for y in 0..height {
+        for x in 0..width {
+            let from = (x + shift).min(width - 1);
+            let (d, s) = (
+                ((y * width + x) * 3) as usize,
+                ((y * width + from) * 3) as usize,
+            );
+            right[d..d + 3].copy_from_slice(&left[s..s + 3]);
+        }
+    }
+    (
+        crate::api::png(width, height, &left),
+        crate::api::png(width, height, &right),
+    )
+}
+
+/// Many large raw pairs at once: the server's peak memory stays within the
+/// frame budget (plus the request bodies it holds while frames wait, and a fixed
+/// allowance for the allocator), every frame is answered, and `/healthz` keeps
+/// answering meanwhile. Read from the server process's own VmHWM.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn many_large_frames_at_once_stay_within_the_frame_budget() {
+    use landmark_registry::registry::FRAME_BYTES_PER_PIXEL;
+    use landmark_registry::vision::{matcher_volume_bound, Camera, RangePolicy, SgmParams, Window};
+    let budget_mib: u64 = 160;
+    // One-off growth of a process that starts processing frames (allocator
+    // arenas of the blocking threads, the matcher's thread pool): ≈ 30 MiB here.
+    const ALLOCATOR_ALLOWANCE: u64 = 48 << 20;
+    let (width, height, frames) = (1024u32, 768u32, 6usize);
+    let camera = Camera {
+        fx: 800.0,
+        fy: 800.0,
+        cx: f64::from(width) / 2.0,
+        cy: f64::from(height) / 2.0,
+        baseline_m: 0.1,
+        doffs: 0.0,
+        width,
+        height,
+    };
+    let window = Window {
+        x: 0,
+        y: 0,
+        w: width,
+        h: height,
+    };
+    // The plane is at 2 m (40 px); the frames say so, which fixes the range the
+    // matcher searches (27–54 px) and so what the server reserves per frame: the
+    // base per pixel and the matcher's cost volume for that range.
+    let depth_range = RangePolicy::Depth {
+        near_m: 1.5,
+        far_m: 3.0,
+    };
+    let per_frame = u64::from(width * height) * FRAME_BYTES_PER_PIXEL
+        + matcher_volume_bound(&camera, window, depth_range, &SgmParams::default());
+    assert!(
+        per_frame * 2 <= budget_mib << 20 && per_frame * 3 > budget_mib << 20,
+        "the premise: two frames fit the budget at once, three do not"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let (mut server, base) = crate::support::serve_process(
+        &crate::support::test_db(dir.path(), "memory.db"),
+        &[
+            ("LANDMARK_LIMITS_FRAME_MEMORY_MIB", budget_mib.to_string()),
+            (
+                "LANDMARK_LIMITS_MAX_REQUEST_BYTES",
+                (64u64 << 20).to_string(),
+            ),
+        ],
+    );
+    let http = reqwest::Client::new();
+    assert_eq!(
+        http.get(format!("{base}/healthz"))
+            .send()
+            .await
+            .unwrap()
+            .status(),
+        200
+    );
+    let idle = peak_memory(server.id());
+
+    let meta = json!({
+        "camera": {"fx": 800.0, "fy": 800.0, "cx": width as f64 / 2.0, "cy": height as f64 / 2.0,
+                   "baseline_m": 0.1, "doffs": 0.0, "width": width, "height": height},
+        "window": {"x": 0, "y": 0, "w": width, "h": height},
+        "robot_id": "r", "sensor_id": "s", "mode": "create",
+        "params": {"depth_range_m": [1.5, 3.0]},
+    });
+    let mut uploads = Vec::new();
+    let mut body_bytes = 0u64;
+    for f in 0..frames {
+        let (left, right) = noise_pair(width, height, 40, f as u64 + 1);
+        body_bytes += (left.len() + right.len()) as u64;
+        let form = reqwest::multipart::Form::new()
+            .part("left", reqwest::multipart::Part::bytes(left))
+            .part("right", reqwest::multipart::Part::bytes(right))
+            .text("meta", meta.to_string());
+        let request = http.post(format!("{base}/v1/frames")).multipart(form);
+        uploads.push(tokio::spawn(async move {
+            let resp = request.send().await.unwrap();
+            (resp.status().as_u16(), resp.text().await.unwrap())
+        }));
+    }
+    // /healthz answers while the frames are processed
+    let mut health_checks = 0;
+    while uploads.iter().any(|u| !u.is_finished()) {
+        let answer = tokio::time::timeout(
+            Duration::from_secs(5),
+            http.get(format!("{base}/healthz")).send(),
+        )
+        .await
+        .expect("/healthz answers within 5 s under frame load")
+        .unwrap();
+        assert_eq!(answer.status(), 200);
+        health_checks += 1;
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+    for u in uploads {
+        let (status, body) = u.await.unwrap();
+        assert!(status == 201 || status == 200, "{status}: {body}");
+    }
+    let peak = peak_memory(server.id());
+    server.kill().unwrap();
+    server.wait().unwrap();
+    let allowed = (budget_mib << 20) + body_bytes + ALLOCATOR_ALLOWANCE;
+    eprintln!(
+        "frames at once: idle {} MiB, peak {} MiB, growth {} MiB, allowed {} MiB \
+         (budget {budget_mib} + bodies {} + allowance {}); {health_checks} health checks",
+        idle >> 20,
+        peak >> 20,
+        (peak - idle) >> 20,
+        allowed >> 20,
+        body_bytes >> 20,
+        ALLOCATOR_ALLOWANCE >> 20
+    );
+    assert!(health_checks > 0);
+    assert!(
+        peak - idle <= allowed,
+        "peak grew {} MiB over idle, more than the {} MiB the budget allows",
+        (peak - idle) >> 20,
+        allowed >> 20
+    );
+}

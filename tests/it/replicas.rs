@@ -7,8 +7,6 @@
 //! `support::test_db`): a SQLite file has one service process, so under SQLite
 //! each test says it did not run and returns.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use futures_util::StreamExt;
@@ -17,7 +15,7 @@ use serde_json::{json, Value};
 
 use crate::api::{post_json, spatiogram_json};
 use crate::registry::view;
-use crate::support::{on_postgres, start_app, App};
+use crate::support::{on_postgres, serve_process, start_app, App};
 
 /// How long a replica may take to see another's write before the test fails:
 /// a liveness bound far above the design's (announcements within milliseconds,
@@ -270,35 +268,6 @@ async fn concurrent_fusions_from_two_replicas_lose_nothing() {
     b.server.shutdown().await.unwrap();
 }
 
-/// A `landmark-registry serve` process on `db`, and its REST base URL.
-fn serve(db: &std::path::Path) -> (Child, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_landmark-registry"))
-        .args([
-            "serve",
-            "--http",
-            "127.0.0.1:0",
-            "--grpc",
-            "127.0.0.1:0",
-            "--db",
-        ])
-        .arg(db)
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-    let http = loop {
-        let line = lines.next().expect("serve prints its addresses").unwrap();
-        if let Some(addr) = line.strip_prefix("http listening on ") {
-            break format!("http://{addr}");
-        }
-    };
-    // keep reading so the process never blocks on a full pipe
-    std::thread::spawn(move || for _ in lines {});
-    (child, http)
-}
-
 async fn post(http: reqwest::Client, url: String, body: Value) -> Option<(u16, Value)> {
     let resp = http.post(url).json(&body).send().await.ok()?;
     let status = resp.status().as_u16();
@@ -312,8 +281,8 @@ async fn a_replica_killed_under_load_loses_nothing_and_the_other_keeps_serving()
     }
     let dir = tempfile::tempdir().unwrap();
     let db = crate::support::test_db(dir.path(), "replicas");
-    let (mut a, a_url) = serve(&db);
-    let (mut b, b_url) = serve(&db);
+    let (mut a, a_url) = serve_process(&db, &[]);
+    let (mut b, b_url) = serve_process(&db, &[]);
     let http = reqwest::Client::new();
 
     // Writers on both replicas until told to stop; each keeps what was
@@ -385,7 +354,7 @@ async fn a_replica_killed_under_load_loses_nothing_and_the_other_keeps_serving()
 
     // A restarted catches up: B's writes while it was down are in its index
     // and in its feed's replay
-    let (mut a, a_url) = serve(&db);
+    let (mut a, a_url) = serve_process(&db, &[]);
     let (last_b, object_b) = acked_b.last().unwrap();
     let (status, found) = post(
         http.clone(),

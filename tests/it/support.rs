@@ -214,3 +214,38 @@ impl App {
         (c.registry, c.admin)
     }
 }
+
+/// A `landmark-registry serve` child process on `db` (ports picked by the OS,
+/// `env` added to its environment), and its REST base URL.
+pub fn serve_process(
+    db: &std::path::Path,
+    env: &[(&str, String)],
+) -> (std::process::Child, String) {
+    use std::io::BufRead;
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_landmark-registry"))
+        .args([
+            "serve",
+            "--http",
+            "127.0.0.1:0",
+            "--grpc",
+            "127.0.0.1:0",
+            "--db",
+        ])
+        .arg(db)
+        .env("RUST_LOG", "warn")
+        .envs(env.iter().map(|(k, v)| (*k, v.as_str())))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(child.stdout.take().unwrap()).lines();
+    let http = loop {
+        let line = lines.next().expect("serve prints its addresses").unwrap();
+        if let Some(addr) = line.strip_prefix("http listening on ") {
+            break format!("http://{addr}");
+        }
+    };
+    // keep reading so the process never blocks on a full pipe
+    std::thread::spawn(move || for _ in lines {});
+    (child, http)
+}

@@ -21,7 +21,7 @@ pub use pipeline::{
     landmark_points, landmark_spatiogram, relative_luma, CentreDepth, CentreStatistic, DepthInput,
     FrameInput, GroundFilter, LandmarkPoints, OriginMode, PipelineParams, PointReport, Recipe,
 };
-pub use range::{window_disparity, RangePolicy, RangeReport, Warning};
+pub use range::{matcher_volume_bound, window_disparity, RangePolicy, RangeReport, Warning};
 pub use stereo::{
     match_pair, rgb_to_gray, DisparityMap, GrayImage, SgmMatcher, SgmParams, StereoError,
 };

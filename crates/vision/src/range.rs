@@ -93,6 +93,77 @@ fn crop_for(window: Window, lo: i32, count: u32, width: u32, height: u32) -> (u3
     (x0, x1, y0, y1)
 }
 
+/// How the matcher searches `[lo, hi]` for `window` on a `width × height` image:
+/// the range the image can hold (`lo`, `hi`, whether it had to be narrowed) and
+/// the crop matched, which holds every pixel a match of the window can reach.
+fn search_plan(
+    window: Window,
+    lo: i32,
+    hi: i32,
+    width: u32,
+    height: u32,
+) -> (i32, i32, bool, (u32, u32, u32, u32)) {
+    let lo = lo.max(2 - width as i32);
+    let mut hi = hi.clamp(lo, width as i32 - 2);
+    let narrowed = hi - lo + 1 >= width as i32 - 1;
+    if narrowed {
+        hi = lo + width as i32 - 3;
+    }
+    let count = (hi - lo + 1) as u32;
+    let mut region = crop_for(window, lo, count, width, height);
+    if region.1 - region.0 <= count + (-lo).max(0) as u32 {
+        // The crop cannot hold the range: match the window's rows at full width.
+        region = (0, width, region.2, region.3);
+    }
+    (lo, hi, narrowed, region)
+}
+
+/// The widest range `Auto` searches: every depth from [`AUTO_NEAREST_M`] out, what
+/// a pair too small or textureless for the coarse pass gets.
+fn auto_widest(camera: &Camera) -> (i32, i32) {
+    let cap = disparity_of(camera, AUTO_NEAREST_M).min(f64::from(camera.width) * 0.9);
+    ((-camera.doffs).floor() as i32 - 1, cap.ceil() as i32)
+}
+
+/// The most bytes the matcher's cost volume (one byte per pixel of the matched
+/// crop and disparity searched) can take for `window` under `policy`, known
+/// before the pair is decoded: what a caller budgets for. `Auto` is bounded by
+/// its widest range, since a textureless pair falls back to it. 0 for a window
+/// outside the image or an invalid depth range (the frame is refused later).
+pub fn matcher_volume_bound(
+    camera: &Camera,
+    window: Window,
+    policy: RangePolicy,
+    sgm: &SgmParams,
+) -> u64 {
+    let (width, height) = (camera.width, camera.height);
+    let inside = window.w > 0
+        && window.h > 0
+        && u64::from(window.x) + u64::from(window.w) <= u64::from(width)
+        && u64::from(window.y) + u64::from(window.h) <= u64::from(height);
+    if !inside || width < 4 {
+        return 0;
+    }
+    let (lo, hi) = match policy {
+        RangePolicy::Fixed => (
+            sgm.min_disparity,
+            sgm.min_disparity + sgm.num_disparities as i32 - 1,
+        ),
+        RangePolicy::Depth { near_m, far_m }
+            if near_m.is_finite() && near_m > 0.0 && far_m > near_m =>
+        {
+            (
+                disparity_of(camera, far_m).floor() as i32 - 1,
+                disparity_of(camera, near_m).ceil() as i32 + 1,
+            )
+        }
+        RangePolicy::Depth { .. } => return 0,
+        RangePolicy::Auto => auto_widest(camera),
+    };
+    let (lo, hi, _, (x0, x1, y0, y1)) = search_plan(window, lo, hi, width, height);
+    u64::from(x1 - x0) * u64::from(y1 - y0) * (hi - lo + 1) as u64
+}
+
 /// Gray pixels of rows `y0..y1`, columns `x0..x1`.
 fn crop(gray: &[u8], width: u32, (x0, x1, y0, y1): (u32, u32, u32, u32)) -> Vec<u8> {
     let mut out = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
@@ -259,18 +330,13 @@ pub fn window_disparity(
         }
         RangePolicy::Auto => match coarse {
             Some(c) => (c.lo, c.hi),
-            None => {
-                // Too small or textureless to judge coarsely: every plausible depth.
-                let cap = disparity_of(camera, AUTO_NEAREST_M).min(f64::from(width) * 0.9);
-                ((-camera.doffs).floor() as i32 - 1, cap.ceil() as i32)
-            }
+            // Too small or textureless to judge coarsely: every plausible depth.
+            None => auto_widest(camera),
         },
     };
     // What the image can hold: a match must be able to land inside it.
-    let lo = lo.max(2 - width as i32);
-    let mut hi = hi.clamp(lo, width as i32 - 2);
-    if hi - lo + 1 >= width as i32 - 1 {
-        hi = lo + width as i32 - 3;
+    let (lo, hi, narrowed, region) = search_plan(window, lo, hi, width, height);
+    if narrowed {
         warnings.push(Warning {
             field: "stereo.disparity_range".into(),
             message: format!(
@@ -279,11 +345,6 @@ pub fn window_disparity(
         });
     }
     let count = (hi - lo + 1) as u32;
-    let mut region = crop_for(window, lo, count, width, height);
-    if region.1 - region.0 <= count + (-lo).max(0) as u32 {
-        // The crop cannot hold the range: match the window's rows at full width.
-        region = (0, width, region.2, region.3);
-    }
     let (x0, x1, y0, y1) = region;
     let (cw, ch) = ((x1 - x0) as usize, (y1 - y0) as usize);
     let matched = match_crop(

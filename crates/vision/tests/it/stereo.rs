@@ -112,3 +112,66 @@ fn a_raw_pair_gives_the_spatiogram_of_its_true_depth() {
     assert!(s > 0.75, "{s}");
     assert!(others.iter().all(|&o| s > 2.0 * o), "{others:?}");
 }
+
+/// The matcher's memory bound follows the range searched and the pixels a match
+/// of the window can reach: a fixed range is its count times the crop, a depth
+/// range narrows the automatic one, and a window outside the image bounds nothing.
+#[test]
+fn the_matcher_volume_bound_follows_range_and_window() {
+    use vision::{matcher_volume_bound, Camera, RangePolicy, Window};
+    let camera = Camera {
+        fx: 800.0,
+        fy: 800.0,
+        cx: 320.0,
+        cy: 240.0,
+        baseline_m: 0.1,
+        doffs: 0.0,
+        width: 640,
+        height: 480,
+    };
+    let sgm = SgmParams::default();
+    let window = Window {
+        x: 200,
+        y: 100,
+        w: 100,
+        h: 200,
+    };
+    let fixed = matcher_volume_bound(&camera, window, RangePolicy::Fixed, &sgm);
+    let count = u64::from(sgm.num_disparities);
+    assert!(
+        fixed >= count * 100 * 200,
+        "at least the window times the range: {fixed}"
+    );
+    assert!(
+        fixed <= count * 640 * 480,
+        "at most the image times the range: {fixed}"
+    );
+    assert_eq!(fixed % count, 0, "whole rows of disparities");
+    // 2–3 m is 27–40 px here: far fewer than the automatic range's every depth
+    // from 0.25 m (up to 320 px)
+    let near = RangePolicy::Depth {
+        near_m: 2.0,
+        far_m: 3.0,
+    };
+    let narrow = matcher_volume_bound(&camera, window, near, &sgm);
+    let auto = matcher_volume_bound(&camera, window, RangePolicy::Auto, &sgm);
+    assert!(narrow > 0 && narrow * 4 < auto, "{narrow} vs {auto}");
+    // a wider window costs more at the same range
+    let wide = Window {
+        x: 100,
+        y: 50,
+        w: 400,
+        h: 400,
+    };
+    assert!(matcher_volume_bound(&camera, wide, near, &sgm) > narrow);
+    let outside = Window {
+        x: 600,
+        y: 0,
+        w: 100,
+        h: 10,
+    };
+    assert_eq!(
+        matcher_volume_bound(&camera, outside, RangePolicy::Auto, &sgm),
+        0
+    );
+}
