@@ -11,8 +11,8 @@ use crate::domain;
 use crate::registry::Registry;
 use crate::wire::json::ExportDocument;
 use crate::wire::meta::parse_json;
+use crate::wire::pb;
 use crate::wire::pb::landmark_admin_server::LandmarkAdmin;
-use crate::wire::{pb, spatiogram_to_pb};
 
 pub struct AdminApi {
     registry: Arc<Registry>,
@@ -51,13 +51,7 @@ impl LandmarkAdmin for AdminApi {
         let caller = caller(&req);
         observe(Transport::Grpc, "rebuild_landmark", &caller, async {
             let d = self.registry.rebuild(&req.into_inner().landmark_id).await?;
-            Ok(Response::new(pb::Landmark {
-                landmark_id: d.summary.landmark_id,
-                label: d.summary.label,
-                aspects: d.summary.aspects,
-                updated_at: domain::format_time(d.summary.updated_at_ms),
-                spatiogram: Some(spatiogram_to_pb(&d.spatiogram)),
-            }))
+            Ok(Response::new(super::convert::landmark(&d)))
         })
         .await
         .map_err(to_status)

@@ -4,9 +4,9 @@
 
 use crate::domain::{self, LandmarkEvent, Pose};
 use crate::registry::{
-    AspectInfo, DepthSource, Frame, IngestResult, LandmarkSummary, ListLandmarksRequest, Match,
-    ParamOverrides, ProvenanceInput, QueryFilter, Region, RegisterSensorRequest, RegistryError,
-    Sensor, Warning,
+    AspectInfo, DepthSource, Frame, IngestResult, LandmarkDetail, LandmarkSummary,
+    ListLandmarksRequest, Match, ParamOverrides, ProvenanceInput, QueryFilter, Region,
+    RegisterSensorRequest, RegistryError, Sensor, Warning,
 };
 use crate::vision::{Camera, Window};
 use crate::wire::pb;
@@ -188,6 +188,23 @@ pub fn summary(s: &LandmarkSummary) -> pb::LandmarkSummary {
         robots: s.robots.clone(),
         sensors: s.sensors.clone(),
         created_at: domain::format_time(s.created_at_ms),
+    }
+}
+
+/// A landmark with its fused entry: what `GetLandmark` and `RebuildLandmark` answer.
+pub fn landmark(d: &LandmarkDetail) -> pb::Landmark {
+    let s = summary(&d.summary);
+    pb::Landmark {
+        landmark_id: s.landmark_id,
+        label: s.label,
+        aspects: s.aspects,
+        updated_at: s.updated_at,
+        spatiogram: Some(crate::wire::spatiogram_to_pb(&d.spatiogram)),
+        version: d.version as u64,
+        created_at: s.created_at,
+        position: d.position.map(|p| p.to_vec()).unwrap_or_default(),
+        robots: s.robots,
+        sensors: s.sensors,
     }
 }
 

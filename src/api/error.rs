@@ -75,6 +75,37 @@ pub fn to_status(e: RegistryError) -> tonic::Status {
     }
 }
 
+/// The canonical name of a gRPC code (`INVALID_ARGUMENT`, `NOT_FOUND`, ...).
+pub fn grpc_code_name(code: Code) -> String {
+    let mut name = String::new();
+    for (i, c) in format!("{code:?}").chars().enumerate() {
+        if c.is_ascii_uppercase() && i > 0 {
+            name.push('_');
+        }
+        name.push(c.to_ascii_uppercase());
+    }
+    name
+}
+
+/// One frame's error in an `IngestFrames` stream: what [`to_status`] makes of it
+/// as a message — the code's canonical name, the message, and the field at fault
+/// (`details.field`, the BadRequest violation of a unary call).
+pub fn to_stream_error(e: RegistryError) -> crate::wire::pb::Error {
+    let status = to_status(e);
+    let details = status
+        .get_details_bad_request()
+        .into_iter()
+        .flat_map(|b| b.field_violations)
+        .take(1)
+        .map(|v| ("field".to_string(), v.field))
+        .collect();
+    crate::wire::pb::Error {
+        code: grpc_code_name(status.code()),
+        message: status.message().to_string(),
+        details,
+    }
+}
+
 /// The REST error body of SPEC §8.
 #[derive(Debug, Serialize, utoipa::ToSchema)]
 pub struct ErrorBody {
@@ -121,5 +152,34 @@ impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         log_internal(&self.0);
         (http_status(&self.0), axum::Json(self.body())).into_response()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn canonical_code_names() {
+        assert_eq!(grpc_code_name(Code::InvalidArgument), "INVALID_ARGUMENT");
+        assert_eq!(grpc_code_name(Code::NotFound), "NOT_FOUND");
+        assert_eq!(grpc_code_name(Code::Ok), "OK");
+        assert_eq!(grpc_code_name(Code::DeadlineExceeded), "DEADLINE_EXCEEDED");
+    }
+
+    #[test]
+    fn stream_errors_carry_the_unary_code_message_and_field() {
+        let e = to_stream_error(RegistryError::invalid("frame.window", "is required"));
+        assert_eq!(e.code, "INVALID_ARGUMENT");
+        assert_eq!(e.message, "frame.window: is required");
+        assert_eq!(e.details["field"], "frame.window");
+        let e = to_stream_error(RegistryError::internal(std::io::Error::other(
+            "disk on fire",
+        )));
+        assert_eq!(
+            (e.code.as_str(), e.message.as_str()),
+            ("INTERNAL", "internal error")
+        );
+        assert!(e.details.is_empty());
     }
 }

@@ -7,7 +7,7 @@ use futures_util::{Stream, StreamExt};
 use tonic::{Request, Response, Status, Streaming};
 
 use super::convert::{self, non_empty};
-use super::error::to_status;
+use super::error::{to_status, to_stream_error};
 use super::metrics::{caller, observe, Transport};
 use crate::api::feed::FeedItem;
 use crate::auth::{Authenticator, Principal};
@@ -149,14 +149,7 @@ impl LandmarkRegistry for GrpcApi {
             results.push(pb::IngestFrameResult {
                 outcome: Some(match outcome {
                     Ok(r) => pb::ingest_frame_result::Outcome::Ok(convert::ingest_result(&r)),
-                    Err(e) => {
-                        let status = to_status(e);
-                        pb::ingest_frame_result::Outcome::Error(pb::Error {
-                            code: format!("{:?}", status.code()),
-                            message: status.message().to_string(),
-                            details: Default::default(),
-                        })
-                    }
+                    Err(e) => pb::ingest_frame_result::Outcome::Error(to_stream_error(e)),
                 }),
             });
         }
@@ -312,14 +305,7 @@ impl LandmarkRegistry for GrpcApi {
                 .registry
                 .get_landmark(&req.into_inner().landmark_id)
                 .await?;
-            let s = convert::summary(&d.summary);
-            Ok(Response::new(pb::Landmark {
-                landmark_id: s.landmark_id,
-                label: s.label,
-                aspects: s.aspects,
-                updated_at: s.updated_at,
-                spatiogram: Some(spatiogram_to_pb(&d.spatiogram)),
-            }))
+            Ok(Response::new(convert::landmark(&d)))
         })
         .await
         .map_err(to_status)

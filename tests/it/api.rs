@@ -526,10 +526,42 @@ async fn every_grpc_operation_and_its_errors() {
             other => panic!("{other:?}"),
         }
     }
-    assert!(matches!(
-        results[2].outcome,
-        Some(pb::ingest_frame_result::Outcome::Error(_))
-    ));
+    // a frame's error in the stream says what the unary call says: code, message, field
+    let Some(pb::ingest_frame_result::Outcome::Error(streamed)) = &results[2].outcome else {
+        panic!("{:?}", results[2]);
+    };
+    let unary = g
+        .ingest_frame(pb::IngestFrameRequest {
+            frame: None,
+            ..ingest("auto")
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(unary.code(), tonic::Code::InvalidArgument);
+    assert_eq!(streamed.code, "INVALID_ARGUMENT");
+    assert_eq!(streamed.message, unary.message());
+    assert_eq!(streamed.details["field"], "frame");
+    {
+        use tonic_types::StatusExt;
+        let violations = unary.get_details_bad_request().unwrap().field_violations;
+        assert_eq!(violations[0].field, streamed.details["field"]);
+    }
+    let mut unknown = ingest("fuse");
+    unknown.landmark_id = "00000000-0000-7000-8000-000000000000".into();
+    let results = g
+        .ingest_frames(tokio_stream::iter(vec![unknown]))
+        .await
+        .unwrap()
+        .into_inner()
+        .results;
+    let Some(pb::ingest_frame_result::Outcome::Error(missing)) = &results[0].outcome else {
+        panic!("{:?}", results[0]);
+    };
+    assert_eq!(missing.code, "NOT_FOUND", "{missing:?}");
+    assert!(
+        missing.details.is_empty(),
+        "no field is at fault: {missing:?}"
+    );
 
     // errors
     let mut bad = spatiogram_to_pb(&view(1, 0.0, 1));
@@ -825,7 +857,71 @@ async fn rest_and_grpc_answer_the_same() {
     use tonic_types::StatusExt;
     let violations = refused.get_details_bad_request().unwrap().field_violations;
     assert_eq!(violations[0].field, "min_similarity");
+
+    // A landmark read on both transports: every field of REST's landmark, including
+    // the map position a posed frame gives, before and after a rebuild.
+    let (frame, _) = meadow_frame("snowman", 0.0, Sensor::default()).unwrap();
+    let meta = frame_meta(
+        &frame,
+        json!({"pose": {"x": 3.0, "y": -2.0, "z": 0.0, "yaw_deg": 30.0}, "label": "posed", "mode": "create"}),
+    );
+    let r = app
+        .http
+        .post(format!("{}/v1/frames", app.base))
+        .multipart(frame_form(&frame, meta))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    let ingested: Value = r.json().await.unwrap();
+    assert_eq!(ingested["created"], true, "{ingested}");
+    let id = ingested["landmark_id"].as_str().unwrap().to_string();
+    let (_, rest) = get_json(&app, &format!("/v1/landmarks/{id}")).await;
+    assert_eq!(rest["position"].as_array().map(Vec::len), Some(3), "{rest}");
+    let grpc = app
+        .grpc
+        .get_landmark(pb::GetLandmarkRequest {
+            landmark_id: id.clone(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_same_landmark(&rest, &grpc);
+    let (_, rebuilt) = post_json(&app, &format!("/v1/landmarks/{id}/rebuild"), json!(null)).await;
+    let (_, mut admin) = app.grpc_as(None).await;
+    let grpc_rebuilt = admin
+        .rebuild_landmark(pb::RebuildLandmarkRequest {
+            landmark_id: id.clone(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(rebuilt["version"], 2);
+    assert_eq!(grpc_rebuilt.version, 3, "each rebuild is a new version");
+    let (_, rest) = get_json(&app, &format!("/v1/landmarks/{id}")).await;
+    assert_same_landmark(&rest, &grpc_rebuilt);
     app.server.shutdown().await.unwrap();
+}
+
+/// REST's landmark JSON and gRPC's `Landmark`, field by field.
+fn assert_same_landmark(rest: &Value, grpc: &pb::Landmark) {
+    assert_eq!(rest["landmark_id"], grpc.landmark_id.as_str());
+    assert_eq!(rest["label"], grpc.label.as_str());
+    assert_eq!(rest["aspects"], grpc.aspects);
+    assert_eq!(rest["updated_at"], grpc.updated_at.as_str());
+    assert_eq!(rest["created_at"], grpc.created_at.as_str());
+    assert_eq!(rest["version"].as_u64(), Some(grpc.version));
+    let position: Vec<f64> = rest["position"]
+        .as_array()
+        .map(|p| p.iter().map(|v| v.as_f64().unwrap()).collect())
+        .unwrap_or_default();
+    assert_eq!(position, grpc.position);
+    assert_eq!(rest["robots"], json!(grpc.robots));
+    assert_eq!(rest["sensors"], json!(grpc.sensors));
+    assert_eq!(
+        rest["spatiogram"],
+        serde_json::to_value(grpc.spatiogram.as_ref().unwrap()).unwrap()
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

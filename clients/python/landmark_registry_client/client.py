@@ -405,7 +405,9 @@ class Client:
     def get_landmark(self, landmark_id: str, *, timeout: Optional[float] = None) -> Landmark:
         r = self._call(self.stub.GetLandmark, pb.GetLandmarkRequest(landmark_id=landmark_id),
                        timeout)
-        return Landmark(r.landmark_id, r.label, r.aspects, r.updated_at, r.spatiogram, r)
+        return Landmark(r.landmark_id, r.label, r.aspects, r.updated_at, r.spatiogram,
+                        version=r.version, created_at=r.created_at,
+                        position=tuple(r.position) if r.position else None, raw=r)
 
     def list_landmarks(self, *, page_size: Optional[int] = None, limit: Optional[int] = None,
                        timeout: Optional[float] = None, **fields: Any) -> Iterator[LandmarkSummary]:

@@ -23,8 +23,9 @@ _HINTS = {
 
 
 def status_code(name: str | int | grpc.StatusCode) -> grpc.StatusCode:
-    """A StatusCode from any spelling: ``"INVALID_ARGUMENT"``, ``"InvalidArgument"``
-    (what the IngestFrames stream reports), ``"invalid_argument"`` (REST), or 3."""
+    """A StatusCode from any spelling: ``"INVALID_ARGUMENT"`` (what the IngestFrames
+    stream reports), ``"InvalidArgument"`` (older servers), ``"invalid_argument"``
+    (REST), or 3."""
     if isinstance(name, grpc.StatusCode):
         return name
     if isinstance(name, int):

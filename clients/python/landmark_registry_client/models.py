@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Any, Optional, Tuple
 
 
 def _opt(msg: Any, name: str) -> Optional[float]:
@@ -92,6 +92,11 @@ class Landmark:
     updated_at: str
     # the fused landmark.v1.Spatiogram (pass it to query / compare / add_aspect)
     spatiogram: Any = field(repr=False)
+    # 1 when created, +1 on every fusion or rebuild
+    version: int = 0
+    created_at: str = ""
+    # (x, y, z) metres in the map frame; None when unknown
+    position: Optional[Tuple[float, float, float]] = None
     raw: Any = field(default=None, repr=False, compare=False)
 
 

@@ -438,18 +438,28 @@ class GetLandmarkRequest(_message.Message):
     def __init__(self, landmark_id: _Optional[str] = ...) -> None: ...
 
 class Landmark(_message.Message):
-    __slots__ = ("landmark_id", "label", "aspects", "updated_at", "spatiogram")
+    __slots__ = ("landmark_id", "label", "aspects", "updated_at", "spatiogram", "version", "created_at", "position", "robots", "sensors")
     LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
     LABEL_FIELD_NUMBER: _ClassVar[int]
     ASPECTS_FIELD_NUMBER: _ClassVar[int]
     UPDATED_AT_FIELD_NUMBER: _ClassVar[int]
     SPATIOGRAM_FIELD_NUMBER: _ClassVar[int]
+    VERSION_FIELD_NUMBER: _ClassVar[int]
+    CREATED_AT_FIELD_NUMBER: _ClassVar[int]
+    POSITION_FIELD_NUMBER: _ClassVar[int]
+    ROBOTS_FIELD_NUMBER: _ClassVar[int]
+    SENSORS_FIELD_NUMBER: _ClassVar[int]
     landmark_id: str
     label: str
     aspects: int
     updated_at: str
     spatiogram: _spatiogram_pb2.Spatiogram
-    def __init__(self, landmark_id: _Optional[str] = ..., label: _Optional[str] = ..., aspects: _Optional[int] = ..., updated_at: _Optional[str] = ..., spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ...) -> None: ...
+    version: int
+    created_at: str
+    position: _containers.RepeatedScalarFieldContainer[float]
+    robots: _containers.RepeatedScalarFieldContainer[str]
+    sensors: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, landmark_id: _Optional[str] = ..., label: _Optional[str] = ..., aspects: _Optional[int] = ..., updated_at: _Optional[str] = ..., spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ..., version: _Optional[int] = ..., created_at: _Optional[str] = ..., position: _Optional[_Iterable[float]] = ..., robots: _Optional[_Iterable[str]] = ..., sensors: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class LandmarkSummary(_message.Message):
     __slots__ = ("landmark_id", "label", "aspects", "updated_at", "robots", "sensors", "created_at")
