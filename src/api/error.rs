@@ -75,6 +75,16 @@ pub fn to_status(e: RegistryError) -> tonic::Status {
     }
 }
 
+/// Whether a gRPC outcome is the server's fault (its request log line at ERROR)
+/// rather than the caller's (INFO): the codes whose REST counterparts are 5xx,
+/// which REST's trace layer (`ServerErrorsAsFailures`) logs at ERROR.
+pub fn grpc_server_fault(code: Code) -> bool {
+    matches!(
+        code,
+        Code::Internal | Code::Unknown | Code::DataLoss | Code::Unavailable
+    )
+}
+
 /// The canonical name of a gRPC code (`INVALID_ARGUMENT`, `NOT_FOUND`, ...).
 pub fn grpc_code_name(code: Code) -> String {
     let mut name = String::new();
@@ -181,5 +191,34 @@ mod tests {
             ("INTERNAL", "internal error")
         );
         assert!(e.details.is_empty());
+    }
+
+    /// Client errors are INFO on both transports; what is 5xx on REST is ERROR on gRPC.
+    #[test]
+    fn faults_are_the_same_on_both_transports() {
+        let all = [
+            RegistryError::invalid("f", "bad"),
+            RegistryError::Unprocessable {
+                field: "f".into(),
+                message: "m".into(),
+            },
+            RegistryError::NotFound {
+                what: "landmark",
+                id: "x".into(),
+            },
+            RegistryError::Unauthenticated("no key".into()),
+            RegistryError::PermissionDenied("viewer".into()),
+            RegistryError::Unavailable("shutting down".into()),
+            RegistryError::internal(std::io::Error::other("boom")),
+        ];
+        for e in &all {
+            assert_eq!(
+                grpc_server_fault(grpc_code(e)),
+                http_status(e).is_server_error(),
+                "{e:?}"
+            );
+        }
+        assert!(!grpc_server_fault(Code::NotFound));
+        assert!(grpc_server_fault(Code::Internal));
     }
 }

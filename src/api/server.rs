@@ -9,6 +9,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
+use tower_http::classify::GrpcFailureClass;
 use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
 use tower_http::trace::{DefaultOnResponse, TraceLayer};
 
@@ -19,6 +20,7 @@ use tokio_stream::wrappers::TcpListenerStream;
 
 use super::admin::AdminApi;
 use super::conn::{self, ConnectionLimits};
+use super::error::grpc_server_fault;
 use super::grpc::GrpcApi;
 use super::http::{self, AppState, HttpConfig};
 pub use super::tls::TlsFiles;
@@ -114,6 +116,24 @@ fn request_span<B>(req: &axum::http::Request<B>) -> tracing::Span {
         .and_then(|v| v.to_str().ok())
         .unwrap_or("-");
     tracing::info_span!("request", request_id = %id, method = %req.method(), path = %req.uri().path())
+}
+
+/// A gRPC call that did not end OK: a client error (NOT_FOUND, INVALID_ARGUMENT,
+/// ...) at INFO like REST's 4xx, a server fault at ERROR ([`grpc_server_fault`]).
+fn log_grpc_failure(class: GrpcFailureClass, latency: Duration, _: &tracing::Span) {
+    let latency = format!("{} ms", latency.as_millis());
+    match class {
+        GrpcFailureClass::Code(code) => {
+            let code = tonic::Code::from_i32(code.get());
+            let name = super::error::grpc_code_name(code);
+            if grpc_server_fault(code) {
+                tracing::error!(code = %name, %latency, "response failed");
+            } else {
+                tracing::info!(code = %name, %latency, "request refused");
+            }
+        }
+        GrpcFailureClass::Error(error) => tracing::error!(%error, %latency, "response failed"),
+    }
 }
 
 /// tonic refuses a message above `max_decoding_message_size` with OUT_OF_RANGE;
@@ -248,7 +268,8 @@ impl Server {
                 .layer(
                     TraceLayer::new_for_grpc()
                         .make_span_with(request_span::<tonic::body::Body>)
-                        .on_response(DefaultOnResponse::new().level(tracing::Level::INFO)),
+                        .on_response(DefaultOnResponse::new().level(tracing::Level::INFO))
+                        .on_failure(log_grpc_failure),
                 )
                 .layer(PropagateRequestIdLayer::x_request_id())
                 .layer(tower::util::MapResponseLayer::new(
@@ -322,5 +343,71 @@ pub async fn termination_signal() {
     #[cfg(not(unix))]
     {
         let _ = ctrl_c.await;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::num::NonZeroI32;
+    use std::sync::{Arc, Mutex};
+
+    use super::*;
+
+    #[derive(Clone, Default)]
+    struct Captured(Arc<Mutex<Vec<u8>>>);
+
+    impl std::io::Write for Captured {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            self.0.lock().unwrap().extend_from_slice(buf);
+            Ok(buf.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    /// The log line of one failed gRPC call.
+    fn logged(class: GrpcFailureClass) -> String {
+        let out = Captured::default();
+        let writer = out.clone();
+        let subscriber = tracing_subscriber::fmt()
+            .with_writer(move || writer.clone())
+            .with_ansi(false)
+            .with_max_level(tracing::Level::TRACE)
+            .finish();
+        tracing::subscriber::with_default(subscriber, || {
+            log_grpc_failure(class, Duration::from_millis(3), &tracing::Span::none())
+        });
+        let text = String::from_utf8(out.0.lock().unwrap().clone()).unwrap();
+        text
+    }
+
+    fn code(code: tonic::Code) -> GrpcFailureClass {
+        GrpcFailureClass::Code(NonZeroI32::new(code as i32).unwrap())
+    }
+
+    #[test]
+    fn client_errors_log_at_info_server_faults_at_error() {
+        for client in [
+            tonic::Code::NotFound,
+            tonic::Code::InvalidArgument,
+            tonic::Code::PermissionDenied,
+        ] {
+            let line = logged(code(client));
+            assert!(line.contains(" INFO "), "{line}");
+            assert!(
+                line.contains(&super::super::error::grpc_code_name(client)),
+                "{line}"
+            );
+        }
+        for fault in [tonic::Code::Internal, tonic::Code::Unavailable] {
+            let line = logged(code(fault));
+            assert!(line.contains("ERROR"), "{line}");
+        }
+        let line = logged(GrpcFailureClass::Error("connection reset".into()));
+        assert!(
+            line.contains("ERROR") && line.contains("connection reset"),
+            "{line}"
+        );
     }
 }
