@@ -132,11 +132,14 @@ impl Principal {
         match self.role {
             None => Err(no_credential()),
             Some(role) if role >= needed => Ok(()),
-            Some(role) => Err(RegistryError::PermissionDenied(format!(
-                "{operation} needs the {} role; this key has {}",
-                needed.as_str(),
-                role.as_str()
-            ))),
+            Some(role) => Err(RegistryError::denied(
+                "role",
+                format!(
+                    "{operation} needs the {} role; this key has {}",
+                    needed.as_str(),
+                    role.as_str()
+                ),
+            )),
         }
     }
 
@@ -156,9 +159,10 @@ impl Principal {
         if robot_id.is_empty() || robot_id == own {
             return Ok(own.clone());
         }
-        Err(RegistryError::PermissionDenied(format!(
-            "robot_id: this key belongs to robot `{own}` and cannot write as `{robot_id}`"
-        )))
+        Err(RegistryError::denied(
+            "robot_id",
+            format!("robot_id: this key belongs to robot `{own}` and cannot write as `{robot_id}`"),
+        ))
     }
 }
 
@@ -630,7 +634,7 @@ mod tests {
         };
         assert!(matches!(
             robot.claim(other.clone()),
-            Err(RegistryError::PermissionDenied(_))
+            Err(RegistryError::PermissionDenied { .. })
         ));
         Principal::local().claim(other).unwrap();
         assert!(matches!(
@@ -639,7 +643,7 @@ mod tests {
         ));
         assert!(matches!(
             robot.authorize("backup"),
-            Err(RegistryError::PermissionDenied(_))
+            Err(RegistryError::PermissionDenied { .. })
         ));
         robot.authorize("ingest_frame").unwrap();
     }

@@ -40,7 +40,7 @@ pub fn http_status(e: &RegistryError) -> StatusCode {
         RegistryError::NotFound { .. } => StatusCode::NOT_FOUND,
         RegistryError::Conflict { .. } => StatusCode::CONFLICT,
         RegistryError::Unauthenticated(_) => StatusCode::UNAUTHORIZED,
-        RegistryError::PermissionDenied(_) => StatusCode::FORBIDDEN,
+        RegistryError::PermissionDenied { .. } => StatusCode::FORBIDDEN,
         RegistryError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
         RegistryError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
     }
@@ -55,7 +55,7 @@ pub fn grpc_code(e: &RegistryError) -> Code {
         RegistryError::NotFound { .. } => Code::NotFound,
         RegistryError::Conflict { .. } => Code::AlreadyExists,
         RegistryError::Unauthenticated(_) => Code::Unauthenticated,
-        RegistryError::PermissionDenied(_) => Code::PermissionDenied,
+        RegistryError::PermissionDenied { .. } => Code::PermissionDenied,
         RegistryError::Unavailable(_) => Code::Unavailable,
         RegistryError::Internal(_) => Code::Internal,
     }
@@ -144,14 +144,21 @@ impl From<RegistryError> for ApiError {
 impl ApiError {
     /// The SPEC §8 error body (also what an SSE `error` event carries).
     pub fn body(&self) -> ErrorBody {
-        let details = match self.0.field() {
+        ErrorBody::new(self.0.code(), public_message(&self.0), self.0.field())
+    }
+}
+
+impl ErrorBody {
+    /// `details` is `{"field": field}`, or `{}` when no one field is at fault.
+    pub fn new(code: &str, message: String, field: Option<&str>) -> Self {
+        let details = match field {
             Some(f) => serde_json::json!({ "field": f }),
             None => serde_json::json!({}),
         };
         ErrorBody {
             error: ErrorInfo {
-                code: self.0.code().to_string(),
-                message: public_message(&self.0),
+                code: code.to_string(),
+                message,
                 details,
             },
         }
@@ -207,7 +214,7 @@ mod tests {
                 id: "x".into(),
             },
             RegistryError::Unauthenticated("no key".into()),
-            RegistryError::PermissionDenied("viewer".into()),
+            RegistryError::denied("role", "viewer"),
             RegistryError::Unavailable("shutting down".into()),
             RegistryError::internal(std::io::Error::other("boom")),
         ];

@@ -29,8 +29,11 @@ pub enum RegistryError {
     Conflict { field: String, message: String },
     #[error("{0}")]
     Unauthenticated(String),
-    #[error("{0}")]
-    PermissionDenied(String),
+    /// A caller whose key may not do this (403 / PERMISSION_DENIED); `field` names
+    /// what was refused: `role` (the key's role is too low), `robot_id` (a robot
+    /// key writing as another robot), `origin` (a page of another site).
+    #[error("{message}")]
+    PermissionDenied { field: String, message: String },
     /// Shutting down, or a dependency is not ready (503 / UNAVAILABLE).
     #[error("{0}")]
     Unavailable(String),
@@ -49,6 +52,13 @@ impl RegistryError {
         }
     }
 
+    pub fn denied(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self::PermissionDenied {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
     pub fn internal(e: impl std::error::Error + Send + Sync + 'static) -> Self {
         Self::Internal(Box::new(e))
     }
@@ -60,7 +70,8 @@ impl RegistryError {
             | Self::Unprocessable { field, .. }
             | Self::TooLarge { field, .. }
             | Self::UnsupportedMediaType { field, .. }
-            | Self::Conflict { field, .. } => Some(field),
+            | Self::Conflict { field, .. }
+            | Self::PermissionDenied { field, .. } => Some(field),
             _ => None,
         }
     }
@@ -75,7 +86,7 @@ impl RegistryError {
             Self::NotFound { .. } => "not_found",
             Self::Conflict { .. } => "conflict",
             Self::Unauthenticated(_) => "unauthenticated",
-            Self::PermissionDenied(_) => "permission_denied",
+            Self::PermissionDenied { .. } => "permission_denied",
             Self::Unavailable(_) => "unavailable",
             Self::Internal(_) => "internal",
         }

@@ -339,6 +339,28 @@ async fn rest_error_paths_use_the_error_shape() {
         "limit"
     );
 
+    // no route: 404 in the error shape; a route asked with the wrong method: 405
+    // in the error shape, with the methods it takes in Allow
+    let (status, err) = get_json(&app, "/v1/no-such-thing").await;
+    assert_eq!(status, 404);
+    assert_eq!(err["error"]["code"], "not_found", "{err}");
+    assert_eq!(
+        err["error"]["message"],
+        "route GET /v1/no-such-thing not found"
+    );
+    let r = app
+        .http
+        .delete(format!("{}/v1/query", app.base))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 405);
+    assert_eq!(r.headers()["allow"], "POST");
+    let err: Value = r.json().await.unwrap();
+    assert_eq!(err["error"]["code"], "method_not_allowed", "{err}");
+    assert_eq!(err["error"]["details"]["field"], "method");
+    assert!(err["error"]["message"].as_str().unwrap().contains("DELETE"));
+
     let body = json!({"spatiogram": spatiogram_json(&view(1, 0.0, 1)), "robot_id": "r", "sensor_id": "s", "observation_id": "o1"});
     assert_eq!(post_json(&app, "/v1/landmarks", body.clone()).await.0, 201);
     assert_eq!(

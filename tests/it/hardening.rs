@@ -181,6 +181,7 @@ async fn browsers_on_other_sites_are_kept_out() {
             .starts_with("origin:"),
         "{e}"
     );
+    assert_eq!(e["error"]["details"]["field"], "origin", "{e}");
     let evil_json = [
         ("content-type", "application/json"),
         ("origin", "http://evil.example"),

@@ -73,6 +73,7 @@ async fn rest_roles_are_enforced() {
         .await;
     assert_eq!(status, 403, "{body}");
     assert_eq!(body["error"]["code"], "permission_denied");
+    assert_eq!(body["error"]["details"]["field"], "role", "{body}");
 
     // Robot: writes as itself (or with the robot id left out), never as another robot.
     let (status, made) = s
@@ -107,6 +108,7 @@ async fn rest_roles_are_enforced() {
         .as_str()
         .unwrap()
         .contains("robot_b"));
+    assert_eq!(body["error"]["details"]["field"], "robot_id", "{body}");
     let (status, aspects) = s
         .rest(
             "GET",

@@ -1,18 +1,19 @@
 //! Layers in front of every handler: browser checks (Host, Origin), CORS, who is
 //! calling (the API key), and per route whether that caller may call it, all
-//! before any extractor has read a byte of the body.
+//! before any extractor has read a byte of the body; and the answers to requests
+//! no route takes (404, 405), in the same error shape.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use axum::extract::{Request, State};
-use axum::http::{header, HeaderMap, HeaderValue, Method};
+use axum::http::{header, HeaderMap, HeaderValue, Method, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::routing::MethodRouter;
 use tower_http::cors::{AllowOrigin, CorsLayer};
 
 use super::{AppState, HttpConfig};
-use crate::api::error::ApiError;
+use crate::api::error::{ApiError, ErrorBody};
 use crate::api::metrics::{self, Transport};
 use crate::auth::{Authenticator, Principal};
 use crate::registry::RegistryError;
@@ -189,15 +190,40 @@ pub(super) async fn browser_guard(
     if !safe {
         if let Some(origin) = header_str(headers, header::ORIGIN) {
             if !policy.origin_allowed(origin, host) {
-                return ApiError(RegistryError::PermissionDenied(format!(
-                    "origin: a page of {origin} may not change anything here (only this \
-                     server's own pages and the configured cors_origins may)"
-                )))
+                return ApiError(RegistryError::denied(
+                    "origin",
+                    format!(
+                        "origin: a page of {origin} may not change anything here (only this \
+                         server's own pages and the configured cors_origins may)"
+                    ),
+                ))
                 .into_response();
             }
         }
     }
     next.run(req).await
+}
+
+/// A path no route serves: the error shape, not an empty 404.
+pub(super) async fn no_route(method: Method, uri: axum::http::Uri) -> ApiError {
+    ApiError(RegistryError::NotFound {
+        what: "route",
+        id: format!("{method} {}", uri.path()),
+    })
+}
+
+/// A route asked with a method it does not take: 405 in the error shape, with
+/// axum's `Allow` header listing the ones it does.
+pub(super) async fn method_not_allowed(method: Method, uri: axum::http::Uri) -> Response {
+    let body = ErrorBody::new(
+        "method_not_allowed",
+        format!(
+            "{} does not take {method}; the Allow header lists the methods it does",
+            uri.path()
+        ),
+        Some("method"),
+    );
+    (StatusCode::METHOD_NOT_ALLOWED, axum::Json(body)).into_response()
 }
 
 #[cfg(test)]

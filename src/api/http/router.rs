@@ -39,6 +39,8 @@ pub fn router(state: AppState, config: &HttpConfig) -> Router {
         .merge(visual::routes())
         .merge(ops::routes())
         .merge(dashboard::routes())
+        .fallback(middleware::no_route)
+        .method_not_allowed_fallback(middleware::method_not_allowed)
         .layer(DefaultBodyLimit::max(config.max_request_bytes))
         .layer(axum::middleware::from_fn_with_state(
             auth,
