@@ -122,6 +122,22 @@ impl Peak {
     }
 }
 
+/// Similarities equal up to rounding (relative 1e-12): a tie.
+fn tied(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-12 * a.abs().max(b.abs())
+}
+
+/// `b` is a better estimate than `a`: more similar, or tied and nearer yaw 0 (so a
+/// flat curve, or a plateau where the similarity saturates, answers the smallest
+/// |yaw|).
+fn beats(b: &Peak, a: &Peak) -> bool {
+    if tied(a.similarity, b.similarity) {
+        circular_distance(b.yaw, 0.0) < circular_distance(a.yaw, 0.0)
+    } else {
+        b.similarity > a.similarity
+    }
+}
+
 /// The outcome of an orientation search.
 #[derive(Debug, Clone, PartialEq)]
 pub struct YawEstimate {
@@ -207,8 +223,9 @@ impl YawSearch {
                     .similarity_lanes(target, &YawBatch::new(&yaws), similarity);
                 for (l, (&yaw, &s)) in yaws.iter().zip(&values).enumerate() {
                     let peak = &mut best[peak_of(l)];
-                    if s > peak.similarity {
-                        *peak = Peak { yaw, similarity: s };
+                    let sample = Peak { yaw, similarity: s };
+                    if beats(&sample, peak) {
+                        *peak = sample;
                     }
                 }
                 if spacing <= tolerance {
@@ -244,6 +261,20 @@ impl YawSearch {
             peaks.push(0);
         }
         peaks.sort_by(|&a, &b| grid[b].total_cmp(&grid[a]).then(a.cmp(&b)));
+        // Of the grid yaws tied with the highest (a plateau, or equal peaks), the
+        // one nearest 0 is refined first.
+        let top = grid[peaks[0]];
+        let lead = (0..n)
+            .filter(|&i| tied(grid[i], top))
+            .min_by(|&a, &b| {
+                circular_distance(self.yaws[a], 0.0)
+                    .total_cmp(&circular_distance(self.yaws[b], 0.0))
+            })
+            .unwrap_or(peaks[0]);
+        if lead != peaks[0] {
+            peaks.retain(|&i| i != lead);
+            peaks.insert(0, lead);
+        }
 
         let at = |i: usize| Peak {
             yaw: self.yaws[i],
@@ -257,7 +288,7 @@ impl YawSearch {
         let refined = self.refine(target, similarity, &starts, step);
         let best = *refined
             .iter()
-            .reduce(|a, b| if b.similarity > a.similarity { b } else { a })
+            .reduce(|a, b| if beats(b, a) { b } else { a })
             .expect("at least one peak is refined");
 
         let separation = self.params.min_separation_deg.to_radians();
@@ -313,4 +344,51 @@ pub fn estimate_yaw(
     query.scheme().ensure_same(target.scheme())?;
     let search = YawSearch::new(&Prepared::new(query), params)?;
     Ok(search.search(&Prepared::new(target), similarity, want_curve))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::origin::tests::spatiogram_of;
+    use crate::Spatiogram;
+
+    /// Blobs `eps` off the yaw axis, round about it: with `eps` 0 every yaw gives
+    /// the same similarity.
+    fn near_axis(eps: f64) -> Spatiogram {
+        let blobs: Vec<_> = [0.213, 0.7137, 1.3311]
+            .iter()
+            .enumerate()
+            .map(|(i, &y)| {
+                let a = 0.0317 + 0.0123 * i as f64;
+                ([eps, y, 0.0], [a, 0.0, 0.0, 0.05, 0.0, a])
+            })
+            .collect();
+        spatiogram_of(&blobs)
+    }
+
+    fn self_compare(s: &Spatiogram) -> YawEstimate {
+        let (sim, yaw) = (SimilarityParams::default(), YawSearchParams::default());
+        estimate_yaw(s, s, sim, yaw, true).unwrap()
+    }
+
+    /// Ties resolve to the smallest |yaw|: a flat curve, or one that saturates at 1
+    /// on a plateau around 0 (10 and 30 nm off the axis: 310° and 350° before).
+    #[test]
+    fn ties_resolve_to_the_smallest_yaw() {
+        let flat = self_compare(&near_axis(0.0));
+        assert!(flat
+            .curve
+            .iter()
+            .all(|p| p.similarity == flat.curve[0].similarity));
+        assert_eq!(flat.best.yaw_deg(), 0.0, "{flat:?}");
+        for eps in [1e-8, 3e-8] {
+            let e = self_compare(&near_axis(eps));
+            let saturated = e.curve.iter().filter(|p| p.similarity == 1.0).count();
+            assert!(
+                saturated > 1 && saturated < e.curve.len(),
+                "a plateau: {e:?}"
+            );
+            assert_eq!(e.best.yaw_deg(), 0.0, "{eps}: {e:?}");
+        }
+    }
 }

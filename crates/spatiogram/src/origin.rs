@@ -327,22 +327,32 @@ pub fn yaw_on_channels(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::{Bin, Channel, Component, Gaussian, Mixture, Scheme};
 
     fn blob_spatiogram(centres: &[[f64; 3]]) -> Spatiogram {
-        let bins: Vec<Bin> = centres
+        let blobs: Vec<_> = centres
+            .iter()
+            .map(|&c| (c, [0.01, 0.0, 0.0, 0.02, 0.0, 0.015]))
+            .collect();
+        spatiogram_of(&blobs)
+    }
+
+    /// One bin per (mean, covariance) blob, equally weighted, the same in every
+    /// channel.
+    pub(crate) fn spatiogram_of(blobs: &[([f64; 3], [f64; 6])]) -> Spatiogram {
+        let bins: Vec<Bin> = blobs
             .iter()
             .enumerate()
-            .map(|(i, c)| {
-                let g = Gaussian::new(*c, [0.01, 0.0, 0.0, 0.02, 0.0, 0.015]).unwrap();
+            .map(|(i, &(mean, cov))| {
+                let g = Gaussian::new(mean, cov).unwrap();
                 let mixture = Mixture::new(vec![Component {
                     weight: 1.0,
                     gaussian: g,
                 }])
                 .unwrap();
-                Bin::new(i as u16 * 3, 1.0 / centres.len() as f64, mixture).unwrap()
+                Bin::new(i as u16 * 3, 1.0 / blobs.len() as f64, mixture).unwrap()
             })
             .collect();
         let channel = Channel::new(bins).unwrap();
