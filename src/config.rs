@@ -5,7 +5,9 @@
 //! Layers are merged as TOML trees before one strict deserialisation, so an
 //! unknown key or a wrong type anywhere is an error that names its key and its
 //! source. Environment names: `LANDMARK_<KEY>` for top-level keys (`LANDMARK_DB`),
-//! `LANDMARK_<SECTION>_<KEY>` inside a section (`LANDMARK_PIPELINE_Z_THRESHOLD_M`).
+//! `LANDMARK_<SECTION>_<KEY>` inside a section (`LANDMARK_PIPELINE_Z_THRESHOLD_M`);
+//! any other `LANDMARK_*` variable is refused (with the nearest name), except
+//! those other parts of the program read ([`OTHER_ENV`]).
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -406,8 +408,7 @@ impl Config {
     }
 }
 
-/// Where each layer comes from; flags are `key=value` pairs already mapped to
-/// config keys (`db=...`, `pipeline.z_threshold_m=0.8`).
+/// Where each layer comes from; flags are already mapped to config keys.
 #[derive(Debug, Default, Clone)]
 pub struct Sources {
     pub file: Option<PathBuf>,
@@ -415,8 +416,52 @@ pub struct Sources {
     /// compiled into the binary; named `origin` in errors.
     pub text: Option<(String, String)>,
     pub env: Vec<(String, String)>,
-    pub flags: Vec<(String, String)>,
+    pub flags: Vec<Flag>,
 }
+
+/// One command-line setting of a config key, and the flag it came from (what an
+/// error about it names).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Flag {
+    pub key: String,
+    pub value: String,
+    pub origin: String,
+}
+
+impl Flag {
+    /// `--set key=value`.
+    pub fn set(key: impl Into<String>, value: impl Into<String>) -> Self {
+        let key = key.into();
+        Self {
+            origin: format!("--set {key}"),
+            key,
+            value: value.into(),
+        }
+    }
+
+    /// A flag of its own for one key, e.g. `--db` for `db`.
+    pub fn named(flag: &str, key: impl Into<String>, value: impl Into<String>) -> Self {
+        Self {
+            key: key.into(),
+            value: value.into(),
+            origin: flag.to_string(),
+        }
+    }
+}
+
+/// The `LANDMARK_*` variables that are not config keys, so `serve` lets them be:
+/// the config file's own (`serve --config`), the client commands' (`--server`,
+/// `--api-key`, `--ca`, `--client-cert`, `--client-key`; see `cli::ClientArgs`)
+/// and docker compose's published address.
+pub const OTHER_ENV: &[&str] = &[
+    "LANDMARK_CONFIG",
+    "LANDMARK_SERVER",
+    "LANDMARK_API_KEY",
+    "LANDMARK_CA",
+    "LANDMARK_CLIENT_CERT",
+    "LANDMARK_CLIENT_KEY",
+    "LANDMARK_PUBLISH_ADDR",
+];
 
 impl Sources {
     /// The `LANDMARK_*` variables of this process.
@@ -427,9 +472,109 @@ impl Sources {
     }
 }
 
+/// Which layer set each key (dotted path → file path, variable name or flag), so
+/// an error about a key can say where its value came from.
+#[derive(Debug, Default)]
+struct Origins(std::collections::BTreeMap<String, String>);
+
+impl Origins {
+    /// `key (from source)` for a key a layer set; for one the defaults hold, the
+    /// keys of its section that layers did set (a check across keys, e.g.
+    /// `default_k <= max_k`, is about them).
+    fn label(&self, key: &str) -> String {
+        if let Some(origin) = self.0.get(key) {
+            return format!("{key} (from {origin})");
+        }
+        let section = key.split('.').next().unwrap_or(key);
+        let set: Vec<String> = self
+            .0
+            .iter()
+            .filter(|(k, _)| k.split('.').next() == Some(section))
+            .map(|(k, o)| format!("{k} from {o}"))
+            .collect();
+        if set.is_empty() {
+            format!("{key} (default)")
+        } else {
+            format!("{key} ({})", set.join(", "))
+        }
+    }
+
+    /// The error `e` (whose origin is a key) with that key's source.
+    fn name_source(&self, e: ConfigError) -> ConfigError {
+        match e {
+            ConfigError::Invalid { origin, message } => ConfigError::Invalid {
+                origin: self.label(&origin),
+                message,
+            },
+            other => other,
+        }
+    }
+}
+
+/// Every config key as a dotted path (`pipeline.z_threshold_m`).
+fn keys(defaults: &Table) -> Vec<String> {
+    let mut out = Vec::new();
+    for (key, value) in defaults {
+        match value.as_table() {
+            Some(section) => out.extend(section.keys().map(|k| format!("{key}.{k}"))),
+            None => out.push(key.clone()),
+        }
+    }
+    out
+}
+
+/// A config key's environment variable: `pipeline.z_threshold_m` →
+/// `LANDMARK_PIPELINE_Z_THRESHOLD_M`.
+fn env_name(key: &str) -> String {
+    format!("LANDMARK_{}", key.replace('.', "_").to_ascii_uppercase())
+}
+
+/// Levenshtein distance (by characters).
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diagonal = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let above = row[j + 1];
+            row[j + 1] = (above + 1)
+                .min(row[j] + 1)
+                .min(diagonal + usize::from(ca != cb));
+            diagonal = above;
+        }
+    }
+    row[b.len()]
+}
+
+/// `; did you mean X?` for the nearest of `candidates` within a few edits.
+fn did_you_mean<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> String {
+    let limit = (name.chars().count() / 5).clamp(2, 4);
+    candidates
+        .into_iter()
+        .map(|c| (edit_distance(name, c), c))
+        .filter(|&(d, _)| d <= limit)
+        .min()
+        .map(|(_, c)| format!("; did you mean {c}?"))
+        .unwrap_or_default()
+}
+
+/// The error for a key the config does not have.
+fn unknown_key(path: &str, origin: &str, defaults: &Table) -> ConfigError {
+    let known = keys(defaults);
+    invalid(
+        format!("{path} (from {origin})"),
+        format!(
+            "unknown config key{}",
+            did_you_mean(path, known.iter().map(String::as_str))
+        ),
+    )
+}
+
 impl Config {
     /// Merge defaults < file < environment < flags, then validate. The defaults
-    /// are those of the recipe the layers ask for (`pipeline.recipe`).
+    /// are those of the recipe the layers ask for (`pipeline.recipe`). Every error
+    /// names the key and where its value came from.
     pub fn load(sources: &Sources) -> Result<Config, ConfigError> {
         let recipe = requested_recipe(sources)?;
         let Value::Table(mut tree) = Value::try_from(Config::for_recipe(recipe))
@@ -438,34 +583,60 @@ impl Config {
             return Err(invalid("defaults", "not a table"));
         };
         let defaults = tree.clone();
+        let mut origins = Origins::default();
         if let Some(path) = &sources.file {
             let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
                 path: path.clone(),
                 source,
             })?;
-            let file: Table = toml::from_str(&text)
-                .map_err(|e| invalid(path.display().to_string(), e.to_string()))?;
-            merge(&mut tree, file, &path.display().to_string())?;
+            let origin = path.display().to_string();
+            let file: Table = toml::from_str(&text).map_err(|e| invalid(&origin, e.to_string()))?;
+            merge(&mut tree, &defaults, file, "", &origin, &mut origins)?;
         }
         if let Some((origin, text)) = &sources.text {
             let layer: Table = toml::from_str(text).map_err(|e| invalid(origin, e.to_string()))?;
-            merge(&mut tree, layer, origin)?;
+            merge(&mut tree, &defaults, layer, "", origin, &mut origins)?;
         }
         for (name, value) in &sources.env {
-            // Variables that are not config keys (the CLI's LANDMARK_SERVER,
-            // LANDMARK_API_KEY, LANDMARK_CONFIG) are not ours to judge.
-            if let Some(path) = env_key(&defaults, name) {
-                set(&mut tree, &defaults, &path, value, name)?;
+            if OTHER_ENV.contains(&name.as_str()) || !name.starts_with("LANDMARK_") {
+                continue;
             }
+            let Some(path) = env_key(&defaults, name) else {
+                let known: Vec<String> = keys(&defaults).iter().map(|k| env_name(k)).collect();
+                let candidates = known
+                    .iter()
+                    .map(String::as_str)
+                    .chain(OTHER_ENV.iter().copied());
+                return Err(invalid(
+                    format!("{name} (environment)"),
+                    format!(
+                        "not a config variable (LANDMARK_<SECTION>_<KEY>, see `serve --print-config`){}",
+                        did_you_mean(name, candidates)
+                    ),
+                ));
+            };
+            set(&mut tree, &defaults, &path, value, name, &mut origins)?;
         }
-        for (key, value) in &sources.flags {
-            let path: Vec<String> = key.split('.').map(str::to_string).collect();
-            set(&mut tree, &defaults, &path, value, &format!("--{key}"))?;
+        for flag in &sources.flags {
+            let path: Vec<String> = flag.key.split('.').map(str::to_string).collect();
+            set(
+                &mut tree,
+                &defaults,
+                &path,
+                &flag.value,
+                &flag.origin,
+                &mut origins,
+            )?;
         }
-        let config: Config = Value::Table(tree)
-            .try_into()
-            .map_err(|e: toml::de::Error| invalid("config", e.message().to_string()))?;
-        config.server_config()?;
+        let config: Config = serde_path_to_error::deserialize(Value::Table(tree)).map_err(
+            |e: serde_path_to_error::Error<toml::de::Error>| {
+                let key = e.path().to_string();
+                // `cors_origins[1]` was set as `cors_origins`
+                let key = key.split('[').next().unwrap_or(&key).to_string();
+                invalid(origins.label(&key), e.inner().message().to_string())
+            },
+        )?;
+        config.server_config().map_err(|e| origins.name_source(e))?;
         Ok(config)
     }
 
@@ -758,9 +929,9 @@ fn requested_recipe(sources: &Sources) -> Result<Recipe, ConfigError> {
             requested = Some((value.clone(), name.clone()));
         }
     }
-    for (key, value) in &sources.flags {
-        if key == "pipeline.recipe" {
-            requested = Some((value.clone(), format!("--{key}")));
+    for flag in &sources.flags {
+        if flag.key == "pipeline.recipe" {
+            requested = Some((flag.value.clone(), flag.origin.clone()));
         }
     }
     match requested {
@@ -768,7 +939,7 @@ fn requested_recipe(sources: &Sources) -> Result<Recipe, ConfigError> {
         Some((name, origin)) => name
             .parse()
             .map_err(|e: crate::spatiogram::names::UnknownName| {
-                invalid(format!("pipeline.recipe ({origin})"), e.to_string())
+                invalid(format!("pipeline.recipe (from {origin})"), e.to_string())
             }),
     }
 }
@@ -789,15 +960,19 @@ fn env_key(defaults: &Table, name: &str) -> Option<Vec<String>> {
     })
 }
 
-/// Set one key from a string, typed like its default (so `db=123` stays a string).
+/// Set one key from a string, typed like its default (so `db=123` stays a
+/// string); a value that is not TOML is taken as a string, so that a wrong type
+/// is reported like one from a file (`invalid type: string "far", expected f64`).
 fn set(
     tree: &mut Table,
     defaults: &Table,
     path: &[String],
     raw: &str,
     origin: &str,
+    origins: &mut Origins,
 ) -> Result<(), ConfigError> {
-    let unknown = || invalid(origin, format!("unknown config key `{}`", path.join(".")));
+    let dotted = path.join(".");
+    let unknown = || unknown_key(&dotted, origin, defaults);
     let (last, parents) = path.split_last().ok_or_else(unknown)?;
     let mut default_table = defaults;
     let mut table = tree;
@@ -813,6 +988,12 @@ fn set(
     }
     let default = default_table.get(last).ok_or_else(unknown)?;
     let value = match default {
+        Value::Table(_) => {
+            return Err(invalid(
+                format!("{dotted} (from {origin})"),
+                "is a section: set one of its keys (`serve --print-config` lists them)",
+            ))
+        }
         Value::String(_) => Value::String(raw.to_string()),
         Value::Array(_) if !raw.trim_start().starts_with('[') => Value::Array(
             raw.split(',')
@@ -821,27 +1002,41 @@ fn set(
                 .map(|s| Value::String(s.to_string()))
                 .collect(),
         ),
-        _ => {
-            let doc: Table = toml::from_str(&format!("v = {raw}")).map_err(|_| {
-                invalid(
-                    origin,
-                    format!("`{raw}` is not a valid value for `{}`", path.join(".")),
-                )
-            })?;
-            doc.get("v").cloned().ok_or_else(unknown)?
-        }
+        _ => toml::from_str::<Table>(&format!("v = {raw}"))
+            .ok()
+            .and_then(|mut doc| doc.remove("v"))
+            .unwrap_or_else(|| Value::String(raw.to_string())),
     };
     table.insert(last.clone(), value);
+    origins.0.insert(dotted, origin.to_string());
     Ok(())
 }
 
-/// Deep-merge `overlay` into `base`, refusing keys the defaults do not have.
-fn merge(base: &mut Table, overlay: Table, origin: &str) -> Result<(), ConfigError> {
+/// Deep-merge `overlay` into `base`, refusing keys the defaults do not have;
+/// `prefix` is the dotted path of `base` (empty at the top).
+fn merge(
+    base: &mut Table,
+    defaults: &Table,
+    overlay: Table,
+    prefix: &str,
+    origin: &str,
+    origins: &mut Origins,
+) -> Result<(), ConfigError> {
     for (key, value) in overlay {
+        let path = if prefix.is_empty() {
+            key.clone()
+        } else {
+            format!("{prefix}.{key}")
+        };
         match (base.get_mut(&key), value) {
-            (Some(Value::Table(b)), Value::Table(o)) => merge(b, o, origin)?,
-            (Some(slot), value) => *slot = value,
-            (None, _) => return Err(invalid(origin, format!("unknown config key `{key}`"))),
+            (Some(Value::Table(b)), Value::Table(o)) => {
+                merge(b, defaults, o, &path, origin, origins)?
+            }
+            (Some(slot), value) => {
+                *slot = value;
+                origins.0.insert(path, origin.to_string());
+            }
+            (None, _) => return Err(unknown_key(&path, origin, defaults)),
         }
     }
     Ok(())
@@ -892,7 +1087,7 @@ mod tests {
     fn the_paper_recipe_is_one_key_away() {
         for sources in [
             Sources {
-                flags: vec![("pipeline.recipe".into(), "paper".into())],
+                flags: vec![Flag::set("pipeline.recipe", "paper")],
                 ..Sources::default()
             },
             Sources {
@@ -922,8 +1117,8 @@ mod tests {
         // Keys set explicitly still win over the preset.
         let c = Config::load(&Sources {
             flags: vec![
-                ("pipeline.recipe".into(), "paper".into()),
-                ("pipeline.scheme".into(), "rgYn16".into()),
+                Flag::set("pipeline.recipe", "paper"),
+                Flag::set("pipeline.scheme", "rgYn16"),
             ],
             ..Sources::default()
         })
@@ -931,7 +1126,7 @@ mod tests {
         assert_eq!(c.pipeline.scheme, "rgYn16");
         assert_eq!(c.pipeline.centre, "patch");
         let bad = Config::load(&Sources {
-            flags: vec![("pipeline.recipe".into(), "fancy".into())],
+            flags: vec![Flag::set("pipeline.recipe", "fancy")],
             ..Sources::default()
         })
         .unwrap_err();
@@ -952,7 +1147,7 @@ mod tests {
                 ("LANDMARK_PIPELINE_Z_THRESHOLD_M".into(), "0.7".into()),
                 ("LANDMARK_API_KEY".into(), "not a config key".into()),
             ],
-            flags: vec![("db".into(), "flag.db".into())],
+            flags: vec![Flag::set("db", "flag.db")],
             ..Sources::default()
         };
         let c = Config::load(&sources).unwrap();
@@ -988,19 +1183,150 @@ mod tests {
             "{e}"
         );
         let e = Config::load(&Sources {
-            flags: vec![("fusion.strategy".into(), "average".into())],
+            flags: vec![Flag::set("fusion.strategy", "average")],
             ..Sources::default()
         })
         .unwrap_err()
         .to_string();
         assert!(e.contains("fusion.strategy"), "{e}");
         let e = Config::load(&Sources {
-            flags: vec![("tls.cert".into(), "/x.pem".into())],
+            flags: vec![Flag::set("tls.cert", "/x.pem")],
             ..Sources::default()
         })
         .unwrap_err()
         .to_string();
         assert!(e.contains("tls.key"), "{e}");
+    }
+
+    fn env_error(name: &str, value: &str) -> String {
+        Config::load(&Sources {
+            env: vec![(name.into(), value.into())],
+            ..Sources::default()
+        })
+        .unwrap_err()
+        .to_string()
+    }
+
+    fn flag_error(flag: Flag) -> String {
+        Config::load(&Sources {
+            flags: vec![flag],
+            ..Sources::default()
+        })
+        .unwrap_err()
+        .to_string()
+    }
+
+    /// The error of loading a file holding `text`, its path written FILE.
+    fn file_error(text: &str) -> String {
+        let file = write(text);
+        let e = Config::load(&Sources {
+            file: Some(file.path().to_path_buf()),
+            ..Sources::default()
+        })
+        .unwrap_err()
+        .to_string();
+        e.replace(&file.path().display().to_string(), "FILE")
+    }
+
+    #[test]
+    fn unknown_variables_are_refused_with_the_nearest_name() {
+        assert_eq!(
+            env_error("LANDMARK_PIPELINE_Z_TRESHOLD_M", "0.8"),
+            "LANDMARK_PIPELINE_Z_TRESHOLD_M (environment): not a config variable \
+             (LANDMARK_<SECTION>_<KEY>, see `serve --print-config`); did you mean \
+             LANDMARK_PIPELINE_Z_THRESHOLD_M?"
+        );
+        let far = env_error("LANDMARK_WHATEVER", "1");
+        assert!(far.starts_with("LANDMARK_WHATEVER (environment): not a config variable"));
+        assert!(!far.contains("did you mean"), "nothing is near: {far}");
+        assert!(env_error("LANDMARK_API_KY", "k").ends_with("did you mean LANDMARK_API_KEY?"));
+    }
+
+    /// The variables the CLI and the packaging read are not config keys, and are
+    /// not refused: every `env` of the client commands' flags is in OTHER_ENV.
+    #[test]
+    fn variables_read_elsewhere_are_left_alone() {
+        use clap::Args;
+        let client = crate::cli::ClientArgs::augment_args(clap::Command::new("client"));
+        let names: Vec<String> = client
+            .get_arguments()
+            .filter_map(|a| a.get_env())
+            .map(|e| e.to_string_lossy().into_owned())
+            .collect();
+        assert!(names.contains(&"LANDMARK_API_KEY".to_string()), "{names:?}");
+        for name in &names {
+            assert!(OTHER_ENV.contains(&name.as_str()), "{name}");
+        }
+        let env = OTHER_ENV
+            .iter()
+            .map(|n| (n.to_string(), "x".to_string()))
+            .chain([("LANDMARK_PIPELINE_Z_THRESHOLD_M".into(), "0.8".into())])
+            .collect();
+        let c = Config::load(&Sources {
+            env,
+            ..Sources::default()
+        })
+        .unwrap();
+        assert_eq!(c.pipeline.z_threshold_m, 0.8);
+    }
+
+    #[test]
+    fn wrong_types_name_the_key_and_its_source() {
+        assert_eq!(
+            env_error("LANDMARK_PIPELINE_Z_THRESHOLD_M", "far"),
+            "pipeline.z_threshold_m (from LANDMARK_PIPELINE_Z_THRESHOLD_M): invalid type: \
+             string \"far\", expected f64"
+        );
+        assert_eq!(
+            flag_error(Flag::set("limits.max_k", "-1")),
+            "limits.max_k (from --set limits.max_k): invalid value: integer `-1`, expected u32"
+        );
+        assert_eq!(
+            flag_error(Flag::named("--http", "http", "not-an-address")),
+            "http (from --http): invalid socket address syntax"
+        );
+        assert_eq!(
+            file_error("[pipeline]\nz_threshold_m = \"far\"\n"),
+            "pipeline.z_threshold_m (from FILE): invalid type: string \"far\", expected f64"
+        );
+    }
+
+    #[test]
+    fn set_errors_name_the_key_they_set() {
+        assert_eq!(
+            flag_error(Flag::set("pipeline.z_treshold_m", "0.8")),
+            "pipeline.z_treshold_m (from --set pipeline.z_treshold_m): unknown config key; \
+             did you mean pipeline.z_threshold_m?"
+        );
+        assert_eq!(
+            flag_error(Flag::set("pipeline", "1")),
+            "pipeline (from --set pipeline): is a section: set one of its keys \
+             (`serve --print-config` lists them)"
+        );
+        // a check of the value names the key and the flag that set it
+        assert_eq!(
+            flag_error(Flag::set("registry.auto_fuse_threshold", "2")),
+            "registry.auto_fuse_threshold (from --set registry.auto_fuse_threshold): \
+             must be in [0, 1]"
+        );
+        // a check across keys names the ones set
+        assert_eq!(
+            flag_error(Flag::set("limits.max_k", "3")),
+            "limits.default_k (limits.max_k from --set limits.max_k): need 1 <= default_k <= max_k"
+        );
+        assert_eq!(
+            file_error("[pipeline]\nz_treshold_m = 0.5\n"),
+            "pipeline.z_treshold_m (from FILE): unknown config key; did you mean \
+             pipeline.z_threshold_m?"
+        );
+    }
+
+    #[test]
+    fn edit_distances() {
+        assert_eq!(edit_distance("kitten", "sitting"), 3);
+        assert_eq!(edit_distance("", "abc"), 3);
+        assert_eq!(edit_distance("same", "same"), 0);
+        assert_eq!(edit_distance("TRESHOLD", "THRESHOLD"), 1);
     }
 
     #[test]
@@ -1024,11 +1350,8 @@ mod tests {
     fn printed_config_loads_back_to_the_same_values() {
         let c = Config::load(&Sources {
             flags: vec![
-                ("pipeline.components".into(), "1".into()),
-                (
-                    "cors_origins".into(),
-                    "http://a.example,http://b.example".into(),
-                ),
+                Flag::set("pipeline.components", "1"),
+                Flag::set("cors_origins", "http://a.example,http://b.example"),
             ],
             ..Sources::default()
         })

@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use landmark_registry::api::server::{termination_signal, Server};
 use landmark_registry::cli::{self, commands, keys};
-use landmark_registry::config::{Config, LogFormat, Sources};
+use landmark_registry::config::{Config, Flag, LogFormat, Sources};
 
 #[derive(Parser)]
 #[command(
@@ -73,6 +73,7 @@ struct ServeArgs {
     /// PEM certificate chain: serve TLS on both ports (with --tls-key).
     #[arg(long)]
     tls_cert: Option<String>,
+    /// PEM private key of --tls-cert (PKCS#8, PKCS#1 or SEC1).
     #[arg(long)]
     tls_key: Option<String>,
     /// PEM CA: require client certificates it signed.
@@ -93,27 +94,27 @@ impl ServeArgs {
     fn sources(&self) -> Result<Sources, String> {
         let mut flags = Vec::new();
         let named = [
-            ("db", &self.db),
-            ("http", &self.http),
-            ("grpc", &self.grpc),
-            ("log.format", &self.log_format),
-            ("tls.cert", &self.tls_cert),
-            ("tls.key", &self.tls_key),
-            ("tls.client_ca", &self.tls_client_ca),
+            ("--db", "db", &self.db),
+            ("--http", "http", &self.http),
+            ("--grpc", "grpc", &self.grpc),
+            ("--log-format", "log.format", &self.log_format),
+            ("--tls-cert", "tls.cert", &self.tls_cert),
+            ("--tls-key", "tls.key", &self.tls_key),
+            ("--tls-client-ca", "tls.client_ca", &self.tls_client_ca),
         ];
-        for (key, value) in named {
+        for (flag, key, value) in named {
             if let Some(v) = value {
-                flags.push((key.to_string(), v.clone()));
+                flags.push(Flag::named(flag, key, v.clone()));
             }
         }
         if self.require_keys {
-            flags.push(("auth.require_keys".into(), "true".into()));
+            flags.push(Flag::named("--require-keys", "auth.require_keys", "true"));
         }
         for pair in &self.set {
             let (k, v) = pair
                 .split_once('=')
                 .ok_or_else(|| format!("--set {pair}: expected KEY=VALUE"))?;
-            flags.push((k.trim().to_string(), v.to_string()));
+            flags.push(Flag::set(k.trim(), v));
         }
         Ok(Sources {
             file: self.config.clone(),
