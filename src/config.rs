@@ -451,8 +451,8 @@ impl Flag {
 
 /// The `LANDMARK_*` variables that are not config keys, so `serve` lets them be:
 /// the config file's own (`serve --config`), the client commands' (`--server`,
-/// `--api-key`, `--ca`, `--client-cert`, `--client-key`; see `cli::ClientArgs`)
-/// and docker compose's published address.
+/// `--api-key`, `--ca`, `--client-cert`, `--client-key`; see `cli::ClientArgs`),
+/// docker compose's published address and the tests' database switch.
 pub const OTHER_ENV: &[&str] = &[
     "LANDMARK_CONFIG",
     "LANDMARK_SERVER",
@@ -461,6 +461,8 @@ pub const OTHER_ENV: &[&str] = &[
     "LANDMARK_CLIENT_CERT",
     "LANDMARK_CLIENT_KEY",
     "LANDMARK_PUBLISH_ADDR",
+    // the tests' PostgreSQL switch, inherited by the servers tests start
+    "LANDMARK_TEST_POSTGRES",
 ];
 
 impl Sources {

@@ -23,9 +23,11 @@ pub struct IngestArgs {
     /// For spatiogram files: the new landmark's label.
     #[arg(long)]
     pub label: Option<String>,
-    /// For spatiogram files: provenance.
+    /// For spatiogram files: the robot of the provenance (a robot key's own when
+    /// left out).
     #[arg(long, default_value = "")]
     pub robot: String,
+    /// For spatiogram files: the sensor of the provenance.
     #[arg(long, default_value = "")]
     pub sensor: String,
     /// For spatiogram files: the view's yaw (absent: estimated on fuse).
@@ -156,16 +158,20 @@ pub struct QueryArgs {
     pub client: ClientArgs,
     /// A spatiogram JSON file or a frame directory.
     pub probe: PathBuf,
-    #[arg(long, short, default_value_t = 5)]
-    pub k: u32,
+    /// How many matches, best first [default: the server's limits.default_k, 10
+    /// unless configured].
+    #[arg(long, short)]
+    pub k: Option<u32>,
     /// Skip the yaw search (faster; yaw columns stay empty).
     #[arg(long)]
     pub no_yaw: bool,
     /// `normalized` (ρ̂, default) or `raw` (ρ).
     #[arg(long)]
     pub measure: Option<String>,
+    /// Only landmarks with an aspect of this robot.
     #[arg(long)]
     pub robot: Option<String>,
+    /// Only landmarks with exactly this label.
     #[arg(long)]
     pub label: Option<String>,
     /// Search the query's origin with the yaw (for views whose origin is off the
@@ -226,7 +232,8 @@ pub async fn query(a: QueryArgs) -> Result<(), Error> {
         .registry
         .query(pb::QueryRequest {
             probe: Some(probe),
-            k: a.k,
+            // 0: the server's default_k
+            k: a.k.unwrap_or(0),
             estimate_yaw: Some(!a.no_yaw),
             measure: a.measure.unwrap_or_default(),
             filter: Some(pb::QueryFilter {
@@ -324,6 +331,7 @@ pub async fn list(a: ListArgs) -> Result<(), Error> {
 pub struct ShowArgs {
     #[command(flatten)]
     pub client: ClientArgs,
+    /// The landmark's id (as `list` shows it).
     pub landmark_id: String,
 }
 
@@ -390,8 +398,9 @@ pub async fn show(a: ShowArgs) -> Result<(), Error> {
 pub struct CompareArgs {
     #[command(flatten)]
     pub client: ClientArgs,
-    /// A landmark id or a spatiogram JSON file.
+    /// A landmark id or a spatiogram JSON file: turned by the yaw found.
     pub a: String,
+    /// A landmark id or a spatiogram JSON file: compared as it is.
     pub b: String,
     /// Print the similarity-versus-yaw curve.
     #[arg(long)]
@@ -461,6 +470,7 @@ pub async fn export(a: ExportArgs) -> Result<(), Error> {
 pub struct ImportArgs {
     #[command(flatten)]
     pub client: ClientArgs,
+    /// An export document (`export --out FILE`).
     pub file: PathBuf,
 }
 
@@ -481,10 +491,12 @@ pub async fn import(a: ImportArgs) -> Result<(), Error> {
 pub struct RenderArgs {
     #[command(flatten)]
     pub client: ClientArgs,
+    /// The landmark's id (as `list` shows it).
     pub landmark_id: String,
     /// xy (front), xz (top) or yz (side).
     #[arg(long, default_value = "xy")]
     pub plane: String,
+    /// The SVG file to write.
     #[arg(long, short)]
     pub out: PathBuf,
 }

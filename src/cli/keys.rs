@@ -40,7 +40,10 @@ pub enum KeysAction {
     /// List keys (never secrets).
     List,
     /// Revoke a key by id.
-    Revoke { key_id: String },
+    Revoke {
+        /// The key's id (as `keys list` shows it; not its secret).
+        key_id: String,
+    },
 }
 
 fn key_row(t: &mut Table, k: &pb::ApiKey) {

@@ -54,6 +54,7 @@ pub struct TlsArgs {
     /// PEM client certificate and key, for servers that require them (mTLS).
     #[arg(long, env = "LANDMARK_CLIENT_CERT", requires = "client_key")]
     pub client_cert: Option<PathBuf>,
+    /// PEM private key of --client-cert.
     #[arg(long, env = "LANDMARK_CLIENT_KEY", requires = "client_cert")]
     pub client_key: Option<PathBuf>,
 }
@@ -84,8 +85,68 @@ fn read(what: &str, path: &PathBuf) -> Result<Vec<u8>, Error> {
     std::fs::read(path).map_err(|e| format!("{what} {}: {e}", path.display()).into())
 }
 
+/// An error and its causes, `: `-joined.
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut source = e.source();
+    while let Some(s) = source {
+        let next = s.to_string();
+        if !text.contains(&next) {
+            text.push_str(": ");
+            text.push_str(&next);
+        }
+        source = s.source();
+    }
+    text
+}
+
+/// Why `server` could not be reached, and what to check.
+pub fn unreachable(server: &str, cause: &str) -> String {
+    let mut checks = Vec::new();
+    let refused = cause.to_ascii_lowercase().contains("refused");
+    if refused {
+        checks.push(format!(
+            "nothing listens at {server}: is `landmark-registry serve` running there?"
+        ));
+    } else {
+        checks.push("that `landmark-registry serve` is running there".to_string());
+    }
+    checks.push(
+        "the host and port: the gRPC address, which serve prints as `grpc listening on \
+         ...` (default 127.0.0.1:50051; 8080 is REST)"
+            .to_string(),
+    );
+    if server.starts_with("https://") {
+        checks.push(
+            "TLS: the server must speak it (serve --tls-cert/--tls-key), --ca must be the CA \
+             that signed its certificate, --tls-name the name in it if not the host, and \
+             --client-cert/--client-key when it asks for client certificates"
+                .to_string(),
+        );
+    } else {
+        checks.push(
+            "the scheme: a TLS server (serve --tls-cert) needs https:// and --ca; http:// is \
+             for plaintext"
+                .to_string(),
+        );
+    }
+    let mut text = format!("cannot reach {server}: {cause}");
+    for c in checks {
+        text.push_str("\n  check ");
+        text.push_str(&c);
+    }
+    text
+}
+
 impl ClientArgs {
     pub async fn connect(&self) -> Result<Clients, Error> {
+        if !self.server.contains("://") {
+            return Err(format!(
+                "--server {}: give the scheme: http://{0} (plaintext) or https://{0} (TLS)",
+                self.server
+            )
+            .into());
+        }
         let mut endpoint = Endpoint::from_shared(self.server.clone())
             .map_err(|e| format!("--server {}: {e}", self.server))?
             .connect_timeout(Duration::from_secs(10))
@@ -109,7 +170,7 @@ impl ClientArgs {
         let channel = endpoint
             .connect()
             .await
-            .map_err(|e| format!("cannot reach {}: {e}", self.server))?;
+            .map_err(|e| unreachable(&self.server, &chain(&e)))?;
         let key = match &self.api_key {
             Some(k) => Some(
                 format!("Bearer {}", k.trim())
@@ -135,7 +196,8 @@ impl ClientArgs {
     }
 }
 
-/// A gRPC error as one readable line (code, message, offending field).
+/// A gRPC error as one readable line (code, message, offending field, and for
+/// the codes a client can do something about, what to check).
 pub fn status_line(s: &tonic::Status) -> String {
     use tonic_types::StatusExt;
     let mut line = format!("{:?}: {}", s.code(), s.message());
@@ -145,6 +207,26 @@ pub fn status_line(s: &tonic::Status) -> String {
                 line.push_str(&format!(" [{}]", v.field));
             }
         }
+    }
+    // the connection itself failed (tonic reports some of those as Unknown)
+    let down = s.code() == tonic::Code::Unavailable
+        || (s.code() == tonic::Code::Unknown && s.message().contains("transport error"));
+    let hint = match s.code() {
+        _ if down => Some(
+            "the server is down, stopping or unreachable: check that `landmark-registry \
+             serve` is running, and --server: the host, the gRPC port, and the scheme \
+             (https:// and --ca for a TLS server, http:// for plaintext)",
+        ),
+        tonic::Code::Unauthenticated => {
+            Some("send an API key (--api-key or LANDMARK_API_KEY); it may be revoked or expired")
+        }
+        tonic::Code::DeadlineExceeded => {
+            Some("the call took longer than --timeout-secs; raise it for large frames")
+        }
+        _ => None,
+    };
+    if let Some(hint) = hint {
+        line.push_str(&format!(" ({hint})"));
     }
     line
 }
@@ -191,6 +273,7 @@ pub struct HealthcheckArgs {
     /// The REST health endpoint (`https://` for a TLS server, with --ca).
     #[arg(long, default_value = "http://127.0.0.1:8080/healthz")]
     pub url: String,
+    /// Seconds to wait for the answer.
     #[arg(long, default_value_t = 3)]
     pub timeout_secs: u64,
     #[command(flatten)]

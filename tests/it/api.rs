@@ -1124,3 +1124,50 @@ async fn admin_operations_on_both_transports() {
     other.server.shutdown().await.unwrap();
     app.server.shutdown().await.unwrap();
 }
+
+/// `query` without `-k` asks for the server's `default_k` (10), not a number of
+/// its own.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn cli_query_defaults_to_the_servers_k() {
+    let mut app = spawn_app().await;
+    let mut ids = Vec::new();
+    for object in 0..12u64 {
+        let made = app
+            .grpc
+            .create_landmark(pb::CreateLandmarkRequest {
+                spatiogram: Some(spatiogram_to_pb(&view(object, 0.0, 1))),
+                robot_id: "r".into(),
+                sensor_id: "s".into(),
+                ..Default::default()
+            })
+            .await
+            .unwrap()
+            .into_inner();
+        ids.push(made.landmark_id);
+    }
+    let probe = app.dir.path().join("probe.json");
+    std::fs::write(&probe, spatiogram_json(&view(3, 20.0, 2)).to_string()).unwrap();
+    let server = format!("http://{}", app.server.grpc_addr);
+    let rows = |extra: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_landmark-registry"))
+            .args(["query", "--server", &server])
+            .args(extra)
+            .arg(&probe)
+            .env_remove("LANDMARK_API_KEY")
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+        assert!(
+            out.status.success(),
+            "{stdout}{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        stdout
+            .lines()
+            .filter(|l| ids.iter().any(|id| l.contains(id.as_str())))
+            .count()
+    };
+    assert_eq!(rows(&[]), 10, "the server's default_k");
+    assert_eq!(rows(&["-k", "3"]), 3);
+    app.server.shutdown().await.unwrap();
+}

@@ -485,7 +485,23 @@ async fn tls_with_client_certificates_on_both_transports() {
         .await
         .is_err());
 
-    // gRPC: the CLI's client with CA and identity works; without identity it does not.
+    // gRPC: plaintext to the TLS port is told to use https:// and --ca
+    let plain = landmark_registry::cli::ClientArgs {
+        server: format!("http://localhost:{}", server.grpc_addr.port()),
+        timeout_secs: 10,
+        ..Default::default()
+    };
+    let e = match plain.connect().await {
+        Err(e) => e.to_string(),
+        Ok(mut c) => landmark_registry::cli::status_line(
+            &c.registry
+                .list_landmarks(pb::ListLandmarksRequest::default())
+                .await
+                .unwrap_err(),
+        ),
+    };
+    assert!(e.contains("https:// and --ca"), "{e}");
+    // The CLI's client with CA and identity works; without identity it does not.
     let mut args = landmark_registry::cli::ClientArgs {
         server: format!("https://localhost:{}", server.grpc_addr.port()),
         tls: tls_args,
@@ -696,6 +712,66 @@ fn serve_print_config_shows_the_effective_values() {
         .unwrap();
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("pipeline.z_thresh"));
+    // So is a misspelt variable, with the name meant; the client commands' are not.
+    let bad = std::process::Command::new(env!("CARGO_BIN_EXE_landmark-registry"))
+        .args(["serve", "--print-config"])
+        .env("LANDMARK_PIPELINE_Z_TRESHOLD_M", "0.8")
+        .env("LANDMARK_API_KEY", "lmk_not_for_serve")
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    let stderr = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        stderr.contains("LANDMARK_PIPELINE_Z_TRESHOLD_M")
+            && stderr.contains("did you mean LANDMARK_PIPELINE_Z_THRESHOLD_M?"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("LANDMARK_API_KEY"), "{stderr}");
+    // A flag's error names the flag.
+    let bad = std::process::Command::new(env!("CARGO_BIN_EXE_landmark-registry"))
+        .args(["serve", "--print-config", "--http", "nowhere"])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    let stderr = String::from_utf8_lossy(&bad.stderr);
+    assert!(stderr.contains("http (from --http)"), "{stderr}");
+}
+
+/// The client commands' connection errors say what to check, not only
+/// "transport error".
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn connection_errors_say_what_to_check() {
+    let closed = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = closed.local_addr().unwrap().port();
+    drop(closed);
+    // the error of connecting to `server`
+    let refused = |server: String| async move {
+        let args = landmark_registry::cli::ClientArgs {
+            server,
+            timeout_secs: 5,
+            ..Default::default()
+        };
+        args.connect().await.err().unwrap().to_string()
+    };
+    let e = refused(format!("http://127.0.0.1:{port}")).await;
+    assert!(
+        e.starts_with(&format!("cannot reach http://127.0.0.1:{port}: ")),
+        "{e}"
+    );
+    assert!(
+        e.contains("is `landmark-registry serve` running there?"),
+        "{e}"
+    );
+    assert!(e.contains("grpc listening on"), "{e}");
+    assert!(
+        e.contains("https://"),
+        "the scheme is among the checks: {e}"
+    );
+    let e = refused(format!("127.0.0.1:{port}")).await;
+    assert!(
+        e.contains(&format!("http://127.0.0.1:{port} (plaintext)")),
+        "{e}"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
