@@ -198,7 +198,8 @@ class LandmarkRegistryServicer(object):
         raise NotImplementedError('Method not implemented!')
 
     def WatchLandmarks(self, request, context):
-        """Created / fused / deleted events, from now on.
+        """Created / fused / deleted / rebuilt events: the stored ones after `after`
+        first (replay), then live ones.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')
