@@ -50,8 +50,9 @@ impl Role {
 }
 
 /// Operations anyone may call, with or without a key: the probes (health,
-/// readiness, metrics), the API's own description, and the dashboard's page and
-/// files, which carry no data (every API call the page makes needs a key).
+/// readiness, metrics), the API's own description and its interactive page, and
+/// the dashboard's page and files, which carry no data (every API call the pages
+/// make needs a key).
 pub const OPEN_OPERATIONS: &[&str] = &[
     "healthz",
     "readyz",
@@ -59,6 +60,8 @@ pub const OPEN_OPERATIONS: &[&str] = &[
     "openapi_json",
     "dashboard_index",
     "dashboard_asset",
+    "api_docs_index",
+    "api_docs_asset",
 ];
 
 pub fn is_open(operation: &str) -> bool {

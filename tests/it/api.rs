@@ -263,7 +263,7 @@ async fn every_rest_operation() {
             .into_iter()
             .map(|(method, path)| (method.to_string(), path.to_string()))
             .collect();
-    // The dashboard's page and files are served but are not API operations: the one
+    // The dashboard's and the API page's files are served but are not API operations: the one
     // explicit exception list, which must name served routes only.
     let assets: std::collections::BTreeSet<(String, String)> =
         landmark_registry::api::http::NOT_IN_OPENAPI

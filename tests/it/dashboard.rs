@@ -71,6 +71,62 @@ async fn the_page_and_its_files_come_from_the_binary_with_their_types() {
     app.server.shutdown().await.unwrap();
 }
 
+/// The interactive API page: Swagger UI from the binary over this server's own
+/// document, served without a key like the dashboard, its licence with it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_api_page_and_its_files_come_from_the_binary() {
+    let app = spawn_secured_app().await;
+    let page = get_raw(&app, "/docs", &[]).await;
+    assert_eq!(page.status(), 200);
+    let h = page.headers().clone();
+    assert_eq!(h["content-type"], "text/html; charset=utf-8");
+    let csp = h["content-security-policy"].to_str().unwrap();
+    assert!(
+        csp.contains("default-src 'self'") && csp.contains("script-src 'self';"),
+        "nothing from elsewhere: {csp}"
+    );
+    let html = page.text().await.unwrap();
+    for script in ["/docs/swagger-ui-bundle.js", "/docs/init.js"] {
+        assert!(
+            html.contains(&format!(r#"<script src="{script}">"#)),
+            "{html}"
+        );
+    }
+    assert!(html.contains(r#"href="/docs/swagger-ui.css""#));
+    let init = get_raw(&app, "/docs/init.js", &[])
+        .await
+        .text()
+        .await
+        .unwrap();
+    assert!(init.contains(r#"url: "/openapi.json""#), "{init}");
+    assert!(
+        init.contains("validatorUrl: null"),
+        "no online validator: {init}"
+    );
+    for (file, kind, needle) in [
+        (
+            "swagger-ui-bundle.js",
+            "text/javascript; charset=utf-8",
+            "SwaggerUIBundle",
+        ),
+        ("swagger-ui.css", "text/css; charset=utf-8", ".swagger-ui"),
+        ("LICENSE", "text/plain; charset=utf-8", "Apache License"),
+        ("NOTICE", "text/plain; charset=utf-8", "swagger-ui"),
+    ] {
+        let r = get_raw(&app, &format!("/docs/{file}"), &[]).await;
+        assert_eq!(r.status(), 200, "{file}");
+        assert_eq!(r.headers()["content-type"], kind, "{file}");
+        assert!(r.text().await.unwrap().contains(needle), "{file}");
+    }
+    // the document it shows is served without a key too
+    assert_eq!(get_raw(&app, "/openapi.json", &[]).await.status(), 200);
+    let r = get_raw(&app, "/docs/nope.js", &[]).await;
+    assert_eq!(r.status(), 404);
+    let body: Value = r.json().await.unwrap();
+    assert_eq!(body["error"]["code"], "not_found");
+    app.server.shutdown().await.unwrap();
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn whoami_tells_the_role_on_both_transports() {
     // Without keys: a loopback caller is admin and auth is off.
