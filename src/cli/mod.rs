@@ -208,9 +208,15 @@ pub fn status_line(s: &tonic::Status) -> String {
             }
         }
     }
-    // the connection itself failed (tonic reports some of those as Unknown)
-    let down = s.code() == tonic::Code::Unavailable
-        || (s.code() == tonic::Code::Unknown && s.message().contains("transport error"));
+    // The connection itself failed. tonic reports that as UNAVAILABLE, or (e.g.
+    // plaintext to a TLS port) as UNKNOWN, CANCELLED or INTERNAL with the
+    // transport's words; this server never answers UNKNOWN or CANCELLED, and its
+    // own INTERNAL says only "internal error".
+    let down = match s.code() {
+        tonic::Code::Unavailable | tonic::Code::Unknown | tonic::Code::Cancelled => true,
+        tonic::Code::Internal => s.message() != "internal error",
+        _ => false,
+    };
     let hint = match s.code() {
         _ if down => Some(
             "the server is down, stopping or unreachable: check that `landmark-registry \
@@ -381,4 +387,30 @@ pub async fn healthcheck(a: HealthcheckArgs) -> Result<(), Error> {
 fn rpc<T>(r: Result<tonic::Response<T>, tonic::Status>) -> Result<T, Error> {
     r.map(tonic::Response::into_inner)
         .map_err(|s| status_line(&s).into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn failed_connections_say_what_to_check_and_server_answers_do_not() {
+        let check = "check that `landmark-registry serve` is running";
+        for s in [
+            tonic::Status::unavailable("tcp connect error"),
+            tonic::Status::unknown("transport error"),
+            tonic::Status::cancelled("operation was canceled"),
+            tonic::Status::internal("h2 protocol error: http2 error"),
+        ] {
+            assert!(status_line(&s).contains(check), "{}", status_line(&s));
+        }
+        for s in [
+            tonic::Status::internal("internal error"),
+            tonic::Status::not_found("landmark x not found"),
+            tonic::Status::invalid_argument("k: too big"),
+        ] {
+            assert!(!status_line(&s).contains(check), "{}", status_line(&s));
+        }
+        assert!(status_line(&tonic::Status::unauthenticated("no key")).contains("--api-key"));
+    }
 }
