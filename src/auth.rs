@@ -50,8 +50,9 @@ impl Role {
 }
 
 /// Operations anyone may call, with or without a key: the probes (health,
-/// readiness, metrics), the API's own description, and the dashboard's page and
-/// files, which carry no data (every API call the page makes needs a key).
+/// readiness, metrics), the API's own description and its interactive page, and
+/// the dashboard's page and files, which carry no data (every API call the pages
+/// make needs a key).
 pub const OPEN_OPERATIONS: &[&str] = &[
     "healthz",
     "readyz",
@@ -59,6 +60,8 @@ pub const OPEN_OPERATIONS: &[&str] = &[
     "openapi_json",
     "dashboard_index",
     "dashboard_asset",
+    "api_docs_index",
+    "api_docs_asset",
 ];
 
 pub fn is_open(operation: &str) -> bool {
@@ -132,11 +135,14 @@ impl Principal {
         match self.role {
             None => Err(no_credential()),
             Some(role) if role >= needed => Ok(()),
-            Some(role) => Err(RegistryError::PermissionDenied(format!(
-                "{operation} needs the {} role; this key has {}",
-                needed.as_str(),
-                role.as_str()
-            ))),
+            Some(role) => Err(RegistryError::denied(
+                "role",
+                format!(
+                    "{operation} needs the {} role; this key has {}",
+                    needed.as_str(),
+                    role.as_str()
+                ),
+            )),
         }
     }
 
@@ -156,9 +162,10 @@ impl Principal {
         if robot_id.is_empty() || robot_id == own {
             return Ok(own.clone());
         }
-        Err(RegistryError::PermissionDenied(format!(
-            "robot_id: this key belongs to robot `{own}` and cannot write as `{robot_id}`"
-        )))
+        Err(RegistryError::denied(
+            "robot_id",
+            format!("robot_id: this key belongs to robot `{own}` and cannot write as `{robot_id}`"),
+        ))
     }
 }
 
@@ -630,7 +637,7 @@ mod tests {
         };
         assert!(matches!(
             robot.claim(other.clone()),
-            Err(RegistryError::PermissionDenied(_))
+            Err(RegistryError::PermissionDenied { .. })
         ));
         Principal::local().claim(other).unwrap();
         assert!(matches!(
@@ -639,7 +646,7 @@ mod tests {
         ));
         assert!(matches!(
             robot.authorize("backup"),
-            Err(RegistryError::PermissionDenied(_))
+            Err(RegistryError::PermissionDenied { .. })
         ));
         robot.authorize("ingest_frame").unwrap();
     }

@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use landmark_registry::api::server::{termination_signal, Server};
 use landmark_registry::cli::{self, commands, keys};
-use landmark_registry::config::{Config, LogFormat, Sources};
+use landmark_registry::config::{Config, Flag, LogFormat, Sources};
 
 #[derive(Parser)]
 #[command(
@@ -74,6 +74,7 @@ struct ServeArgs {
     /// PEM certificate chain: serve TLS on both ports (with --tls-key).
     #[arg(long)]
     tls_cert: Option<String>,
+    /// PEM private key of --tls-cert (PKCS#8, PKCS#1 or SEC1).
     #[arg(long)]
     tls_key: Option<String>,
     /// PEM CA: require client certificates it signed.
@@ -94,27 +95,27 @@ impl ServeArgs {
     fn sources(&self) -> Result<Sources, String> {
         let mut flags = Vec::new();
         let named = [
-            ("db", &self.db),
-            ("http", &self.http),
-            ("grpc", &self.grpc),
-            ("log.format", &self.log_format),
-            ("tls.cert", &self.tls_cert),
-            ("tls.key", &self.tls_key),
-            ("tls.client_ca", &self.tls_client_ca),
+            ("--db", "db", &self.db),
+            ("--http", "http", &self.http),
+            ("--grpc", "grpc", &self.grpc),
+            ("--log-format", "log.format", &self.log_format),
+            ("--tls-cert", "tls.cert", &self.tls_cert),
+            ("--tls-key", "tls.key", &self.tls_key),
+            ("--tls-client-ca", "tls.client_ca", &self.tls_client_ca),
         ];
-        for (key, value) in named {
+        for (flag, key, value) in named {
             if let Some(v) = value {
-                flags.push((key.to_string(), v.clone()));
+                flags.push(Flag::named(flag, key, v.clone()));
             }
         }
         if self.require_keys {
-            flags.push(("auth.require_keys".into(), "true".into()));
+            flags.push(Flag::named("--require-keys", "auth.require_keys", "true"));
         }
         for pair in &self.set {
             let (k, v) = pair
                 .split_once('=')
                 .ok_or_else(|| format!("--set {pair}: expected KEY=VALUE"))?;
-            flags.push((k.trim().to_string(), v.to_string()));
+            flags.push(Flag::set(k.trim(), v));
         }
         Ok(Sources {
             file: self.config.clone(),
@@ -215,5 +216,37 @@ fn main() -> ExitCode {
             eprintln!("error: {message}");
             ExitCode::FAILURE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::CommandFactory;
+
+    /// Every flag and argument of every subcommand says what it is for.
+    #[test]
+    fn every_flag_has_help() {
+        fn walk(cmd: &clap::Command, path: &str, missing: &mut Vec<String>) {
+            for arg in cmd.get_arguments() {
+                let id = arg.get_id().as_str();
+                if id == "help" || id == "version" {
+                    continue;
+                }
+                if arg.get_help().is_none() && arg.get_long_help().is_none() {
+                    missing.push(format!("{path} {id}"));
+                }
+            }
+            for sub in cmd.get_subcommands() {
+                if sub.get_about().is_none() {
+                    missing.push(format!("{path} {} (the command)", sub.get_name()));
+                }
+                walk(sub, &format!("{path} {}", sub.get_name()), missing);
+            }
+        }
+        let mut missing = Vec::new();
+        let cli = super::Cli::command();
+        cli.clone().debug_assert();
+        walk(&cli, "landmark-registry", &mut missing);
+        assert!(missing.is_empty(), "no help: {missing:#?}");
     }
 }

@@ -40,7 +40,7 @@ pub fn http_status(e: &RegistryError) -> StatusCode {
         RegistryError::NotFound { .. } => StatusCode::NOT_FOUND,
         RegistryError::Conflict { .. } => StatusCode::CONFLICT,
         RegistryError::Unauthenticated(_) => StatusCode::UNAUTHORIZED,
-        RegistryError::PermissionDenied(_) => StatusCode::FORBIDDEN,
+        RegistryError::PermissionDenied { .. } => StatusCode::FORBIDDEN,
         RegistryError::Unavailable(_) | RegistryError::DeadlineExceeded(_) => {
             StatusCode::SERVICE_UNAVAILABLE
         }
@@ -57,7 +57,7 @@ pub fn grpc_code(e: &RegistryError) -> Code {
         RegistryError::NotFound { .. } => Code::NotFound,
         RegistryError::Conflict { .. } => Code::AlreadyExists,
         RegistryError::Unauthenticated(_) => Code::Unauthenticated,
-        RegistryError::PermissionDenied(_) => Code::PermissionDenied,
+        RegistryError::PermissionDenied { .. } => Code::PermissionDenied,
         RegistryError::Unavailable(_) => Code::Unavailable,
         RegistryError::DeadlineExceeded(_) => Code::DeadlineExceeded,
         RegistryError::Internal(_) => Code::Internal,
@@ -75,6 +75,51 @@ pub fn to_status(e: RegistryError) -> tonic::Status {
             tonic::Status::with_error_details(code, message, details)
         }
         None => tonic::Status::new(code, message),
+    }
+}
+
+/// Whether a gRPC outcome is the server's fault (its request log line at ERROR)
+/// rather than the caller's (INFO): the codes whose REST counterparts are 5xx,
+/// which REST's trace layer (`ServerErrorsAsFailures`) logs at ERROR.
+pub fn grpc_server_fault(code: Code) -> bool {
+    matches!(
+        code,
+        Code::Internal
+            | Code::Unknown
+            | Code::DataLoss
+            | Code::Unavailable
+            | Code::DeadlineExceeded
+    )
+}
+
+/// The canonical name of a gRPC code (`INVALID_ARGUMENT`, `NOT_FOUND`, ...).
+pub fn grpc_code_name(code: Code) -> String {
+    let mut name = String::new();
+    for (i, c) in format!("{code:?}").chars().enumerate() {
+        if c.is_ascii_uppercase() && i > 0 {
+            name.push('_');
+        }
+        name.push(c.to_ascii_uppercase());
+    }
+    name
+}
+
+/// One frame's error in an `IngestFrames` stream: what [`to_status`] makes of it
+/// as a message — the code's canonical name, the message, and the field at fault
+/// (`details.field`, the BadRequest violation of a unary call).
+pub fn to_stream_error(e: RegistryError) -> crate::wire::pb::Error {
+    let status = to_status(e);
+    let details = status
+        .get_details_bad_request()
+        .into_iter()
+        .flat_map(|b| b.field_violations)
+        .take(1)
+        .map(|v| ("field".to_string(), v.field))
+        .collect();
+    crate::wire::pb::Error {
+        code: grpc_code_name(status.code()),
+        message: status.message().to_string(),
+        details,
     }
 }
 
@@ -106,14 +151,21 @@ impl From<RegistryError> for ApiError {
 impl ApiError {
     /// The SPEC §8 error body (also what an SSE `error` event carries).
     pub fn body(&self) -> ErrorBody {
-        let details = match self.0.field() {
+        ErrorBody::new(self.0.code(), public_message(&self.0), self.0.field())
+    }
+}
+
+impl ErrorBody {
+    /// `details` is `{"field": field}`, or `{}` when no one field is at fault.
+    pub fn new(code: &str, message: String, field: Option<&str>) -> Self {
+        let details = match field {
             Some(f) => serde_json::json!({ "field": f }),
             None => serde_json::json!({}),
         };
         ErrorBody {
             error: ErrorInfo {
-                code: self.0.code().to_string(),
-                message: public_message(&self.0),
+                code: code.to_string(),
+                message,
                 details,
             },
         }
@@ -124,5 +176,64 @@ impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         log_internal(&self.0);
         (http_status(&self.0), axum::Json(self.body())).into_response()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn canonical_code_names() {
+        assert_eq!(grpc_code_name(Code::InvalidArgument), "INVALID_ARGUMENT");
+        assert_eq!(grpc_code_name(Code::NotFound), "NOT_FOUND");
+        assert_eq!(grpc_code_name(Code::Ok), "OK");
+        assert_eq!(grpc_code_name(Code::DeadlineExceeded), "DEADLINE_EXCEEDED");
+    }
+
+    #[test]
+    fn stream_errors_carry_the_unary_code_message_and_field() {
+        let e = to_stream_error(RegistryError::invalid("frame.window", "is required"));
+        assert_eq!(e.code, "INVALID_ARGUMENT");
+        assert_eq!(e.message, "frame.window: is required");
+        assert_eq!(e.details["field"], "frame.window");
+        let e = to_stream_error(RegistryError::internal(std::io::Error::other(
+            "disk on fire",
+        )));
+        assert_eq!(
+            (e.code.as_str(), e.message.as_str()),
+            ("INTERNAL", "internal error")
+        );
+        assert!(e.details.is_empty());
+    }
+
+    /// Client errors are INFO on both transports; what is 5xx on REST is ERROR on gRPC.
+    #[test]
+    fn faults_are_the_same_on_both_transports() {
+        let all = [
+            RegistryError::invalid("f", "bad"),
+            RegistryError::Unprocessable {
+                field: "f".into(),
+                message: "m".into(),
+            },
+            RegistryError::NotFound {
+                what: "landmark",
+                id: "x".into(),
+            },
+            RegistryError::Unauthenticated("no key".into()),
+            RegistryError::denied("role", "viewer"),
+            RegistryError::Unavailable("shutting down".into()),
+            RegistryError::DeadlineExceeded("too long".into()),
+            RegistryError::internal(std::io::Error::other("boom")),
+        ];
+        for e in &all {
+            assert_eq!(
+                grpc_server_fault(grpc_code(e)),
+                http_status(e).is_server_error(),
+                "{e:?}"
+            );
+        }
+        assert!(!grpc_server_fault(Code::NotFound));
+        assert!(grpc_server_fault(Code::Internal));
     }
 }

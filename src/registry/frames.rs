@@ -7,7 +7,7 @@ use crate::domain::Sensor;
 use crate::spatiogram::{BinModel, Luma, Scheme, Spatiogram};
 use crate::vision::{
     spatiogram_of_frame, Camera, DecodeLimits, EncodedDepth, EncodedFrame, GroundFilter,
-    LandmarkPoints, OriginMode, PipelineParams, RangePolicy, Recipe, SgmParams, Warning,
+    OriginMode, PipelineParams, PointReport, RangePolicy, Recipe, SgmParams, Warning,
 };
 
 use super::error::{RegistryError, Result};
@@ -16,9 +16,13 @@ use super::validate::parse_named;
 use super::RegistryConfig;
 
 /// A processed frame: its spatiogram, what the pipeline kept, what to tell the caller.
+/// Not the point cloud itself: it is freed with the rest of the frame's working
+/// set before the frame leaves its memory budget.
 pub struct ProcessedFrame {
     pub spatiogram: Spatiogram,
-    pub points: LandmarkPoints,
+    pub report: PointReport,
+    /// The landmark frame's origin O in the (unlevelled) camera frame.
+    pub origin_camera: [f64; 3],
     pub pitch_rad: f64,
     pub warnings: Vec<Warning>,
     /// The origin was put on the axis the frame gave (`params.axis_camera`).
@@ -202,7 +206,8 @@ pub fn process_frame(
     let warnings = outcome.warnings().to_vec();
     Ok(ProcessedFrame {
         spatiogram: outcome.spatiogram,
-        points: outcome.points,
+        report: outcome.points.report,
+        origin_camera: outcome.points.origin_camera,
         pitch_rad,
         warnings,
         anchored: matches!(setup.pipeline.origin, OriginMode::Known { .. }),

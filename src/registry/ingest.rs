@@ -72,11 +72,7 @@ impl Registry {
         frame: Frame,
     ) -> Result<(Spatiogram, PointReport, Vec<Warning>)> {
         let processed = self.frame_spatiogram(frame, None).await?;
-        Ok((
-            processed.spatiogram,
-            processed.points.report,
-            processed.warnings,
-        ))
+        Ok((processed.spatiogram, processed.report, processed.warnings))
     }
 
     pub async fn ingest_frame(&self, req: IngestFrameRequest) -> Result<IngestResult> {
@@ -123,7 +119,7 @@ impl Registry {
             spatiogram: processed.spatiogram,
             source: AspectSource::Frame,
             provenance,
-            origin_camera: Some(processed.points.origin_camera),
+            origin_camera: Some(processed.origin_camera),
             anchored: processed.anchored,
             pitch_rad: processed.pitch_rad,
         };

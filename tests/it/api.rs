@@ -263,7 +263,7 @@ async fn every_rest_operation() {
             .into_iter()
             .map(|(method, path)| (method.to_string(), path.to_string()))
             .collect();
-    // The dashboard's page and files are served but are not API operations: the one
+    // The dashboard's and the API page's files are served but are not API operations: the one
     // explicit exception list, which must name served routes only.
     let assets: std::collections::BTreeSet<(String, String)> =
         landmark_registry::api::http::NOT_IN_OPENAPI
@@ -338,6 +338,28 @@ async fn rest_error_paths_use_the_error_shape() {
         get_json(&app, "/v1/landmarks?limit=x").await.1["error"]["details"]["field"],
         "limit"
     );
+
+    // no route: 404 in the error shape; a route asked with the wrong method: 405
+    // in the error shape, with the methods it takes in Allow
+    let (status, err) = get_json(&app, "/v1/no-such-thing").await;
+    assert_eq!(status, 404);
+    assert_eq!(err["error"]["code"], "not_found", "{err}");
+    assert_eq!(
+        err["error"]["message"],
+        "route GET /v1/no-such-thing not found"
+    );
+    let r = app
+        .http
+        .delete(format!("{}/v1/query", app.base))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 405);
+    assert_eq!(r.headers()["allow"], "POST");
+    let err: Value = r.json().await.unwrap();
+    assert_eq!(err["error"]["code"], "method_not_allowed", "{err}");
+    assert_eq!(err["error"]["details"]["field"], "method");
+    assert!(err["error"]["message"].as_str().unwrap().contains("DELETE"));
 
     let body = json!({"spatiogram": spatiogram_json(&view(1, 0.0, 1)), "robot_id": "r", "sensor_id": "s", "observation_id": "o1"});
     assert_eq!(post_json(&app, "/v1/landmarks", body.clone()).await.0, 201);
@@ -526,10 +548,42 @@ async fn every_grpc_operation_and_its_errors() {
             other => panic!("{other:?}"),
         }
     }
-    assert!(matches!(
-        results[2].outcome,
-        Some(pb::ingest_frame_result::Outcome::Error(_))
-    ));
+    // a frame's error in the stream says what the unary call says: code, message, field
+    let Some(pb::ingest_frame_result::Outcome::Error(streamed)) = &results[2].outcome else {
+        panic!("{:?}", results[2]);
+    };
+    let unary = g
+        .ingest_frame(pb::IngestFrameRequest {
+            frame: None,
+            ..ingest("auto")
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(unary.code(), tonic::Code::InvalidArgument);
+    assert_eq!(streamed.code, "INVALID_ARGUMENT");
+    assert_eq!(streamed.message, unary.message());
+    assert_eq!(streamed.details["field"], "frame");
+    {
+        use tonic_types::StatusExt;
+        let violations = unary.get_details_bad_request().unwrap().field_violations;
+        assert_eq!(violations[0].field, streamed.details["field"]);
+    }
+    let mut unknown = ingest("fuse");
+    unknown.landmark_id = "00000000-0000-7000-8000-000000000000".into();
+    let results = g
+        .ingest_frames(tokio_stream::iter(vec![unknown]))
+        .await
+        .unwrap()
+        .into_inner()
+        .results;
+    let Some(pb::ingest_frame_result::Outcome::Error(missing)) = &results[0].outcome else {
+        panic!("{:?}", results[0]);
+    };
+    assert_eq!(missing.code, "NOT_FOUND", "{missing:?}");
+    assert!(
+        missing.details.is_empty(),
+        "no field is at fault: {missing:?}"
+    );
 
     // errors
     let mut bad = spatiogram_to_pb(&view(1, 0.0, 1));
@@ -825,7 +879,71 @@ async fn rest_and_grpc_answer_the_same() {
     use tonic_types::StatusExt;
     let violations = refused.get_details_bad_request().unwrap().field_violations;
     assert_eq!(violations[0].field, "min_similarity");
+
+    // A landmark read on both transports: every field of REST's landmark, including
+    // the map position a posed frame gives, before and after a rebuild.
+    let (frame, _) = meadow_frame("snowman", 0.0, Sensor::default()).unwrap();
+    let meta = frame_meta(
+        &frame,
+        json!({"pose": {"x": 3.0, "y": -2.0, "z": 0.0, "yaw_deg": 30.0}, "label": "posed", "mode": "create"}),
+    );
+    let r = app
+        .http
+        .post(format!("{}/v1/frames", app.base))
+        .multipart(frame_form(&frame, meta))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    let ingested: Value = r.json().await.unwrap();
+    assert_eq!(ingested["created"], true, "{ingested}");
+    let id = ingested["landmark_id"].as_str().unwrap().to_string();
+    let (_, rest) = get_json(&app, &format!("/v1/landmarks/{id}")).await;
+    assert_eq!(rest["position"].as_array().map(Vec::len), Some(3), "{rest}");
+    let grpc = app
+        .grpc
+        .get_landmark(pb::GetLandmarkRequest {
+            landmark_id: id.clone(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_same_landmark(&rest, &grpc);
+    let (_, rebuilt) = post_json(&app, &format!("/v1/landmarks/{id}/rebuild"), json!(null)).await;
+    let (_, mut admin) = app.grpc_as(None).await;
+    let grpc_rebuilt = admin
+        .rebuild_landmark(pb::RebuildLandmarkRequest {
+            landmark_id: id.clone(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(rebuilt["version"], 2);
+    assert_eq!(grpc_rebuilt.version, 3, "each rebuild is a new version");
+    let (_, rest) = get_json(&app, &format!("/v1/landmarks/{id}")).await;
+    assert_same_landmark(&rest, &grpc_rebuilt);
     app.server.shutdown().await.unwrap();
+}
+
+/// REST's landmark JSON and gRPC's `Landmark`, field by field.
+fn assert_same_landmark(rest: &Value, grpc: &pb::Landmark) {
+    assert_eq!(rest["landmark_id"], grpc.landmark_id.as_str());
+    assert_eq!(rest["label"], grpc.label.as_str());
+    assert_eq!(rest["aspects"], grpc.aspects);
+    assert_eq!(rest["updated_at"], grpc.updated_at.as_str());
+    assert_eq!(rest["created_at"], grpc.created_at.as_str());
+    assert_eq!(rest["version"].as_u64(), Some(grpc.version));
+    let position: Vec<f64> = rest["position"]
+        .as_array()
+        .map(|p| p.iter().map(|v| v.as_f64().unwrap()).collect())
+        .unwrap_or_default();
+    assert_eq!(position, grpc.position);
+    assert_eq!(rest["robots"], json!(grpc.robots));
+    assert_eq!(rest["sensors"], json!(grpc.sensors));
+    assert_eq!(
+        rest["spatiogram"],
+        serde_json::to_value(grpc.spatiogram.as_ref().unwrap()).unwrap()
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -1014,5 +1132,52 @@ async fn admin_operations_on_both_transports() {
         .unwrap_err();
     assert_eq!(err.code(), tonic::Code::InvalidArgument);
     other.server.shutdown().await.unwrap();
+    app.server.shutdown().await.unwrap();
+}
+
+/// `query` without `-k` asks for the server's `default_k` (10), not a number of
+/// its own.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn cli_query_defaults_to_the_servers_k() {
+    let mut app = spawn_app().await;
+    let mut ids = Vec::new();
+    for object in 0..12u64 {
+        let made = app
+            .grpc
+            .create_landmark(pb::CreateLandmarkRequest {
+                spatiogram: Some(spatiogram_to_pb(&view(object, 0.0, 1))),
+                robot_id: "r".into(),
+                sensor_id: "s".into(),
+                ..Default::default()
+            })
+            .await
+            .unwrap()
+            .into_inner();
+        ids.push(made.landmark_id);
+    }
+    let probe = app.dir.path().join("probe.json");
+    std::fs::write(&probe, spatiogram_json(&view(3, 20.0, 2)).to_string()).unwrap();
+    let server = format!("http://{}", app.server.grpc_addr);
+    let rows = |extra: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_landmark-registry"))
+            .args(["query", "--server", &server])
+            .args(extra)
+            .arg(&probe)
+            .env_remove("LANDMARK_API_KEY")
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+        assert!(
+            out.status.success(),
+            "{stdout}{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        stdout
+            .lines()
+            .filter(|l| ids.iter().any(|id| l.contains(id.as_str())))
+            .count()
+    };
+    assert_eq!(rows(&[]), 10, "the server's default_k");
+    assert_eq!(rows(&["-k", "3"]), 3);
     app.server.shutdown().await.unwrap();
 }
