@@ -71,7 +71,7 @@ impl Registry {
         &self,
         frame: Frame,
     ) -> Result<(Spatiogram, PointReport, Vec<Warning>)> {
-        let processed = self.frame_spatiogram(frame, None).await?;
+        let (processed, _room) = self.frame_spatiogram(frame, None).await?;
         Ok((processed.spatiogram, processed.report, processed.warnings))
     }
 
@@ -112,7 +112,7 @@ impl Registry {
             Ok(obs) => obs,
             Err(done) => return Ok(done),
         };
-        let processed = self
+        let (processed, _room) = self
             .frame_spatiogram(req.frame, Some(&provenance.sensor_id))
             .await?;
         let aspect = NewAspect {

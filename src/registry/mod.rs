@@ -519,12 +519,14 @@ impl Registry {
     }
 
     /// A frame's spatiogram, with the camera, mount height and depth range of the
-    /// sensor that took it (`frame.sensor_id`, else `sensor_id`) where it has none.
+    /// sensor that took it (`frame.sensor_id`, else `sensor_id`) where it has none,
+    /// and its room in the frame budget: the caller holds it until the request
+    /// is done, so nothing a frame request allocates escapes the budget.
     pub(super) async fn frame_spatiogram(
         &self,
         frame: Frame,
         sensor_id: Option<&str>,
-    ) -> Result<frames::ProcessedFrame> {
+    ) -> Result<(frames::ProcessedFrame, tokio::sync::SemaphorePermit<'_>)> {
         let sensor = match frame.sensor_id.as_deref().or(sensor_id) {
             Some(id) if !id.is_empty() => {
                 validate::validate_id("sensor_id", id)?;
@@ -536,11 +538,12 @@ impl Registry {
             .map_err(|e| e.within("frame"))?;
         let stereo = self.config.stereo.clone();
         let limits = self.config.decode;
-        let _room = self.frame_room(&frame, &setup).await?;
-        blocking(move || {
+        let room = self.frame_room(&frame, &setup).await?;
+        let processed = blocking(move || {
             frames::process_frame(&frame, &setup, &stereo, &limits).map_err(|e| e.within("frame"))
         })
-        .await
+        .await?;
+        Ok((processed, room))
     }
 
     /// Reserve the frame's working set ([`frames::frame_working_set`]) in the

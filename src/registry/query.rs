@@ -237,7 +237,8 @@ impl Registry {
                 if recipe != self.config.recipe {
                     origin_default = recipe.query_origin_search();
                 }
-                let processed = self.frame_spatiogram(*frame, None).await?;
+                // the frame is processed; its room is not needed for the search
+                let (processed, _) = self.frame_spatiogram(*frame, None).await?;
                 (processed.spatiogram, processed.warnings)
             }
         };
