@@ -4,7 +4,9 @@
 
 use std::path::{Path, PathBuf};
 
-use super::frames::{ingest_request, read_file, read_frame_dir, read_spatiogram};
+use super::frames::{
+    derive_observation_id, ingest_request, read_file, read_frame_dir, read_spatiogram,
+};
 use super::progress::Progress;
 use super::table::Table;
 use super::{rpc, ClientArgs, Error};
@@ -33,6 +35,11 @@ pub struct IngestArgs {
     /// For spatiogram files: the view's yaw (absent: estimated on fuse).
     #[arg(long)]
     pub view_yaw: Option<f64>,
+    /// Send again what was sent before. Without it, every frame or file whose
+    /// meta names no observation_id gets one from a hash of its content, so
+    /// running the same ingest twice adds nothing the second time.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Expand folders of frame directories; keep spatiogram files and frame dirs.
@@ -77,7 +84,9 @@ pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
         let outcome: Result<Vec<String>, Error> = async {
             if item.is_dir() {
                 let (frame, meta) = read_frame_dir(item)?;
-                let r = rpc(c.registry.ingest_frame(ingest_request(frame, meta)).await)?;
+                let mut request = ingest_request(frame, meta);
+                derive_observation_id(&mut request, |r| &mut r.observation_id, a.force);
+                let r = rpc(c.registry.ingest_frame(request).await)?;
                 Ok(vec![
                     r.landmark_id,
                     r.aspect_id,
@@ -91,17 +100,16 @@ pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
                 let points = spatiogram.as_ref().map(|s| s.points).unwrap_or(0);
                 match &a.landmark {
                     Some(id) => {
-                        let r = rpc(c
-                            .registry
-                            .add_aspect(pb::AddAspectRequest {
-                                landmark_id: id.clone(),
-                                spatiogram,
-                                robot_id: a.robot.clone(),
-                                sensor_id: a.sensor.clone(),
-                                view_yaw_deg: a.view_yaw,
-                                ..Default::default()
-                            })
-                            .await)?;
+                        let mut request = pb::AddAspectRequest {
+                            landmark_id: id.clone(),
+                            spatiogram,
+                            robot_id: a.robot.clone(),
+                            sensor_id: a.sensor.clone(),
+                            view_yaw_deg: a.view_yaw,
+                            ..Default::default()
+                        };
+                        derive_observation_id(&mut request, |r| &mut r.observation_id, a.force);
+                        let r = rpc(c.registry.add_aspect(request).await)?;
                         Ok(vec![
                             r.landmark_id,
                             r.aspect_id,
@@ -112,17 +120,16 @@ pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
                         ])
                     }
                     None => {
-                        let r = rpc(c
-                            .registry
-                            .create_landmark(pb::CreateLandmarkRequest {
-                                label: a.label.clone().unwrap_or_default(),
-                                spatiogram,
-                                robot_id: a.robot.clone(),
-                                sensor_id: a.sensor.clone(),
-                                view_yaw_deg: a.view_yaw,
-                                ..Default::default()
-                            })
-                            .await)?;
+                        let mut request = pb::CreateLandmarkRequest {
+                            label: a.label.clone().unwrap_or_default(),
+                            spatiogram,
+                            robot_id: a.robot.clone(),
+                            sensor_id: a.sensor.clone(),
+                            view_yaw_deg: a.view_yaw,
+                            ..Default::default()
+                        };
+                        derive_observation_id(&mut request, |r| &mut r.observation_id, a.force);
+                        let r = rpc(c.registry.create_landmark(request).await)?;
                         Ok(vec![
                             r.landmark_id,
                             r.aspect_id,

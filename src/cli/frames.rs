@@ -55,6 +55,28 @@ pub fn read_frame_dir(dir: &Path) -> Result<(pb::Frame, FrameMeta), Error> {
     Ok((frame, meta))
 }
 
+/// The observation id of a request that names none: a hash of everything it says
+/// (images, camera, window, provenance, mode, …), so sending the same frame or
+/// file again is recognised by the server as a retry and changes nothing.
+pub(super) fn content_observation_id(request: &impl prost::Message) -> String {
+    use sha2::{Digest, Sha256};
+    let digest = Sha256::digest(request.encode_to_vec());
+    let hex: String = digest[..16].iter().map(|b| format!("{b:02x}")).collect();
+    format!("content-{hex}")
+}
+
+/// `request`'s observation id when it has one, else (unless `force`) the hash of
+/// its content.
+pub(super) fn derive_observation_id<M: prost::Message>(
+    request: &mut M,
+    id: impl Fn(&mut M) -> &mut String,
+    force: bool,
+) {
+    if !force && id(request).is_empty() {
+        *id(request) = content_observation_id(request);
+    }
+}
+
 pub(super) fn ingest_request(frame: pb::Frame, meta: FrameMeta) -> pb::IngestFrameRequest {
     pb::IngestFrameRequest {
         frame: Some(frame),

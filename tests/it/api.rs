@@ -1181,3 +1181,48 @@ async fn cli_query_defaults_to_the_servers_k() {
     assert_eq!(rows(&["-k", "3"]), 3);
     app.server.shutdown().await.unwrap();
 }
+
+/// `ingest` run twice on the same frame directory adds nothing the second time
+/// (the CLI derives the observation id from the frame's content); `--force`
+/// sends it again.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn cli_ingest_twice_adds_nothing_the_second_time() {
+    let app = spawn_app().await;
+    let (frame, _) = meadow_frame("kiosk", 0.0, Sensor::default()).unwrap();
+    let dir = app.dir.path().join("frames").join("kiosk-0");
+    std::fs::create_dir_all(&dir).unwrap();
+    let meta = frame_meta(&frame, json!({"mode": "create", "label": "kiosk"}));
+    std::fs::write(dir.join("meta.json"), meta.to_string()).unwrap();
+    std::fs::write(
+        dir.join("left.png"),
+        png(frame.left.width, frame.left.height, &frame.left.data),
+    )
+    .unwrap();
+    std::fs::write(dir.join("disparity.f32"), disparity_f32(&frame)).unwrap();
+    let server = format!("http://{}", app.server.grpc_addr);
+    let ingest = |extra: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_landmark-registry"))
+            .args(["ingest", "--server", &server])
+            .args(extra)
+            .arg(&dir)
+            .env_remove("LANDMARK_API_KEY")
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    let counts = || async { app.server.registry.counts().await.unwrap() };
+    ingest(&[]);
+    let first = counts().await;
+    assert_eq!((first.landmarks, first.aspects), (1, 1));
+    ingest(&[]);
+    assert_eq!(counts().await, first, "the rerun is a retry: nothing added");
+    ingest(&["--force"]);
+    let forced = counts().await;
+    assert_eq!((forced.landmarks, forced.aspects), (2, 2), "--force sends it again");
+    app.server.shutdown().await.unwrap();
+}
