@@ -1223,6 +1223,10 @@ async fn cli_ingest_twice_adds_nothing_the_second_time() {
     assert_eq!(counts().await, first, "the rerun is a retry: nothing added");
     ingest(&["--force"]);
     let forced = counts().await;
-    assert_eq!((forced.landmarks, forced.aspects), (2, 2), "--force sends it again");
+    assert_eq!(
+        (forced.landmarks, forced.aspects),
+        (2, 2),
+        "--force sends it again"
+    );
     app.server.shutdown().await.unwrap();
 }
