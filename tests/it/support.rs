@@ -40,7 +40,8 @@ pub struct App {
 
 /// The environment variable that switches the suite to PostgreSQL: the URL of a
 /// server's maintenance database (e.g. `postgres://postgres@127.0.0.1:54329/postgres`,
-/// no query string), on which each test gets a database of its own.
+/// options such as `?sslmode=verify-full&sslrootcert=ca.pem` allowed), on which
+/// each test gets a database of its own.
 pub const POSTGRES_SWITCH: &str = "LANDMARK_TEST_POSTGRES";
 
 /// Where a test keeps database `name` of its temp dir `dir`: that SQLite file,
@@ -68,10 +69,17 @@ pub fn test_db(dir: &std::path::Path, name: &str) -> PathBuf {
         output.status.success() || stderr.contains("already exists"),
         "creating test database {database} on {server}: {stderr}"
     );
-    let (base, _) = server
+    // the connection options (`?sslmode=…`) apply to every test database
+    let (path, options) = server.split_once('?').unwrap_or((&server, ""));
+    let (base, _) = path
         .rsplit_once('/')
         .expect("LANDMARK_TEST_POSTGRES is a postgres:// URL ending in a database name");
-    PathBuf::from(format!("{base}/{database}"))
+    let options = if options.is_empty() {
+        String::new()
+    } else {
+        format!("?{options}")
+    };
+    PathBuf::from(format!("{base}/{database}{options}"))
 }
 
 /// A plain connection to a test's database, to damage or age rows as another
