@@ -31,11 +31,6 @@ const EVENTS_PER_ROUND: u32 = 256;
 /// Landmarks reloaded per hold of the write lock (own writes wait meanwhile).
 const RELOADS_PER_LOCK: usize = 32;
 
-enum Wake {
-    Woken,
-    FeedLost,
-}
-
 /// What following needs of the registry (shared with it).
 pub(super) struct Follower {
     pub store: Store,
@@ -76,19 +71,19 @@ impl Follower {
                     tracing::warn!(error = %e, after = applied, "reading the event log failed; retrying")
                 }
             }
-            let wake = tokio::select! {
+            let feed_lost = tokio::select! {
                 // closing only ever turns true (or its registry is gone)
                 _ = self.closing.changed() => return,
-                _ = self.own_write.notified() => Wake::Woken,
+                _ = self.own_write.notified() => false,
                 lost = async {
                     match feed.as_mut() {
                         Some(f) => f.wait().await.is_err(),
                         None => std::future::pending().await,
                     }
-                } => if lost { Wake::FeedLost } else { Wake::Woken },
-                _ = tokio::time::sleep(FOLLOW_POLL) => Wake::Woken,
+                } => lost,
+                _ = tokio::time::sleep(FOLLOW_POLL) => false,
             };
-            if let Wake::FeedLost = wake {
+            if feed_lost {
                 feed = None;
             }
         }

@@ -385,10 +385,6 @@ impl Store {
         }
     }
 
-    pub fn engine(&self) -> Engine {
-        self.engine
-    }
-
     /// Whether other service processes may write to this database (PostgreSQL):
     /// then the index follows the event log ([`Store::change_feed`]).
     pub fn is_shared(&self) -> bool {

@@ -125,6 +125,34 @@ fn auto_widest(camera: &Camera) -> (i32, i32) {
     ((-camera.doffs).floor() as i32 - 1, cap.ceil() as i32)
 }
 
+/// The disparities `[lo, hi]` a fixed or depth `policy` searches (before the image
+/// narrows them); `None` for `Auto`, whose range the frame decides.
+fn given_range(
+    camera: &Camera,
+    policy: RangePolicy,
+    sgm: &SgmParams,
+) -> Result<Option<(i32, i32)>> {
+    Ok(match policy {
+        RangePolicy::Fixed => Some((
+            sgm.min_disparity,
+            sgm.min_disparity + sgm.num_disparities as i32 - 1,
+        )),
+        RangePolicy::Depth { near_m, far_m } => {
+            if !(near_m.is_finite() && near_m > 0.0 && far_m > near_m) {
+                return Err(VisionError::invalid(
+                    "depth_range_m",
+                    format!("needs 0 < near < far, got [{near_m}, {far_m}]"),
+                ));
+            }
+            Some((
+                disparity_of(camera, far_m).floor() as i32 - 1,
+                disparity_of(camera, near_m).ceil() as i32 + 1,
+            ))
+        }
+        RangePolicy::Auto => None,
+    })
+}
+
 /// The most bytes the matcher's cost volume (one byte per pixel of the matched
 /// crop and disparity searched) can take for `window` under `policy`, known
 /// before the pair is decoded: what a caller budgets for. `Auto` is bounded by
@@ -144,21 +172,10 @@ pub fn matcher_volume_bound(
     if !inside || width < 4 {
         return 0;
     }
-    let (lo, hi) = match policy {
-        RangePolicy::Fixed => (
-            sgm.min_disparity,
-            sgm.min_disparity + sgm.num_disparities as i32 - 1,
-        ),
-        RangePolicy::Depth { near_m, far_m }
-            if near_m.is_finite() && near_m > 0.0 && far_m > near_m =>
-        {
-            (
-                disparity_of(camera, far_m).floor() as i32 - 1,
-                disparity_of(camera, near_m).ceil() as i32 + 1,
-            )
-        }
-        RangePolicy::Depth { .. } => return 0,
-        RangePolicy::Auto => auto_widest(camera),
+    let (lo, hi) = match given_range(camera, policy, sgm) {
+        Ok(Some(range)) => range,
+        Ok(None) => auto_widest(camera),
+        Err(_) => return 0,
     };
     let (lo, hi, _, (x0, x1, y0, y1)) = search_plan(window, lo, hi, width, height);
     u64::from(x1 - x0) * u64::from(y1 - y0) * (hi - lo + 1) as u64
@@ -311,28 +328,11 @@ pub fn window_disparity(
     let rg = rgb_to_gray(&right.data, w, h).map_err(stereo_error)?;
     let mut warnings = Vec::new();
     let coarse = coarse_range(&lg, &rg, camera, window, sgm)?;
-    let (lo, hi) = match policy {
-        RangePolicy::Fixed => (
-            sgm.min_disparity,
-            sgm.min_disparity + sgm.num_disparities as i32 - 1,
-        ),
-        RangePolicy::Depth { near_m, far_m } => {
-            if !(near_m.is_finite() && near_m > 0.0 && far_m > near_m) {
-                return Err(VisionError::invalid(
-                    "depth_range_m",
-                    format!("needs 0 < near < far, got [{near_m}, {far_m}]"),
-                ));
-            }
-            (
-                disparity_of(camera, far_m).floor() as i32 - 1,
-                disparity_of(camera, near_m).ceil() as i32 + 1,
-            )
-        }
-        RangePolicy::Auto => match coarse {
-            Some(c) => (c.lo, c.hi),
-            // Too small or textureless to judge coarsely: every plausible depth.
-            None => auto_widest(camera),
-        },
+    let (lo, hi) = match (given_range(camera, policy, sgm)?, coarse) {
+        (Some(range), _) => range,
+        (None, Some(c)) => (c.lo, c.hi),
+        // Too small or textureless to judge coarsely: every plausible depth.
+        (None, None) => auto_widest(camera),
     };
     // What the image can hold: a match must be able to land inside it.
     let (lo, hi, narrowed, region) = search_plan(window, lo, hi, width, height);
