@@ -155,6 +155,20 @@ async fn ingest_throughput(entries: &[Spatiogram]) {
     );
 }
 
+/// A top-10 query with the service's defaults, or `exact`.
+fn top10(s: Spatiogram, exact: bool) -> QueryRequest {
+    QueryRequest {
+        probe: Probe::Spatiogram(s),
+        k: Some(10),
+        estimate_yaw: None,
+        measure: None,
+        filter: QueryFilter::default(),
+        origin_search: None,
+        min_similarity: None,
+        exact: Some(exact),
+    }
+}
+
 async fn query_latency(size: usize) {
     let t = Instant::now();
     let (objects, entries) = population(size / 4, 4);
@@ -182,16 +196,7 @@ async fn query_latency(size: usize) {
         s if s <= 10_000 => 10,
         _ => 4,
     };
-    let ask = |s: &Spatiogram, exact: bool| QueryRequest {
-        probe: Probe::Spatiogram(s.clone()),
-        k: Some(10),
-        estimate_yaw: None,
-        measure: None,
-        filter: QueryFilter::default(),
-        origin_search: None,
-        min_similarity: None,
-        exact: Some(exact),
-    };
+    let ask = |s: &Spatiogram, exact: bool| top10(s.clone(), exact);
     let (mut latencies, mut exact_latencies) = (Vec::new(), Vec::new());
     let (mut correct, mut certified, mut recall_hits, mut recall_of) = (0, 0, 0, 0);
     for (q, s) in queries.iter().enumerate() {
@@ -260,8 +265,56 @@ async fn query_latency(size: usize) {
     );
 }
 
+/// `--profile N DB [COUNT]`: opens (building it once if absent) a registry of N
+/// population landmarks at DB and runs COUNT (100) default queries, for a profiler.
+async fn profile_queries(size: usize, path: &std::path::Path, count: u64) {
+    let (objects, entries) = population(size / 4, 4);
+    let fresh = !path.exists();
+    let reg = Registry::open_path(path, RegistryConfig::default())
+        .await
+        .unwrap();
+    if fresh {
+        reg.import(document(&entries)).await.unwrap();
+    }
+    let queries: Vec<Spatiogram> = (0..count)
+        .map(|q| {
+            let object = (q as usize * 7919) % objects.len();
+            query_view(&objects[object], (q * 47 % 360) as f64, q)
+        })
+        .collect();
+    let mut latencies = Vec::new();
+    let t = Instant::now();
+    for s in queries {
+        let t = Instant::now();
+        reg.query(top10(s, false)).await.unwrap();
+        latencies.push(t.elapsed());
+    }
+    let wall = t.elapsed();
+    latencies.sort();
+    println!(
+        "{size} landmarks, {count} queries in {:.1} s: p50 {:.1} ms, p99 {:.1} ms",
+        wall.as_secs_f64(),
+        percentile(&latencies, 0.5).as_secs_f64() * 1e3,
+        percentile(&latencies, 0.99).as_secs_f64() * 1e3
+    );
+}
+
 fn main() {
-    let quick = std::env::args().any(|a| a == "--quick");
+    let args: Vec<String> = std::env::args().collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    if let Some(i) = args.iter().position(|a| a == "--profile") {
+        let size: usize = args[i + 1].parse().expect("--profile N DB");
+        let path = std::path::PathBuf::from(&args[i + 2]);
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .enable_all()
+            .build()
+            .unwrap();
+        let count = args
+            .get(i + 3)
+            .map_or(100, |c| c.parse().expect("query count"));
+        rt.block_on(profile_queries(size, &path, count));
+        return;
+    }
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()

@@ -175,7 +175,17 @@ impl ErrorBody {
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         log_internal(&self.0);
-        (http_status(&self.0), axum::Json(self.body())).into_response()
+        let status = http_status(&self.0);
+        let mut response = (status, axum::Json(self.body())).into_response();
+        if status == StatusCode::PAYLOAD_TOO_LARGE {
+            // The rest of the body may be unread, so the connection cannot carry
+            // another request: say so, or a client reusing it sees a reset.
+            response.headers_mut().insert(
+                axum::http::header::CONNECTION,
+                axum::http::HeaderValue::from_static("close"),
+            );
+        }
+        response
     }
 }
 

@@ -57,7 +57,9 @@ impl Fingerprint {
     }
 
     pub(super) fn spatiogram(&mut self, s: &Spatiogram) -> &mut Self {
-        self.bytes(&crate::wire::encode_spatiogram_blob(s))
+        // the format-1 blob, not the current one: a retry must match what was
+        // fingerprinted before the storage format changed
+        self.bytes(&crate::wire::protobuf_blob(s))
     }
 
     pub(super) fn frame(&mut self, f: &Frame) -> &mut Self {

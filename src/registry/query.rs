@@ -6,8 +6,8 @@ use std::sync::Arc;
 use crate::domain;
 use crate::spatiogram::screened::scoring;
 use crate::spatiogram::{
-    screened_top_k, yaw_on_channels, Candidate, Measure, OriginSearchParams, Prepared, QueryPlan,
-    ScreenedParams, SimilarityParams, Spatiogram, TopKParams, YawSearch,
+    screened_top_k, Candidate, Measure, OriginSearchParams, Prepared, QueryPlan, ScreenedParams,
+    SimilarityParams, Spatiogram, TopKParams, YawSearch,
 };
 use crate::vision::Recipe;
 
@@ -70,7 +70,7 @@ impl Registry {
         exact: bool,
     ) -> Result<Found> {
         let index = self.index.clone().read_owned().await;
-        let (yaw, cue, similarity) = (self.config.yaw, self.config.yaw_cue, params.similarity);
+        let (cue, similarity) = (self.config.yaw_cue, params.similarity);
         let depth = ScreenedParams {
             k: params.k,
             min_similarity: params.min_similarity,
@@ -103,12 +103,15 @@ impl Registry {
                     stand_in: &e.stand_in,
                 })
                 .collect();
+            // The yaw from the cue's channels at the origin the search found; the
+            // similarity that ranked the match keeps every channel.
             let plan = QueryPlan::new(
                 &query,
                 scoring(params.yaw, origin_search),
                 similarity,
                 &super::index::screen_params(),
-            )?;
+            )?
+            .with_yaw_channels(cue.channels(query.scheme()));
             let mut stale = false;
             let mut failure = None;
             let screened = screened_top_k(&plan, &candidates, index.screens(), &depth, |ids| {
@@ -143,30 +146,11 @@ impl Registry {
                 return Err(e);
             }
             let screened = screened?;
-            let channels = cue
-                .channels(query.scheme())
-                .filter(|_| params.yaw.is_some());
             let matches = screened
                 .matches
                 .into_iter()
-                .map(|found| {
-                    let mut m = found.found;
-                    let entry = entries[m.id as usize];
-                    // The yaw from the cue's channels at the origin the search found;
-                    // the similarity that ranked the match stays.
-                    if let Some(keep) = &channels {
-                        m.yaw = Some(yaw_on_channels(
-                            &query,
-                            found.offset_m,
-                            &found.full,
-                            keep,
-                            yaw,
-                            similarity,
-                        )?);
-                    }
-                    Ok((Arc::clone(entry), m))
-                })
-                .collect::<Result<_>>()?;
+                .map(|found| (Arc::clone(entries[found.found.id as usize]), found.found))
+                .collect();
             Ok(Found {
                 matches,
                 // a descriptor newer than its screen: the proof does not cover it

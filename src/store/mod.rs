@@ -544,7 +544,10 @@ impl Store {
         )
         .fetch_all(&self.pool)
         .await?;
-        rows.iter()
+        // Decoding validates every component: in
+        // parallel, since a query waits on it (BENCHMARKS.md, "Fleet scale").
+        use rayon::prelude::*;
+        rows.par_iter()
             .map(|row| {
                 let c = Columns::new(row, "landmarks", "id")?;
                 let blob: Vec<u8> = c.get("descriptor")?;

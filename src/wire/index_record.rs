@@ -10,6 +10,7 @@
 
 use crate::spatiogram::{Screen, ScreenBin, Spatiogram};
 
+use super::reader::Reader;
 use super::spatiogram::{decode_spatiogram_blob, encode_spatiogram_blob};
 
 /// Bumped whenever the layout, the screen or the stand-in changes meaning.
@@ -48,7 +49,7 @@ pub fn encode_index_record(stand_in: &Spatiogram, screen: &Screen) -> Vec<u8> {
 
 /// The stand-in and screen of a record; `None` if it is damaged in any way.
 pub fn decode_index_record(bytes: &[u8]) -> Option<(Spatiogram, Screen)> {
-    let mut r = Reader { bytes };
+    let mut r = Reader::new(bytes);
     let blob_len = r.u32()? as usize;
     let stand_in = decode_spatiogram_blob(r.take(blob_len)?).ok()?;
     let scheme_len = usize::from(r.u16()?);
@@ -63,49 +64,12 @@ pub fn decode_index_record(bytes: &[u8]) -> Option<(Spatiogram, Screen)> {
         })
     })?;
     let cells = r.list(5, |r| Some((r.take(1)?[0], r.f32()?)))?;
-    let self_rho = r.list(8, |r| Some(f64::from_le_bytes(r.take(8)?.try_into().ok()?)))?;
-    if !r.bytes.is_empty() || scheme != stand_in.scheme().name() {
+    let self_rho = r.list(8, |r| r.f64())?;
+    if !r.is_empty() || scheme != stand_in.scheme().name() {
         return None;
     }
     let screen = Screen::from_parts(scheme, bin_ends, bins, cells, self_rho)?;
     Some((stand_in, screen))
-}
-
-struct Reader<'a> {
-    bytes: &'a [u8],
-}
-
-impl<'a> Reader<'a> {
-    fn take(&mut self, n: usize) -> Option<&'a [u8]> {
-        if self.bytes.len() < n {
-            return None;
-        }
-        let (head, tail) = self.bytes.split_at(n);
-        self.bytes = tail;
-        Some(head)
-    }
-
-    fn u16(&mut self) -> Option<u16> {
-        Some(u16::from_le_bytes(self.take(2)?.try_into().ok()?))
-    }
-
-    fn u32(&mut self) -> Option<u32> {
-        Some(u32::from_le_bytes(self.take(4)?.try_into().ok()?))
-    }
-
-    fn f32(&mut self) -> Option<f32> {
-        Some(f32::from_le_bytes(self.take(4)?.try_into().ok()?))
-    }
-
-    /// A u32 count and that many items of `size` bytes each (the count checked
-    /// against what is left, so a damaged count cannot allocate much).
-    fn list<T>(&mut self, size: usize, item: impl Fn(&mut Self) -> Option<T>) -> Option<Vec<T>> {
-        let n = self.u32()? as usize;
-        if n.checked_mul(size)? > self.bytes.len() {
-            return None;
-        }
-        (0..n).map(|_| item(self)).collect()
-    }
 }
 
 #[cfg(test)]

@@ -384,6 +384,8 @@ async fn rest_error_paths_use_the_error_shape() {
         .await
         .unwrap();
     assert_eq!(r.status(), 413);
+    // the body was not read to its end: the connection is not reused
+    assert_eq!(r.headers()["connection"], "close");
     let err: Value = r.json().await.unwrap();
     assert_eq!(err["error"]["code"], "too_large");
     // unprocessable: no valid depth at all

@@ -217,14 +217,7 @@ fn main() {
                 .par_iter()
                 .zip(levels_on)
                 .zip(&starts)
-                .map(|((c, l), s)| {
-                    search
-                        .refine(l, c, *s, sim)
-                        .unwrap()
-                        .estimate
-                        .best
-                        .similarity
-                })
+                .map(|((c, l), s)| search.locate(l, c, *s, sim).unwrap().best.similarity)
                 .collect();
             let refine_s = t.elapsed().as_secs_f64();
             if v == 0 {

@@ -36,6 +36,10 @@ impl Gaussian {
     pub fn new(mean: [f64; 3], cov: [f64; 6]) -> Result<Self> {
         ensure_finite("mean", &mean)?;
         ensure_finite("cov", &cov)?;
+        // Stored descriptors are re-validated on every load: the cheap test first.
+        if sym3::clearly_above(&cov, MIN_EIGENVALUE) {
+            return Ok(Self { mean, cov });
+        }
         let smallest = sym3::eigenvalues(&cov)[2];
         // The eigenvalue test alone can be fooled by round-off; Cholesky is the definition.
         let chol_ok = nalgebra::Cholesky::new(sym3::to_matrix(&cov)).is_some();

@@ -123,7 +123,6 @@ impl OriginSearchParams {
 /// offset and yaw and the SPEC §6 yaw search there on the full spatiograms. Every
 /// similarity it reports is a full one at some offset and yaw.
 pub struct OriginSearch {
-    query: Spatiogram,
     prepared: Prepared,
     grid: Vec<([f64; 2], Prepared)>,
     yaws: Vec<f64>,
@@ -140,6 +139,15 @@ pub struct OriginSearch {
 pub struct OriginMatch {
     pub estimate: YawEstimate,
     pub offset_m: [f64; 2],
+}
+
+/// Where a candidate scores best: the peak its score is, the origin offset
+/// there, and the full yaw estimate when the search already made it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Located {
+    pub best: Peak,
+    pub offset_m: [f64; 2],
+    estimate: Option<YawEstimate>,
 }
 
 /// The best grid point of the first stage against one candidate.
@@ -163,17 +171,17 @@ impl OriginSearch {
             0 => query.clone(),
             m => crate::fusion::reduced(query, m),
         };
+        let grid_query = Prepared::new(&grid_query);
         let grid = params
             .offsets()
             .into_iter()
-            .map(|o| Ok((o, Prepared::new(&grid_query.translated([o[0], 0.0, o[1]])?))))
+            .map(|o| Ok((o, grid_query.translated([o[0], 0.0, o[1]])?)))
             .collect::<Result<Vec<_>>>()?;
         let n = (360.0 / params.grid_yaw_step_deg).round().max(1.0) as usize;
         let yaws = (0..n)
             .map(|i| i as f64 * std::f64::consts::TAU / n as f64)
             .collect();
         Ok(Self {
-            query: query.clone(),
             prepared: Prepared::new(query),
             grid,
             yaws,
@@ -209,14 +217,26 @@ impl OriginSearch {
             return Ok(p.clone());
         }
         let exact = [key.0 as f64 * unit, key.1 as f64 * unit];
-        let p = Arc::new(Prepared::new(
-            &self.query.translated([exact[0], 0.0, exact[1]])?,
-        ));
+        let p = Arc::new(self.prepared.translated([exact[0], 0.0, exact[1]])?);
         self.cache
             .lock()
             .unwrap_or_else(|p| p.into_inner())
             .insert(key, p.clone());
         Ok(p)
+    }
+
+    /// Offsets in the grid stage.
+    pub fn grid_len(&self) -> usize {
+        self.grid.len()
+    }
+
+    /// The grid stage at the zero offset alone: a cheaper first estimate.
+    pub fn sweep(&self, candidate: &Prepared, similarity: SimilarityParams) -> f64 {
+        let (_, at_zero) = &self.grid[0];
+        at_zero
+            .similarities_at(candidate, &self.yaws, similarity)
+            .into_iter()
+            .fold(f64::NEG_INFINITY, f64::max)
     }
 
     /// Stage one: the best offset and yaw of the grid against `candidate` (its
@@ -243,15 +263,21 @@ impl OriginSearch {
     }
 
     /// Stage two: offset and yaw refined jointly from `start` against `levels_on`
-    /// (the candidate, or a stand-in), then the yaw search at the best offset
-    /// against the full `candidate`.
-    pub fn refine(
+    /// (the candidate, or a stand-in), then the yaw pinned at the best offset
+    /// against the full `candidate`: the score a top-k ranks by.
+    ///
+    /// With refinement levels, the pinning is a local zoom around the refined yaw
+    /// (two batches), not the whole SPEC §6 search (eight): the levels have already
+    /// placed the peak, and the full curve (runner-up, confidence) is needed only
+    /// for the matches returned ([`OriginSearch::estimate`]). Without levels (the
+    /// yaw-only scoring) the SPEC §6 search is the score itself.
+    pub fn locate(
         &self,
         levels_on: &Prepared,
         candidate: &Prepared,
         start: GridBest,
         similarity: SimilarityParams,
-    ) -> Result<OriginMatch> {
+    ) -> Result<Located> {
         // (similarity, offset, yaw) of the best evaluation so far; the first
         // refinement level evaluates the start itself.
         let mut best = (f64::NEG_INFINITY, start.offset_m, start.yaw);
@@ -280,32 +306,86 @@ impl OriginSearch {
             }
         }
         let moved = self.moved(best.1)?;
-        let mut estimate = YawSearch::new(&moved, self.yaw)?.search(candidate, similarity, false);
-        // a stand-in's similarity is not the candidate's: only the yaw search's counts
-        if std::ptr::eq(levels_on, candidate) && best.0 > estimate.best.similarity {
-            estimate.best = Peak {
-                yaw: best.2.rem_euclid(std::f64::consts::TAU),
-                similarity: best.0,
-            };
-        }
-        Ok(OriginMatch {
-            estimate,
+        let search = YawSearch::new(&moved, self.yaw)?;
+        // a stand-in's similarity is not the candidate's: only what the full
+        // candidate scores counts
+        let on_candidate = std::ptr::eq(levels_on, candidate);
+        let refined = Peak {
+            yaw: best.2.rem_euclid(std::f64::consts::TAU),
+            similarity: if on_candidate {
+                best.0
+            } else {
+                f64::NEG_INFINITY
+            },
+        };
+        let (peak, estimate) = if self.params.refine_levels == 0 || !on_candidate {
+            let estimate = search.search(candidate, similarity, false);
+            (estimate.best, Some(estimate))
+        } else {
+            (search.zoom(candidate, refined, yaw_step, similarity), None)
+        };
+        let peak = if refined.similarity > peak.similarity {
+            refined
+        } else {
+            peak
+        };
+        Ok(Located {
+            best: peak,
             offset_m: best.1,
+            estimate,
         })
     }
 
-    /// The best (offset, yaw) against one candidate, both stages on it as it is.
+    /// The yaw estimate of a located match: the SPEC §6 search at its offset
+    /// against `candidate` (runner-up and confidence included), from the channels
+    /// in `keep` only when given (e.g. chromaticity, [`yaw_on_channels`]). On all
+    /// channels its best is the located peak when that scores higher, so the
+    /// reported yaw is the one that ranked the match.
+    pub fn estimate(
+        &self,
+        candidate: &Prepared,
+        located: &Located,
+        keep: Option<&[usize]>,
+        similarity: SimilarityParams,
+    ) -> Result<YawEstimate> {
+        if let Some(keep) = keep {
+            let moved = self.moved(located.offset_m)?.only_channels(keep);
+            return Ok(YawSearch::new(&moved, self.yaw)?.search(
+                &candidate.only_channels(keep),
+                similarity,
+                false,
+            ));
+        }
+        let mut estimate = match &located.estimate {
+            Some(e) => e.clone(),
+            None => {
+                let moved = self.moved(located.offset_m)?;
+                YawSearch::new(&moved, self.yaw)?.search(candidate, similarity, false)
+            }
+        };
+        if located.best.similarity > estimate.best.similarity {
+            estimate.best = located.best;
+        }
+        Ok(estimate)
+    }
+
+    /// The best (offset, yaw) against one candidate, both stages on it as it is,
+    /// with its yaw estimate.
     pub fn search(
         &self,
         candidate: &Prepared,
         similarity: SimilarityParams,
     ) -> Result<OriginMatch> {
-        self.refine(
+        let located = self.locate(
             candidate,
             candidate,
             self.grid_best(candidate, similarity),
             similarity,
-        )
+        )?;
+        Ok(OriginMatch {
+            estimate: self.estimate(candidate, &located, None, similarity)?,
+            offset_m: located.offset_m,
+        })
     }
 }
 

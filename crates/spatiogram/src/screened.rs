@@ -25,7 +25,7 @@ use std::sync::Arc;
 use super::error::Result;
 use super::fusion::reduced;
 use super::orientation::YawSearchParams;
-use super::origin::{GridBest, OriginSearch, OriginSearchParams};
+use super::origin::{GridBest, Located, OriginSearch, OriginSearchParams};
 use super::screen::{Screen, ScreenParams, ScreenQuery, ScreenSet, Slot};
 use super::search::{parallel_map, rank, similarity_floor, Match};
 use super::similarity::{Prepared, SimilarityParams};
@@ -58,6 +58,8 @@ pub struct QueryPlan {
     /// The origin search (with a single zero offset and no refinement for the
     /// yaw-only scoring); `None` compares as given.
     search: Option<OriginSearch>,
+    /// The channels returned matches' yaw is estimated from (`None`: all).
+    yaw_channels: Option<Vec<usize>>,
 }
 
 impl QueryPlan {
@@ -84,6 +86,7 @@ impl QueryPlan {
             prepared,
             screen: screen_query,
             search,
+            yaw_channels: None,
         })
     }
 
@@ -93,6 +96,19 @@ impl QueryPlan {
 
     pub fn screen(&self) -> &ScreenQuery {
         &self.screen
+    }
+
+    /// Whether a sweep is cheaper than the grid stage: with an origin grid.
+    fn sweeps(&self) -> bool {
+        self.search.as_ref().is_some_and(|s| s.grid_len() > 1)
+    }
+
+    /// The sweep against a stand-in: the grid stage at the zero offset alone.
+    fn sweep(&self, stand_in: &Prepared) -> f64 {
+        match &self.search {
+            Some(search) => search.sweep(stand_in, self.similarity),
+            None => self.prepared.similarity(stand_in, self.similarity),
+        }
     }
 
     /// The grid stage against a stand-in: its estimate of the score, and where the
@@ -108,38 +124,68 @@ impl QueryPlan {
     }
 
     /// The candidate's score (what exhaustive search gives it), from its grid
-    /// start (computed when not given).
+    /// start (computed when not given); its yaw estimate is made only if it is
+    /// returned ([`QueryPlan::finish`]).
     fn score<Id: Copy>(
         &self,
         id: Id,
         stand_in: &Prepared,
-        full: &Prepared,
+        full: &Arc<Prepared>,
         start: Option<GridBest>,
-    ) -> Result<(Match<Id>, [f64; 2])> {
+    ) -> Result<ScreenedMatch<Id>> {
         let Some(search) = &self.search else {
-            let similarity = self.prepared.similarity(full, self.similarity);
-            return Ok((
-                Match {
+            return Ok(ScreenedMatch {
+                found: Match {
                     id,
-                    similarity,
+                    similarity: self.prepared.similarity(full, self.similarity),
                     yaw: None,
                 },
-                [0.0, 0.0],
-            ));
+                offset_m: [0.0, 0.0],
+                full: Arc::clone(full),
+                located: None,
+            });
         };
         let start = start.unwrap_or_else(|| search.grid_best(stand_in, self.similarity));
         // The refinement runs on the full descriptor: on the stand-in it finds
         // offsets a few centimetres off, and the yaw read there doubles its median
         // error (mixed benchmark: 14.1° against 7.1°; BENCHMARKS.md "Fleet scale").
-        let found = search.refine(full, full, start, self.similarity)?;
-        Ok((
-            Match {
+        let located = search.locate(full, full, start, self.similarity)?;
+        Ok(ScreenedMatch {
+            found: Match {
                 id,
-                similarity: found.estimate.best.similarity,
-                yaw: Some(found.estimate),
+                similarity: located.best.similarity,
+                yaw: None,
             },
-            found.offset_m,
-        ))
+            offset_m: located.offset_m,
+            full: Arc::clone(full),
+            located: Some(located),
+        })
+    }
+
+    /// The yaw estimates of the matches a search returns (in parallel), from the
+    /// plan's yaw channels ([`QueryPlan::with_yaw_channels`]).
+    fn finish<Id: Send + Sync>(&self, matches: &mut [ScreenedMatch<Id>]) -> Result<()> {
+        let Some(search) = &self.search else {
+            return Ok(());
+        };
+        let keep = self.yaw_channels.as_deref();
+        let estimates = parallel_map(matches, 1, |m| {
+            m.located
+                .as_ref()
+                .map(|l| search.estimate(&m.full, l, keep, self.similarity))
+                .transpose()
+        });
+        for (m, e) in matches.iter_mut().zip(estimates) {
+            m.found.yaw = e?;
+        }
+        Ok(())
+    }
+
+    /// Estimate the returned matches' yaw from these channels only (their
+    /// similarity, which ranks them, keeps every channel): the service's yaw cue.
+    pub fn with_yaw_channels(mut self, keep: Option<Vec<usize>>) -> Self {
+        self.yaw_channels = keep;
+        self
     }
 }
 
@@ -160,8 +206,12 @@ pub struct ScreenedParams {
     pub min_similarity: Option<f64>,
     /// Search until the result is proven equal to exhaustive search.
     pub exact: bool,
-    /// Candidates (best by bound) given the grid stage: at least 4 × `refine`.
+    /// Candidates (best by bound) given the sweep: at least `grid`.
     pub shortlist: usize,
+    /// Candidates (best by the sweep) given the grid stage: at least 2 × `refine`.
+    /// The sweep is the grid stage at the zero offset only (one offset of the
+    /// grid's fifteen); with as many candidates as the shortlist, no sweep.
+    pub grid: usize,
     /// Candidates (best by the grid's estimate) given the full search: at least 2k.
     pub refine: usize,
     /// Further candidates searched, in bound order, to try to certify a default
@@ -179,7 +229,8 @@ impl Default for ScreenedParams {
             k: 10,
             min_similarity: None,
             exact: false,
-            shortlist: 160,
+            shortlist: SHORTLIST,
+            grid: GRID,
             refine: 32,
             certify: 0,
         }
@@ -194,6 +245,8 @@ pub struct ScreenedStats {
     pub other_scheme: usize,
     /// Bound below `min_similarity`.
     pub below_floor: usize,
+    /// Given the sweep on their stand-in.
+    pub swept: usize,
     /// Given the grid stage on their stand-in.
     pub gridded: usize,
     /// Given the full search.
@@ -209,6 +262,8 @@ pub struct ScreenedMatch<Id> {
     pub offset_m: [f64; 2],
     /// The full descriptor it was scored on.
     pub full: Arc<Prepared>,
+    /// Where it scored best (with the origin or yaw search).
+    pub located: Option<Located>,
 }
 
 #[derive(Debug, Clone)]
@@ -219,6 +274,11 @@ pub struct Screened<Id> {
     pub exact: bool,
     pub stats: ScreenedStats,
 }
+
+/// Default shortlist (by bound) and grid depth (by the sweep): BENCHMARKS.md,
+/// "Fleet scale".
+const SHORTLIST: usize = 480;
+const GRID: usize = 96;
 
 /// Candidates scored per round (each round loads its full descriptors at once).
 const ROUND: usize = 16;
@@ -264,12 +324,24 @@ where
             .then_with(|| candidates[a.1].id.cmp(&candidates[b.1].id))
     });
 
-    // 2. the grid stage on the shortlist; 3. the best by its estimate first
+    // 2. the sweep on the shortlist, the grid stage on the best by it; 3. the
+    // best by the grid's estimate first
     let refine = params.refine.max(2 * k);
-    let shortlist = params.shortlist.max(4 * refine).min(order.len());
-    let gridded = parallel_map(&order[..shortlist], 16, |&(_, i)| {
-        (i, plan.grid(candidates[i].stand_in))
-    });
+    let grid = params.grid.max(2 * refine).min(order.len());
+    let shortlist = params.shortlist.max(grid).min(order.len());
+    let mut to_grid: Vec<usize> = order[..shortlist].iter().map(|&(_, i)| i).collect();
+    if shortlist > grid && plan.sweeps() {
+        let mut swept = parallel_map(&to_grid, 32, |&i| (i, plan.sweep(candidates[i].stand_in)));
+        stats.swept = swept.len();
+        swept.sort_by(|a, b| {
+            b.1.total_cmp(&a.1)
+                .then_with(|| candidates[a.0].id.cmp(&candidates[b.0].id))
+        });
+        to_grid = swept[..grid].iter().map(|&(i, _)| i).collect();
+    } else {
+        to_grid.truncate(grid);
+    }
+    let gridded = parallel_map(&to_grid, 16, |&i| (i, plan.grid(candidates[i].stand_in)));
     stats.gridded = gridded.len();
     let mut by_estimate: Vec<&(usize, (f64, Option<GridBest>))> = gridded.iter().collect();
     by_estimate.sort_by(|a, b| {
@@ -298,11 +370,6 @@ where
             let c = &candidates[*i];
             let start = starts.get(i).copied().flatten();
             plan.score(c.id, c.stand_in, full, start)
-                .map(|(found, offset_m)| ScreenedMatch {
-                    found,
-                    offset_m,
-                    full: Arc::clone(full),
-                })
         });
         for m in scored {
             let m = m?;
@@ -357,6 +424,7 @@ where
         .iter()
         .find(|(_, i)| !searched[*i])
         .is_none_or(|(bound, _)| *bound < t);
+    plan.finish(&mut best)?;
     Ok(Screened {
         matches: best,
         exact,
@@ -368,7 +436,7 @@ where
 /// it, no screen. Same ranking as [`screened_top_k`].
 pub fn exhaustive<Id>(
     plan: &QueryPlan,
-    candidates: &[(Id, &Prepared, &Prepared)],
+    candidates: &[(Id, &Prepared, &Arc<Prepared>)],
     k: usize,
     min_similarity: Option<f64>,
 ) -> Result<Vec<(Match<Id>, [f64; 2])>>
@@ -384,14 +452,15 @@ where
     let mut all = Vec::new();
     for s in scored {
         if let Some(m) = s? {
-            if m.0.similarity >= floor {
+            if m.found.similarity >= floor {
                 all.push(m);
             }
         }
     }
-    all.sort_by(|a, b| rank(&a.0, &b.0));
+    all.sort_by(|a, b| rank(&a.found, &b.found));
     all.truncate(k);
-    Ok(all)
+    plan.finish(&mut all)?;
+    Ok(all.into_iter().map(|m| (m.found, m.offset_m)).collect())
 }
 
 /// How [`crate::TopKParams`] and an optional origin search define the scoring.
@@ -487,6 +556,7 @@ impl<Id: Ord + Copy + Send + Sync> Entries<Id> {
                     },
                     offset_m: m.offset_m,
                     full: m.full,
+                    located: m.located,
                 })
                 .collect(),
             exact: found.exact,
@@ -501,8 +571,8 @@ impl<Id: Ord + Copy + Send + Sync> Entries<Id> {
         k: usize,
         min_similarity: Option<f64>,
     ) -> Result<Vec<(Match<Id>, [f64; 2])>> {
-        let all: Vec<(usize, &Prepared, &Prepared)> = (0..self.ids.len())
-            .map(|i| (i, &self.stand_ins[i], self.fulls[i].as_ref()))
+        let all: Vec<(usize, &Prepared, &Arc<Prepared>)> = (0..self.ids.len())
+            .map(|i| (i, &self.stand_ins[i], &self.fulls[i]))
             .collect();
         Ok(exhaustive(plan, &all, k, min_similarity)?
             .into_iter()

@@ -5,7 +5,7 @@
 //! per-component terms (|Σ|^¼, eigen-bounds) computed once. There is one kernel for
 //! ψ; the public functions on [`Spatiogram`] prepare their arguments and call it.
 
-use super::error::Result;
+use super::error::{Result, SpatiogramError};
 use super::kernel::{
     self, merge_join, psi_mm, PBin, PBoundTerms, PChannel, PComp, YawBatch, EXP_CUTOFF, LANES,
 };
@@ -117,6 +117,25 @@ impl Prepared {
             points: h.points(),
             channels,
         }
+    }
+
+    /// The prepared form of `h.translated(offset)` without preparing it again:
+    /// the means move (as [`Spatiogram::translated`] moves them) and the bound
+    /// terms that depend on them follow; everything else is translation-invariant
+    /// and kept. The origin search makes one per offset it visits.
+    pub fn translated(&self, offset: [f64; 3]) -> Result<Prepared> {
+        if !offset.iter().all(|v| v.is_finite()) {
+            return Err(SpatiogramError::invalid("offset", "must be finite"));
+        }
+        let mut out = self.clone();
+        for channel in &mut out.channels {
+            for (c, b) in channel.comps.iter_mut().zip(&mut channel.bounds) {
+                c.mu = std::array::from_fn(|i| c.mu[i] + offset[i]);
+                b.height = c.mu[1];
+                b.radius = c.mu[0].hypot(c.mu[2]);
+            }
+        }
+        Ok(out)
     }
 
     pub fn scheme(&self) -> &Scheme {

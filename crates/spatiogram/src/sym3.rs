@@ -87,6 +87,28 @@ pub fn rotate_yaw_vec(v: &Vec3, c: f64, s: f64) -> Vec3 {
     [c * v[0] + s * v[2], v[1], c * v[2] - s * v[0]]
 }
 
+/// `a − s·I` is positive definite for s a little above `floor` (twice it, plus a
+/// round-off margin of the trace), so the smallest eigenvalue of `a` is surely
+/// above `floor` (a NaN anywhere answers no). A 3×3 Cholesky without
+/// trigonometry: the cheap accept of validation, which falls back to
+/// [`eigenvalues`] when this says no.
+pub fn clearly_above(a: &Sym3, floor: f64) -> bool {
+    let [xx, xy, xz, yy, yz, zz] = *a;
+    let s = 2.0 * floor + 1e-9 * (xx.abs() + yy.abs() + zz.abs());
+    let d0 = xx - s;
+    if d0 <= 0.0 {
+        return false;
+    }
+    let r0 = d0.sqrt();
+    let (l1, l2) = (xy / r0, xz / r0);
+    let d1 = yy - s - l1 * l1;
+    if d1 <= 0.0 {
+        return false;
+    }
+    let l21 = (yz - l1 * l2) / d1.sqrt();
+    zz - s - l2 * l2 - l21 * l21 > 0.0
+}
+
 /// Eigenvalues, largest first (trigonometric method for symmetric 3×3).
 pub fn eigenvalues(a: &Sym3) -> [f64; 3] {
     let [xx, xy, xz, yy, yz, zz] = *a;
@@ -184,5 +206,35 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn clearly_above_never_accepts_what_the_eigenvalue_test_refuses() {
+        let mut rng = crate::rng::SplitMix64::new(7);
+        let floor = 1e-12;
+        let (mut accepted, mut tried) = (0, 0);
+        for _ in 0..20_000 {
+            // random symmetric matrices at scales from 1e-8 to 1, many indefinite
+            // or nearly singular
+            let scale = 10f64.powf(rng.range(-8.0, 0.0));
+            let m: Vec<f64> = (0..9).map(|_| rng.range(-1.0, 1.0) * scale).collect();
+            let b = Matrix3::from_row_slice(&m);
+            let mut a = from_matrix(&(b * b.transpose()));
+            let shift = rng.range(-0.1, 0.1) * scale * scale;
+            for d in [XX, YY, ZZ] {
+                a[d] += shift;
+            }
+            tried += 1;
+            if clearly_above(&a, floor) {
+                accepted += 1;
+                assert!(eigenvalues(&a)[2] >= floor, "{a:?}");
+                assert!(nalgebra::Cholesky::new(to_matrix(&a)).is_some(), "{a:?}");
+            }
+        }
+        // most of them are positive definite and must take the cheap path
+        assert!(accepted > tried / 3, "{accepted} of {tried}");
+        assert!(clearly_above(&A, floor));
+        assert!(!clearly_above(&[1.0, 0.0, 0.0, 1.0, 0.0, 0.0], floor));
+        assert!(!clearly_above(&[1.0, 2.0, 0.0, 1.0, 0.0, 1.0], floor));
     }
 }

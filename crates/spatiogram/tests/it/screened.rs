@@ -71,7 +71,8 @@ proptest! {
             k,
             min_similarity: floor,
             exact: true,
-            shortlist: 4,
+            shortlist: 8,
+            grid: 4,
             refine: 2,
             certify: 0,
         };
@@ -106,7 +107,8 @@ fn a_default_result_claims_exact_only_when_it_is() {
                 k,
                 min_similarity: floor,
                 exact: false,
-                shortlist: 12,
+                shortlist: 24,
+                grid: 12,
                 refine: 3,
                 certify,
             };

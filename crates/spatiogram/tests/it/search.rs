@@ -249,3 +249,26 @@ fn origin_search_lifts_a_probe_seen_off_its_axis() {
         "{searched} vs {truth} at the truth"
     );
 }
+
+#[test]
+fn a_translated_prepared_form_scores_as_the_translated_spatiogram_prepared() {
+    let shape = Shape::default();
+    let a = random_spatiogram(11, &shape);
+    let b = random_spatiogram(12, &shape);
+    let params = SimilarityParams::default();
+    let target = Prepared::new(&b);
+    for offset in [[0.0, 0.0, 0.0], [0.15, 0.0, -0.35], [-0.4, 0.0, 0.05]] {
+        let moved = Prepared::new(&a).translated(offset).unwrap();
+        let reference = Prepared::new(&a.translated(offset).unwrap());
+        for yaw in [0.0, 0.7, 3.0] {
+            let (x, y) = (
+                moved.similarity_at(&target, yaw, params),
+                reference.similarity_at(&target, yaw, params),
+            );
+            // only ρ(h, h) may differ, in its last bits (it is translation-invariant)
+            assert!((x - y).abs() <= 1e-12 * y.abs().max(1e-300), "{x} vs {y}");
+        }
+        assert_eq!(moved.points(), reference.points());
+    }
+    assert!(Prepared::new(&a).translated([f64::NAN, 0.0, 0.0]).is_err());
+}
