@@ -155,6 +155,21 @@ async fn ingest_throughput(entries: &[Spatiogram]) {
     );
 }
 
+/// The service's defaults; `LR_DEPTH=shortlist,grid,refine` overrides the
+/// screened search's depth (for studies).
+fn bench_config() -> RegistryConfig {
+    let mut config = RegistryConfig::default();
+    if let Ok(depth) = std::env::var("LR_DEPTH") {
+        let v: Vec<usize> = depth.split(',').map(|x| x.parse().unwrap()).collect();
+        (
+            config.screened.shortlist,
+            config.screened.grid,
+            config.screened.refine,
+        ) = (v[0], v[1], v[2]);
+    }
+    config
+}
+
 /// A top-10 query with the service's defaults, or `exact`.
 fn top10(s: Spatiogram, exact: bool) -> QueryRequest {
     QueryRequest {
@@ -175,9 +190,7 @@ async fn query_latency(size: usize) {
     let built = t.elapsed();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("query.db");
-    let reg = Registry::open_path(&path, RegistryConfig::default())
-        .await
-        .unwrap();
+    let reg = Registry::open_path(&path, bench_config()).await.unwrap();
     let t = Instant::now();
     let report = reg.import(document(&entries)).await.unwrap();
     assert_eq!(report.imported.len(), size);
@@ -270,9 +283,7 @@ async fn query_latency(size: usize) {
 async fn profile_queries(size: usize, path: &std::path::Path, count: u64) {
     let (objects, entries) = population(size / 4, 4);
     let fresh = !path.exists();
-    let reg = Registry::open_path(path, RegistryConfig::default())
-        .await
-        .unwrap();
+    let reg = Registry::open_path(path, bench_config()).await.unwrap();
     if fresh {
         reg.import(document(&entries)).await.unwrap();
     }

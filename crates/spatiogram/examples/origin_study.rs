@@ -12,7 +12,8 @@ use rayon::prelude::*;
 use spatiogram::{
     reduced, OriginSearch, OriginSearchParams, Prepared, SimilarityParams, YawSearchParams,
 };
-use synth::population::{population_with, query_view_with};
+
+mod support;
 
 /// A screened top-k: the best `m1` by the screen's bound get the grid stage on
 /// stand-ins, the best `m2` of those by the grid's score get refined. Prints the
@@ -133,14 +134,8 @@ struct Variant {
 }
 
 fn main() {
-    let args: Vec<usize> = std::env::args()
-        .skip(1)
-        .filter_map(|a| a.parse().ok())
-        .collect();
-    let entries_wanted = args.first().copied().unwrap_or(2000);
-    let queries = args.get(1).copied().unwrap_or(8);
-    let build = vision::Recipe::Recognition.pipeline().build;
-    let (objects, entries) = population_with(entries_wanted / 4, 4, &build);
+    let study = support::Study::from_args(2000, 8);
+    let (objects, entries, queries) = (&study.objects, &study.entries, study.queries);
     let full: Vec<Prepared> = entries.par_iter().map(Prepared::new).collect();
     let comps = |p: &[Prepared]| {
         p.iter().map(Prepared::component_count).sum::<usize>() as f64 / p.len() as f64
@@ -196,7 +191,7 @@ fn main() {
     for q in 0..queries {
         let object = (q * 977 + 13) % objects.len();
         let azimuth = (q as f64 * 47.0 + 20.0) % 360.0;
-        let query = query_view_with(&objects[object], azimuth, q as u64, &build);
+        let query = study.query(object, azimuth, q as u64);
         for (v, variant) in variants.iter().enumerate() {
             let search =
                 OriginSearch::new(&query, variant.params, YawSearchParams::default()).unwrap();
@@ -233,7 +228,7 @@ fn main() {
             if v > 0 && std::env::var("PIPELINE").is_ok() {
                 pipeline(
                     &query,
-                    &entries,
+                    entries,
                     &full,
                     &starts,
                     &scores,

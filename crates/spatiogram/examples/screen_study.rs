@@ -14,18 +14,13 @@ use spatiogram::{
     OriginSearch, OriginSearchParams, Prepared, ScreenParams, ScreenQuery, SimilarityParams,
     YawSearchParams,
 };
-use synth::population::{population_with, query_view_with};
+
+mod support;
 
 fn main() {
-    let args: Vec<usize> = std::env::args()
-        .skip(1)
-        .filter_map(|a| a.parse().ok())
-        .collect();
-    let entries_wanted = args.first().copied().unwrap_or(2000);
-    let queries = args.get(1).copied().unwrap_or(8);
-    let build = vision::Recipe::Recognition.pipeline().build;
     let t = Instant::now();
-    let (objects, entries) = population_with(entries_wanted / 4, 4, &build);
+    let study = support::Study::from_args(2000, 8);
+    let (entries, queries) = (&study.entries, study.queries);
     let prepared: Vec<Prepared> = entries.par_iter().map(Prepared::new).collect();
     let screen_params = ScreenParams {
         slab_m: std::env::var("SLAB_M")
@@ -61,9 +56,7 @@ fn main() {
     let k = 10;
     println!("query | true rank by bound | searched to certify top-{k} | recall@{k} for M = 10, 20, 50, 100 | bound of 10th / exact 10th | screen ms");
     for q in 0..queries {
-        let object = (q * 977 + 13) % objects.len();
-        let azimuth = (q as f64 * 47.0 + 20.0) % 360.0;
-        let query = query_view_with(&objects[object], azimuth, q as u64, &build);
+        let (object, query) = study.nth_query(q);
         let qp = Prepared::new(&query);
         let qs = ScreenQuery::new(
             &spatiogram::Screen::new(&query, &qp, &screen_params),

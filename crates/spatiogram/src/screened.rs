@@ -331,13 +331,20 @@ where
     let shortlist = params.shortlist.max(grid).min(order.len());
     let mut to_grid: Vec<usize> = order[..shortlist].iter().map(|&(_, i)| i).collect();
     if shortlist > grid && plan.sweeps() {
-        let mut swept = parallel_map(&to_grid, 32, |&i| (i, plan.sweep(candidates[i].stand_in)));
+        // The bound's best half goes to the grid whatever the sweep says: the
+        // sweep, at the zero offset only, underrates a query whose origin is off
+        // (BENCHMARKS.md, "Fleet scale": `depth_study`).
+        let by_bound = grid / 2;
+        let mut swept = parallel_map(&to_grid[by_bound..], 32, |&i| {
+            (i, plan.sweep(candidates[i].stand_in))
+        });
         stats.swept = swept.len();
         swept.sort_by(|a, b| {
             b.1.total_cmp(&a.1)
                 .then_with(|| candidates[a.0].id.cmp(&candidates[b.0].id))
         });
-        to_grid = swept[..grid].iter().map(|&(i, _)| i).collect();
+        to_grid.truncate(by_bound);
+        to_grid.extend(swept[..grid - by_bound].iter().map(|&(i, _)| i));
     } else {
         to_grid.truncate(grid);
     }
