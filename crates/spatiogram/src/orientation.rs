@@ -241,24 +241,6 @@ impl YawSearch {
         refined
     }
 
-    /// The peak near `start` (known to within `half_width` radians) pinned to the
-    /// tolerance by the same zoom as [`YawSearch::search`], all lanes on it: the
-    /// better of `start` and the samples.
-    pub fn zoom(
-        &self,
-        target: &Prepared,
-        start: Peak,
-        half_width: f64,
-        similarity: SimilarityParams,
-    ) -> Peak {
-        let zoomed = self.refine(target, similarity, &[start], half_width)[0];
-        if beats(&zoomed, &start) {
-            zoomed
-        } else {
-            start
-        }
-    }
-
     /// Orientation of the query against `target`. Deterministic: the same inputs
     /// give the same estimate whatever else is being searched.
     pub fn search(

@@ -142,12 +142,12 @@ pub struct OriginMatch {
 }
 
 /// Where a candidate scores best: the peak its score is, the origin offset
-/// there, and the full yaw estimate when the search already made it.
+/// there, and the yaw search's estimate at that offset.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Located {
     pub best: Peak,
     pub offset_m: [f64; 2],
-    estimate: Option<YawEstimate>,
+    estimate: YawEstimate,
 }
 
 /// The best grid point of the first stage against one candidate.
@@ -264,13 +264,10 @@ impl OriginSearch {
 
     /// Stage two: offset and yaw refined jointly from `start` against `levels_on`
     /// (the candidate, or a stand-in), then the yaw pinned at the best offset
-    /// against the full `candidate`: the score a top-k ranks by.
-    ///
-    /// With refinement levels, the pinning is a local zoom around the refined yaw
-    /// (two batches), not the whole SPEC §6 search (eight): the levels have already
-    /// placed the peak, and the full curve (runner-up, confidence) is needed only
-    /// for the matches returned ([`OriginSearch::estimate`]). Without levels (the
-    /// yaw-only scoring) the SPEC §6 search is the score itself.
+    /// against the full `candidate` by the SPEC §6 search: the score a top-k ranks
+    /// by. Not a local zoom around the refined yaw (two batches instead of eight):
+    /// that misses a higher peak elsewhere, and lost a landmark of 128 on the mixed
+    /// stereo benchmark (BENCHMARKS.md, "Fleet scale").
     pub fn locate(
         &self,
         levels_on: &Prepared,
@@ -318,16 +315,11 @@ impl OriginSearch {
                 f64::NEG_INFINITY
             },
         };
-        let (peak, estimate) = if self.params.refine_levels == 0 || !on_candidate {
-            let estimate = search.search(candidate, similarity, false);
-            (estimate.best, Some(estimate))
-        } else {
-            (search.zoom(candidate, refined, yaw_step, similarity), None)
-        };
-        let peak = if refined.similarity > peak.similarity {
+        let estimate = search.search(candidate, similarity, false);
+        let peak = if refined.similarity > estimate.best.similarity {
             refined
         } else {
-            peak
+            estimate.best
         };
         Ok(Located {
             best: peak,
@@ -356,13 +348,7 @@ impl OriginSearch {
                 false,
             ));
         }
-        let mut estimate = match &located.estimate {
-            Some(e) => e.clone(),
-            None => {
-                let moved = self.moved(located.offset_m)?;
-                YawSearch::new(&moved, self.yaw)?.search(candidate, similarity, false)
-            }
-        };
+        let mut estimate = located.estimate.clone();
         if located.best.similarity > estimate.best.similarity {
             estimate.best = located.best;
         }

@@ -117,7 +117,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             dump(&report);
         }
         ambiguity(&report);
-        if recipe.name.starts_with("improved") || recipe.name == "0 paper" {
+        if recipe.name.starts_with("improved")
+            || recipe.name == "0 paper"
+            || recipe.name == "service defaults"
+        {
             println!(
                 "per landmark ({}):\n{}",
                 recipe.name,
