@@ -24,8 +24,10 @@ pub struct OriginSearchParams {
     /// Offsets along the view in [−along_m, along_m].
     pub along_m: f64,
     pub step_m: f64,
-    /// After the grid, the best offset is refined this many times on its 8
-    /// neighbours at half the previous spacing (with the yaw, jointly).
+    /// After the grid, the best offset is refined this many times on itself and
+    /// its 4 axis neighbours at half the previous spacing (with the yaw, jointly;
+    /// the 8 neighbours cost 9/5 as much and recognised the same, BENCHMARKS.md
+    /// "Fleet scale").
     pub refine_levels: u32,
     /// Yaw spacing of the grid stage (degrees).
     pub grid_yaw_step_deg: f64,
@@ -285,19 +287,17 @@ impl OriginSearch {
             yaw_step *= 0.5;
             let (centre, yaw) = (best.1, best.2);
             let yaws: Vec<f64> = (-2..=2).map(|k| yaw + f64::from(k) * yaw_step).collect();
-            for i in -1..=1 {
-                for j in -1..=1 {
-                    let offset = [
-                        centre[0] + f64::from(i) * spacing,
-                        centre[1] + f64::from(j) * spacing,
-                    ];
-                    let values = self
-                        .moved(offset)?
-                        .similarities_at(levels_on, &yaws, similarity);
-                    for (&y, &s) in yaws.iter().zip(&values) {
-                        if s > best.0 {
-                            best = (s, offset, y);
-                        }
+            for (i, j) in [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1)] {
+                let offset = [
+                    centre[0] + f64::from(i) * spacing,
+                    centre[1] + f64::from(j) * spacing,
+                ];
+                let values = self
+                    .moved(offset)?
+                    .similarities_at(levels_on, &yaws, similarity);
+                for (&y, &s) in yaws.iter().zip(&values) {
+                    if s > best.0 {
+                        best = (s, offset, y);
                     }
                 }
             }
