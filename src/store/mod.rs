@@ -544,8 +544,8 @@ impl Store {
         )
         .fetch_all(&self.pool)
         .await?;
-        // Decoding validates every component: in
-        // parallel, since a query waits on it (BENCHMARKS.md, "Fleet scale").
+        // Decoding validates every component: in parallel, since a query waits
+        // on it (BENCHMARKS.md, "Fleet scale").
         use rayon::prelude::*;
         rows.par_iter()
             .map(|row| {

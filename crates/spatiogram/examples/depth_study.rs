@@ -62,7 +62,14 @@ fn main() {
         let exact: Vec<f64> = full
             .par_iter()
             .zip(&starts)
-            .map(|(c, s)| search.locate(c, c, *s, sim).unwrap().best.similarity)
+            .map(|(c, s)| {
+                search
+                    .refine(c, c, *s, sim)
+                    .unwrap()
+                    .estimate
+                    .best
+                    .similarity
+            })
             .collect();
         let order = |v: &[f64], among: &[usize]| {
             let mut o = among.to_vec();

@@ -212,7 +212,14 @@ fn main() {
                 .par_iter()
                 .zip(levels_on)
                 .zip(&starts)
-                .map(|((c, l), s)| search.locate(l, c, *s, sim).unwrap().best.similarity)
+                .map(|((c, l), s)| {
+                    search
+                        .refine(l, c, *s, sim)
+                        .unwrap()
+                        .estimate
+                        .best
+                        .similarity
+                })
                 .collect();
             let refine_s = t.elapsed().as_secs_f64();
             if v == 0 {

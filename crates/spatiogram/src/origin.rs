@@ -143,15 +143,6 @@ pub struct OriginMatch {
     pub offset_m: [f64; 2],
 }
 
-/// Where a candidate scores best: the peak its score is, the origin offset
-/// there, and the yaw search's estimate at that offset.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Located {
-    pub best: Peak,
-    pub offset_m: [f64; 2],
-    estimate: YawEstimate,
-}
-
 /// The best grid point of the first stage against one candidate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GridBest {
@@ -265,18 +256,18 @@ impl OriginSearch {
     }
 
     /// Stage two: offset and yaw refined jointly from `start` against `levels_on`
-    /// (the candidate, or a stand-in), then the yaw pinned at the best offset
-    /// against the full `candidate` by the SPEC §6 search: the score a top-k ranks
+    /// (the candidate, or a stand-in), then the SPEC §6 yaw search at the best
+    /// offset against the full `candidate`: its best is the score a top-k ranks
     /// by. Not a local zoom around the refined yaw (two batches instead of eight):
     /// that misses a higher peak elsewhere, and lost a landmark of 128 on the mixed
     /// stereo benchmark (BENCHMARKS.md, "Fleet scale").
-    pub fn locate(
+    pub fn refine(
         &self,
         levels_on: &Prepared,
         candidate: &Prepared,
         start: GridBest,
         similarity: SimilarityParams,
-    ) -> Result<Located> {
+    ) -> Result<OriginMatch> {
         // (similarity, offset, yaw) of the best evaluation so far; the first
         // refinement level evaluates the start itself.
         let mut best = (f64::NEG_INFINITY, start.offset_m, start.yaw);
@@ -303,76 +294,61 @@ impl OriginSearch {
             }
         }
         let moved = self.moved(best.1)?;
-        let search = YawSearch::new(&moved, self.yaw)?;
-        // a stand-in's similarity is not the candidate's: only what the full
-        // candidate scores counts
-        let on_candidate = std::ptr::eq(levels_on, candidate);
-        let refined = Peak {
-            yaw: best.2.rem_euclid(std::f64::consts::TAU),
-            similarity: if on_candidate {
-                best.0
-            } else {
-                f64::NEG_INFINITY
-            },
-        };
-        let estimate = search.search(candidate, similarity, false);
-        let peak = if refined.similarity > estimate.best.similarity {
-            refined
-        } else {
-            estimate.best
-        };
-        Ok(Located {
-            best: peak,
-            offset_m: best.1,
+        let mut estimate = YawSearch::new(&moved, self.yaw)?.search(candidate, similarity, false);
+        // a stand-in's similarity is not the candidate's: only the yaw search's counts
+        if std::ptr::eq(levels_on, candidate) && best.0 > estimate.best.similarity {
+            estimate.best = Peak {
+                yaw: best.2.rem_euclid(std::f64::consts::TAU),
+                similarity: best.0,
+            };
+        }
+        Ok(OriginMatch {
             estimate,
+            offset_m: best.1,
         })
     }
 
-    /// The yaw estimate of a located match: the SPEC §6 search at its offset
-    /// against `candidate` (runner-up and confidence included), from the channels
-    /// in `keep` only when given (e.g. chromaticity, [`yaw_on_channels`]). On all
-    /// channels its best is the located peak when that scores higher, so the
-    /// reported yaw is the one that ranked the match.
-    pub fn estimate(
+    /// The yaw of a match found at `offset` from the channels in `keep` only (the
+    /// cached moved query; [`yaw_on_channels`] for a query not searched).
+    pub fn yaw_on_channels(
         &self,
         candidate: &Prepared,
-        located: &Located,
-        keep: Option<&[usize]>,
+        offset: [f64; 2],
+        keep: &[usize],
         similarity: SimilarityParams,
     ) -> Result<YawEstimate> {
-        if let Some(keep) = keep {
-            let moved = self.moved(located.offset_m)?.only_channels(keep);
-            return Ok(YawSearch::new(&moved, self.yaw)?.search(
-                &candidate.only_channels(keep),
-                similarity,
-                false,
-            ));
-        }
-        let mut estimate = located.estimate.clone();
-        if located.best.similarity > estimate.best.similarity {
-            estimate.best = located.best;
-        }
-        Ok(estimate)
+        let moved = self.moved(offset)?;
+        on_channels(&moved, candidate, keep, self.yaw, similarity)
     }
 
-    /// The best (offset, yaw) against one candidate, both stages on it as it is,
-    /// with its yaw estimate.
+    /// The best (offset, yaw) against one candidate, both stages on it as it is.
     pub fn search(
         &self,
         candidate: &Prepared,
         similarity: SimilarityParams,
     ) -> Result<OriginMatch> {
-        let located = self.locate(
+        self.refine(
             candidate,
             candidate,
             self.grid_best(candidate, similarity),
             similarity,
-        )?;
-        Ok(OriginMatch {
-            estimate: self.estimate(candidate, &located, None, similarity)?,
-            offset_m: located.offset_m,
-        })
+        )
     }
+}
+
+/// The SPEC §6 yaw search of `moved` against `entry` on the channels in `keep`.
+fn on_channels(
+    moved: &Prepared,
+    entry: &Prepared,
+    keep: &[usize],
+    yaw: YawSearchParams,
+    similarity: SimilarityParams,
+) -> Result<YawEstimate> {
+    Ok(YawSearch::new(&moved.only_channels(keep), yaw)?.search(
+        &entry.only_channels(keep),
+        similarity,
+        false,
+    ))
 }
 
 /// The yaw of `query`, moved by the origin `offset` a search found (view-frame x,
@@ -388,8 +364,8 @@ pub fn yaw_on_channels(
     yaw: YawSearchParams,
     similarity: SimilarityParams,
 ) -> Result<YawEstimate> {
-    let moved = Prepared::new(&query.translated([offset[0], 0.0, offset[1]])?).only_channels(keep);
-    Ok(YawSearch::new(&moved, yaw)?.search(&entry.only_channels(keep), similarity, false))
+    let moved = Prepared::new(&query.translated([offset[0], 0.0, offset[1]])?);
+    on_channels(&moved, entry, keep, yaw, similarity)
 }
 
 #[cfg(test)]

@@ -4,9 +4,11 @@
 //! 1. Every candidate's screen bound ([`crate::screen`]): an upper bound on any
 //!    similarity the search can report, yaw and origin offset free, from a few
 //!    resident arrays. Candidates whose bound is below `min_similarity` are out.
-//! 2. The grid stage of the search on the best `shortlist` by bound, against
-//!    resident stand-ins ([`stand_in`]: the entries' mixtures merged to
-//!    [`STAND_IN_COMPONENTS`] per bin): a cheap estimate of each one's score.
+//! 2. The grid stage of the search on `grid` of the best `shortlist` by bound
+//!    (half of them by bound, the rest by a sweep: the grid stage at the zero
+//!    offset alone), against resident stand-ins ([`stand_in`]: the entries'
+//!    mixtures merged to [`STAND_IN_COMPONENTS`] per bin): a cheap estimate of
+//!    each one's score.
 //! 3. The full search (the refinement, then the yaw search, on the full
 //!    descriptor, which the caller loads on demand) on the best `refine` by
 //!    that estimate.
@@ -15,6 +17,7 @@
 //!    budget. If none is left the result is proven equal to scoring every
 //!    candidate ([`exhaustive`]); with `exact` the budget is unlimited, so it
 //!    always is.
+//! 5. The matches returned get their yaw from the plan's yaw channels, if set.
 //!
 //! What a candidate scores does not depend on which stage searched it: the grid
 //! stage's start is a function of the query and that candidate alone.
@@ -25,7 +28,7 @@ use std::sync::Arc;
 use super::error::Result;
 use super::fusion::reduced;
 use super::orientation::YawSearchParams;
-use super::origin::{GridBest, Located, OriginSearch, OriginSearchParams};
+use super::origin::{GridBest, OriginSearch, OriginSearchParams};
 use super::screen::{Screen, ScreenParams, ScreenQuery, ScreenSet, Slot};
 use super::search::{parallel_map, rank, similarity_floor, Match};
 use super::similarity::{Prepared, SimilarityParams};
@@ -98,17 +101,10 @@ impl QueryPlan {
         &self.screen
     }
 
-    /// Whether a sweep is cheaper than the grid stage: with an origin grid.
-    fn sweeps(&self) -> bool {
-        self.search.as_ref().is_some_and(|s| s.grid_len() > 1)
-    }
-
-    /// The sweep against a stand-in: the grid stage at the zero offset alone.
-    fn sweep(&self, stand_in: &Prepared) -> f64 {
-        match &self.search {
-            Some(search) => search.sweep(stand_in, self.similarity),
-            None => self.prepared.similarity(stand_in, self.similarity),
-        }
+    /// The search to sweep with, when a sweep (the grid stage at the zero offset
+    /// alone) is cheaper than the grid stage: with an origin grid.
+    fn sweeper(&self) -> Option<&OriginSearch> {
+        self.search.as_ref().filter(|s| s.grid_len() > 1)
     }
 
     /// The grid stage against a stand-in: its estimate of the score, and where the
@@ -124,8 +120,7 @@ impl QueryPlan {
     }
 
     /// The candidate's score (what exhaustive search gives it), from its grid
-    /// start (computed when not given); its yaw estimate is made only if it is
-    /// returned ([`QueryPlan::finish`]).
+    /// start (computed when not given), with its yaw estimate on every channel.
     fn score<Id: Copy>(
         &self,
         id: Id,
@@ -142,41 +137,36 @@ impl QueryPlan {
                 },
                 offset_m: [0.0, 0.0],
                 full: Arc::clone(full),
-                located: None,
             });
         };
         let start = start.unwrap_or_else(|| search.grid_best(stand_in, self.similarity));
         // The refinement runs on the full descriptor: on the stand-in it finds
         // offsets a few centimetres off, and the yaw read there doubles its median
         // error (mixed benchmark: 14.1° against 7.1°; BENCHMARKS.md "Fleet scale").
-        let located = search.locate(full, full, start, self.similarity)?;
+        let found = search.refine(full, full, start, self.similarity)?;
         Ok(ScreenedMatch {
             found: Match {
                 id,
-                similarity: located.best.similarity,
-                yaw: None,
+                similarity: found.estimate.best.similarity,
+                yaw: Some(found.estimate),
             },
-            offset_m: located.offset_m,
+            offset_m: found.offset_m,
             full: Arc::clone(full),
-            located: Some(located),
         })
     }
 
-    /// The yaw estimates of the matches a search returns (in parallel), from the
-    /// plan's yaw channels ([`QueryPlan::with_yaw_channels`]).
+    /// The matches a search returns get their yaw estimate from the plan's yaw
+    /// channels ([`QueryPlan::with_yaw_channels`]), in parallel: only these, not
+    /// every candidate scored.
     fn finish<Id: Send + Sync>(&self, matches: &mut [ScreenedMatch<Id>]) -> Result<()> {
-        let Some(search) = &self.search else {
+        let (Some(search), Some(keep)) = (&self.search, &self.yaw_channels) else {
             return Ok(());
         };
-        let keep = self.yaw_channels.as_deref();
         let estimates = parallel_map(matches, 1, |m| {
-            m.located
-                .as_ref()
-                .map(|l| search.estimate(&m.full, l, keep, self.similarity))
-                .transpose()
+            search.yaw_on_channels(&m.full, m.offset_m, keep, self.similarity)
         });
         for (m, e) in matches.iter_mut().zip(estimates) {
-            m.found.yaw = e?;
+            m.found.yaw = Some(e?);
         }
         Ok(())
     }
@@ -206,11 +196,12 @@ pub struct ScreenedParams {
     pub min_similarity: Option<f64>,
     /// Search until the result is proven equal to exhaustive search.
     pub exact: bool,
-    /// Candidates (best by bound) given the sweep: at least `grid`.
+    /// Candidates (best by bound) considered for the grid stage: at least `grid`.
     pub shortlist: usize,
-    /// Candidates (best by the sweep) given the grid stage: at least 2 × `refine`.
-    /// The sweep is the grid stage at the zero offset only (one offset of the
-    /// grid's fifteen); with as many candidates as the shortlist, no sweep.
+    /// Candidates given the grid stage, at least 2 × `refine`: the best half of
+    /// the shortlist by bound, the rest by the sweep (the grid stage at the zero
+    /// offset only, one offset of the grid's fifteen); with as many candidates as
+    /// the shortlist, no sweep.
     pub grid: usize,
     /// Candidates (best by the grid's estimate) given the full search: at least 2k.
     pub refine: usize,
@@ -220,10 +211,11 @@ pub struct ScreenedParams {
 }
 
 impl Default for ScreenedParams {
-    /// k = 10, shortlist 160, refine 32, certify 0: on the benchmark population a
-    /// budget of 32 more searches never certified a result at 1k or 10k landmarks
-    /// (certifying takes thousands) and cost a third of the query (BENCHMARKS.md,
-    /// "Fleet scale"); a result is still proven when the bounds alone show it.
+    /// k = 10, shortlist 480, grid 96, refine 32, certify 0: on the benchmark
+    /// population a budget of 32 more searches never certified a result at 1k or
+    /// 10k landmarks (certifying takes thousands) and cost a third of the query
+    /// (BENCHMARKS.md, "Fleet scale"); a result is still proven when the bounds
+    /// alone show it.
     fn default() -> Self {
         Self {
             k: 10,
@@ -262,8 +254,6 @@ pub struct ScreenedMatch<Id> {
     pub offset_m: [f64; 2],
     /// The full descriptor it was scored on.
     pub full: Arc<Prepared>,
-    /// Where it scored best (with the origin or yaw search).
-    pub located: Option<Located>,
 }
 
 #[derive(Debug, Clone)]
@@ -330,13 +320,13 @@ where
     let grid = params.grid.max(2 * refine).min(order.len());
     let shortlist = params.shortlist.max(grid).min(order.len());
     let mut to_grid: Vec<usize> = order[..shortlist].iter().map(|&(_, i)| i).collect();
-    if shortlist > grid && plan.sweeps() {
+    if let Some(sweeper) = plan.sweeper().filter(|_| shortlist > grid) {
         // The bound's best half goes to the grid whatever the sweep says: the
         // sweep, at the zero offset only, underrates a query whose origin is off
         // (BENCHMARKS.md, "Fleet scale": `depth_study`).
         let by_bound = grid / 2;
         let mut swept = parallel_map(&to_grid[by_bound..], 32, |&i| {
-            (i, plan.sweep(candidates[i].stand_in))
+            (i, sweeper.sweep(candidates[i].stand_in, plan.similarity))
         });
         stats.swept = swept.len();
         swept.sort_by(|a, b| {
@@ -563,7 +553,6 @@ impl<Id: Ord + Copy + Send + Sync> Entries<Id> {
                     },
                     offset_m: m.offset_m,
                     full: m.full,
-                    located: m.located,
                 })
                 .collect(),
             exact: found.exact,
