@@ -16,7 +16,7 @@ use std::ops::{Add, Range, Sub};
 
 use super::cost::{cost_row, SearchRange};
 use super::select::{select_row, SelectScratch, SelectionRules};
-use super::simd::{chunk_starts, min_of, multiversion, Isa, LANES};
+use super::simd::{chunk_starts, min_of, multiversion, scalar_tail, Isa, LANES};
 use super::volume::{decode, store_row, StoredRow, StoredSums, VolumeRows};
 
 /// Row order of a sweep; it also fixes the direction of the horizontal path.
@@ -407,8 +407,7 @@ fn path_step<T: PathCost, const PATHS: usize>(
     // runtime `count`, and no aliasing question between the slices for LLVM. (Slicing each
     // chunk first gives constant lengths, so no bounds checks remain in the loops.)
     let mut lane_min = [[T::MAX; LANES]; PATHS];
-    let body = count - count % LANES;
-    for base in chunk_starts(body) {
+    for base in chunk_starts(count) {
         let cost = &cost[base..base + LANES];
         let mut total = [0u16; LANES];
         for path in 0..PATHS {
@@ -431,7 +430,7 @@ fn path_step<T: PathCost, const PATHS: usize>(
     for path in 0..PATHS {
         mins[path] = min_of(T::MAX, &lane_min[path]);
     }
-    for d in body..count {
+    for d in scalar_tail(count)..count {
         let mut total = 0;
         for path in 0..PATHS {
             let window = &previous[path][d..d + 3];
@@ -515,7 +514,7 @@ mod tests {
 
     #[test]
     fn path_step_matches_recurrence() {
-        // 70 disparities: two full chunks plus a scalar tail.
+        // 70 disparities: two full chunks plus one overlapping the second.
         let count = 70;
         let mut previous: Vec<i32> = (0..count).map(|d| ((d * 37 + 11) % 150) as i32).collect();
         let mut slot = slot_of(&previous);

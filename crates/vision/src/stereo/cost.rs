@@ -1,6 +1,6 @@
 //! Per-row matching cost: Hamming distance between left and right census descriptors.
 
-use super::simd::{chunk_starts, multiversion, LANES};
+use super::simd::{chunk_starts, multiversion, scalar_tail, LANES};
 
 /// Geometry of the disparity search shared by the cost, aggregation and selection stages.
 #[derive(Debug, Clone, Copy)]
@@ -72,15 +72,15 @@ fn cost_row_impl(
         let candidates = &right_reversed[first..first + visible.len()];
         let visible_costs = &mut pixel_costs[visible];
         // Fixed-size chunks: see `LANES`.
-        let body = candidates.len() - candidates.len() % LANES;
-        for base in chunk_starts(body) {
+        for base in chunk_starts(candidates.len()) {
             let mut chunk = [0u8; LANES];
             for (cost, &right) in chunk.iter_mut().zip(&candidates[base..base + LANES]) {
                 *cost = hamming(descriptor, right);
             }
             visible_costs[base..base + LANES].copy_from_slice(&chunk);
         }
-        for (cost, &right) in visible_costs[body..].iter_mut().zip(&candidates[body..]) {
+        let tail = scalar_tail(candidates.len());
+        for (cost, &right) in visible_costs[tail..].iter_mut().zip(&candidates[tail..]) {
             *cost = hamming(descriptor, right);
         }
     }

@@ -2,7 +2,7 @@
 //! sub-pixel refinement and left-right consistency.
 
 use super::cost::SearchRange;
-use super::simd::{chunk_starts, min_of, multiversion, LANES};
+use super::simd::{chunk_starts, min_of, multiversion, scalar_tail, LANES};
 
 /// Per-pixel acceptance rules (copied from `SgmParams`).
 #[derive(Debug, Clone, Copy)]
@@ -114,8 +114,7 @@ fn select_row_impl(
 fn best_candidate(sums: &[u16], right_slots: &mut [u32]) -> u32 {
     let mut lane_best = [u32::MAX; LANES];
     // Fixed-size chunks: see `LANES`.
-    let body = sums.len() - sums.len() % LANES;
-    for base in chunk_starts(body) {
+    for base in chunk_starts(sums.len()) {
         let mut packed = [0; LANES];
         for (i, (value, &cost)) in packed.iter_mut().zip(&sums[base..base + LANES]).enumerate() {
             *value = pack(cost, base + i);
@@ -127,7 +126,7 @@ fn best_candidate(sums: &[u16], right_slots: &mut [u32]) -> u32 {
         }
     }
     let mut best = min_of(u32::MAX, &lane_best);
-    for k in body..sums.len() {
+    for k in scalar_tail(sums.len())..sums.len() {
         let value = pack(sums[k], k);
         right_slots[k] = right_slots[k].min(value);
         best = best.min(value);
@@ -148,8 +147,7 @@ fn is_unique(sums: &[u16], best_k: usize, ratio: f32) -> bool {
             u16::MAX
         }
     };
-    let body = sums.len() - sums.len() % LANES;
-    for base in chunk_starts(body) {
+    for base in chunk_starts(sums.len()) {
         for (i, (min, &cost)) in lane_min
             .iter_mut()
             .zip(&sums[base..base + LANES])
@@ -159,8 +157,9 @@ fn is_unique(sums: &[u16], best_k: usize, ratio: f32) -> bool {
         }
     }
     let mut runner_up = min_of(u16::MAX, &lane_min);
-    for (i, &cost) in sums[body..].iter().enumerate() {
-        runner_up = runner_up.min(rival(body + i, cost));
+    let tail = scalar_tail(sums.len());
+    for (i, &cost) in sums[tail..].iter().enumerate() {
+        runner_up = runner_up.min(rival(tail + i, cost));
     }
     f32::from(runner_up) * (1.0 - ratio) > f32::from(sums[best_k])
 }
@@ -263,5 +262,30 @@ mod tests {
         assert!(out[0].is_nan());
         assert_eq!(out[1], 1.0);
         assert_eq!(out[2], 2.0);
+    }
+
+    #[test]
+    fn chunked_scans_match_a_plain_scan_at_every_count() {
+        // Counts below, at and between multiples of LANES: whole chunks, the overlapping
+        // last chunk and the scalar remainder all agree with one plain loop.
+        for count in 1..=3 * LANES + 5 {
+            let sums: Vec<u16> = (0..count).map(|k| ((k * 37 + 11) % 97) as u16).collect();
+            let mut slots = vec![u32::MAX; count];
+            let best = best_candidate(&sums, &mut slots);
+            let plain = (0..count).map(|k| pack(sums[k], k)).min().unwrap();
+            assert_eq!(best, plain, "count {count}");
+            let expected_slots: Vec<u32> = (0..count).map(|k| pack(sums[k], k)).collect();
+            assert_eq!(slots, expected_slots, "count {count}");
+            let best_k = unpack_index(best);
+            let runner_up = (0..count)
+                .filter(|&k| k.abs_diff(best_k) > 1)
+                .map(|k| sums[k])
+                .min()
+                .unwrap_or(u16::MAX);
+            for ratio in [0.0, 0.1, 0.5] {
+                let expected = f32::from(runner_up) * (1.0 - ratio) > f32::from(sums[best_k]);
+                assert_eq!(is_unique(&sums, best_k, ratio), expected, "count {count}");
+            }
+        }
     }
 }

@@ -10,11 +10,27 @@
 /// `vector width * unroll` (128 `u16` with AVX-512): a 64-disparity loop would stay scalar.
 pub(super) const LANES: usize = 32;
 
-/// Start offsets of the whole `LANES`-sized chunks of `0..len` (`StepBy` costs more per
-/// iteration than the short loops it would drive).
+/// Start offsets of `LANES`-sized chunks covering `0..len`: the whole chunks, then, when
+/// `len` is not a multiple but at least `LANES`, one more ending at `len` that overlaps the
+/// last. Every kernel run over them writes by assignment and reduces by `min` (ties broken by
+/// index), so an element seen twice comes out the same, and a range of e.g. 121 disparities
+/// costs no scalar tail (which made it slower than 128). `StepBy` costs more per iteration
+/// than the short loops it would drive.
 #[inline(always)]
 pub(super) fn chunk_starts(len: usize) -> impl Iterator<Item = usize> {
-    (0..len / LANES).map(|chunk| chunk * LANES)
+    let overlap = (len >= LANES && !len.is_multiple_of(LANES)).then(|| len - LANES);
+    (0..len / LANES).map(|chunk| chunk * LANES).chain(overlap)
+}
+
+/// Where the scalar remainder after [`chunk_starts`] begins: nothing is left once `len`
+/// holds a whole chunk.
+#[inline(always)]
+pub(super) fn scalar_tail(len: usize) -> usize {
+    if len >= LANES {
+        len
+    } else {
+        0
+    }
 }
 
 /// Smallest of `init` and `lanes`. A plain indexed loop: the iterator adaptors (`min`,

@@ -6,7 +6,7 @@
 //! it in one byte. The code is exact up to `EXACT` and coarser above, where only candidates
 //! far from the best lie (within a sweep, 4 paths differ by at most `4 * (64 + P2)`).
 
-use super::simd::{chunk_starts, min_of, multiversion, LANES};
+use super::simd::{chunk_starts, min_of, multiversion, scalar_tail, LANES};
 
 /// Excesses below this are stored exactly.
 const EXACT: u16 = 192;
@@ -95,32 +95,32 @@ multiversion! {
 
 #[inline(always)]
 fn store_row_impl(sums: &[u16], count: usize, codes: &mut [u8], minima: &mut [u16]) {
-    let body = count - count % LANES;
+    let tail = scalar_tail(count);
     for ((pixel_sums, pixel_codes), minimum) in sums
         .chunks_exact(count)
         .zip(codes.chunks_exact_mut(count))
         .zip(minima.iter_mut())
     {
         let mut lane_min = [u16::MAX; LANES];
-        for base in chunk_starts(body) {
+        for base in chunk_starts(count) {
             for (min, &sum) in lane_min.iter_mut().zip(&pixel_sums[base..base + LANES]) {
                 *min = (*min).min(sum);
             }
         }
         let mut min = min_of(u16::MAX, &lane_min);
-        for &sum in &pixel_sums[body..] {
+        for &sum in &pixel_sums[tail..] {
             min = min.min(sum);
         }
         *minimum = min;
         // Fixed-size chunks through a local array (see `LANES`).
-        for base in chunk_starts(body) {
+        for base in chunk_starts(count) {
             let mut chunk = [0u8; LANES];
             for (code, &sum) in chunk.iter_mut().zip(&pixel_sums[base..base + LANES]) {
                 *code = encode(sum - min);
             }
             pixel_codes[base..base + LANES].copy_from_slice(&chunk);
         }
-        for (code, &sum) in pixel_codes[body..].iter_mut().zip(&pixel_sums[body..]) {
+        for (code, &sum) in pixel_codes[tail..].iter_mut().zip(&pixel_sums[tail..]) {
             *code = encode(sum - min);
         }
     }
