@@ -229,8 +229,12 @@ fn dump(report: &RecognitionReport) {
             .iter()
             .position(|r| report.entries[r.entry].landmark == o.landmark);
         let top = o.ranking.first();
+        let true_score = truth.map_or(f64::NAN, |r| o.ranking[r].similarity);
+        let second = o.ranking.get(1).map_or(String::from("-"), |r| {
+            format!("{} {:.3}", report.entries[r.entry].label, r.similarity)
+        });
         println!(
-            "{name:>24} az {:6.1}: top {:>28} {:.3} yaw {:6.1} offset {:?} | true entry rank {:?}",
+            "{name:>24} az {:6.1}: top {:>28} {:.3} yaw {:6.1} offset {:?} | true entry rank {:?} ({true_score:.3}) | second {second}",
             o.azimuth_deg,
             top.map_or("-".into(), |t| report.entries[t.entry].label.clone()),
             top.map_or(0.0, |t| t.similarity),
