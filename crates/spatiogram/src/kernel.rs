@@ -111,6 +111,56 @@ fn exp_lanes(x: [f64; LANES]) -> [f64; LANES] {
     out
 }
 
+/// Most translations of the first argument one kernel call evaluates (the origin
+/// search's grid of 15 offsets fits).
+pub(crate) const MAX_SHIFTS: usize = 16;
+
+/// Horizontal translations `o` (x, z) of the first argument, applied before it is
+/// turned, each as `R_l·o` per lane of a batch. Evaluating several at once shares
+/// everything ψ needs but the mean difference: the summed covariance, its
+/// adjugate and determinant, the prefactor. The zero translation changes nothing
+/// (adding 0 is exact), so it gives the untranslated value to the bit.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Shifts {
+    x: [[f64; LANES]; MAX_SHIFTS],
+    z: [[f64; LANES]; MAX_SHIFTS],
+    len: usize,
+}
+
+impl Shifts {
+    /// The first argument as it stands.
+    pub fn none() -> Self {
+        Self {
+            x: [[0.0; LANES]; MAX_SHIFTS],
+            z: [[0.0; LANES]; MAX_SHIFTS],
+            len: 1,
+        }
+    }
+
+    /// `offsets` (1..=[`MAX_SHIFTS`]) turned by every yaw of `batch`.
+    pub fn new(batch: &YawBatch, offsets: &[[f64; 2]]) -> Self {
+        assert!(
+            !offsets.is_empty() && offsets.len() <= MAX_SHIFTS,
+            "1..=MAX_SHIFTS offsets per call"
+        );
+        let mut out = Self::none();
+        out.len = offsets.len();
+        for (k, o) in offsets.iter().enumerate() {
+            for l in 0..LANES {
+                let [x, _, z] =
+                    sym3::rotate_yaw_vec(&[o[0], 0.0, o[1]], batch.cos[l], batch.sin[l]);
+                out.x[k][l] = x;
+                out.z[k][l] = z;
+            }
+        }
+        out
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+}
+
 /// One query component per lane: mean, half covariance and |Σ|^¼.
 struct Lanes {
     mu: [[f64; LANES]; 3],
@@ -161,46 +211,71 @@ impl Lanes {
     }
 }
 
-/// `row[l] = Σ_j α'_j ψ(q_l, p'_j)`.
+/// `rows[k][l] = Σ_j α'_j ψ(q_l + shift_k, p'_j)` for the `shifts.len()` shifts.
 #[inline(always)]
-fn rows(q: &Lanes, e: &[PComp]) -> [f64; LANES] {
-    let mut row = [0.0; LANES];
+fn rows(q: &Lanes, shifts: &Shifts, e: &[PComp], rows: &mut [[f64; LANES]; MAX_SHIFTS]) {
+    let n = shifts.len;
+    for row in &mut rows[..n] {
+        *row = [0.0; LANES];
+    }
     for ej in e {
-        let mut exponent = [0.0; LANES];
+        let mut adj = [[0.0; LANES]; 6];
+        let mut d = [[0.0; LANES]; 3];
+        let mut inv_det = [0.0; LANES];
         let mut prefactor = [0.0; LANES];
         for l in 0..LANES {
             let s: Sym3 = std::array::from_fn(|k| ej.cov[k].mul_add(0.5, q.half_cov[k][l]));
-            let (adj, det) = sym3::adjugate_det(&s);
+            let (a, det) = sym3::adjugate_det(&s);
             // SPD sums have det > 0; the floor only keeps garbage finite.
             let det = det.max(f64::MIN_POSITIVE);
-            let d = [
-                q.mu[0][l] - ej.mu[0],
-                q.mu[1][l] - ej.mu[1],
-                q.mu[2][l] - ej.mu[2],
-            ];
+            for k in 0..6 {
+                adj[k][l] = a[k];
+            }
+            for ((d, q), e) in d.iter_mut().zip(&q.mu).zip(&ej.mu) {
+                d[l] = q[l] - e;
+            }
             let inv_sqrt_det = 1.0 / det.sqrt();
-            let inv_det = inv_sqrt_det * inv_sqrt_det;
-            exponent[l] = -0.125 * sym3::quadratic_form(&adj, &d) * inv_det;
+            inv_det[l] = inv_sqrt_det * inv_sqrt_det;
             prefactor[l] = q.det4[l] * ej.det4 * inv_sqrt_det;
         }
-        let e = exp_lanes(exponent);
-        for l in 0..LANES {
-            // |Σ|^¼|Σ'|^¼/|S|^½ ≤ 1 (Minkowski): the clamp only removes round-off.
-            let v = (prefactor[l] * e[l]).min(1.0);
-            let v = if exponent[l] < EXP_CUTOFF { 0.0 } else { v };
-            row[l] = ej.w.mul_add(v, row[l]);
+        for (k, row) in rows[..n].iter_mut().enumerate() {
+            let mut exponent = [0.0; LANES];
+            for l in 0..LANES {
+                let a: Sym3 = std::array::from_fn(|i| adj[i][l]);
+                let shifted = [d[0][l] + shifts.x[k][l], d[1][l], d[2][l] + shifts.z[k][l]];
+                exponent[l] = -0.125 * sym3::quadratic_form(&a, &shifted) * inv_det[l];
+            }
+            let e = exp_lanes(exponent);
+            for l in 0..LANES {
+                // |Σ|^¼|Σ'|^¼/|S|^½ ≤ 1 (Minkowski): the clamp only removes round-off.
+                let v = (prefactor[l] * e[l]).min(1.0);
+                let v = if exponent[l] < EXP_CUTOFF { 0.0 } else { v };
+                row[l] = ej.w.mul_add(v, row[l]);
+            }
         }
     }
-    row
 }
 
-/// `acc[l] += Σ_i Σ_j α_i α'_j ψ(R_l p_i, p'_j)` over the components of one bin.
+/// `acc[k][l] = Σ_i Σ_j α_i α'_j ψ(R_l p_i + shift_k, p'_j)` over the components
+/// of one bin (`row` is scratch, kept by the caller so it is not zeroed per bin).
 #[inline(always)]
-fn bin_body(q: &[PComp], e: &[PComp], batch: &YawBatch, acc: &mut [f64; LANES]) {
+fn bin_body(
+    q: &[PComp],
+    e: &[PComp],
+    batch: &YawBatch,
+    shifts: &Shifts,
+    acc: &mut [[f64; LANES]; MAX_SHIFTS],
+    row: &mut [[f64; LANES]; MAX_SHIFTS],
+) {
+    for acc in &mut acc[..shifts.len] {
+        *acc = [0.0; LANES];
+    }
     for qi in q {
-        let row = rows(&Lanes::rotations(qi, batch), e);
-        for l in 0..LANES {
-            acc[l] = qi.w.mul_add(row[l], acc[l]);
+        rows(&Lanes::rotations(qi, batch), shifts, e, row);
+        for (acc, row) in acc[..shifts.len].iter_mut().zip(row.iter()) {
+            for l in 0..LANES {
+                acc[l] = qi.w.mul_add(row[l], acc[l]);
+            }
         }
     }
 }
@@ -211,9 +286,10 @@ fn bin_body(q: &[PComp], e: &[PComp], batch: &YawBatch, acc: &mut [f64; LANES]) 
 #[inline(always)]
 fn bin_single(q: &[PComp], e: &[PComp]) -> f64 {
     let mut total = 0.0;
+    let mut row = [[0.0; LANES]; MAX_SHIFTS];
     for chunk in q.chunks(LANES) {
-        let row = rows(&Lanes::components(chunk), e);
-        for (qi, r) in chunk.iter().zip(row) {
+        rows(&Lanes::components(chunk), &Shifts::none(), e, &mut row);
+        for (qi, r) in chunk.iter().zip(row[0]) {
             total = qi.w.mul_add(r, total);
         }
     }
@@ -280,12 +356,23 @@ pub(crate) fn merge_join(a: &PChannel, b: &PChannel, mut f: impl FnMut(&PBin, &P
     }
 }
 
-/// `out[c][l] = ρ_c(R_l a, b)` for every channel pair (merge-join on bin index).
+/// `out[k·C + c][l] = ρ_c(R_l a + shift_k, b)` for every channel pair (merge-join
+/// on bin index; C channels).
 #[inline(always)]
-fn rho_body(a: &[PChannel], b: &[PChannel], batch: &YawBatch, out: &mut [[f64; LANES]]) {
-    // No closures here: a closure would be compiled without the caller's target features.
-    for ((ca, cb), slot) in a.iter().zip(b).zip(out.iter_mut()) {
+fn rho_body(
+    a: &[PChannel],
+    b: &[PChannel],
+    batch: &YawBatch,
+    shifts: &Shifts,
+    out: &mut [[f64; LANES]],
+) {
+    let channels = a.len().min(b.len());
+    for slot in out.iter_mut() {
         *slot = [0.0; LANES];
+    }
+    let (mut acc, mut row) = ([[0.0; LANES]; MAX_SHIFTS], [[0.0; LANES]; MAX_SHIFTS]);
+    // No closures here: a closure would be compiled without the caller's target features.
+    for (c, (ca, cb)) in a.iter().zip(b).enumerate() {
         let (mut i, mut j) = (0, 0);
         while i < ca.bins.len() && j < cb.bins.len() {
             let (x, y) = (&ca.bins[i], &cb.bins[j]);
@@ -294,11 +381,20 @@ fn rho_body(a: &[PChannel], b: &[PChannel], batch: &YawBatch, out: &mut [[f64; L
             } else if x.index > y.index {
                 j += 1;
             } else {
-                let mut acc = [0.0; LANES];
-                bin_body(ca.comps_of(x), cb.comps_of(y), batch, &mut acc);
+                bin_body(
+                    ca.comps_of(x),
+                    cb.comps_of(y),
+                    batch,
+                    shifts,
+                    &mut acc,
+                    &mut row,
+                );
                 let weight = x.sqrt_n * y.sqrt_n;
-                for l in 0..LANES {
-                    slot[l] += weight * acc[l];
+                for (k, acc) in acc[..shifts.len].iter().enumerate() {
+                    let slot = &mut out[k * channels + c];
+                    for l in 0..LANES {
+                        slot[l] += weight * acc[l];
+                    }
                 }
                 i += 1;
                 j += 1;
@@ -353,22 +449,31 @@ pub(crate) fn rho_single(a: &[PChannel], b: &[PChannel], out: &mut [f64]) {
     }
 }
 
-type RhoFn = fn(&[PChannel], &[PChannel], &YawBatch, &mut [[f64; LANES]]);
+/// The inputs of one batched kernel call: `a` turned by the batch's yaws and
+/// moved by the shifts, against `b`.
+pub(crate) struct RhoCall<'a> {
+    pub a: &'a [PChannel],
+    pub b: &'a [PChannel],
+    pub batch: &'a YawBatch,
+    pub shifts: &'a Shifts,
+}
+
+type RhoFn = fn(&RhoCall, &mut [[f64; LANES]]);
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn rho_avx512(a: &[PChannel], b: &[PChannel], batch: &YawBatch, out: &mut [[f64; LANES]]) {
-    rho_body(a, b, batch, out)
+unsafe fn rho_avx512(c: &RhoCall, out: &mut [[f64; LANES]]) {
+    rho_body(c.a, c.b, c.batch, c.shifts, out)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn rho_avx2(a: &[PChannel], b: &[PChannel], batch: &YawBatch, out: &mut [[f64; LANES]]) {
-    rho_body(a, b, batch, out)
+unsafe fn rho_avx2(c: &RhoCall, out: &mut [[f64; LANES]]) {
+    rho_body(c.a, c.b, c.batch, c.shifts, out)
 }
 
-fn rho_portable(a: &[PChannel], b: &[PChannel], batch: &YawBatch, out: &mut [[f64; LANES]]) {
-    rho_body(a, b, batch, out)
+fn rho_portable(c: &RhoCall, out: &mut [[f64; LANES]]) {
+    rho_body(c.a, c.b, c.batch, c.shifts, out)
 }
 
 /// Which instruction set the kernel runs on (detected once).
@@ -395,23 +500,19 @@ pub fn kernel_path() -> KernelPath {
     })
 }
 
-/// `out[c][l] = ρ_c(R_l a, b)`, on the fastest path this CPU supports.
+/// `out[k·C + c][l] = ρ_c(R_l a + shift_k, b)` (`out` holds `shifts.len()` × C
+/// slots), on the fastest path this CPU supports.
 #[inline]
-pub(crate) fn rho_lanes(
-    a: &[PChannel],
-    b: &[PChannel],
-    batch: &YawBatch,
-    out: &mut [[f64; LANES]],
-) {
+pub(crate) fn rho_lanes(call: &RhoCall, out: &mut [[f64; LANES]]) {
     let f: RhoFn = match kernel_path() {
         // SAFETY: the feature was detected on this CPU just above.
         #[cfg(target_arch = "x86_64")]
-        KernelPath::Avx512 => |a, b, batch, out| unsafe { rho_avx512(a, b, batch, out) },
+        KernelPath::Avx512 => |call, out| unsafe { rho_avx512(call, out) },
         #[cfg(target_arch = "x86_64")]
-        KernelPath::Avx2 => |a, b, batch, out| unsafe { rho_avx2(a, b, batch, out) },
+        KernelPath::Avx2 => |call, out| unsafe { rho_avx2(call, out) },
         _ => rho_portable,
     };
-    f(a, b, batch, out)
+    f(call, out)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -477,10 +578,17 @@ mod tests {
                 )
             })
             .collect();
-        let mut acc = [0.0; LANES];
-        bin_body(&comps, &comps[3..], &YawBatch::new(&[0.0]), &mut acc);
-        assert_eq!(bin_single(&comps, &comps[3..]), acc[0]);
-        assert_eq!(psi_mm(&comps, &comps[3..]), acc[0]);
+        let (mut acc, mut row) = ([[0.0; LANES]; MAX_SHIFTS], [[0.0; LANES]; MAX_SHIFTS]);
+        bin_body(
+            &comps,
+            &comps[3..],
+            &YawBatch::new(&[0.0]),
+            &Shifts::none(),
+            &mut acc,
+            &mut row,
+        );
+        assert_eq!(bin_single(&comps, &comps[3..]), acc[0][0]);
+        assert_eq!(psi_mm(&comps, &comps[3..]), acc[0][0]);
     }
 
     #[test]
@@ -496,10 +604,11 @@ mod tests {
             })
             .collect();
         let batch = YawBatch::new(&[0.0, 0.3, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        let shifts = Shifts::new(&batch, &[[0.0, 0.0], [0.1, -0.2]]);
         let reference = {
-            let mut acc = [0.0; LANES];
-            bin_body(&comps, &comps[1..], &batch, &mut acc);
-            acc
+            let (mut acc, mut row) = ([[0.0; LANES]; MAX_SHIFTS], [[0.0; LANES]; MAX_SHIFTS]);
+            bin_body(&comps, &comps[1..], &batch, &shifts, &mut acc, &mut row);
+            [acc[0], acc[1]]
         };
         #[cfg(target_arch = "x86_64")]
         {
@@ -516,16 +625,22 @@ mod tests {
                 self_rho: 1.0,
             };
             let (a, b) = ([channel((0, 5))], [channel((1, 5))]);
-            let mut out = [[0.0; LANES]; 1];
-            rho_portable(&a, &b, &batch, &mut out);
-            assert_eq!(out[0], reference);
+            let mut out = [[0.0; LANES]; 2];
+            let call = RhoCall {
+                a: &a,
+                b: &b,
+                batch: &batch,
+                shifts: &shifts,
+            };
+            rho_portable(&call, &mut out);
+            assert_eq!(out, reference);
             if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-                unsafe { rho_avx2(&a, &b, &batch, &mut out) };
-                assert_eq!(out[0], reference);
+                unsafe { rho_avx2(&call, &mut out) };
+                assert_eq!(out, reference);
             }
             if std::is_x86_feature_detected!("avx512f") {
-                unsafe { rho_avx512(&a, &b, &batch, &mut out) };
-                assert_eq!(out[0], reference);
+                unsafe { rho_avx512(&call, &mut out) };
+                assert_eq!(out, reference);
             }
         }
     }

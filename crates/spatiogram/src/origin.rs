@@ -126,7 +126,10 @@ impl OriginSearchParams {
 /// similarity it reports is a full one at some offset and yaw.
 pub struct OriginSearch {
     prepared: Prepared,
-    grid: Vec<([f64; 2], Prepared)>,
+    /// The query of the grid stage (its mixtures merged) and the grid's offsets,
+    /// the zero offset first.
+    grid_query: Prepared,
+    offsets: Vec<[f64; 2]>,
     yaws: Vec<f64>,
     params: OriginSearchParams,
     yaw: YawSearchParams,
@@ -165,18 +168,14 @@ impl OriginSearch {
             m => crate::fusion::reduced(query, m),
         };
         let grid_query = Prepared::new(&grid_query);
-        let grid = params
-            .offsets()
-            .into_iter()
-            .map(|o| Ok((o, grid_query.translated([o[0], 0.0, o[1]])?)))
-            .collect::<Result<Vec<_>>>()?;
         let n = (360.0 / params.grid_yaw_step_deg).round().max(1.0) as usize;
         let yaws = (0..n)
             .map(|i| i as f64 * std::f64::consts::TAU / n as f64)
             .collect();
         Ok(Self {
             prepared: Prepared::new(query),
-            grid,
+            grid_query,
+            offsets: params.offsets(),
             yaws,
             params,
             yaw,
@@ -196,11 +195,7 @@ impl OriginSearch {
     /// The query translated by `offset`, snapped to the refinement lattice so
     /// that the same point always gives the same (cached) spatiogram.
     fn moved(&self, offset: [f64; 2]) -> Result<Arc<Prepared>> {
-        let unit = self.params.step_m / f64::from(1u32 << self.params.refine_levels);
-        let key = (
-            (offset[0] / unit).round() as i64,
-            (offset[1] / unit).round() as i64,
-        );
+        let key = self.lattice_key(offset);
         if let Some(p) = self
             .cache
             .lock()
@@ -209,7 +204,7 @@ impl OriginSearch {
         {
             return Ok(p.clone());
         }
-        let exact = [key.0 as f64 * unit, key.1 as f64 * unit];
+        let exact = self.snapped(offset);
         let p = Arc::new(self.prepared.translated([exact[0], 0.0, exact[1]])?);
         self.cache
             .lock()
@@ -218,15 +213,34 @@ impl OriginSearch {
         Ok(p)
     }
 
+    /// The refinement lattice's unit: the finest refinement spacing.
+    fn lattice_unit(&self) -> f64 {
+        self.params.step_m / f64::from(1u32 << self.params.refine_levels)
+    }
+
+    fn lattice_key(&self, offset: [f64; 2]) -> (i64, i64) {
+        let unit = self.lattice_unit();
+        (
+            (offset[0] / unit).round() as i64,
+            (offset[1] / unit).round() as i64,
+        )
+    }
+
+    /// `offset` on the refinement lattice: the levels and the cached moved
+    /// queries then name one offset by the same bits.
+    fn snapped(&self, offset: [f64; 2]) -> [f64; 2] {
+        let (key, unit) = (self.lattice_key(offset), self.lattice_unit());
+        [key.0 as f64 * unit, key.1 as f64 * unit]
+    }
+
     /// Offsets in the grid stage.
     pub fn grid_len(&self) -> usize {
-        self.grid.len()
+        self.offsets.len()
     }
 
     /// The grid stage at the zero offset alone: a cheaper first estimate.
     pub fn sweep(&self, candidate: &Prepared, similarity: SimilarityParams) -> f64 {
-        let (_, at_zero) = &self.grid[0];
-        at_zero
+        self.grid_query
             .similarities_at(candidate, &self.yaws, similarity)
             .into_iter()
             .fold(f64::NEG_INFINITY, f64::max)
@@ -240,9 +254,14 @@ impl OriginSearch {
             offset_m: [0.0, 0.0],
             yaw: 0.0,
         };
-        for (offset, moved) in &self.grid {
-            let values = moved.similarities_at(candidate, &self.yaws, similarity);
-            for (&yaw, &s) in self.yaws.iter().zip(&values) {
+        let values = self.grid_query.similarities_at_offsets(
+            candidate,
+            &self.yaws,
+            &self.offsets,
+            similarity,
+        );
+        for (offset, values) in self.offsets.iter().zip(&values) {
+            for (&yaw, &s) in self.yaws.iter().zip(values) {
                 if s > best.similarity {
                     best = GridBest {
                         similarity: s,
@@ -278,17 +297,19 @@ impl OriginSearch {
             yaw_step *= 0.5;
             let (centre, yaw) = (best.1, best.2);
             let yaws: Vec<f64> = (-2..=2).map(|k| yaw + f64::from(k) * yaw_step).collect();
-            for (i, j) in [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1)] {
-                let offset = [
+            let offsets = [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1)].map(|(i, j)| {
+                self.snapped([
                     centre[0] + f64::from(i) * spacing,
                     centre[1] + f64::from(j) * spacing,
-                ];
-                let values = self
-                    .moved(offset)?
-                    .similarities_at(levels_on, &yaws, similarity);
-                for (&y, &s) in yaws.iter().zip(&values) {
+                ])
+            });
+            let values = self
+                .prepared
+                .similarities_at_offsets(levels_on, &yaws, &offsets, similarity);
+            for (offset, values) in offsets.iter().zip(&values) {
+                for (&y, &s) in yaws.iter().zip(values) {
                     if s > best.0 {
-                        best = (s, offset, y);
+                        best = (s, *offset, y);
                     }
                 }
             }
@@ -404,6 +425,40 @@ pub(crate) mod tests {
             vec![channel.clone(), channel.clone(), channel],
         )
         .unwrap()
+    }
+
+    #[test]
+    fn offsets_evaluated_together_equal_translated_queries() {
+        let query = Prepared::new(&spatiogram_of(&[
+            ([0.3, 0.2, 0.1], [0.02, 0.004, 0.0, 0.03, -0.002, 0.015]),
+            ([-0.2, 0.6, 0.25], [0.01, 0.0, 0.003, 0.02, 0.0, 0.04]),
+            ([0.05, 0.9, -0.3], [0.03, 0.0, 0.0, 0.01, 0.0, 0.02]),
+        ]));
+        let entry = Prepared::new(&blob_spatiogram(&[
+            [0.25, 0.25, 0.0],
+            [-0.1, 0.55, 0.3],
+            [0.1, 0.85, -0.2],
+        ]));
+        // More offsets than one kernel call takes, and more yaws than one batch.
+        let offsets: Vec<[f64; 2]> = (0..20)
+            .map(|k| [0.05 * f64::from(k % 5) - 0.1, 0.1 * f64::from(k / 5) - 0.2])
+            .chain([[0.0, 0.0]])
+            .collect();
+        let yaws: Vec<f64> = (0..11).map(|i| 0.6 * f64::from(i)).collect();
+        let params = SimilarityParams::default();
+        let together = query.similarities_at_offsets(&entry, &yaws, &offsets, params);
+        for (offset, values) in offsets.iter().zip(&together) {
+            let moved = query.translated([offset[0], 0.0, offset[1]]).unwrap();
+            let alone = moved.similarities_at(&entry, &yaws, params);
+            for (a, b) in values.iter().zip(&alone) {
+                assert!((a - b).abs() <= 1e-12, "offset {offset:?}: {a} vs {b}");
+                if *offset == [0.0, 0.0] {
+                    assert_eq!(a.to_bits(), b.to_bits(), "the zero offset is exact");
+                }
+            }
+        }
+        // Some offsets score differently, so the comparison above has teeth.
+        assert!((together[0][0] - together[19][0]).abs() > 1e-3);
     }
 
     #[test]

@@ -7,7 +7,8 @@
 
 use super::error::{Result, SpatiogramError};
 use super::kernel::{
-    self, merge_join, psi_mm, PBin, PBoundTerms, PChannel, PComp, YawBatch, EXP_CUTOFF, LANES,
+    self, merge_join, psi_mm, PBin, PBoundTerms, PChannel, PComp, RhoCall, Shifts, YawBatch,
+    EXP_CUTOFF, LANES, MAX_SHIFTS,
 };
 use super::model::Spatiogram;
 use super::scheme::Scheme;
@@ -186,11 +187,6 @@ impl Prepared {
             + self.channels.capacity() * std::mem::size_of::<PChannel>()
     }
 
-    /// `out[c][l] = ρ_c(R_l self, other)` for the batch's yaws.
-    pub(crate) fn rho_lanes(&self, other: &Prepared, batch: &YawBatch, out: &mut [[f64; LANES]]) {
-        kernel::rho_lanes(&self.channels, &other.channels, batch, out);
-    }
-
     /// Similarity of `R_l self` against `other` for each yaw of the batch.
     pub(crate) fn similarity_lanes(
         &self,
@@ -198,13 +194,69 @@ impl Prepared {
         batch: &YawBatch,
         params: SimilarityParams,
     ) -> [f64; LANES] {
-        let mut rho_c = [[0.0; LANES]; MAX_CHANNELS];
-        let rho_c = &mut rho_c[..self.channels.len()];
-        self.rho_lanes(other, batch, rho_c);
-        std::array::from_fn(|l| {
-            let rho = combine_channels(params.combine, rho_c.iter().map(|c| c[l]));
-            self.finish(other, rho, params)
-        })
+        let mut out = [[0.0; LANES]; 1];
+        self.shifted_similarity_lanes(other, batch, &Shifts::none(), params, &mut out);
+        out[0]
+    }
+
+    /// `out[k][l]`: similarity of `R_l self + shift_k` against `other`.
+    fn shifted_similarity_lanes(
+        &self,
+        other: &Prepared,
+        batch: &YawBatch,
+        shifts: &Shifts,
+        params: SimilarityParams,
+        out: &mut [[f64; LANES]],
+    ) {
+        let channels = self.channels.len();
+        let mut rho_c = [[0.0; LANES]; MAX_CHANNELS * MAX_SHIFTS];
+        let rho_c = &mut rho_c[..channels * shifts.len()];
+        let call = RhoCall {
+            a: &self.channels,
+            b: &other.channels,
+            batch,
+            shifts,
+        };
+        kernel::rho_lanes(&call, rho_c);
+        for (per_shift, values) in rho_c.chunks_exact(channels.max(1)).zip(out.iter_mut()) {
+            *values = std::array::from_fn(|l| {
+                let rho = combine_channels(params.combine, per_shift.iter().map(|c| c[l]));
+                self.finish(other, rho, params)
+            });
+        }
+    }
+
+    /// ρ or ρ̂ of `self` translated by each of `offsets` (x, z in its own frame,
+    /// as [`Prepared::translated`]) and turned by each of `yaws`, against `other`:
+    /// `out[k][i]` for offset k and yaw i. Equal to translating and then calling
+    /// [`Prepared::similarities_at`] up to round-off (to the bit at the zero
+    /// offset), and cheaper: the offsets share everything ψ needs but the mean
+    /// difference (the origin search's grid and refinement levels).
+    pub fn similarities_at_offsets(
+        &self,
+        other: &Prepared,
+        yaws: &[f64],
+        offsets: &[[f64; 2]],
+        params: SimilarityParams,
+    ) -> Vec<Vec<f64>> {
+        let mut out = vec![Vec::with_capacity(yaws.len()); offsets.len()];
+        for (group, rows) in offsets.chunks(MAX_SHIFTS).zip(out.chunks_mut(MAX_SHIFTS)) {
+            for chunk in yaws.chunks(LANES) {
+                let batch = YawBatch::new(chunk);
+                let mut values = [[0.0; LANES]; MAX_SHIFTS];
+                self.shifted_similarity_lanes(
+                    other,
+                    &batch,
+                    &Shifts::new(&batch, group),
+                    params,
+                    &mut values,
+                );
+                for (row, v) in rows.iter_mut().zip(&values) {
+                    row.extend_from_slice(&v[..chunk.len()]);
+                }
+            }
+        }
+        out
     }
 
     /// Per channel, each occupied bin's Cauchy–Schwarz term `√(n_b ψᵐᵐ_b(m, m))`,
