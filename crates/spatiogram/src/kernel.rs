@@ -3,9 +3,11 @@
 //! Every similarity in the crate comes through here (a single yaw is a batch of
 //! one), so there is exactly one implementation of ψ. The lanes are plain
 //! fixed-size arrays that LLVM vectorises; the loop body is compiled three times
-//! (AVX-512, AVX2, baseline) and chosen at run time. Only IEEE add, mul, div and
-//! sqrt are used (no fused multiply-add, and `exp` is our own polynomial), so every
-//! path gives bit-identical results.
+//! (AVX-512, AVX2, baseline) and chosen at run time. Only IEEE add, mul, div, sqrt
+//! and fused multiply-add (exactly rounded in hardware and in libm alike) are used,
+//! and `exp` is our own polynomial, so every path gives bit-identical results. The
+//! terms are f64 for every similarity a caller sees, f32 ([`Real`]) for the coarse
+//! stages of the screened search, which only rank.
 
 use std::sync::OnceLock;
 
@@ -68,45 +70,24 @@ impl YawBatch {
     }
 }
 
-/// `exp(x)` for x ≤ 0, lane-wise, relative error ≈ 2e-16: Cody–Waite reduction
-/// `x = k ln2 + r`, a degree-12 Taylor polynomial for e^r on |r| ≤ ln2/2, and 2^k
-/// built in the exponent bits. Branch-free so it vectorises; values below
-/// [`EXP_CUTOFF`] are the caller's to discard.
+/// `exp(x)` for x ≤ 0, lane-wise, relative error ≈ 2e-16 in f64 and 1e-7 in f32:
+/// Cody–Waite reduction `x = k ln2 + r`, a Taylor polynomial for e^r on
+/// |r| ≤ ln2/2 (degree 12 in f64, 7 in f32), and 2^k built in the exponent bits.
+/// Branch-free so it vectorises; values below [`EXP_CUTOFF`] are the caller's to
+/// discard.
 #[inline(always)]
-fn exp_lanes(x: [f64; LANES]) -> [f64; LANES] {
-    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
-    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
-    const INV_LN2: f64 = std::f64::consts::LOG2_E;
-    // Adding 1.5·2⁵² rounds to an integer and leaves it in the low mantissa bits.
-    const SHIFTER: f64 = 6_755_399_441_055_744.0;
-    const TAYLOR: [f64; 13] = [
-        1.0 / 479_001_600.0,
-        1.0 / 39_916_800.0,
-        1.0 / 3_628_800.0,
-        1.0 / 362_880.0,
-        1.0 / 40_320.0,
-        1.0 / 5_040.0,
-        1.0 / 720.0,
-        1.0 / 120.0,
-        1.0 / 24.0,
-        1.0 / 6.0,
-        0.5,
-        1.0,
-        1.0,
-    ];
-    let mut out = [0.0; LANES];
+fn exp_lanes<T: Real>(x: [T; LANES]) -> [T; LANES] {
+    let mut out = [T::ZERO; LANES];
     for l in 0..LANES {
-        let x = x[l].max(-700.0);
-        let t = x.mul_add(INV_LN2, SHIFTER);
-        let k = t - SHIFTER;
-        let r = (-k).mul_add(LN2_LO, (-k).mul_add(LN2_HI, x));
-        let mut p = TAYLOR[0];
-        for &c in &TAYLOR[1..] {
+        let x = x[l].max(T::EXP_FLOOR);
+        let t = x.mul_add(T::INV_LN2, T::SHIFTER);
+        let k = t - T::SHIFTER;
+        let r = (-k).mul_add(T::LN2_LO, (-k).mul_add(T::LN2_HI, x));
+        let mut p = T::TAYLOR[0];
+        for &c in &T::TAYLOR[1..] {
             p = p.mul_add(r, c);
         }
-        // t's mantissa holds 2⁵¹ + k
-        let k_int = (t.to_bits() & 0x000F_FFFF_FFFF_FFFF) as i64 - (1i64 << 51);
-        out[l] = p * f64::from_bits(((k_int + 1023) as u64) << 52);
+        out[l] = p * T::two_to_shifted(t);
     }
     out
 }
@@ -125,6 +106,29 @@ pub(crate) struct Shifts {
     x: [[f64; LANES]; MAX_SHIFTS],
     z: [[f64; LANES]; MAX_SHIFTS],
     len: usize,
+}
+
+/// [`Shifts`] in the lanes' float type.
+struct LaneShifts<T> {
+    x: [[T; LANES]; MAX_SHIFTS],
+    z: [[T; LANES]; MAX_SHIFTS],
+    len: usize,
+}
+
+impl<T: Real> LaneShifts<T> {
+    #[inline(always)]
+    fn of(s: &Shifts) -> Self {
+        let mut out = Self {
+            x: [[T::ZERO; LANES]; MAX_SHIFTS],
+            z: [[T::ZERO; LANES]; MAX_SHIFTS],
+            len: s.len,
+        };
+        for k in 0..s.len {
+            out.x[k] = s.x[k].map(T::of);
+            out.z[k] = s.z[k].map(T::of);
+        }
+        out
+    }
 }
 
 impl Shifts {
@@ -161,29 +165,157 @@ impl Shifts {
     }
 }
 
-/// One query component per lane: mean, half covariance and |Σ|^¼.
-struct Lanes {
-    mu: [[f64; LANES]; 3],
-    half_cov: [[f64; LANES]; 6],
-    det4: [f64; LANES],
+/// The float type of the kernel's lanes: f64 for every similarity a caller sees,
+/// f32 (half the bytes, so twice the lanes per vector register) for the coarse
+/// stages of the screened search, which only rank candidates.
+pub(crate) trait Real:
+    'static
+    + Copy
+    + PartialOrd
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+    + std::ops::Neg<Output = Self>
+{
+    const ZERO: Self;
+    /// [`exp_lanes`]' constants: ln 2 split in two, 1/ln 2, the shifter that
+    /// rounds to an integer left in the low mantissa bits, the Taylor
+    /// coefficients from the highest degree, and a floor that keeps 2^k normal.
+    const LN2_HI: Self;
+    const LN2_LO: Self;
+    const INV_LN2: Self;
+    const SHIFTER: Self;
+    const TAYLOR: &'static [Self];
+    const EXP_FLOOR: Self;
+    /// 2^k for `t = k + SHIFTER` (k in the low mantissa bits).
+    fn two_to_shifted(t: Self) -> Self;
+    fn of(v: f64) -> Self;
+    fn to_f64(self) -> f64;
+    fn mul_add(self, a: Self, b: Self) -> Self;
+    fn sqrt(self) -> Self;
+    fn min(self, other: Self) -> Self;
+    fn max(self, other: Self) -> Self;
+    fn min_positive() -> Self;
 }
 
-impl Lanes {
-    /// `q` rotated to every yaw of the batch.
+/// The methods both float types implement alike.
+macro_rules! real_arithmetic {
+    ($t:ty) => {
+        #[inline(always)]
+        fn of(v: f64) -> Self {
+            v as $t
+        }
+        #[inline(always)]
+        fn to_f64(self) -> f64 {
+            f64::from(self)
+        }
+        #[inline(always)]
+        fn mul_add(self, a: Self, b: Self) -> Self {
+            <$t>::mul_add(self, a, b)
+        }
+        #[inline(always)]
+        fn sqrt(self) -> Self {
+            <$t>::sqrt(self)
+        }
+        #[inline(always)]
+        fn min(self, other: Self) -> Self {
+            <$t>::min(self, other)
+        }
+        #[inline(always)]
+        fn max(self, other: Self) -> Self {
+            <$t>::max(self, other)
+        }
+        #[inline(always)]
+        fn min_positive() -> Self {
+            <$t>::MIN_POSITIVE
+        }
+    };
+}
+
+impl Real for f64 {
+    const ZERO: Self = 0.0;
+    const LN2_HI: Self = 6.931_471_803_691_238e-1;
+    const LN2_LO: Self = 1.908_214_929_270_587_7e-10;
+    const INV_LN2: Self = std::f64::consts::LOG2_E;
+    // 1.5·2⁵²
+    const SHIFTER: Self = 6_755_399_441_055_744.0;
+    const TAYLOR: &'static [Self] = &[
+        1.0 / 479_001_600.0,
+        1.0 / 39_916_800.0,
+        1.0 / 3_628_800.0,
+        1.0 / 362_880.0,
+        1.0 / 40_320.0,
+        1.0 / 5_040.0,
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        0.5,
+        1.0,
+        1.0,
+    ];
+    const EXP_FLOOR: Self = -700.0;
+    #[inline(always)]
+    fn two_to_shifted(t: Self) -> Self {
+        // t's mantissa holds 2⁵¹ + k
+        let k = (t.to_bits() & 0x000F_FFFF_FFFF_FFFF) as i64 - (1i64 << 51);
+        f64::from_bits(((k + 1023) as u64) << 52)
+    }
+    real_arithmetic!(f64);
+}
+
+impl Real for f32 {
+    const ZERO: Self = 0.0;
+    const LN2_HI: Self = 0.693_359_4;
+    const LN2_LO: Self = -2.121_944_4e-4;
+    const INV_LN2: Self = std::f32::consts::LOG2_E;
+    // 1.5·2²³
+    const SHIFTER: Self = 12_582_912.0;
+    const TAYLOR: &'static [Self] = &[
+        1.0 / 5_040.0,
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        0.5,
+        1.0,
+        1.0,
+    ];
+    // Below −80 the result is discarded (EXP_CUTOFF); this keeps 2^k normal.
+    const EXP_FLOOR: Self = -80.0;
+    #[inline(always)]
+    fn two_to_shifted(t: Self) -> Self {
+        // t's mantissa holds 2²² + k
+        let k = (t.to_bits() & 0x007F_FFFF) as i32 - (1i32 << 22);
+        f32::from_bits(((k + 127) as u32) << 23)
+    }
+    real_arithmetic!(f32);
+}
+
+/// One query component per lane: mean, half covariance and |Σ|^¼.
+struct Lanes<T> {
+    mu: [[T; LANES]; 3],
+    half_cov: [[T; LANES]; 6],
+    det4: [T; LANES],
+}
+
+impl<T: Real> Lanes<T> {
+    /// `q` rotated to every yaw of the batch (in f64, then in the lanes' type).
     #[inline(always)]
     fn rotations(q: &PComp, batch: &YawBatch) -> Self {
         let mut out = Self {
-            mu: [[0.0; LANES]; 3],
-            half_cov: [[0.0; LANES]; 6],
-            det4: [q.det4; LANES],
+            mu: [[T::ZERO; LANES]; 3],
+            half_cov: [[T::ZERO; LANES]; 6],
+            det4: [T::of(q.det4); LANES],
         };
         for l in 0..LANES {
             let (c, s) = (batch.cos[l], batch.sin[l]);
             for (dst, v) in out.mu.iter_mut().zip(sym3::rotate_yaw_vec(&q.mu, c, s)) {
-                dst[l] = v;
+                dst[l] = T::of(v);
             }
             for (dst, v) in out.half_cov.iter_mut().zip(sym3::rotate_yaw(&q.cov, c, s)) {
-                dst[l] = 0.5 * v;
+                dst[l] = T::of(0.5 * v);
             }
         }
         out
@@ -193,19 +325,19 @@ impl Lanes {
     #[inline(always)]
     fn components(q: &[PComp]) -> Self {
         let mut out = Self {
-            mu: [[0.0; LANES]; 3],
-            half_cov: [[0.0; LANES]; 6],
-            det4: [0.0; LANES],
+            mu: [[T::ZERO; LANES]; 3],
+            half_cov: [[T::ZERO; LANES]; 6],
+            det4: [T::ZERO; LANES],
         };
         for l in 0..LANES {
             let c = &q[if l < q.len() { l } else { 0 }];
             for (dst, v) in out.mu.iter_mut().zip(c.mu) {
-                dst[l] = v;
+                dst[l] = T::of(v);
             }
             for (dst, v) in out.half_cov.iter_mut().zip(c.cov) {
-                dst[l] = 0.5 * v;
+                dst[l] = T::of(0.5 * v);
             }
-            out.det4[l] = c.det4;
+            out.det4[l] = T::of(c.det4);
         }
         out
     }
@@ -213,44 +345,53 @@ impl Lanes {
 
 /// `rows[k][l] = Σ_j α'_j ψ(q_l + shift_k, p'_j)` for the `shifts.len()` shifts.
 #[inline(always)]
-fn rows(q: &Lanes, shifts: &Shifts, e: &[PComp], rows: &mut [[f64; LANES]; MAX_SHIFTS]) {
+fn rows<T: Real>(
+    q: &Lanes<T>,
+    shifts: &LaneShifts<T>,
+    e: &[PComp],
+    rows: &mut [[T; LANES]; MAX_SHIFTS],
+) {
     let n = shifts.len;
     for row in &mut rows[..n] {
-        *row = [0.0; LANES];
+        *row = [T::ZERO; LANES];
     }
+    let (half, one) = (T::of(0.5), T::of(1.0));
+    let (eighth, cutoff) = (T::of(-0.125), T::of(EXP_CUTOFF));
     for ej in e {
-        let mut adj = [[0.0; LANES]; 6];
-        let mut d = [[0.0; LANES]; 3];
-        let mut inv_det = [0.0; LANES];
-        let mut prefactor = [0.0; LANES];
+        let (cov, mu) = (ej.cov.map(T::of), ej.mu.map(T::of));
+        let (w, det4) = (T::of(ej.w), T::of(ej.det4));
+        let mut adj = [[T::ZERO; LANES]; 6];
+        let mut d = [[T::ZERO; LANES]; 3];
+        let mut inv_det = [T::ZERO; LANES];
+        let mut prefactor = [T::ZERO; LANES];
         for l in 0..LANES {
-            let s: Sym3 = std::array::from_fn(|k| ej.cov[k].mul_add(0.5, q.half_cov[k][l]));
+            let s: [T; 6] = std::array::from_fn(|k| cov[k].mul_add(half, q.half_cov[k][l]));
             let (a, det) = sym3::adjugate_det(&s);
             // SPD sums have det > 0; the floor only keeps garbage finite.
-            let det = det.max(f64::MIN_POSITIVE);
+            let det = det.max(T::min_positive());
             for k in 0..6 {
                 adj[k][l] = a[k];
             }
-            for ((d, q), e) in d.iter_mut().zip(&q.mu).zip(&ej.mu) {
+            for ((d, q), &e) in d.iter_mut().zip(&q.mu).zip(&mu) {
                 d[l] = q[l] - e;
             }
-            let inv_sqrt_det = 1.0 / det.sqrt();
+            let inv_sqrt_det = one / det.sqrt();
             inv_det[l] = inv_sqrt_det * inv_sqrt_det;
-            prefactor[l] = q.det4[l] * ej.det4 * inv_sqrt_det;
+            prefactor[l] = q.det4[l] * det4 * inv_sqrt_det;
         }
         for (k, row) in rows[..n].iter_mut().enumerate() {
-            let mut exponent = [0.0; LANES];
+            let mut exponent = [T::ZERO; LANES];
             for l in 0..LANES {
-                let a: Sym3 = std::array::from_fn(|i| adj[i][l]);
+                let a: [T; 6] = std::array::from_fn(|i| adj[i][l]);
                 let shifted = [d[0][l] + shifts.x[k][l], d[1][l], d[2][l] + shifts.z[k][l]];
-                exponent[l] = -0.125 * sym3::quadratic_form(&a, &shifted) * inv_det[l];
+                exponent[l] = eighth * sym3::quadratic_form(&a, &shifted) * inv_det[l];
             }
             let e = exp_lanes(exponent);
             for l in 0..LANES {
                 // |Σ|^¼|Σ'|^¼/|S|^½ ≤ 1 (Minkowski): the clamp only removes round-off.
-                let v = (prefactor[l] * e[l]).min(1.0);
-                let v = if exponent[l] < EXP_CUTOFF { 0.0 } else { v };
-                row[l] = ej.w.mul_add(v, row[l]);
+                let v = (prefactor[l] * e[l]).min(one);
+                let v = if exponent[l] < cutoff { T::ZERO } else { v };
+                row[l] = w.mul_add(v, row[l]);
             }
         }
     }
@@ -259,22 +400,23 @@ fn rows(q: &Lanes, shifts: &Shifts, e: &[PComp], rows: &mut [[f64; LANES]; MAX_S
 /// `acc[k][l] = Σ_i Σ_j α_i α'_j ψ(R_l p_i + shift_k, p'_j)` over the components
 /// of one bin (`row` is scratch, kept by the caller so it is not zeroed per bin).
 #[inline(always)]
-fn bin_body(
+fn bin_body<T: Real>(
     q: &[PComp],
     e: &[PComp],
     batch: &YawBatch,
-    shifts: &Shifts,
-    acc: &mut [[f64; LANES]; MAX_SHIFTS],
-    row: &mut [[f64; LANES]; MAX_SHIFTS],
+    shifts: &LaneShifts<T>,
+    acc: &mut [[T; LANES]; MAX_SHIFTS],
+    row: &mut [[T; LANES]; MAX_SHIFTS],
 ) {
     for acc in &mut acc[..shifts.len] {
-        *acc = [0.0; LANES];
+        *acc = [T::ZERO; LANES];
     }
     for qi in q {
         rows(&Lanes::rotations(qi, batch), shifts, e, row);
+        let w = T::of(qi.w);
         for (acc, row) in acc[..shifts.len].iter_mut().zip(row.iter()) {
             for l in 0..LANES {
-                acc[l] = qi.w.mul_add(row[l], acc[l]);
+                acc[l] = w.mul_add(row[l], acc[l]);
             }
         }
     }
@@ -287,8 +429,9 @@ fn bin_body(
 fn bin_single(q: &[PComp], e: &[PComp]) -> f64 {
     let mut total = 0.0;
     let mut row = [[0.0; LANES]; MAX_SHIFTS];
+    let shifts = LaneShifts::of(&Shifts::none());
     for chunk in q.chunks(LANES) {
-        rows(&Lanes::components(chunk), &Shifts::none(), e, &mut row);
+        rows(&Lanes::components(chunk), &shifts, e, &mut row);
         for (qi, r) in chunk.iter().zip(row[0]) {
             total = qi.w.mul_add(r, total);
         }
@@ -359,7 +502,7 @@ pub(crate) fn merge_join(a: &PChannel, b: &PChannel, mut f: impl FnMut(&PBin, &P
 /// `out[k·C + c][l] = ρ_c(R_l a + shift_k, b)` for every channel pair (merge-join
 /// on bin index; C channels).
 #[inline(always)]
-fn rho_body(
+fn rho_body<T: Real>(
     a: &[PChannel],
     b: &[PChannel],
     batch: &YawBatch,
@@ -370,7 +513,9 @@ fn rho_body(
     for slot in out.iter_mut() {
         *slot = [0.0; LANES];
     }
-    let (mut acc, mut row) = ([[0.0; LANES]; MAX_SHIFTS], [[0.0; LANES]; MAX_SHIFTS]);
+    let shifts = &LaneShifts::<T>::of(shifts);
+    let mut acc = [[T::ZERO; LANES]; MAX_SHIFTS];
+    let mut row = [[T::ZERO; LANES]; MAX_SHIFTS];
     // No closures here: a closure would be compiled without the caller's target features.
     for (c, (ca, cb)) in a.iter().zip(b).enumerate() {
         let (mut i, mut j) = (0, 0);
@@ -393,7 +538,7 @@ fn rho_body(
                 for (k, acc) in acc[..shifts.len].iter().enumerate() {
                     let slot = &mut out[k * channels + c];
                     for l in 0..LANES {
-                        slot[l] += weight * acc[l];
+                        slot[l] += weight * acc[l].to_f64();
                     }
                 }
                 i += 1;
@@ -462,18 +607,18 @@ type RhoFn = fn(&RhoCall, &mut [[f64; LANES]]);
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn rho_avx512(c: &RhoCall, out: &mut [[f64; LANES]]) {
-    rho_body(c.a, c.b, c.batch, c.shifts, out)
+unsafe fn rho_avx512<T: Real>(c: &RhoCall, out: &mut [[f64; LANES]]) {
+    rho_body::<T>(c.a, c.b, c.batch, c.shifts, out)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn rho_avx2(c: &RhoCall, out: &mut [[f64; LANES]]) {
-    rho_body(c.a, c.b, c.batch, c.shifts, out)
+unsafe fn rho_avx2<T: Real>(c: &RhoCall, out: &mut [[f64; LANES]]) {
+    rho_body::<T>(c.a, c.b, c.batch, c.shifts, out)
 }
 
-fn rho_portable(c: &RhoCall, out: &mut [[f64; LANES]]) {
-    rho_body(c.a, c.b, c.batch, c.shifts, out)
+fn rho_portable<T: Real>(c: &RhoCall, out: &mut [[f64; LANES]]) {
+    rho_body::<T>(c.a, c.b, c.batch, c.shifts, out)
 }
 
 /// Which instruction set the kernel runs on (detected once).
@@ -502,15 +647,17 @@ pub fn kernel_path() -> KernelPath {
 
 /// `out[k·C + c][l] = ρ_c(R_l a + shift_k, b)` (`out` holds `shifts.len()` × C
 /// slots), on the fastest path this CPU supports.
+/// The sums are f64 either way; `T` is the float type of ψ's terms (f32 for the
+/// coarse stages).
 #[inline]
-pub(crate) fn rho_lanes(call: &RhoCall, out: &mut [[f64; LANES]]) {
+pub(crate) fn rho_lanes<T: Real>(call: &RhoCall, out: &mut [[f64; LANES]]) {
     let f: RhoFn = match kernel_path() {
         // SAFETY: the feature was detected on this CPU just above.
         #[cfg(target_arch = "x86_64")]
-        KernelPath::Avx512 => |call, out| unsafe { rho_avx512(call, out) },
+        KernelPath::Avx512 => |call, out| unsafe { rho_avx512::<T>(call, out) },
         #[cfg(target_arch = "x86_64")]
-        KernelPath::Avx2 => |call, out| unsafe { rho_avx2(call, out) },
-        _ => rho_portable,
+        KernelPath::Avx2 => |call, out| unsafe { rho_avx2::<T>(call, out) },
+        _ => rho_portable::<T>,
     };
     f(call, out)
 }
@@ -567,6 +714,19 @@ mod tests {
     }
 
     #[test]
+    fn exp_f32_matches_std_to_single_precision() {
+        let mut worst: f64 = 0.0;
+        for i in 0..=46_000 {
+            let x = -(i as f32) * 1e-3;
+            let got = f64::from(exp_lanes::<f32>([x; LANES])[0]);
+            let want = f64::from(x).exp();
+            worst = worst.max(((got - want) / want).abs());
+        }
+        assert!(worst < 1e-6, "worst relative error {worst:e}");
+        assert_eq!(exp_lanes::<f32>([0.0; LANES])[0], 1.0);
+    }
+
+    #[test]
     fn the_single_yaw_path_equals_lane_zero_of_a_batch() {
         let comps: Vec<PComp> = (0..11)
             .map(|i| {
@@ -583,7 +743,7 @@ mod tests {
             &comps,
             &comps[3..],
             &YawBatch::new(&[0.0]),
-            &Shifts::none(),
+            &LaneShifts::of(&Shifts::none()),
             &mut acc,
             &mut row,
         );
@@ -607,9 +767,40 @@ mod tests {
         let shifts = Shifts::new(&batch, &[[0.0, 0.0], [0.1, -0.2]]);
         let reference = {
             let (mut acc, mut row) = ([[0.0; LANES]; MAX_SHIFTS], [[0.0; LANES]; MAX_SHIFTS]);
-            bin_body(&comps, &comps[1..], &batch, &shifts, &mut acc, &mut row);
+            let lane_shifts = LaneShifts::of(&shifts);
+            bin_body(
+                &comps,
+                &comps[1..],
+                &batch,
+                &lane_shifts,
+                &mut acc,
+                &mut row,
+            );
             [acc[0], acc[1]]
         };
+        let reference_f32 = {
+            let (mut acc, mut row) = ([[0.0f32; LANES]; MAX_SHIFTS], [[0.0f32; LANES]; MAX_SHIFTS]);
+            let lane_shifts = LaneShifts::of(&shifts);
+            bin_body(
+                &comps,
+                &comps[1..],
+                &batch,
+                &lane_shifts,
+                &mut acc,
+                &mut row,
+            );
+            [acc[0].map(f64::from), acc[1].map(f64::from)]
+        };
+        for (full, coarse) in reference
+            .iter()
+            .flatten()
+            .zip(reference_f32.iter().flatten())
+        {
+            assert!(
+                (full - coarse).abs() <= 1e-5 * full.abs().max(1e-3),
+                "{coarse} vs {full}"
+            );
+        }
         #[cfg(target_arch = "x86_64")]
         {
             let channel = |range: (u32, u32)| PChannel {
@@ -632,15 +823,22 @@ mod tests {
                 batch: &batch,
                 shifts: &shifts,
             };
-            rho_portable(&call, &mut out);
+            rho_portable::<f64>(&call, &mut out);
             assert_eq!(out, reference);
+            let mut coarse = [[0.0; LANES]; 2];
+            rho_portable::<f32>(&call, &mut coarse);
+            assert_eq!(coarse, reference_f32);
             if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-                unsafe { rho_avx2(&call, &mut out) };
+                unsafe { rho_avx2::<f64>(&call, &mut out) };
                 assert_eq!(out, reference);
+                unsafe { rho_avx2::<f32>(&call, &mut coarse) };
+                assert_eq!(coarse, reference_f32);
             }
             if std::is_x86_feature_detected!("avx512f") {
-                unsafe { rho_avx512(&call, &mut out) };
+                unsafe { rho_avx512::<f64>(&call, &mut out) };
                 assert_eq!(out, reference);
+                unsafe { rho_avx512::<f32>(&call, &mut coarse) };
+                assert_eq!(coarse, reference_f32);
             }
         }
     }

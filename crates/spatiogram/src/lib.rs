@@ -51,5 +51,5 @@ pub use screened::{
 };
 pub use search::{top_k, top_k_exhaustive, Match, SearchStats, TopKParams};
 pub use similarity::{
-    rho_channels, similarity, upper_bound, Combine, Measure, Prepared, SimilarityParams,
+    rho_channels, similarity, upper_bound, Combine, Measure, Precision, Prepared, SimilarityParams,
 };

@@ -14,7 +14,7 @@ use std::sync::{Arc, Mutex};
 
 use super::error::{Result, SpatiogramError};
 use super::orientation::{Peak, YawEstimate, YawSearch, YawSearchParams};
-use super::similarity::{Prepared, SimilarityParams};
+use super::similarity::{Precision, Prepared, SimilarityParams};
 use super::Spatiogram;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -116,6 +116,10 @@ impl OriginSearchParams {
         out
     }
 }
+
+/// The grid stage and the sweep only pick where the full search starts and
+/// which candidates it runs on: f32 terms are enough for that, and cost half.
+const GRID: Precision = Precision::Coarse;
 
 /// A query ready for origin-and-yaw search against many candidates.
 ///
@@ -240,8 +244,10 @@ impl OriginSearch {
 
     /// The grid stage at the zero offset alone: a cheaper first estimate.
     pub fn sweep(&self, candidate: &Prepared, similarity: SimilarityParams) -> f64 {
+        let at_zero = [self.offsets[0]];
         self.grid_query
-            .similarities_at(candidate, &self.yaws, similarity)
+            .similarities_at_offsets(candidate, &self.yaws, &at_zero, similarity, GRID)
+            .swap_remove(0)
             .into_iter()
             .fold(f64::NEG_INFINITY, f64::max)
     }
@@ -259,6 +265,7 @@ impl OriginSearch {
             &self.yaws,
             &self.offsets,
             similarity,
+            GRID,
         );
         for (offset, values) in self.offsets.iter().zip(&values) {
             for (&yaw, &s) in self.yaws.iter().zip(values) {
@@ -303,9 +310,13 @@ impl OriginSearch {
                     centre[1] + f64::from(j) * spacing,
                 ])
             });
-            let values = self
-                .prepared
-                .similarities_at_offsets(levels_on, &yaws, &offsets, similarity);
+            let values = self.prepared.similarities_at_offsets(
+                levels_on,
+                &yaws,
+                &offsets,
+                similarity,
+                Precision::Full,
+            );
             for (offset, values) in offsets.iter().zip(&values) {
                 for (&y, &s) in yaws.iter().zip(values) {
                     if s > best.0 {
@@ -446,7 +457,16 @@ pub(crate) mod tests {
             .collect();
         let yaws: Vec<f64> = (0..11).map(|i| 0.6 * f64::from(i)).collect();
         let params = SimilarityParams::default();
-        let together = query.similarities_at_offsets(&entry, &yaws, &offsets, params);
+        let together =
+            query.similarities_at_offsets(&entry, &yaws, &offsets, params, Precision::Full);
+        let coarse =
+            query.similarities_at_offsets(&entry, &yaws, &offsets, params, Precision::Coarse);
+        for (full, coarse) in together.iter().flatten().zip(coarse.iter().flatten()) {
+            assert!(
+                (full - coarse).abs() <= 1e-5,
+                "f32 terms: {coarse} vs {full}"
+            );
+        }
         for (offset, values) in offsets.iter().zip(&together) {
             let moved = query.translated([offset[0], 0.0, offset[1]]).unwrap();
             let alone = moved.similarities_at(&entry, &yaws, params);

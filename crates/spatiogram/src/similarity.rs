@@ -46,6 +46,17 @@ pub struct SimilarityParams {
     pub combine: Combine,
 }
 
+/// The float type ψ's terms are computed in (the sums are f64 either way).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Precision {
+    /// f64: every similarity a caller is shown, and every score.
+    #[default]
+    Full,
+    /// f32, twice the lanes per vector register, relative error about 1e-5: for
+    /// stages that only rank candidates for a later full search.
+    Coarse,
+}
+
 /// A spatiogram compiled for fast repeated comparison.
 #[derive(Debug, Clone)]
 pub struct Prepared {
@@ -195,7 +206,8 @@ impl Prepared {
         params: SimilarityParams,
     ) -> [f64; LANES] {
         let mut out = [[0.0; LANES]; 1];
-        self.shifted_similarity_lanes(other, batch, &Shifts::none(), params, &mut out);
+        let shifts = Shifts::none();
+        self.shifted_similarity_lanes(other, batch, &shifts, params, Precision::Full, &mut out);
         out[0]
     }
 
@@ -206,6 +218,7 @@ impl Prepared {
         batch: &YawBatch,
         shifts: &Shifts,
         params: SimilarityParams,
+        precision: Precision,
         out: &mut [[f64; LANES]],
     ) {
         let channels = self.channels.len();
@@ -217,7 +230,10 @@ impl Prepared {
             batch,
             shifts,
         };
-        kernel::rho_lanes(&call, rho_c);
+        match precision {
+            Precision::Full => kernel::rho_lanes::<f64>(&call, rho_c),
+            Precision::Coarse => kernel::rho_lanes::<f32>(&call, rho_c),
+        }
         for (per_shift, values) in rho_c.chunks_exact(channels.max(1)).zip(out.iter_mut()) {
             *values = std::array::from_fn(|l| {
                 let rho = combine_channels(params.combine, per_shift.iter().map(|c| c[l]));
@@ -238,6 +254,7 @@ impl Prepared {
         yaws: &[f64],
         offsets: &[[f64; 2]],
         params: SimilarityParams,
+        precision: Precision,
     ) -> Vec<Vec<f64>> {
         let mut out = vec![Vec::with_capacity(yaws.len()); offsets.len()];
         for (group, rows) in offsets.chunks(MAX_SHIFTS).zip(out.chunks_mut(MAX_SHIFTS)) {
@@ -249,6 +266,7 @@ impl Prepared {
                     &batch,
                     &Shifts::new(&batch, group),
                     params,
+                    precision,
                     &mut values,
                 );
                 for (row, v) in rows.iter_mut().zip(&values) {

@@ -4,6 +4,8 @@
 //! The similarity kernel runs millions of times per query; these helpers avoid
 //! nalgebra's general-purpose decompositions there. nalgebra stays at the API.
 
+use crate::kernel::Real;
+
 pub type Sym3 = [f64; 6];
 pub type Vec3 = [f64; 3];
 
@@ -41,7 +43,7 @@ pub fn outer(d: &Vec3) -> Sym3 {
 /// Fused multiply-adds are exactly rounded everywhere (hardware or libm), so the
 /// vectorised kernel and scalar callers agree to the bit.
 #[inline(always)]
-pub fn adjugate_det(s: &Sym3) -> (Sym3, f64) {
+pub fn adjugate_det<T: Real>(s: &[T; 6]) -> ([T; 6], T) {
     let [xx, xy, xz, yy, yz, zz] = *s;
     let c_xx = yy.mul_add(zz, -(yz * yz));
     let c_xy = xz.mul_add(yz, -(xy * zz));
@@ -60,9 +62,10 @@ pub fn det(s: &Sym3) -> f64 {
 
 /// `dᵀ A d` for symmetric `A`.
 #[inline(always)]
-pub fn quadratic_form(a: &Sym3, d: &Vec3) -> f64 {
-    let x = a[XX].mul_add(d[0], 2.0 * a[XY].mul_add(d[1], a[XZ] * d[2]));
-    let y = a[YY].mul_add(d[1], 2.0 * a[YZ] * d[2]);
+pub fn quadratic_form<T: Real>(a: &[T; 6], d: &[T; 3]) -> T {
+    let two = T::of(2.0);
+    let x = a[XX].mul_add(d[0], two * a[XY].mul_add(d[1], a[XZ] * d[2]));
+    let y = a[YY].mul_add(d[1], two * a[YZ] * d[2]);
     let z = a[ZZ] * d[2];
     x.mul_add(d[0], y.mul_add(d[1], z * d[2]))
 }
