@@ -12,7 +12,7 @@ use std::f64::consts::TAU;
 
 use super::error::{Result, SpatiogramError};
 use super::kernel::{YawBatch, LANES};
-use super::similarity::{Prepared, SimilarityParams};
+use super::similarity::{Precision, Prepared, SimilarityParams};
 
 /// Orientation search parameters (SPEC §6 defaults).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -158,6 +158,7 @@ pub struct YawSearch {
     params: YawSearchParams,
     yaws: Vec<f64>,
     batches: Vec<YawBatch>,
+    grid_precision: Precision,
 }
 
 impl YawSearch {
@@ -171,7 +172,16 @@ impl YawSearch {
             params,
             yaws,
             batches,
+            grid_precision: Precision::Full,
         })
+    }
+
+    /// The coarse grid in f32 terms (it only picks the peaks to refine; the
+    /// refinement, and so the estimate's similarity, stays f64). For searches whose
+    /// curve nobody sees: the screened search's scores.
+    pub fn with_coarse_grid(mut self) -> Self {
+        self.grid_precision = Precision::Coarse;
+        self
     }
 
     pub fn query(&self) -> &Prepared {
@@ -182,7 +192,9 @@ impl YawSearch {
     fn grid(&self, target: &Prepared, similarity: SimilarityParams) -> Vec<f64> {
         let mut grid = Vec::with_capacity(self.yaws.len());
         for batch in &self.batches {
-            let values = self.query.similarity_lanes(target, batch, similarity);
+            let values =
+                self.query
+                    .similarity_lanes(target, batch, similarity, self.grid_precision);
             grid.extend_from_slice(&values[..batch.len]);
         }
         grid
@@ -218,9 +230,12 @@ impl YawSearch {
                     let offset = if slot.is_multiple_of(2) { -k } else { k } * spacing;
                     best[peak_of(l)].yaw + offset
                 });
-                let values = self
-                    .query
-                    .similarity_lanes(target, &YawBatch::new(&yaws), similarity);
+                let values = self.query.similarity_lanes(
+                    target,
+                    &YawBatch::new(&yaws),
+                    similarity,
+                    Precision::Full,
+                );
                 for (l, (&yaw, &s)) in yaws.iter().zip(&values).enumerate() {
                     let peak = &mut best[peak_of(l)];
                     let sample = Peak { yaw, similarity: s };

@@ -326,7 +326,9 @@ impl OriginSearch {
             }
         }
         let moved = self.moved(best.1)?;
-        let mut estimate = YawSearch::new(&moved, self.yaw)?.search(candidate, similarity, false);
+        let mut estimate = YawSearch::new(&moved, self.yaw)?
+            .with_coarse_grid()
+            .search(candidate, similarity, false);
         // a stand-in's similarity is not the candidate's: only the yaw search's counts
         if std::ptr::eq(levels_on, candidate) && best.0 > estimate.best.similarity {
             estimate.best = Peak {
@@ -376,11 +378,9 @@ fn on_channels(
     yaw: YawSearchParams,
     similarity: SimilarityParams,
 ) -> Result<YawEstimate> {
-    Ok(YawSearch::new(&moved.only_channels(keep), yaw)?.search(
-        &entry.only_channels(keep),
-        similarity,
-        false,
-    ))
+    Ok(YawSearch::new(&moved.only_channels(keep), yaw)?
+        .with_coarse_grid()
+        .search(&entry.only_channels(keep), similarity, false))
 }
 
 /// The yaw of `query`, moved by the origin `offset` a search found (view-frame x,

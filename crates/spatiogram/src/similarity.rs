@@ -204,10 +204,11 @@ impl Prepared {
         other: &Prepared,
         batch: &YawBatch,
         params: SimilarityParams,
+        precision: Precision,
     ) -> [f64; LANES] {
         let mut out = [[0.0; LANES]; 1];
         let shifts = Shifts::none();
-        self.shifted_similarity_lanes(other, batch, &shifts, params, Precision::Full, &mut out);
+        self.shifted_similarity_lanes(other, batch, &shifts, params, precision, &mut out);
         out[0]
     }
 
@@ -308,7 +309,7 @@ impl Prepared {
 
     /// Similarity of `R_y(yaw)·self` against `other`.
     pub fn similarity_at(&self, other: &Prepared, yaw: f64, params: SimilarityParams) -> f64 {
-        self.similarity_lanes(other, &YawBatch::new(&[yaw]), params)[0]
+        self.similarity_lanes(other, &YawBatch::new(&[yaw]), params, Precision::Full)[0]
     }
 
     /// Similarity of `R_y(yaw)·self` against `other` for each of `yaws` (radians),
@@ -323,7 +324,8 @@ impl Prepared {
     ) -> Vec<f64> {
         let mut out = Vec::with_capacity(yaws.len());
         for chunk in yaws.chunks(LANES) {
-            let values = self.similarity_lanes(other, &YawBatch::new(chunk), params);
+            let values =
+                self.similarity_lanes(other, &YawBatch::new(chunk), params, Precision::Full);
             out.extend_from_slice(&values[..chunk.len()]);
         }
         out
