@@ -332,9 +332,23 @@ fn ambiguity(report: &RecognitionReport) {
             .filter(|r| r.0 >= threshold)
             .map(|r| r.1)
             .collect();
-        let p90 = synth::recognition::ErrorStats::of(&unflagged).map_or(f64::NAN, |e| e.p90);
+        let stats = |errors: &[f64]| {
+            synth::recognition::ErrorStats::of(errors)
+                .map_or((f64::NAN, f64::NAN), |e| (e.median, e.p90))
+        };
+        let (median, p90) = stats(&unflagged);
+        // Every match counted, a flagged one by the better of its two peaks: what a
+        // robot that tries the runner-up of an ambiguous answer gets.
+        let either: Vec<f64> = rows
+            .iter()
+            .map(|r| match (r.0 < threshold, r.2) {
+                (true, Some(runner_up)) => r.1.min(runner_up),
+                _ => r.1,
+            })
+            .collect();
+        let (either_median, either_p90) = stats(&either);
         println!(
-            "  confidence < {threshold}: {} of {} flagged ambiguous; {wrong_flagged} of {wrong} wrong yaws (> 15°) flagged, {rescued} with the right runner-up; p90 of the unflagged {p90:.1}°",
+            "  confidence < {threshold}: {} of {} flagged ambiguous; {wrong_flagged} of {wrong} wrong yaws (> 15°) flagged, {rescued} with the right runner-up; unflagged median {median:.1}° p90 {p90:.1}°; all, flagged by the better peak: median {either_median:.1}° p90 {either_p90:.1}°",
             flagged.len(),
             rows.len()
         );
