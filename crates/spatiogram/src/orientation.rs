@@ -177,8 +177,10 @@ impl YawSearch {
     }
 
     /// The coarse grid in f32 terms (it only picks the peaks to refine; the
-    /// refinement, and so the estimate's similarity, stays f64). For searches whose
-    /// curve nobody sees: the screened search's scores.
+    /// refinement, and so the estimate's yaw and similarity, stays f64; the
+    /// confidence, which compares the best with the grid's far values, carries
+    /// their error of about 1e-5). For searches whose curve nobody sees: the
+    /// screened search's scores.
     pub fn with_coarse_grid(mut self) -> Self {
         self.grid_precision = Precision::Coarse;
         self

@@ -138,7 +138,10 @@ pub struct OriginSearch {
     params: OriginSearchParams,
     yaw: YawSearchParams,
     /// Translated queries by lattice point (units of the finest refinement
-    /// spacing), shared by all candidates: neighbouring refinements revisit them.
+    /// spacing), shared by all candidates: the yaw searches at the offsets the
+    /// refinement settles on (many candidates settle on the same few). The
+    /// refinement levels themselves evaluate their offsets as shifts of the
+    /// untranslated query and need no translated copy.
     cache: Mutex<HashMap<(i64, i64), Arc<Prepared>>>,
 }
 
