@@ -155,17 +155,17 @@ async fn ingest_throughput(entries: &[Spatiogram]) {
     );
 }
 
-/// The service's defaults; `LR_DEPTH=shortlist,grid,refine` overrides the
-/// screened search's depth (for studies).
+/// The service's defaults; `LR_DEPTH=shortlist,grid,levels,refine` overrides the
+/// screened search's depths (for studies; levels 0 skips the middle stage).
 fn bench_config() -> RegistryConfig {
     let mut config = RegistryConfig::default();
     if let Ok(depth) = std::env::var("LR_DEPTH") {
-        let v: Vec<usize> = depth.split(',').map(|x| x.parse().unwrap()).collect();
-        (
-            config.screened.shortlist,
-            config.screened.grid,
-            config.screened.refine,
-        ) = (v[0], v[1], v[2]);
+        let v: Vec<usize> = depth
+            .split(',')
+            .map(|x| x.parse().expect("LR_DEPTH=shortlist,grid,levels,refine"))
+            .collect();
+        let s = &mut config.screened;
+        (s.shortlist, s.grid, s.levels, s.refine) = (v[0], v[1], v[2], v[3]);
     }
     config
 }

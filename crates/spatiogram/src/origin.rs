@@ -297,6 +297,35 @@ impl OriginSearch {
         start: GridBest,
         similarity: SimilarityParams,
     ) -> Result<OriginMatch> {
+        let best = self.refine_levels(levels_on, start, similarity, Precision::Full);
+        let moved = self.moved(best.offset_m)?;
+        let mut estimate = YawSearch::new(&moved, self.yaw)?
+            .with_coarse_grid()
+            .search(candidate, similarity, false);
+        // a stand-in's similarity is not the candidate's: only the yaw search's counts
+        if std::ptr::eq(levels_on, candidate) && best.similarity > estimate.best.similarity {
+            estimate.best = Peak {
+                yaw: best.yaw.rem_euclid(std::f64::consts::TAU),
+                similarity: best.similarity,
+            };
+        }
+        Ok(OriginMatch {
+            estimate,
+            offset_m: best.offset_m,
+        })
+    }
+
+    /// The refinement levels alone: offset and yaw refined jointly from `start`
+    /// against `levels_on`, and the best point they evaluated. On a stand-in, in
+    /// f32, a closer estimate of the score than the grid's at a fifth of the full
+    /// search's cost (the screened search's middle stage).
+    pub fn refine_levels(
+        &self,
+        levels_on: &Prepared,
+        start: GridBest,
+        similarity: SimilarityParams,
+        precision: Precision,
+    ) -> GridBest {
         // (similarity, offset, yaw) of the best evaluation so far; the first
         // refinement level evaluates the start itself.
         let mut best = (f64::NEG_INFINITY, start.offset_m, start.yaw);
@@ -313,13 +342,9 @@ impl OriginSearch {
                     centre[1] + f64::from(j) * spacing,
                 ])
             });
-            let values = self.prepared.similarities_at_offsets(
-                levels_on,
-                &yaws,
-                &offsets,
-                similarity,
-                Precision::Full,
-            );
+            let values = self
+                .prepared
+                .similarities_at_offsets(levels_on, &yaws, &offsets, similarity, precision);
             for (offset, values) in offsets.iter().zip(&values) {
                 for (&y, &s) in yaws.iter().zip(values) {
                     if s > best.0 {
@@ -328,21 +353,11 @@ impl OriginSearch {
                 }
             }
         }
-        let moved = self.moved(best.1)?;
-        let mut estimate = YawSearch::new(&moved, self.yaw)?
-            .with_coarse_grid()
-            .search(candidate, similarity, false);
-        // a stand-in's similarity is not the candidate's: only the yaw search's counts
-        if std::ptr::eq(levels_on, candidate) && best.0 > estimate.best.similarity {
-            estimate.best = Peak {
-                yaw: best.2.rem_euclid(std::f64::consts::TAU),
-                similarity: best.0,
-            };
-        }
-        Ok(OriginMatch {
-            estimate,
+        GridBest {
+            similarity: best.0,
             offset_m: best.1,
-        })
+            yaw: best.2,
+        }
     }
 
     /// The yaw of a match found at `offset` from the channels in `keep` only (the

@@ -9,18 +9,23 @@
 //!    offset alone), against resident stand-ins ([`stand_in`]: the entries'
 //!    mixtures merged to [`STAND_IN_COMPONENTS`] per bin): a cheap estimate of
 //!    each one's score.
-//! 3. The full search (the refinement, then the yaw search, on the full
+//! 3. The refinement levels alone, on the stand-ins of the best `levels` by that
+//!    estimate, in f32: a closer estimate (it needs a fifth of the depth the
+//!    grid's does to keep the exhaustive top-10, at a fifth of a full search's
+//!    cost; BENCHMARKS.md, "Fleet scale").
+//! 4. The full search (the refinement, then the yaw search, on the full
 //!    descriptor, which the caller loads on demand) on the best `refine` by
-//!    that estimate.
-//! 4. Certification: candidates not yet searched are searched in bound order
+//!    the closest estimate made.
+//! 5. Certification: candidates not yet searched are searched in bound order
 //!    while their bound reaches the k-th score (a tie could still enter), up to a
 //!    budget. If none is left the result is proven equal to scoring every
 //!    candidate ([`exhaustive`]); with `exact` the budget is unlimited, so it
 //!    always is.
-//! 5. The matches returned get their yaw from the plan's yaw channels, if set.
+//! 6. The matches returned get their yaw from the plan's yaw channels, if set.
 //!
 //! What a candidate scores does not depend on which stage searched it: the grid
-//! stage's start is a function of the query and that candidate alone.
+//! stage's start is a function of the query and that candidate alone, and the
+//! middle stage only orders.
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -31,7 +36,7 @@ use super::orientation::YawSearchParams;
 use super::origin::{GridBest, OriginSearch, OriginSearchParams};
 use super::screen::{Screen, ScreenParams, ScreenQuery, ScreenSet, Slot};
 use super::search::{parallel_map, rank, similarity_floor, Match};
-use super::similarity::{Prepared, SimilarityParams};
+use super::similarity::{Precision, Prepared, SimilarityParams};
 use super::Spatiogram;
 
 /// Components per bin of the stand-ins the grid stage runs on.
@@ -119,6 +124,14 @@ impl QueryPlan {
         }
     }
 
+    /// The search whose refinement levels make the middle stage; `None` when the
+    /// scoring has no refinement (the grid's estimate is then as close as it gets).
+    fn leveller(&self) -> Option<&OriginSearch> {
+        self.search
+            .as_ref()
+            .filter(|s| s.params().refine_levels > 0)
+    }
+
     /// The candidate's score (what exhaustive search gives it), from its grid
     /// start (computed when not given), with its yaw estimate on every channel.
     fn score<Id: Copy>(
@@ -203,7 +216,11 @@ pub struct ScreenedParams {
     /// offset only, one offset of the grid's fifteen); with as many candidates as
     /// the shortlist, no sweep.
     pub grid: usize,
-    /// Candidates (best by the grid's estimate) given the full search: at least 2k.
+    /// Candidates (best by the grid's estimate) given the middle stage, the
+    /// refinement levels on their stand-in, at least `refine`; 0 skips it.
+    pub levels: usize,
+    /// Candidates (best by the middle stage's estimate, or the grid's) given the
+    /// full search: at least 2k.
     pub refine: usize,
     /// Further candidates searched, in bound order, to try to certify a default
     /// query.
@@ -211,7 +228,7 @@ pub struct ScreenedParams {
 }
 
 impl Default for ScreenedParams {
-    /// k = 10, shortlist 480, grid 96, refine 32, certify 0: on the benchmark
+    /// k = 10, shortlist 480, grid 128, levels 64, refine 24, certify 0: on the benchmark
     /// population a budget of 32 more searches never certified a result at 1k or
     /// 10k landmarks (certifying takes thousands) and cost a third of the query
     /// (BENCHMARKS.md, "Fleet scale"); a result is still proven when the bounds
@@ -223,7 +240,8 @@ impl Default for ScreenedParams {
             exact: false,
             shortlist: SHORTLIST,
             grid: GRID,
-            refine: 32,
+            levels: LEVELS,
+            refine: REFINE,
             certify: 0,
         }
     }
@@ -241,6 +259,8 @@ pub struct ScreenedStats {
     pub swept: usize,
     /// Given the grid stage on their stand-in.
     pub gridded: usize,
+    /// Given the middle stage on their stand-in.
+    pub leveled: usize,
     /// Given the full search.
     pub searched: usize,
 }
@@ -265,10 +285,11 @@ pub struct Screened<Id> {
     pub stats: ScreenedStats,
 }
 
-/// Default shortlist (by bound) and grid depth (by the sweep): BENCHMARKS.md,
-/// "Fleet scale".
+/// Default depths of the stages: BENCHMARKS.md, "Fleet scale".
 const SHORTLIST: usize = 480;
-const GRID: usize = 96;
+const GRID: usize = 128;
+const LEVELS: usize = 64;
+const REFINE: usize = 24;
 
 /// Candidates scored per round (each round loads its full descriptors at once).
 const ROUND: usize = 16;
@@ -314,8 +335,7 @@ where
             .then_with(|| candidates[a.1].id.cmp(&candidates[b.1].id))
     });
 
-    // 2. the sweep on the shortlist, the grid stage on the best by it; 3. the
-    // best by the grid's estimate first
+    // 2. the sweep on the shortlist, the grid stage on the best by it
     let refine = params.refine.max(2 * k);
     let grid = params.grid.max(2 * refine).min(order.len());
     let shortlist = params.shortlist.max(grid).min(order.len());
@@ -348,7 +368,30 @@ where
     });
     let starts: HashMap<usize, Option<GridBest>> =
         gridded.iter().map(|&(i, (_, start))| (i, start)).collect();
-    let first: Vec<usize> = by_estimate.iter().take(refine).map(|g| g.0).collect();
+    // 3. the middle stage on the best by the grid: its estimate replaces theirs
+    let mut first: Vec<(usize, f64)> = by_estimate.iter().map(|g| (g.0, g.1 .0)).collect();
+    if let Some(leveller) = plan.leveller().filter(|_| params.levels > 0) {
+        first.truncate(params.levels.max(refine));
+        first = parallel_map(&first, 4, |&(i, grid)| {
+            let estimate = starts[&i].map_or(grid, |start| {
+                leveller
+                    .refine_levels(
+                        candidates[i].stand_in,
+                        start,
+                        plan.similarity,
+                        Precision::Coarse,
+                    )
+                    .similarity
+            });
+            (i, estimate)
+        });
+        stats.leveled = first.len();
+        first.sort_by(|a, b| {
+            b.1.total_cmp(&a.1)
+                .then_with(|| candidates[a.0].id.cmp(&candidates[b.0].id))
+        });
+    }
+    let first: Vec<usize> = first.iter().take(refine).map(|g| g.0).collect();
 
     let mut searched = vec![false; candidates.len()];
     let mut best: Vec<ScreenedMatch<Id>> = Vec::with_capacity(k + ROUND);
@@ -386,7 +429,7 @@ where
     }
     stats.searched = first.len();
 
-    // 4. certification: whatever may still tie or beat the k-th, in bound order
+    // 5. certification: whatever may still tie or beat the k-th, in bound order
     let mut budget = if params.exact {
         usize::MAX
     } else {

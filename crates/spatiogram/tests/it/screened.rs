@@ -73,6 +73,7 @@ proptest! {
             exact: true,
             shortlist: 8,
             grid: 4,
+            levels: 3,
             refine: 2,
             certify: 0,
         };
@@ -102,13 +103,19 @@ fn a_default_result_claims_exact_only_when_it_is() {
             .plan(&query, scoring_of(which), SimilarityParams::default())
             .unwrap();
         let everyone = entries.exhaustive(&plan, stored.len(), None).unwrap();
-        for (k, floor, certify) in [(5, None, 0), (5, None, 200), (3, Some(0.6), 4)] {
+        for (k, floor, certify, levels) in [
+            (5, None, 0, 8),
+            (5, None, 0, 0),
+            (5, None, 200, 8),
+            (3, Some(0.6), 4, 6),
+        ] {
             let params = ScreenedParams {
                 k,
                 min_similarity: floor,
                 exact: false,
                 shortlist: 24,
                 grid: 12,
+                levels,
                 refine: 3,
                 certify,
             };

@@ -1,0 +1,169 @@
+//! How well cheap estimates predict the full search's score, and what a stage
+//! between the grid and the full search buys (BENCHMARKS.md, "Fleet scale").
+//! Part 1: per estimate, the depth in its order (among the grid's best 300) that
+//! keeps the exhaustive top-10, and its cost per candidate. Part 2: the screened
+//! pipeline (bound → shortlist → sweep → grid on G → a middle stage on N → the
+//! full search on M) simulated for several depths: recall@10 and the CPU it costs.
+//!
+//!     cargo run --release -p spatiogram --example estimate_study -- [ENTRIES] [QUERIES]
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+use spatiogram::{
+    reduced, GridBest, OriginSearch, OriginSearchParams, Precision, Prepared, Screen, ScreenParams,
+    ScreenQuery, ScreenSet, SimilarityParams, YawSearchParams,
+};
+
+mod support;
+
+/// Values of `est` for `among`, and the CPU µs per candidate it took.
+fn timed(among: &[usize], est: &(dyn Fn(usize) -> f64 + Sync)) -> (Vec<f64>, f64) {
+    let t0 = Instant::now();
+    let values: Vec<f64> = among.par_iter().map(|&i| est(i)).collect();
+    let threads = rayon::current_num_threads() as f64;
+    (
+        values,
+        t0.elapsed().as_secs_f64() * 1e6 * threads / among.len() as f64,
+    )
+}
+
+fn order(v: &[f64], among: &[usize]) -> Vec<usize> {
+    let mut o = among.to_vec();
+    o.sort_by(|&a, &b| v[b].total_cmp(&v[a]).then(a.cmp(&b)));
+    o
+}
+
+fn main() {
+    let study = support::Study::from_args(10_000, 6);
+    let (entries, queries) = (&study.entries, study.queries);
+    let n = entries.len();
+    let full: Vec<Prepared> = entries.par_iter().map(Prepared::new).collect();
+    let stand = |m: usize| -> Vec<Prepared> {
+        entries
+            .par_iter()
+            .map(|e| Prepared::new(&reduced(e, m)))
+            .collect()
+    };
+    let s2 = stand(2);
+    let screen_params = ScreenParams::default();
+    let mut set = ScreenSet::default();
+    for (s, p) in entries.iter().zip(&full) {
+        set.push(&Screen::new(s, p, &screen_params));
+    }
+    let sim = SimilarityParams::default();
+    let k = 10;
+    let pool = 400;
+    println!("{n} entries, top-{k}");
+    let mut recalls: std::collections::BTreeMap<String, (f64, f64)> = Default::default();
+    for q in 0..queries {
+        let (_, query) = study.nth_query(q);
+        let search = OriginSearch::new(
+            &query,
+            OriginSearchParams::default(),
+            YawSearchParams::default(),
+        )
+        .unwrap();
+        let qp = Prepared::new(&query);
+        let qs = ScreenQuery::new(
+            &Screen::new(&query, &qp, &screen_params),
+            &screen_params,
+            sim,
+        );
+        let all: Vec<usize> = (0..n).collect();
+        let bound: Vec<f64> = (0..n as u32)
+            .map(|slot| set.bound(&qs, slot).unwrap_or(0.0))
+            .collect();
+        let sweep: Vec<f64> = s2.par_iter().map(|s| search.sweep(s, sim)).collect();
+        let starts: Vec<GridBest> = s2.par_iter().map(|s| search.grid_best(s, sim)).collect();
+        let grid: Vec<f64> = starts.iter().map(|g| g.similarity).collect();
+        let (exact, full_us) = timed(&all, &|i| {
+            search
+                .refine(&full[i], &full[i], starts[i], sim)
+                .unwrap()
+                .estimate
+                .best
+                .similarity
+        });
+        let top = order(&exact, &all)[..k].to_vec();
+        let among = order(&grid, &all)[..pool].to_vec();
+        println!(
+            "query {q}: s_1 {:.4}, s_k {:.4}, full search {full_us:.0} µs",
+            exact[top[0]],
+            exact[top[k - 1]]
+        );
+        let mut mids: Vec<(&str, Vec<f64>)> = vec![("grid", grid.clone())];
+        let estimates: [(&str, &(dyn Fn(usize) -> f64 + Sync)); 2] = [
+            ("levels on stand-in 2", &|i| {
+                search
+                    .refine_levels(&s2[i], starts[i], sim, Precision::Coarse)
+                    .similarity
+            }),
+            ("levels on full", &|i| {
+                search
+                    .refine_levels(&full[i], starts[i], sim, Precision::Full)
+                    .similarity
+            }),
+        ];
+        for (name, est) in estimates {
+            let (values, us) = timed(&among, est);
+            let mut v = vec![f64::NEG_INFINITY; n];
+            for (&i, &x) in among.iter().zip(&values) {
+                v[i] = x;
+            }
+            let o = order(&v, &among);
+            let depth = top
+                .iter()
+                .map(|t| o.iter().position(|i| i == t).map_or(9999, |p| p + 1))
+                .max()
+                .unwrap();
+            println!("  {name:<28} depth {depth:>4}, {us:>6.1} µs");
+            mids.push((name, v));
+        }
+        // the pipeline: a shortlist by bound; of it, a share of G by bound, the
+        // rest by the sweep; the grid on those G; a middle stage on the grid's best
+        // N; the full search on the middle stage's best M
+        let by_bound = order(&bound, &all);
+        for shortlist in [480usize, 960] {
+            for g in [96usize, 128, 192, 256] {
+                for share in [2usize, 4] {
+                    let b = g / share;
+                    let mut to_grid: Vec<usize> = by_bound[..b].to_vec();
+                    let rest = order(&sweep, &by_bound[b..shortlist]);
+                    to_grid.extend(&rest[..g - b]);
+                    let gridded = order(&grid, &to_grid);
+                    let lost_before = top.iter().filter(|t| !to_grid.contains(t)).count();
+                    let e = recalls
+                        .entry(format!(
+                            "S {shortlist:>3} G {g:>3} 1/{share} by bound: kept by the grid set"
+                        ))
+                        .or_default();
+                    e.0 += (k - lost_before) as f64 / k as f64;
+                    e.1 += 1.0;
+                    for (name, v) in &mids {
+                        for nmid in [64usize, 96, 128] {
+                            if nmid > g || (*name == "grid" && nmid != g) {
+                                continue;
+                            }
+                            let mid = order(v, &gridded[..nmid.min(pool)]);
+                            for m in [16usize, 20, 24, 32] {
+                                let chosen = &mid[..m];
+                                let hit = top.iter().filter(|t| chosen.contains(t)).count();
+                                let key = format!(
+                                    "S {shortlist:>3} G {g:>3} 1/{share} by bound | {name:<22} N {nmid:>3} | M {m:>2}"
+                                );
+                                let e = recalls.entry(key).or_default();
+                                e.0 += hit as f64 / k as f64;
+                                e.1 += 1.0;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    println!("\npipeline | mean recall@{k}");
+    for (key, (sum, count)) in &recalls {
+        println!("{key} | {:.3}", sum / count);
+    }
+}
