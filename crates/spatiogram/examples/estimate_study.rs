@@ -74,7 +74,33 @@ fn main() {
         let bound: Vec<f64> = (0..n as u32)
             .map(|slot| set.bound(&qs, slot).unwrap_or(0.0))
             .collect();
-        let sweep: Vec<f64> = s2.par_iter().map(|s| search.sweep(s, sim)).collect();
+        // sweeps: the grid's yaws at a few offsets (x across, z along the view)
+        let grid_query = Prepared::new(&reduced(&query, 2));
+        let sweep_at = |offsets: &[[f64; 2]], step_deg: f64| -> (Vec<f64>, f64) {
+            let n = (360.0 / step_deg).round() as usize;
+            let yaws: Vec<f64> = (0..n).map(|i| i as f64 * std::f64::consts::TAU / n as f64).collect();
+            let t0 = Instant::now();
+            let v: Vec<f64> = s2
+                .par_iter()
+                .map(|s| {
+                    grid_query
+                        .similarities_at_offsets(s, &yaws, offsets, sim, Precision::Coarse)
+                        .into_iter()
+                        .flatten()
+                        .fold(f64::NEG_INFINITY, f64::max)
+                })
+                .collect();
+            let us = t0.elapsed().as_secs_f64() * 1e6 * rayon::current_num_threads() as f64 / n as f64;
+            (v, us / s2.len() as f64 * n as f64)
+        };
+        let sweeps = [
+            ("sweep 0, 15°", sweep_at(&[[0.0, 0.0]], 15.0)),
+            ("sweep 0 ±z0.2, 15°", sweep_at(&[[0.0, 0.0], [0.0, -0.2], [0.0, 0.2]], 15.0)),
+            ("sweep 0 ±z0.2 ±z0.4, 15°", sweep_at(&[[0.0, 0.0], [0.0, -0.2], [0.0, 0.2], [0.0, -0.4], [0.0, 0.4]], 15.0)),
+            ("sweep 0 ±z0.2, 30°", sweep_at(&[[0.0, 0.0], [0.0, -0.2], [0.0, 0.2]], 30.0)),
+            ("sweep 0 ±x0.2 ±z0.2, 30°", sweep_at(&[[0.0, 0.0], [0.0, -0.2], [0.0, 0.2], [-0.2, 0.0], [0.2, 0.0]], 30.0)),
+        ];
+        let sweep = sweeps[0].1 .0.clone();
         let starts: Vec<GridBest> = s2.par_iter().map(|s| search.grid_best(s, sim)).collect();
         let grid: Vec<f64> = starts.iter().map(|g| g.similarity).collect();
         let (exact, full_us) = timed(&all, &|i| {
@@ -87,11 +113,32 @@ fn main() {
         });
         let top = order(&exact, &all)[..k].to_vec();
         let among = order(&grid, &all)[..pool].to_vec();
+        let depth_in = |v: &[f64]| {
+            let o = order(v, &all);
+            top.iter()
+                .map(|t| o.iter().position(|i| i == t).unwrap() + 1)
+                .max()
+                .unwrap()
+        };
         println!(
-            "query {q}: s_1 {:.4}, s_k {:.4}, full search {full_us:.0} µs",
+            "query {q}: s_1 {:.4}, s_k {:.4}, full search {full_us:.0} µs; depth by bound {}, sweep {}, grid {}",
             exact[top[0]],
-            exact[top[k - 1]]
+            exact[top[k - 1]],
+            depth_in(&bound),
+            depth_in(&sweep),
+            depth_in(&grid),
         );
+        for (name, (v, us)) in &sweeps {
+            let by_bound = order(&bound, &all);
+            let rest = order(v, &by_bound[64..480]);
+            let mut kept: Vec<usize> = by_bound[..64].to_vec();
+            kept.extend(&rest[..64]);
+            let lost = top.iter().filter(|t| !kept.contains(t)).count();
+            println!("  {name:<26} depth {:>5}, {us:>5.1} µs; lost from a grid set of 128: {lost}", depth_in(v));
+            let e = recalls.entry(format!("kept with {name}")).or_default();
+            e.0 += (k - lost) as f64 / k as f64;
+            e.1 += 1.0;
+        }
         let mut mids: Vec<(&str, Vec<f64>)> = vec![("grid", grid.clone())];
         let estimates: [(&str, &(dyn Fn(usize) -> f64 + Sync)); 2] = [
             ("levels on stand-in 2", &|i| {

@@ -135,6 +135,10 @@ pub struct OriginSearch {
     grid_query: Prepared,
     offsets: Vec<[f64; 2]>,
     yaws: Vec<f64>,
+    /// The sweep's offsets (the zero offset and its axis neighbours in the grid)
+    /// and yaws (every other grid yaw).
+    sweep_offsets: Vec<[f64; 2]>,
+    sweep_yaws: Vec<f64>,
     params: OriginSearchParams,
     yaw: YawSearchParams,
     /// Translated queries by lattice point (units of the finest refinement
@@ -176,14 +180,24 @@ impl OriginSearch {
         };
         let grid_query = Prepared::new(&grid_query);
         let n = (360.0 / params.grid_yaw_step_deg).round().max(1.0) as usize;
-        let yaws = (0..n)
+        let yaws: Vec<f64> = (0..n)
             .map(|i| i as f64 * std::f64::consts::TAU / n as f64)
             .collect();
+        let offsets = params.offsets();
+        let step = params.step_m;
+        let sweep_offsets = offsets
+            .iter()
+            .copied()
+            .filter(|o| (o[0].abs() + o[1].abs() - step).abs() < 1e-9 || *o == [0.0, 0.0])
+            .collect();
+        let sweep_yaws = yaws.iter().copied().step_by(2).collect();
         Ok(Self {
             prepared: Prepared::new(query),
             grid_query,
-            offsets: params.offsets(),
+            offsets,
             yaws,
+            sweep_offsets,
+            sweep_yaws,
             params,
             yaw,
             cache: Mutex::default(),
@@ -245,13 +259,22 @@ impl OriginSearch {
         self.offsets.len()
     }
 
-    /// The grid stage at the zero offset alone: a cheaper first estimate.
+    /// A sparse grid stage: the zero offset and its 4 axis neighbours, every
+    /// other yaw; a cheaper first estimate. At the zero offset alone (the same
+    /// cost at the grid's yaws) it underrates a query whose origin is off: it
+    /// lost 11.5 % of the exhaustive top-10 from a grid set of 128 on the rgY32
+    /// population, against 7 % (BENCHMARKS.md, "Fleet scale").
     pub fn sweep(&self, candidate: &Prepared, similarity: SimilarityParams) -> f64 {
-        let at_zero = [self.offsets[0]];
         self.grid_query
-            .similarities_at_offsets(candidate, &self.yaws, &at_zero, similarity, GRID)
-            .swap_remove(0)
+            .similarities_at_offsets(
+                candidate,
+                &self.sweep_yaws,
+                &self.sweep_offsets,
+                similarity,
+                GRID,
+            )
             .into_iter()
+            .flatten()
             .fold(f64::NEG_INFINITY, f64::max)
     }
 

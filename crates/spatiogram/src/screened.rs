@@ -5,8 +5,8 @@
 //!    similarity the search can report, yaw and origin offset free, from a few
 //!    resident arrays. Candidates whose bound is below `min_similarity` are out.
 //! 2. The grid stage of the search on `grid` of the best `shortlist` by bound
-//!    (half of them by bound, the rest by a sweep: the grid stage at the zero
-//!    offset alone), against resident stand-ins ([`stand_in`]: the entries'
+//!    (half of them by bound, the rest by a sweep: a sparse grid stage, 5
+//!    offsets at every other yaw), against resident stand-ins ([`stand_in`]: the entries'
 //!    mixtures merged to [`STAND_IN_COMPONENTS`] per bin): a cheap estimate of
 //!    each one's score.
 //! 3. The refinement levels alone, on the stand-ins of the best `levels` by that
@@ -106,8 +106,8 @@ impl QueryPlan {
         &self.screen
     }
 
-    /// The search to sweep with, when a sweep (the grid stage at the zero offset
-    /// alone) is cheaper than the grid stage: with an origin grid.
+    /// The search to sweep with, when a sweep (a sparse grid stage) is cheaper
+    /// than the grid stage: with an origin grid.
     fn sweeper(&self) -> Option<&OriginSearch> {
         self.search.as_ref().filter(|s| s.grid_len() > 1)
     }
@@ -212,9 +212,8 @@ pub struct ScreenedParams {
     /// Candidates (best by bound) considered for the grid stage: at least `grid`.
     pub shortlist: usize,
     /// Candidates given the grid stage, at least 2 × `refine`: the best half of
-    /// the shortlist by bound, the rest by the sweep (the grid stage at the zero
-    /// offset only, one offset of the grid's fifteen); with as many candidates as
-    /// the shortlist, no sweep.
+    /// the shortlist by bound, the rest by the sweep (5 of the grid's 15 offsets
+    /// at every other yaw); with as many candidates as the shortlist, no sweep.
     pub grid: usize,
     /// Candidates (best by the grid's estimate) given the middle stage, the
     /// refinement levels on their stand-in, at least `refine`; 0 skips it.
@@ -342,8 +341,8 @@ where
     let mut to_grid: Vec<usize> = order[..shortlist].iter().map(|&(_, i)| i).collect();
     if let Some(sweeper) = plan.sweeper().filter(|_| shortlist > grid) {
         // The bound's best half goes to the grid whatever the sweep says: the
-        // sweep, at the zero offset only, underrates a query whose origin is off
-        // (BENCHMARKS.md, "Fleet scale": `depth_study`).
+        // sweep, on a sparse grid, underrates a query whose origin is off
+        // (BENCHMARKS.md, "Fleet scale": `depth_study`, `estimate_study`).
         let by_bound = grid / 2;
         let mut swept = parallel_map(&to_grid[by_bound..], 32, |&i| {
             (i, sweeper.sweep(candidates[i].stand_in, plan.similarity))

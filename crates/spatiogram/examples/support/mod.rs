@@ -15,14 +15,20 @@ pub struct Study {
 }
 
 impl Study {
-    /// The population of `[ENTRIES]` (default 2,000) landmarks, 4 copies each.
+    /// The population of `[ENTRIES]` (default 2,000) landmarks, 4 copies each,
+    /// built with the service's recipe (rgYn8), or with `--paper` the paper's
+    /// (rgY32, as the registry benchmark stores them).
     pub fn from_args(default_entries: usize, default_queries: usize) -> Self {
         let args: Vec<usize> = std::env::args()
             .skip(1)
             .filter_map(|a| a.parse().ok())
             .collect();
         let wanted = args.first().copied().unwrap_or(default_entries);
-        let build = vision::Recipe::Recognition.pipeline().build;
+        let build = if std::env::args().any(|a| a == "--paper") {
+            spatiogram::BuildParams::default()
+        } else {
+            vision::Recipe::Recognition.pipeline().build
+        };
         let (objects, entries) = population_with(wanted / 4, 4, &build);
         Self {
             queries: args.get(1).copied().unwrap_or(default_queries),
