@@ -78,7 +78,9 @@ fn main() {
         let grid_query = Prepared::new(&reduced(&query, 2));
         let sweep_at = |offsets: &[[f64; 2]], step_deg: f64| -> (Vec<f64>, f64) {
             let n = (360.0 / step_deg).round() as usize;
-            let yaws: Vec<f64> = (0..n).map(|i| i as f64 * std::f64::consts::TAU / n as f64).collect();
+            let yaws: Vec<f64> = (0..n)
+                .map(|i| i as f64 * std::f64::consts::TAU / n as f64)
+                .collect();
             let t0 = Instant::now();
             let v: Vec<f64> = s2
                 .par_iter()
@@ -90,17 +92,36 @@ fn main() {
                         .fold(f64::NEG_INFINITY, f64::max)
                 })
                 .collect();
-            let us = t0.elapsed().as_secs_f64() * 1e6 * rayon::current_num_threads() as f64 / n as f64;
+            let us =
+                t0.elapsed().as_secs_f64() * 1e6 * rayon::current_num_threads() as f64 / n as f64;
             (v, us / s2.len() as f64 * n as f64)
         };
         let sweeps = [
             ("sweep 0, 15°", sweep_at(&[[0.0, 0.0]], 15.0)),
-            ("sweep 0 ±z0.2, 15°", sweep_at(&[[0.0, 0.0], [0.0, -0.2], [0.0, 0.2]], 15.0)),
-            ("sweep 0 ±z0.2 ±z0.4, 15°", sweep_at(&[[0.0, 0.0], [0.0, -0.2], [0.0, 0.2], [0.0, -0.4], [0.0, 0.4]], 15.0)),
-            ("sweep 0 ±z0.2, 30°", sweep_at(&[[0.0, 0.0], [0.0, -0.2], [0.0, 0.2]], 30.0)),
-            ("sweep 0 ±x0.2 ±z0.2, 30°", sweep_at(&[[0.0, 0.0], [0.0, -0.2], [0.0, 0.2], [-0.2, 0.0], [0.2, 0.0]], 30.0)),
+            (
+                "sweep 0 ±z0.2, 15°",
+                sweep_at(&[[0.0, 0.0], [0.0, -0.2], [0.0, 0.2]], 15.0),
+            ),
+            (
+                "sweep 0 ±z0.2 ±z0.4, 15°",
+                sweep_at(
+                    &[[0.0, 0.0], [0.0, -0.2], [0.0, 0.2], [0.0, -0.4], [0.0, 0.4]],
+                    15.0,
+                ),
+            ),
+            (
+                "sweep 0 ±z0.2, 30°",
+                sweep_at(&[[0.0, 0.0], [0.0, -0.2], [0.0, 0.2]], 30.0),
+            ),
+            (
+                "sweep 0 ±x0.2 ±z0.2, 30°",
+                sweep_at(
+                    &[[0.0, 0.0], [0.0, -0.2], [0.0, 0.2], [-0.2, 0.0], [0.2, 0.0]],
+                    30.0,
+                ),
+            ),
         ];
-        let sweep = sweeps[0].1 .0.clone();
+        let sweep = sweeps[4].1 .0.clone();
         let starts: Vec<GridBest> = s2.par_iter().map(|s| search.grid_best(s, sim)).collect();
         let grid: Vec<f64> = starts.iter().map(|g| g.similarity).collect();
         let (exact, full_us) = timed(&all, &|i| {
@@ -134,7 +155,10 @@ fn main() {
             let mut kept: Vec<usize> = by_bound[..64].to_vec();
             kept.extend(&rest[..64]);
             let lost = top.iter().filter(|t| !kept.contains(t)).count();
-            println!("  {name:<26} depth {:>5}, {us:>5.1} µs; lost from a grid set of 128: {lost}", depth_in(v));
+            println!(
+                "  {name:<26} depth {:>5}, {us:>5.1} µs; lost from a grid set of 128: {lost}",
+                depth_in(v)
+            );
             let e = recalls.entry(format!("kept with {name}")).or_default();
             e.0 += (k - lost) as f64 / k as f64;
             e.1 += 1.0;

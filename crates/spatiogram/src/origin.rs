@@ -320,17 +320,28 @@ impl OriginSearch {
         start: GridBest,
         similarity: SimilarityParams,
     ) -> Result<OriginMatch> {
-        let best = self.refine_levels(levels_on, start, similarity, Precision::Full);
+        // The levels only choose the offset (in f32, half the cost); the point they
+        // settle on is evaluated again in f64 for the score.
+        let best = self.refine_levels(levels_on, start, similarity, Precision::Coarse);
         let moved = self.moved(best.offset_m)?;
         let mut estimate = YawSearch::new(&moved, self.yaw)?
             .with_coarse_grid()
             .search(candidate, similarity, false);
         // a stand-in's similarity is not the candidate's: only the yaw search's counts
-        if std::ptr::eq(levels_on, candidate) && best.similarity > estimate.best.similarity {
-            estimate.best = Peak {
-                yaw: best.yaw.rem_euclid(std::f64::consts::TAU),
-                similarity: best.similarity,
-            };
+        if std::ptr::eq(levels_on, candidate) && self.params.refine_levels > 0 {
+            let at_best = self.prepared.similarities_at_offsets(
+                candidate,
+                &[best.yaw],
+                &[best.offset_m],
+                similarity,
+                Precision::Full,
+            )[0][0];
+            if at_best > estimate.best.similarity {
+                estimate.best = Peak {
+                    yaw: best.yaw.rem_euclid(std::f64::consts::TAU),
+                    similarity: at_best,
+                };
+            }
         }
         Ok(OriginMatch {
             estimate,
