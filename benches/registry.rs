@@ -206,7 +206,7 @@ async fn query_latency(size: usize) {
     // it has proven its answer) to measure the default's recall@10 against it.
     let exact_runs = match size {
         s if s <= 1_000 => 20,
-        s if s <= 10_000 => 10,
+        s if s <= 10_000 => 20,
         _ => 4,
     };
     let ask = |s: &Spatiogram, exact: bool| top10(s.clone(), exact);

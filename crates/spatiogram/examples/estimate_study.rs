@@ -38,7 +38,14 @@ fn main() {
     let study = support::Study::from_args(10_000, 6);
     let (entries, queries) = (&study.entries, study.queries);
     let n = entries.len();
+    let t0 = Instant::now();
     let full: Vec<Prepared> = entries.par_iter().map(Prepared::new).collect();
+    println!(
+        "Prepared::new of a full entry: {:.1} µs CPU; {:.0} components on average",
+        t0.elapsed().as_secs_f64() * 1e6 * rayon::current_num_threads() as f64
+            / entries.len() as f64,
+        full.iter().map(|p| p.component_count()).sum::<usize>() as f64 / full.len() as f64
+    );
     let stand = |m: usize| -> Vec<Prepared> {
         entries
             .par_iter()
@@ -211,6 +218,40 @@ fn main() {
                         .or_default();
                     e.0 += (k - lost_before) as f64 / k as f64;
                     e.1 += 1.0;
+                    // adaptive depth: the full search in the middle stage's order
+                    // while its estimate reaches the running k-th score less δ
+                    if let Some((_, v)) = mids.iter().find(|(n, _)| *n == "levels on stand-in 2") {
+                        let mid = order(v, &gridded[..64.min(g)]);
+                        for delta in [0.0, 0.01, 0.02, 0.04] {
+                            for cap in [32usize, 48, 64] {
+                                let mut found: Vec<f64> = Vec::new();
+                                let mut chosen = Vec::new();
+                                for &i in mid.iter().take(cap) {
+                                    let t = if found.len() >= k {
+                                        found[k - 1]
+                                    } else {
+                                        f64::NEG_INFINITY
+                                    };
+                                    if chosen.len() >= 2 * k && v[i] < t - delta {
+                                        break;
+                                    }
+                                    chosen.push(i);
+                                    found.push(exact[i]);
+                                    found.sort_by(|a, b| b.total_cmp(a));
+                                }
+                                let hit = top.iter().filter(|t| chosen.contains(t)).count();
+                                let key = format!(
+                                    "S {shortlist:>3} G {g:>3} 1/{share} by bound | adaptive δ {delta:.2} cap {cap:>2}"
+                                );
+                                let e = recalls.entry(key.clone()).or_default();
+                                e.0 += hit as f64 / k as f64;
+                                e.1 += 1.0;
+                                let e = recalls.entry(format!("{key} searched")).or_default();
+                                e.0 += chosen.len() as f64;
+                                e.1 += 1.0;
+                            }
+                        }
+                    }
                     for (name, v) in &mids {
                         for nmid in [64usize, 96, 128] {
                             if nmid > g || (*name == "grid" && nmid != g) {
