@@ -87,6 +87,7 @@ pub struct Config {
     pub yaw: YawConfig,
     pub registry: RegistrySection,
     pub origin_search: OriginSearchConfig,
+    pub search: SearchConfig,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -267,6 +268,26 @@ pub struct RegistrySection {
     pub descriptor_cache_mib: usize,
 }
 
+/// The largest depth a `search.*` key takes (a registry's candidates, say).
+const MAX_SEARCH_DEPTH: usize = 1_000_000;
+
+/// Depths of the screened top-k's stages (SPEC §8): deeper buys recall of the
+/// exhaustive top-k for latency (BENCHMARKS.md, "Fleet scale"). Each stage takes
+/// at least what the next needs (refine ≥ 2k, grid ≥ 2 · refine, shortlist ≥ grid).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SearchConfig {
+    /// Candidates, best by the screen's bound, that the sweep may pick from.
+    pub shortlist: usize,
+    /// Candidates given the grid stage (half by bound, half by the sweep).
+    pub grid: usize,
+    /// Candidates given the middle stage (the origin refinement on stand-ins);
+    /// 0 skips it.
+    pub levels: usize,
+    /// Candidates given the full search, which scores.
+    pub refine: usize,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OriginSearchConfig {
@@ -409,6 +430,12 @@ impl Config {
                 along_m: r.origin_search.along_m,
                 step_m: r.origin_search.step_m,
                 refine_levels: r.origin_search.refine_levels,
+            },
+            search: SearchConfig {
+                shortlist: r.screened.shortlist,
+                grid: r.screened.grid,
+                levels: r.screened.levels,
+                refine: r.screened.refine,
             },
         }
     }
@@ -839,6 +866,20 @@ impl Config {
         if self.registry.event_buffer == 0 {
             return Err(invalid("registry.event_buffer", "must be at least 1"));
         }
+        let d = &self.search;
+        for (key, v, least) in [
+            ("search.shortlist", d.shortlist, 1),
+            ("search.grid", d.grid, 1),
+            ("search.levels", d.levels, 0),
+            ("search.refine", d.refine, 1),
+        ] {
+            if !(least..=MAX_SEARCH_DEPTH).contains(&v) {
+                return Err(invalid(
+                    key,
+                    format!("must be a whole number in [{least}, {MAX_SEARCH_DEPTH}]"),
+                ));
+            }
+        }
         let tls = match (self.tls.cert.is_empty(), self.tls.key.is_empty()) {
             (true, true) => {
                 if !self.tls.client_ca.is_empty() {
@@ -894,7 +935,13 @@ impl Config {
                 descriptor_cache_bytes: self.registry.descriptor_cache_mib << 20,
                 query_origin_search: self.registry.query_origin_search,
                 origin_search,
-                screened: ScreenedParams::default(),
+                screened: ScreenedParams {
+                    shortlist: d.shortlist,
+                    grid: d.grid,
+                    levels: d.levels,
+                    refine: d.refine,
+                    ..ScreenedParams::default()
+                },
             },
             http: HttpConfig {
                 max_request_bytes: l.max_request_bytes,
@@ -1093,6 +1140,29 @@ mod tests {
         assert_eq!(c.pipeline.kmeans_epsilon, 0.001);
         assert_eq!(c.limits.max_request_bytes, 32 * 1024 * 1024);
         assert_eq!(c.server_config().unwrap(), ServerConfig::default());
+    }
+
+    #[test]
+    fn the_search_depths_are_configurable_and_checked() {
+        let c = Config::load(&Sources {
+            env: vec![("LANDMARK_SEARCH_REFINE".into(), "40".into())],
+            flags: vec![Flag::set("search.levels", "0")],
+            ..Sources::default()
+        })
+        .unwrap();
+        let s = c.server_config().unwrap().registry.screened;
+        let defaults = ScreenedParams::default();
+        assert_eq!(
+            (s.shortlist, s.grid, s.levels, s.refine),
+            (defaults.shortlist, defaults.grid, 0, 40)
+        );
+        let refused = Config::load(&Sources {
+            flags: vec![Flag::set("search.refine", "0")],
+            ..Sources::default()
+        })
+        .unwrap_err()
+        .to_string();
+        assert!(refused.contains("search.refine"), "{refused}");
     }
 
     #[test]

@@ -78,9 +78,20 @@ fn main() {
             sim,
         );
         let all: Vec<usize> = (0..n).collect();
-        let bound: Vec<f64> = (0..n as u32)
-            .map(|slot| set.bound(&qs, slot).unwrap_or(0.0))
-            .collect();
+        let bound_all = || -> Vec<f64> {
+            (0..n as u32)
+                .map(|slot| set.bound(&qs, slot).unwrap_or(0.0))
+                .collect()
+        };
+        let fastest = (0..10)
+            .map(|_| {
+                let t0 = Instant::now();
+                std::hint::black_box(bound_all());
+                t0.elapsed().as_secs_f64() * 1e3
+            })
+            .fold(f64::INFINITY, f64::min);
+        println!("  bound of every entry, one thread: {fastest:.2} ms (fastest of 10)");
+        let bound = bound_all();
         // sweeps: the grid's yaws at a few offsets (x across, z along the view)
         let grid_query = Prepared::new(&reduced(&query, 2));
         let sweep_at = |offsets: &[[f64; 2]], step_deg: f64| -> (Vec<f64>, f64) {
