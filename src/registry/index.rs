@@ -182,6 +182,17 @@ pub fn compile(descriptor: &Spatiogram, params: &ScreenParams) -> Compiled {
 }
 
 /// An entry's parts from its stored record; `None` if the record is damaged.
+/// The stand-ins and screens of `seeds`' records, decoded in parallel (`None`
+/// where a seed has no intact record). Needs no index: start-up runs it on one
+/// chunk while the next is read.
+pub fn decode_records(seeds: &[(IndexSeed, Vec<AspectMeta>)]) -> Vec<Option<(Prepared, Screen)>> {
+    use rayon::prelude::*;
+    seeds
+        .par_iter()
+        .map(|(seed, _)| seed.record.as_deref().and_then(restore))
+        .collect()
+}
+
 fn restore(record: &[u8]) -> Option<(Prepared, Screen)> {
     let (stand_in, screen) = decode_index_record(record)?;
     Some((Prepared::new(&stand_in), screen))
@@ -299,17 +310,13 @@ impl Index {
         records
     }
 
-    /// Insert the seeds whose stored records decode (in parallel); the others
-    /// are returned, to be compiled from their descriptors.
-    pub fn restore_all(
+    /// Insert seeds whose records [`decode_records`] restored; the seeds without
+    /// an intact record are returned.
+    pub fn insert_restored(
         &mut self,
         seeds: Vec<(IndexSeed, Vec<AspectMeta>)>,
+        restored: Vec<Option<(Prepared, Screen)>>,
     ) -> Vec<(IndexSeed, Vec<AspectMeta>)> {
-        use rayon::prelude::*;
-        let restored: Vec<Option<(Prepared, Screen)>> = seeds
-            .par_iter()
-            .map(|(seed, _)| seed.record.as_deref().and_then(restore))
-            .collect();
         let mut missing = Vec::new();
         for ((seed, meta), parts) in seeds.into_iter().zip(restored) {
             match parts {

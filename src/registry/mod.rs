@@ -173,6 +173,10 @@ pub struct Registry {
 /// Index records stored per batch.
 const RECORD_BATCH: usize = 256;
 
+/// Index seeds read per chunk at start-up (each chunk decodes while the next is
+/// read).
+const SEED_CHUNK: usize = 4096;
+
 /// How the index was built at start-up: entries read from their stored records,
 /// and entries compiled from their descriptors (no current, intact record).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -292,15 +296,25 @@ impl Registry {
     /// record are compiled from their descriptors, in chunks, and their records
     /// stored.
     async fn load_index(store: &Store, cache_bytes: usize) -> Result<(Index, StartupStats)> {
-        let seeds = store.load_index_seeds(INDEX_RECORD_FORMAT).await?;
+        // Each chunk decodes on the blocking pool while the next is read.
+        let mut decoding = Vec::new();
+        store
+            .load_index_seeds(INDEX_RECORD_FORMAT, SEED_CHUNK, |seeds| {
+                decoding.push(tokio::task::spawn_blocking(move || {
+                    let restored = index::decode_records(&seeds);
+                    (seeds, restored)
+                }))
+            })
+            .await?;
         store.prune_index_records().await?;
-        let total = seeds.len();
-        let (mut index, missing) = blocking(move || {
-            let mut index = Index::new(cache_bytes);
-            let missing = index.restore_all(seeds);
-            Ok((index, missing))
-        })
-        .await?;
+        let mut index = Index::new(cache_bytes);
+        let (mut total, mut missing) = (0, Vec::new());
+        for chunk in decoding {
+            // inserting is cheap (about 5 µs an entry) next to decoding
+            let (seeds, restored) = chunk.await.map_err(RegistryError::internal)?;
+            total += seeds.len();
+            missing.extend(index.insert_restored(seeds, restored));
+        }
         let stats = StartupStats {
             from_records: total - missing.len(),
             compiled: missing.len(),

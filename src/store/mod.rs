@@ -574,38 +574,58 @@ impl Store {
 
     /// Every landmark's index seed with its aspects' provenance, without decoding
     /// a descriptor; index records of another format or version are left out.
-    pub async fn load_index_seeds(&self, format: i64) -> Result<Vec<(IndexSeed, Vec<AspectMeta>)>> {
-        let rows = sqlx::query(
+    /// Handed to `on_chunk` `chunk` seeds at a time as the rows arrive (one
+    /// query, one snapshot), so that decoding one chunk overlaps reading the next.
+    pub async fn load_index_seeds(
+        &self,
+        format: i64,
+        chunk: usize,
+        mut on_chunk: impl FnMut(Vec<(IndexSeed, Vec<AspectMeta>)>),
+    ) -> Result<()> {
+        use futures_util::TryStreamExt;
+        let mut by_landmark = self.aspect_metas().await?;
+        let mut rows = sqlx::query(
             "SELECT l.id, l.label, l.map_x, l.map_y, l.map_z, l.version, r.record \
              FROM landmarks l LEFT JOIN index_records r \
              ON r.landmark_id = l.id AND r.version = l.version AND r.format = $1 ORDER BY l.id",
         )
         .bind(format)
-        .fetch_all(&self.pool)
-        .await?;
-        let mut by_landmark = self.aspect_metas().await?;
-        rows.iter()
-            .map(|row| {
-                let c = Columns::new(row, "landmarks", "id")?;
-                let position = match (
-                    c.get::<Option<f64>>("map_x")?,
-                    c.get::<Option<f64>>("map_y")?,
-                    c.get::<Option<f64>>("map_z")?,
-                ) {
-                    (Some(x), Some(y), Some(z)) => Some([x, y, z]),
-                    _ => None,
-                };
-                let seed = IndexSeed {
-                    label: c.get("label")?,
-                    position,
-                    version: c.get("version")?,
-                    record: c.get("record")?,
-                    id: c.id.clone(),
-                };
-                let meta = by_landmark.remove(&seed.id).unwrap_or_default();
-                Ok((seed, meta))
-            })
-            .collect()
+        .fetch(&self.pool);
+        let mut seeds = Vec::with_capacity(chunk);
+        while let Some(row) = rows.try_next().await? {
+            seeds.push(Self::index_seed(&row, &mut by_landmark)?);
+            if seeds.len() == chunk {
+                on_chunk(std::mem::replace(&mut seeds, Vec::with_capacity(chunk)));
+            }
+        }
+        if !seeds.is_empty() {
+            on_chunk(seeds);
+        }
+        Ok(())
+    }
+
+    fn index_seed(
+        row: &AnyRow,
+        by_landmark: &mut std::collections::HashMap<String, Vec<AspectMeta>>,
+    ) -> Result<(IndexSeed, Vec<AspectMeta>)> {
+        let c = Columns::new(row, "landmarks", "id")?;
+        let position = match (
+            c.get::<Option<f64>>("map_x")?,
+            c.get::<Option<f64>>("map_y")?,
+            c.get::<Option<f64>>("map_z")?,
+        ) {
+            (Some(x), Some(y), Some(z)) => Some([x, y, z]),
+            _ => None,
+        };
+        let seed = IndexSeed {
+            label: c.get("label")?,
+            position,
+            version: c.get("version")?,
+            record: c.get("record")?,
+            id: c.id.clone(),
+        };
+        let meta = by_landmark.remove(&seed.id).unwrap_or_default();
+        Ok((seed, meta))
     }
 
     /// Store index records (landmark id, version, record) in one transaction,
