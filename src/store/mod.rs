@@ -274,6 +274,20 @@ struct Columns<'r> {
 }
 
 impl<'r> Columns<'r> {
+    /// The landmark's map position: all three coordinates, or none.
+    fn map_position(&self) -> Result<Option<[f64; 3]>> {
+        Ok(
+            match (
+                self.get::<Option<f64>>("map_x")?,
+                self.get::<Option<f64>>("map_y")?,
+                self.get::<Option<f64>>("map_z")?,
+            ) {
+                (Some(x), Some(y), Some(z)) => Some([x, y, z]),
+                _ => None,
+            },
+        )
+    }
+
     /// A reader for `row` of `table`, identified in errors by its `key` column.
     fn new(row: &'r AnyRow, table: &'static str, key: &str) -> Result<Self> {
         let id = match row.try_get::<String, _>(key) {
@@ -446,14 +460,7 @@ impl Store {
         let c = Columns::new(row, "landmarks", "id")?;
         let blob: Vec<u8> = c.get("descriptor")?;
         let descriptor = decode_spatiogram_blob(&blob).map_err(|e| c.corrupt(e.to_string()))?;
-        let position = match (
-            c.get::<Option<f64>>("map_x")?,
-            c.get::<Option<f64>>("map_y")?,
-            c.get::<Option<f64>>("map_z")?,
-        ) {
-            (Some(x), Some(y), Some(z)) => Some([x, y, z]),
-            _ => None,
-        };
+        let position = c.map_position()?;
         Ok(LandmarkRow {
             label: c.get("label")?,
             position,
@@ -609,14 +616,7 @@ impl Store {
         by_landmark: &mut std::collections::HashMap<String, Vec<AspectMeta>>,
     ) -> Result<(IndexSeed, Vec<AspectMeta>)> {
         let c = Columns::new(row, "landmarks", "id")?;
-        let position = match (
-            c.get::<Option<f64>>("map_x")?,
-            c.get::<Option<f64>>("map_y")?,
-            c.get::<Option<f64>>("map_z")?,
-        ) {
-            (Some(x), Some(y), Some(z)) => Some([x, y, z]),
-            _ => None,
-        };
+        let position = c.map_position()?;
         let seed = IndexSeed {
             label: c.get("label")?,
             position,
