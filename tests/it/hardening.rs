@@ -958,14 +958,25 @@ async fn many_large_frames_at_once_stay_within_the_frame_budget() {
     for f in 0..frames {
         let (left, right) = noise_pair(width, height, 40, f as u64 + 1);
         body_bytes += (left.len() + right.len()) as u64;
-        let form = reqwest::multipart::Form::new()
-            .part("left", reqwest::multipart::Part::bytes(left))
-            .part("right", reqwest::multipart::Part::bytes(right))
-            .text("meta", meta.to_string());
-        let request = http.post(format!("{base}/v1/frames")).multipart(form);
+        let (http, url, meta) = (http.clone(), format!("{base}/v1/frames"), meta.to_string());
         uploads.push(tokio::spawn(async move {
-            let resp = request.send().await.unwrap();
-            (resp.status().as_u16(), resp.text().await.unwrap())
+            // A frame that finds no room within the server's wait gets 503 and is
+            // sent again, as its message asks (a loaded machine can take longer
+            // than that wait to process the frames ahead of it).
+            for _attempt in 0..20 {
+                let form = reqwest::multipart::Form::new()
+                    .part("left", reqwest::multipart::Part::bytes(left.clone()))
+                    .part("right", reqwest::multipart::Part::bytes(right.clone()))
+                    .text("meta", meta.clone());
+                let resp = http.post(&url).multipart(form).send().await.unwrap();
+                let status = resp.status().as_u16();
+                let body = resp.text().await.unwrap();
+                if status != 503 {
+                    return (status, body);
+                }
+                tokio::time::sleep(Duration::from_secs(1)).await;
+            }
+            (503, "still no room after 20 attempts".to_string())
         }));
     }
     // /healthz answers while the frames are processed
