@@ -223,30 +223,55 @@ impl App {
     }
 }
 
+/// A `serve` child process, killed when dropped: a test that panics does not
+/// leave its server running (one that did held `.ci/run`'s build lock, which the
+/// child inherits, until it was killed by hand).
+pub struct ServerProcess(std::process::Child);
+
+impl std::ops::Deref for ServerProcess {
+    type Target = std::process::Child;
+    fn deref(&self) -> &Self::Target {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for ServerProcess {
+    fn deref_mut(&mut self) -> &mut Self::Target {
+        &mut self.0
+    }
+}
+
+impl Drop for ServerProcess {
+    fn drop(&mut self) {
+        // already killed and reaped by most tests: both errors are expected then
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 /// A `landmark-registry serve` child process on `db` (ports picked by the OS,
 /// `env` added to its environment), and its REST base URL.
-pub fn serve_process(
-    db: &std::path::Path,
-    env: &[(&str, String)],
-) -> (std::process::Child, String) {
+pub fn serve_process(db: &std::path::Path, env: &[(&str, String)]) -> (ServerProcess, String) {
     use std::io::BufRead;
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_landmark-registry"))
-        .args([
-            "serve",
-            "--http",
-            "127.0.0.1:0",
-            "--grpc",
-            "127.0.0.1:0",
-            "--db",
-        ])
-        .arg(db)
-        .env("RUST_LOG", "warn")
-        .envs(env.iter().map(|(k, v)| (*k, v.as_str())))
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut lines = std::io::BufReader::new(child.stdout.take().unwrap()).lines();
+    let mut child = ServerProcess(
+        std::process::Command::new(env!("CARGO_BIN_EXE_landmark-registry"))
+            .args([
+                "serve",
+                "--http",
+                "127.0.0.1:0",
+                "--grpc",
+                "127.0.0.1:0",
+                "--db",
+            ])
+            .arg(db)
+            .env("RUST_LOG", "warn")
+            .envs(env.iter().map(|(k, v)| (*k, v.as_str())))
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let mut lines = std::io::BufReader::new(child.0.stdout.take().unwrap()).lines();
     let http = loop {
         let line = lines.next().expect("serve prints its addresses").unwrap();
         if let Some(addr) = line.strip_prefix("http listening on ") {
