@@ -310,7 +310,9 @@ impl Registry {
         let mut index = Index::new(cache_bytes);
         let (mut total, mut missing) = (0, Vec::new());
         for chunk in decoding {
-            // inserting is cheap (about 5 µs an entry) next to decoding
+            // Inserting (about 5 µs an entry) runs here, on the runtime: nothing
+            // is served before start-up ends, and it overlaps the later chunks'
+            // decoding.
             let (seeds, restored) = chunk.await.map_err(RegistryError::internal)?;
             total += seeds.len();
             missing.extend(index.insert_restored(seeds, restored));

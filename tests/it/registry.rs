@@ -531,18 +531,7 @@ async fn a_damaged_database_is_refused_at_start_up_naming_row_and_column() {
     assert!(chain.contains("column version"), "{chain}");
 
     // The binary says the same and exits with failure instead of panicking.
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_landmark-registry"))
-        .args([
-            "serve",
-            "--http",
-            "127.0.0.1:0",
-            "--grpc",
-            "127.0.0.1:0",
-            "--db",
-        ])
-        .arg(&path)
-        .output()
-        .unwrap();
+    let out = crate::support::serve_command(&path).output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("corrupt row landmarks/"), "{stderr}");

@@ -249,21 +249,28 @@ impl Drop for ServerProcess {
     }
 }
 
+/// `landmark-registry serve` on `db`, ports picked by the OS.
+pub fn serve_command(db: &std::path::Path) -> std::process::Command {
+    let mut command = std::process::Command::new(env!("CARGO_BIN_EXE_landmark-registry"));
+    command
+        .args([
+            "serve",
+            "--http",
+            "127.0.0.1:0",
+            "--grpc",
+            "127.0.0.1:0",
+            "--db",
+        ])
+        .arg(db);
+    command
+}
+
 /// A `landmark-registry serve` child process on `db` (ports picked by the OS,
 /// `env` added to its environment), and its REST base URL.
 pub fn serve_process(db: &std::path::Path, env: &[(&str, String)]) -> (ServerProcess, String) {
     use std::io::BufRead;
     let mut child = ServerProcess(
-        std::process::Command::new(env!("CARGO_BIN_EXE_landmark-registry"))
-            .args([
-                "serve",
-                "--http",
-                "127.0.0.1:0",
-                "--grpc",
-                "127.0.0.1:0",
-                "--db",
-            ])
-            .arg(db)
+        serve_command(db)
             .env("RUST_LOG", "warn")
             .envs(env.iter().map(|(k, v)| (*k, v.as_str())))
             .stdout(std::process::Stdio::piped())

@@ -10,7 +10,7 @@
 use rayon::prelude::*;
 use spatiogram::screened::stand_in;
 use spatiogram::{
-    OriginSearch, OriginSearchParams, Prepared, Screen, ScreenParams, ScreenQuery, ScreenSet,
+    OriginSearch, OriginSearchParams, Prepared, Screen, ScreenParams, ScreenQuery,
     SimilarityParams, YawSearchParams,
 };
 
@@ -25,10 +25,7 @@ fn main() {
         .map(|e| Prepared::new(&stand_in(e)))
         .collect();
     let screen_params = ScreenParams::default();
-    let mut set = ScreenSet::default();
-    for (s, p) in entries.iter().zip(&full) {
-        set.push(&Screen::new(s, p, &screen_params));
-    }
+    let set = support::screen_set(entries, &full, &screen_params);
     let sim = SimilarityParams::default();
     let k = 10;
     println!(

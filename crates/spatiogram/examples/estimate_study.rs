@@ -12,7 +12,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use spatiogram::{
     reduced, GridBest, OriginSearch, OriginSearchParams, Precision, Prepared, Screen, ScreenParams,
-    ScreenQuery, ScreenSet, SimilarityParams, YawSearchParams,
+    ScreenQuery, SimilarityParams, YawSearchParams,
 };
 
 mod support;
@@ -54,10 +54,7 @@ fn main() {
     };
     let s2 = stand(2);
     let screen_params = ScreenParams::default();
-    let mut set = ScreenSet::default();
-    for (s, p) in entries.iter().zip(&full) {
-        set.push(&Screen::new(s, p, &screen_params));
-    }
+    let set = support::screen_set(entries, &full, &screen_params);
     let sim = SimilarityParams::default();
     let k = 10;
     let pool = 400;

@@ -351,8 +351,8 @@ impl OriginSearch {
 
     /// The refinement levels alone: offset and yaw refined jointly from `start`
     /// against `levels_on`, and the best point they evaluated. On a stand-in, in
-    /// f32, a closer estimate of the score than the grid's at a fifth of the full
-    /// search's cost (the screened search's middle stage).
+    /// f32, a closer estimate of the score than the grid's at a fifth to a tenth
+    /// of the full search's cost (the screened search's middle stage).
     pub fn refine_levels(
         &self,
         levels_on: &Prepared,

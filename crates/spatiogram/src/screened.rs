@@ -10,9 +10,10 @@
 //!    mixtures merged to [`STAND_IN_COMPONENTS`] per bin): a cheap estimate of
 //!    each one's score.
 //! 3. The refinement levels alone, on the stand-ins of the best `levels` by that
-//!    estimate, in f32: a closer estimate (it needs a fifth of the depth the
-//!    grid's does to keep the exhaustive top-10, at a fifth of a full search's
-//!    cost; BENCHMARKS.md, "Fleet scale").
+//!    estimate, in f32: a closer estimate (to keep the exhaustive top-10 it
+//!    needs depth 27 where the grid's needs 146 on rgYn8 piles, 54 against 116
+//!    on rgY32, at a fifth to a tenth of a full search's cost; BENCHMARKS.md,
+//!    "Fleet scale").
 //! 4. The full search (the refinement, then the yaw search, on the full
 //!    descriptor, which the caller loads on demand) on the best `refine` by
 //!    the closest estimate made.

@@ -3,7 +3,7 @@
 // each study uses only part of it
 #![allow(dead_code)]
 
-use spatiogram::{BuildParams, Spatiogram};
+use spatiogram::{BuildParams, Prepared, Screen, ScreenParams, ScreenSet, Spatiogram};
 use synth::cloud::CloudObject;
 use synth::population::{population_with, query_view_with};
 
@@ -49,4 +49,13 @@ impl Study {
     pub fn query(&self, object: usize, azimuth_deg: f64, seed: u64) -> Spatiogram {
         query_view_with(&self.objects[object], azimuth_deg, seed, &self.build)
     }
+}
+
+/// The screens of `entries` (with their prepared forms `full`) in one set.
+pub fn screen_set(entries: &[Spatiogram], full: &[Prepared], params: &ScreenParams) -> ScreenSet {
+    let mut set = ScreenSet::default();
+    for (s, p) in entries.iter().zip(full) {
+        set.push(&Screen::new(s, p, params));
+    }
+    set
 }
