@@ -170,12 +170,13 @@ pub struct Compiled {
 }
 
 pub fn compile(descriptor: &Spatiogram, params: &ScreenParams) -> Compiled {
-    let full = Prepared::new(descriptor);
+    // the index only scores what it holds (its bounds are the screens)
+    let full = Prepared::without_bounds(descriptor);
     let screen = Screen::new(descriptor, &full, params);
     let stand_in = stand_in(descriptor);
     Compiled {
         record: encode_index_record(&stand_in, &screen),
-        stand_in: Prepared::new(&stand_in),
+        stand_in: Prepared::without_bounds(&stand_in),
         screen,
         full,
     }
@@ -195,7 +196,7 @@ pub fn decode_records(seeds: &[(IndexSeed, Vec<AspectMeta>)]) -> Vec<Option<(Pre
 
 fn restore(record: &[u8]) -> Option<(Prepared, Screen)> {
     let (stand_in, screen) = decode_index_record(record)?;
-    Some((Prepared::new(&stand_in), screen))
+    Some((Prepared::without_bounds(&stand_in), screen))
 }
 
 /// What identifies an entry and what filters read, apart from its descriptor.
@@ -425,7 +426,7 @@ impl Index {
             let rows = fetch(&missing)?;
             let prepared: Vec<(String, i64, Arc<Prepared>)> = rows
                 .into_par_iter()
-                .map(|(id, version, s)| (id, version, Arc::new(Prepared::new(&s))))
+                .map(|(id, version, s)| (id, version, Arc::new(Prepared::without_bounds(&s))))
                 .collect();
             let by_id: HashMap<&str, (i64, &Arc<Prepared>)> = prepared
                 .iter()

@@ -46,6 +46,16 @@ fn main() {
             / entries.len() as f64,
         full.iter().map(|p| p.component_count()).sum::<usize>() as f64 / full.len() as f64
     );
+    let t0 = Instant::now();
+    let scored_only: Vec<Prepared> = entries.par_iter().map(Prepared::without_bounds).collect();
+    println!(
+        "Prepared::without_bounds (what the registry's index holds): {:.1} µs CPU, {:.0} against {:.0} heap bytes",
+        t0.elapsed().as_secs_f64() * 1e6 * rayon::current_num_threads() as f64
+            / entries.len() as f64,
+        scored_only.iter().map(|p| p.heap_bytes()).sum::<usize>() as f64 / n as f64,
+        full.iter().map(|p| p.heap_bytes()).sum::<usize>() as f64 / n as f64,
+    );
+    drop(scored_only);
     let stand = |m: usize| -> Vec<Prepared> {
         entries
             .par_iter()

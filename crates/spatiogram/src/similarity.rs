@@ -85,6 +85,19 @@ fn psi_bound(a: &PBoundTerms, b: &PBoundTerms) -> f64 {
 
 impl Prepared {
     pub fn new(h: &Spatiogram) -> Self {
+        Self::prepare(h, true)
+    }
+
+    /// For a descriptor that is only scored (the full search of a screened query):
+    /// the same similarities, without the pairwise bound's per-component terms
+    /// (eigenvalues and roots, about a third of [`Prepared::new`]'s time). Its
+    /// [`Prepared::upper_bound`] falls back to the Cauchy–Schwarz terms, still a
+    /// bound.
+    pub fn without_bounds(h: &Spatiogram) -> Self {
+        Self::prepare(h, false)
+    }
+
+    fn prepare(h: &Spatiogram, with_bounds: bool) -> Self {
         let channels = h
             .channels()
             .iter()
@@ -95,15 +108,17 @@ impl Prepared {
                     for c in bin.mixture().components() {
                         let (mu, cov) = (c.gaussian.mean_array(), c.gaussian.cov_upper());
                         out.comps.push(PComp::new(c.weight, mu, cov));
-                        let det = sym3::det(&cov).max(f64::MIN_POSITIVE);
-                        out.bounds.push(PBoundTerms {
-                            det6: det.powf(1.0 / 6.0),
-                            det3: det.cbrt(),
-                            lambda_max: sym3::eigenvalues(&cov)[0] * (1.0 + BOUND_SLACK),
-                            cov_yy: cov[sym3::YY],
-                            height: mu[1],
-                            radius: mu[0].hypot(mu[2]),
-                        });
+                        if with_bounds {
+                            let det3 = sym3::det(&cov).max(f64::MIN_POSITIVE).cbrt();
+                            out.bounds.push(PBoundTerms {
+                                det6: det3.sqrt(),
+                                det3,
+                                lambda_max: sym3::eigenvalues(&cov)[0] * (1.0 + BOUND_SLACK),
+                                cov_yy: cov[sym3::YY],
+                                height: mu[1],
+                                radius: mu[0].hypot(mu[2]),
+                            });
+                        }
                     }
                     let end = out.comps.len() as u32;
                     let comps = &out.comps[start as usize..end as usize];
@@ -141,8 +156,10 @@ impl Prepared {
         }
         let mut out = self.clone();
         for channel in &mut out.channels {
-            for (c, b) in channel.comps.iter_mut().zip(&mut channel.bounds) {
+            for c in &mut channel.comps {
                 c.mu = std::array::from_fn(|i| c.mu[i] + offset[i]);
+            }
+            for (c, b) in channel.comps.iter().zip(&mut channel.bounds) {
                 b.height = c.mu[1];
                 b.radius = c.mu[0].hypot(c.mu[2]);
             }
@@ -404,6 +421,12 @@ impl Prepared {
                     return;
                 }
                 let cs = ba.sqrt_n_self * bb.sqrt_n_self;
+                if a.bounds.is_empty() || b.bounds.is_empty() {
+                    // no pairwise terms (`without_bounds`): Cauchy–Schwarz stands
+                    done[c] += cs;
+                    cs_left[c] -= cs;
+                    return;
+                }
                 let (ra, rb) = (
                     ba.start as usize..ba.end as usize,
                     bb.start as usize..bb.end as usize,

@@ -101,6 +101,27 @@ proptest! {
     }
 
     #[test]
+    fn a_descriptor_prepared_without_bounds_scores_the_same(a in any::<u64>(), b in any::<u64>(), yaw in 0.0f64..6.3) {
+        let (h, h2) = (mixed(a), mixed(b));
+        let turned = h.rotated_yaw(yaw);
+        let (with, without) = (Prepared::new(&h2), Prepared::without_bounds(&h2));
+        let (q, q_turned) = (Prepared::new(&h), Prepared::new(&turned));
+        for p in ALL_PARAMS {
+            let exact = q_turned.similarity(&with, p);
+            prop_assert_eq!(exact, q_turned.similarity(&without, p));
+            // no pairwise terms: the bound is Cauchy–Schwarz's, still above every yaw
+            let cs = q.upper_bound_cs(&with, p);
+            prop_assert_eq!(q.upper_bound(&without, p), cs);
+            prop_assert!(q.upper_bound(&without, p) >= exact);
+        }
+        let offset = [0.1, -0.2, 0.3];
+        let moved = Prepared::new(&h2.translated(offset).unwrap());
+        let moved_without = without.translated(offset).unwrap();
+        prop_assert!((q.similarity(&moved, SimilarityParams::default())
+            - q.similarity(&moved_without, SimilarityParams::default())).abs() < 1e-12);
+    }
+
+    #[test]
     fn fusion_is_order_independent(seeds in prop::collection::vec(any::<u64>(), 2..7), yaws in prop::collection::vec(0.0f64..6.3, 7), shuffle in any::<u64>(), cluster in any::<bool>()) {
         let views: Vec<Spatiogram> = seeds.iter().map(|&s| mixed(s)).collect();
         let aspects: Vec<Aspect> = views.iter().zip(&yaws).map(|(s, &yaw)| Aspect { spatiogram: s, yaw, anchored: false }).collect();
