@@ -38,24 +38,23 @@ fn main() {
     let study = support::Study::from_args(10_000, 6);
     let (entries, queries) = (&study.entries, study.queries);
     let n = entries.len();
-    let t0 = Instant::now();
-    let full: Vec<Prepared> = entries.par_iter().map(Prepared::new).collect();
+    // each way of preparing every entry: CPU µs per entry, mean heap bytes
+    let prepare_all = |prepare: fn(&spatiogram::Spatiogram) -> Prepared| {
+        let t0 = Instant::now();
+        let all: Vec<Prepared> = entries.par_iter().map(prepare).collect();
+        let cpu = t0.elapsed().as_secs_f64() * 1e6 * rayon::current_num_threads() as f64;
+        let bytes = all.iter().map(|p| p.heap_bytes()).sum::<usize>() as f64 / n as f64;
+        (all, cpu / n as f64, bytes)
+    };
+    let (full, full_us, full_bytes) = prepare_all(Prepared::new);
+    let (_, scored_us, scored_bytes) = prepare_all(Prepared::without_bounds);
     println!(
-        "Prepared::new of a full entry: {:.1} µs CPU; {:.0} components on average",
-        t0.elapsed().as_secs_f64() * 1e6 * rayon::current_num_threads() as f64
-            / entries.len() as f64,
-        full.iter().map(|p| p.component_count()).sum::<usize>() as f64 / full.len() as f64
+        "Prepared::new of a full entry: {full_us:.1} µs CPU, {full_bytes:.0} heap bytes; {:.0} components on average",
+        full.iter().map(|p| p.component_count()).sum::<usize>() as f64 / n as f64
     );
-    let t0 = Instant::now();
-    let scored_only: Vec<Prepared> = entries.par_iter().map(Prepared::without_bounds).collect();
     println!(
-        "Prepared::without_bounds (what the registry's index holds): {:.1} µs CPU, {:.0} against {:.0} heap bytes",
-        t0.elapsed().as_secs_f64() * 1e6 * rayon::current_num_threads() as f64
-            / entries.len() as f64,
-        scored_only.iter().map(|p| p.heap_bytes()).sum::<usize>() as f64 / n as f64,
-        full.iter().map(|p| p.heap_bytes()).sum::<usize>() as f64 / n as f64,
+        "Prepared::without_bounds (what the registry's index holds): {scored_us:.1} µs CPU, {scored_bytes:.0} heap bytes"
     );
-    drop(scored_only);
     let stand = |m: usize| -> Vec<Prepared> {
         entries
             .par_iter()
