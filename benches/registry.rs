@@ -195,23 +195,23 @@ async fn query_latency(size: usize) {
     let report = reg.import(document(&entries)).await.unwrap();
     assert_eq!(report.imported.len(), size);
     let imported = t.elapsed();
-    let queries: Vec<Spatiogram> = (0..20u64)
+    // Service defaults: yaw and query-origin search, the screened top-k. The
+    // default queries run first, on their own: an `exact` query loads thousands of
+    // descriptors, and run in between it evicts the cache a default query scores
+    // from. Then the first of them again with `exact` (fewer at the larger sizes:
+    // it searches until it has proven its answer), for the default's recall@10.
+    let count: u64 = if size <= 10_000 { 100 } else { 40 };
+    let queries: Vec<Spatiogram> = (0..count)
         .map(|q| {
             let object = (q as usize * 7919) % objects.len();
             query_view(&objects[object], (q * 47 % 360) as f64, q)
         })
         .collect();
-    // Service defaults: yaw and query-origin search, the screened top-k. Each query
-    // is also run with `exact` (on a subset at the larger sizes: it searches until
-    // it has proven its answer) to measure the default's recall@10 against it.
-    let exact_runs = match size {
-        s if s <= 1_000 => 20,
-        s if s <= 10_000 => 20,
-        _ => 4,
-    };
+    let exact_runs = if size <= 10_000 { 20 } else { 4 };
     let ask = |s: &Spatiogram, exact: bool| top10(s.clone(), exact);
     let (mut latencies, mut exact_latencies) = (Vec::new(), Vec::new());
     let (mut correct, mut certified, mut recall_hits, mut recall_of) = (0, 0, 0, 0);
+    let (mut defaults, mut missed) = (Vec::new(), Vec::new());
     for (q, s) in queries.iter().enumerate() {
         let t = Instant::now();
         let result = reg.query(ask(s, false)).await.unwrap();
@@ -219,34 +219,48 @@ async fn query_latency(size: usize) {
         certified += usize::from(result.exact);
         let object = (q * 7919) % objects.len();
         let top: usize = result.matches[0].landmark_id[6..].parse().unwrap();
-        correct += usize::from(top / 4 == object);
-        if q < exact_runs {
-            let t = Instant::now();
-            let proven = reg.query(ask(s, true)).await.unwrap();
-            exact_latencies.push(t.elapsed());
-            assert!(proven.exact);
-            recall_of += proven.matches.len();
-            recall_hits += proven
-                .matches
-                .iter()
-                .filter(|m| {
-                    result
-                        .matches
-                        .iter()
-                        .any(|d| d.landmark_id == m.landmark_id)
-                })
-                .count();
+        if top / 4 == object {
+            correct += 1;
+        } else {
+            missed.push(q);
         }
+        defaults.push(result);
+    }
+    // Whether a wrong top-1 is the screen's (exact finds the true landmark first)
+    // or the score's (a copy of another object outscores it).
+    let true_first_when_exact = true_first_with_exact(&reg, &queries, &missed, &objects).await;
+    for (s, result) in queries.iter().zip(&defaults).take(exact_runs) {
+        let t = Instant::now();
+        let proven = reg.query(ask(s, true)).await.unwrap();
+        exact_latencies.push(t.elapsed());
+        assert!(proven.exact);
+        recall_of += proven.matches.len();
+        recall_hits += proven
+            .matches
+            .iter()
+            .filter(|m| {
+                result
+                    .matches
+                    .iter()
+                    .any(|d| d.landmark_id == m.landmark_id)
+            })
+            .count();
     }
     latencies.sort();
     exact_latencies.sort();
     let ms = |d: Duration| d.as_secs_f64() * 1e3;
     println!(
-        "| query top-10, {size} landmarks (service defaults) | p50 {:.1} ms, p99 {:.1} ms | top-1 correct {correct}/20; proven exact {certified}/20; recall@10 against exact {:.3} ({exact_runs} queries) |",
+        "| query top-10, {size} landmarks (service defaults) | p50 {:.1} ms, p99 {:.1} ms | top-1 correct {correct}/{count}; proven exact {certified}/{count}; recall@10 against exact {:.3} ({exact_runs} queries) |",
         ms(percentile(&latencies, 0.5)),
         ms(percentile(&latencies, 0.99)),
         recall_hits as f64 / recall_of.max(1) as f64,
     );
+    if !missed.is_empty() {
+        println!(
+            "| wrong top-1, {size} landmarks | {} of {count} | with exact the true landmark is first in {true_first_when_exact} of them |",
+            missed.len()
+        );
+    }
     println!(
         "| query top-10 with exact, {size} landmarks | p50 {:.0} ms, max {:.0} ms | {exact_runs} queries; population built in {:.1} s, imported in {:.1} s |",
         ms(percentile(&exact_latencies, 0.5)),
@@ -278,6 +292,23 @@ async fn query_latency(size: usize) {
     );
 }
 
+/// How many of the queries numbered `missed` have the true landmark first when
+/// asked with `exact`.
+async fn true_first_with_exact(
+    reg: &Registry,
+    queries: &[Spatiogram],
+    missed: &[usize],
+    objects: &[landmark_registry::synth::cloud::CloudObject],
+) -> usize {
+    let mut first = 0;
+    for &q in missed {
+        let proven = reg.query(top10(queries[q].clone(), true)).await.unwrap();
+        let top: usize = proven.matches[0].landmark_id[6..].parse().unwrap();
+        first += usize::from(top / 4 == (q * 7919) % objects.len());
+    }
+    first
+}
+
 /// `--profile N DB [COUNT]`: opens (building it once if absent) a registry of N
 /// population landmarks at DB and runs COUNT (100) default queries, for a profiler.
 async fn profile_queries(size: usize, path: &std::path::Path, count: u64) {
@@ -293,17 +324,19 @@ async fn profile_queries(size: usize, path: &std::path::Path, count: u64) {
             query_view(&objects[object], (q * 47 % 360) as f64, q)
         })
         .collect();
-    let mut latencies = Vec::new();
+    let (mut latencies, mut correct) = (Vec::new(), 0);
     let t = Instant::now();
-    for s in queries {
+    for (q, s) in queries.into_iter().enumerate() {
         let t = Instant::now();
-        reg.query(top10(s, false)).await.unwrap();
+        let result = reg.query(top10(s, false)).await.unwrap();
         latencies.push(t.elapsed());
+        let top: usize = result.matches[0].landmark_id[6..].parse().unwrap();
+        correct += usize::from(top / 4 == (q * 7919) % objects.len());
     }
     let wall = t.elapsed();
     latencies.sort();
     println!(
-        "{size} landmarks, {count} queries in {:.1} s: p50 {:.1} ms, p99 {:.1} ms",
+        "{size} landmarks, {count} queries in {:.1} s: p50 {:.1} ms, p99 {:.1} ms, top-1 correct {correct}",
         wall.as_secs_f64(),
         percentile(&latencies, 0.5).as_secs_f64() * 1e3,
         percentile(&latencies, 0.99).as_secs_f64() * 1e3

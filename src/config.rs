@@ -279,6 +279,8 @@ const MAX_SEARCH_DEPTH: usize = 1_000_000;
 pub struct SearchConfig {
     /// Candidates, best by the screen's bound, that the sweep may pick from.
     pub shortlist: usize,
+    /// ... and at least this share of the candidates (large registries).
+    pub shortlist_share: f64,
     /// Candidates given the grid stage (half by bound, half by the sweep).
     pub grid: usize,
     /// Candidates given the middle stage (the origin refinement on stand-ins);
@@ -433,6 +435,7 @@ impl Config {
             },
             search: SearchConfig {
                 shortlist: r.screened.shortlist,
+                shortlist_share: r.screened.shortlist_share,
                 grid: r.screened.grid,
                 levels: r.screened.levels,
                 refine: r.screened.refine,
@@ -880,6 +883,12 @@ impl Config {
                 ));
             }
         }
+        if !(d.shortlist_share.is_finite() && (0.0..=1.0).contains(&d.shortlist_share)) {
+            return Err(invalid(
+                "search.shortlist_share",
+                "must be a number in [0, 1]",
+            ));
+        }
         let tls = match (self.tls.cert.is_empty(), self.tls.key.is_empty()) {
             (true, true) => {
                 if !self.tls.client_ca.is_empty() {
@@ -937,6 +946,7 @@ impl Config {
                 origin_search,
                 screened: ScreenedParams {
                     shortlist: d.shortlist,
+                    shortlist_share: d.shortlist_share,
                     grid: d.grid,
                     levels: d.levels,
                     refine: d.refine,
@@ -1163,6 +1173,20 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(refused.contains("search.refine"), "{refused}");
+        assert_eq!(s.shortlist_share, 0.01);
+        let share = |v: &str| {
+            Config::load(&Sources {
+                flags: vec![Flag::set("search.shortlist_share", v)],
+                ..Sources::default()
+            })
+            .and_then(|c| c.server_config())
+        };
+        assert_eq!(
+            share("0.05").unwrap().registry.screened.shortlist_share,
+            0.05
+        );
+        let refused = share("1.5").unwrap_err().to_string();
+        assert!(refused.contains("search.shortlist_share"), "{refused}");
     }
 
     #[test]

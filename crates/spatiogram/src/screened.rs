@@ -212,6 +212,10 @@ pub struct ScreenedParams {
     pub exact: bool,
     /// Candidates (best by bound) considered for the grid stage: at least `grid`.
     pub shortlist: usize,
+    /// The shortlist is at least this share of the comparable candidates: the
+    /// true entry's rank by bound grows with the registry (at 100k, 480 lost it in
+    /// 3 of 40 queries that 1,000 found; BENCHMARKS.md, "Fleet scale").
+    pub shortlist_share: f64,
     /// Candidates given the grid stage, at least 2 × `refine`: the best half of
     /// the shortlist by bound, the rest by the sweep (5 of the grid's 15 offsets
     /// at every other yaw); with as many candidates as the shortlist, no sweep.
@@ -228,7 +232,8 @@ pub struct ScreenedParams {
 }
 
 impl Default for ScreenedParams {
-    /// k = 10, shortlist 480, grid 128, levels 64, refine 24, certify 0: on the benchmark
+    /// k = 10, shortlist 480 or 1 % of the candidates, grid 128, levels 64, refine
+    /// 24, certify 0: on the benchmark
     /// population a budget of 32 more searches never certified a result at 1k or
     /// 10k landmarks (certifying takes thousands) and cost a third of the query
     /// (BENCHMARKS.md, "Fleet scale"); a result is still proven when the bounds
@@ -239,6 +244,7 @@ impl Default for ScreenedParams {
             min_similarity: None,
             exact: false,
             shortlist: SHORTLIST,
+            shortlist_share: SHORTLIST_SHARE,
             grid: GRID,
             levels: LEVELS,
             refine: REFINE,
@@ -287,6 +293,7 @@ pub struct Screened<Id> {
 
 /// Default depths of the stages: BENCHMARKS.md, "Fleet scale".
 const SHORTLIST: usize = 480;
+const SHORTLIST_SHARE: f64 = 0.01;
 const GRID: usize = 128;
 const LEVELS: usize = 64;
 const REFINE: usize = 24;
@@ -338,7 +345,8 @@ where
     // 2. the sweep on the shortlist, the grid stage on the best by it
     let refine = params.refine.max(2 * k);
     let grid = params.grid.max(2 * refine).min(order.len());
-    let shortlist = params.shortlist.max(grid).min(order.len());
+    let by_share = (order.len() as f64 * params.shortlist_share.clamp(0.0, 1.0)).ceil() as usize;
+    let shortlist = params.shortlist.max(by_share).max(grid).min(order.len());
     let mut to_grid: Vec<usize> = order[..shortlist].iter().map(|&(_, i)| i).collect();
     if let Some(sweeper) = plan.sweeper().filter(|_| shortlist > grid) {
         // The bound's best half goes to the grid whatever the sweep says: the

@@ -72,6 +72,7 @@ proptest! {
             min_similarity: floor,
             exact: true,
             shortlist: 8,
+            shortlist_share: 0.0,
             grid: 4,
             levels: 3,
             refine: 2,
@@ -114,6 +115,7 @@ fn a_default_result_claims_exact_only_when_it_is() {
                 min_similarity: floor,
                 exact: false,
                 shortlist: 24,
+                shortlist_share: 0.0,
                 grid: 12,
                 levels,
                 refine: 3,
@@ -194,4 +196,37 @@ fn small_registries_are_always_exact() {
     let found = entries.search(&plan, &ScreenedParams::default()).unwrap();
     assert!(found.exact);
     assert_same(&entries, &plan, &found, 10, None);
+}
+
+/// The shortlist grows with the candidates: at least `shortlist_share` of them
+/// reach the sweep, whatever `shortlist` says.
+#[test]
+fn the_shortlist_is_at_least_its_share_of_the_candidates() {
+    let (objects, stored) = population(25, 4);
+    let named: Vec<(u32, &Spatiogram)> = stored
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (i as u32, s))
+        .collect();
+    let entries = Entries::new(&named);
+    let query = query_view(&objects[7], 40.0, 7);
+    let plan = entries
+        .plan(&query, scoring_of(2), SimilarityParams::default())
+        .unwrap();
+    let swept = |shortlist_share: f64| {
+        let params = ScreenedParams {
+            k: 2,
+            shortlist: 12,
+            shortlist_share,
+            grid: 8,
+            levels: 4,
+            refine: 4,
+            ..ScreenedParams::default()
+        };
+        entries.search(&plan, &params).unwrap().stats.swept
+    };
+    // the sweep takes the shortlist less the grid's half by bound (4)
+    assert_eq!(swept(0.0), 12 - 4);
+    assert_eq!(swept(0.5), stored.len() / 2 - 4);
+    assert_eq!(swept(1.0), stored.len() - 4);
 }
