@@ -22,6 +22,16 @@ fn scoring_of(which: u8) -> spatiogram::Scoring {
     }
 }
 
+/// `stored` as search entries, numbered in order.
+fn numbered(stored: &[Spatiogram]) -> Entries<u32> {
+    let named: Vec<(u32, &Spatiogram)> = stored
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (i as u32, s))
+        .collect();
+    Entries::new(&named)
+}
+
 /// `found` equals the exhaustive top-k: same ids, scores, yaws and offsets.
 fn assert_same(
     entries: &Entries<u32>,
@@ -61,9 +71,7 @@ proptest! {
         let stored: Vec<Spatiogram> = (0..count as u64)
             .map(|i| random_spatiogram(seed ^ i.wrapping_mul(0x9E37), &shape))
             .collect();
-        let named: Vec<(u32, &Spatiogram)> =
-            stored.iter().enumerate().map(|(i, s)| (i as u32, s)).collect();
-        let entries = Entries::new(&named);
+        let entries = numbered(&stored);
         let query = stored[count / 2].rotated_yaw(1.0).translated([0.1, 0.0, -0.2]).unwrap();
         let plan = entries.plan(&query, scoring_of(which), SimilarityParams::default()).unwrap();
         // stages far smaller than the registry, so certification does the work
@@ -91,12 +99,7 @@ proptest! {
 #[test]
 fn a_default_result_claims_exact_only_when_it_is() {
     let (objects, stored) = population(40, 3);
-    let named: Vec<(u32, &Spatiogram)> = stored
-        .iter()
-        .enumerate()
-        .map(|(i, s)| (i as u32, s))
-        .collect();
-    let entries = Entries::new(&named);
+    let entries = numbered(&stored);
     let (mut certified, mut uncertified) = (0, 0);
     for (q, which) in [(3usize, 2u8), (17, 2), (29, 1), (36, 0), (8, 1), (21, 2)] {
         let query = query_view(&objects[q], 30.0 + 50.0 * q as f64, q as u64);
@@ -149,12 +152,7 @@ fn a_default_result_claims_exact_only_when_it_is() {
 #[test]
 fn the_screen_bounds_every_score() {
     let (objects, stored) = population(30, 2);
-    let named: Vec<(u32, &Spatiogram)> = stored
-        .iter()
-        .enumerate()
-        .map(|(i, s)| (i as u32, s))
-        .collect();
-    let entries = Entries::new(&named);
+    let entries = numbered(&stored);
     let screens: Vec<_> = stored
         .iter()
         .map(|s| screen_of(s, &ScreenParams::default()))
@@ -183,12 +181,7 @@ fn the_screen_bounds_every_score() {
 #[test]
 fn small_registries_are_always_exact() {
     let (objects, stored) = population(8, 2);
-    let named: Vec<(u32, &Spatiogram)> = stored
-        .iter()
-        .enumerate()
-        .map(|(i, s)| (i as u32, s))
-        .collect();
-    let entries = Entries::new(&named);
+    let entries = numbered(&stored);
     let query = query_view(&objects[5], 210.0, 9);
     let plan = entries
         .plan(&query, scoring_of(2), SimilarityParams::default())
@@ -203,12 +196,7 @@ fn small_registries_are_always_exact() {
 #[test]
 fn the_shortlist_is_at_least_its_share_of_the_candidates() {
     let (objects, stored) = population(25, 4);
-    let named: Vec<(u32, &Spatiogram)> = stored
-        .iter()
-        .enumerate()
-        .map(|(i, s)| (i as u32, s))
-        .collect();
-    let entries = Entries::new(&named);
+    let entries = numbered(&stored);
     let query = query_view(&objects[7], 40.0, 7);
     let plan = entries
         .plan(&query, scoring_of(2), SimilarityParams::default())
