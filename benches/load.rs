@@ -79,8 +79,25 @@ fn main() {
                 .map(|q| spatiogram_to_pb(&query_view(&objects[(q as usize * 7919) % objects.len()], (q * 47 % 360) as f64, q)))
                 .collect(),
         );
+        // One untimed pass over the probes first, so that neither transport's
+        // figures carry the cold start (the cache, the import's last writes):
+        // measured first, gRPC used to pay it.
+        for probe in probes.iter() {
+            let mut client = LandmarkRegistryClient::connect(format!("http://{}", server.grpc_addr))
+                .await
+                .unwrap();
+            client
+                .query(pb::QueryRequest {
+                    probe: Some(pb::query_request::Probe::Spatiogram(probe.clone())),
+                    k: 10,
+                    ..Default::default()
+                })
+                .await
+                .unwrap();
+        }
         println!(
-            "{landmarks} landmarks, {clients} concurrent clients, {requests} top-10 queries with yaw per transport\n"
+            "{landmarks} landmarks, {clients} concurrent clients, {requests} top-10 queries with yaw per transport (after one untimed pass over the {} probes)\n",
+            probes.len()
         );
         println!("| transport | throughput | p50 | p99 | n |\n|---|---|---|---|---|");
 

@@ -101,6 +101,25 @@ pub struct Server {
     grpc_task: JoinHandle<Result<(), tonic::transport::Error>>,
 }
 
+/// gRPC's accepted connections with TCP_NODELAY. tonic sets it only on listeners
+/// it binds itself. With Nagle's algorithm on, the small frames that end an
+/// HTTP/2 response wait for the client's delayed ACK. Measured with
+/// `cargo bench --bench load`: gRPC p50 92 ms against REST's 77 ms on the same
+/// queries (BENCHMARKS.md, "Fleet scale").
+fn without_nagle(
+    listener: TcpListener,
+) -> impl tokio_stream::Stream<Item = std::io::Result<tokio::net::TcpStream>> {
+    use tokio_stream::StreamExt;
+    TcpListenerStream::new(listener).map(|accepted| {
+        let stream = accepted?;
+        // a connection that keeps Nagle still works: not worth refusing it
+        if let Err(e) = stream.set_nodelay(true) {
+            tracing::debug!(error = %e, "TCP_NODELAY not set on a gRPC connection");
+        }
+        Ok(stream)
+    })
+}
+
 async fn bind(addr: SocketAddr) -> Result<TcpListener, ServeError> {
     TcpListener::bind(addr)
         .await
@@ -282,7 +301,7 @@ impl Server {
                 .add_service(reflection)
                 .add_service(api)
                 .add_service(admin)
-                .serve_with_incoming_shutdown(TcpListenerStream::new(grpc_listener), async move {
+                .serve_with_incoming_shutdown(without_nagle(grpc_listener), async move {
                     let _ = grpc_stop.wait_for(|s| *s).await;
                 })
                 .await
@@ -364,6 +383,18 @@ mod tests {
         fn flush(&mut self) -> std::io::Result<()> {
             Ok(())
         }
+    }
+
+    #[tokio::test]
+    async fn grpc_connections_are_accepted_without_nagle() {
+        use tokio_stream::StreamExt;
+        let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let addr = listener.local_addr().unwrap();
+        let client = tokio::net::TcpStream::connect(addr).await.unwrap();
+        assert!(!client.nodelay().unwrap(), "a fresh socket has Nagle on");
+        let mut incoming = Box::pin(without_nagle(listener));
+        let accepted = incoming.next().await.unwrap().unwrap();
+        assert!(accepted.nodelay().unwrap());
     }
 
     /// The log line of one failed gRPC call.
