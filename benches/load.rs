@@ -82,11 +82,11 @@ fn main() {
         // One untimed pass over the probes first, so that neither transport's
         // figures carry the cold start (the cache, the import's last writes):
         // measured first, gRPC used to pay it.
+        let mut warm = LandmarkRegistryClient::connect(format!("http://{}", server.grpc_addr))
+            .await
+            .unwrap();
         for probe in probes.iter() {
-            let mut client = LandmarkRegistryClient::connect(format!("http://{}", server.grpc_addr))
-                .await
-                .unwrap();
-            client
+            warm
                 .query(pb::QueryRequest {
                     probe: Some(pb::query_request::Probe::Spatiogram(probe.clone())),
                     k: 10,

@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use landmark_registry::domain::format_time;
 use landmark_registry::registry::{
-    CreateLandmarkRequest, Probe, QueryFilter, QueryRequest, Registry, RegistryConfig,
+    CreateLandmarkRequest, Probe, QueryFilter, QueryRequest, QueryResult, Registry, RegistryConfig,
 };
 use landmark_registry::spatiogram::Spatiogram;
 use landmark_registry::synth::population::{population, query_view};
@@ -170,6 +170,18 @@ fn bench_config() -> RegistryConfig {
     config
 }
 
+/// The population object query number `q` views.
+fn viewed_object(q: usize, objects: usize) -> usize {
+    (q * 7919) % objects
+}
+
+/// Whether `result`'s best match is a copy of `object` (the population stores 4
+/// copies of each object, numbered in order).
+fn first_is(result: &QueryResult, object: usize) -> bool {
+    let top: usize = result.matches[0].landmark_id[6..].parse().unwrap();
+    top / 4 == object
+}
+
 /// A top-10 query with the service's defaults, or `exact`.
 fn top10(s: Spatiogram, exact: bool) -> QueryRequest {
     QueryRequest {
@@ -203,7 +215,7 @@ async fn query_latency(size: usize) {
     let count: u64 = if size <= 10_000 { 100 } else { 40 };
     let queries: Vec<Spatiogram> = (0..count)
         .map(|q| {
-            let object = (q as usize * 7919) % objects.len();
+            let object = viewed_object(q as usize, objects.len());
             query_view(&objects[object], (q * 47 % 360) as f64, q)
         })
         .collect();
@@ -211,40 +223,46 @@ async fn query_latency(size: usize) {
     let ask = |s: &Spatiogram, exact: bool| top10(s.clone(), exact);
     let (mut latencies, mut exact_latencies) = (Vec::new(), Vec::new());
     let (mut correct, mut certified, mut recall_hits, mut recall_of) = (0, 0, 0, 0);
-    let (mut defaults, mut missed) = (Vec::new(), Vec::new());
-    for (q, s) in queries.iter().enumerate() {
+    let mut defaults = Vec::new();
+    for s in &queries {
         let t = Instant::now();
         let result = reg.query(ask(s, false)).await.unwrap();
         latencies.push(t.elapsed());
         certified += usize::from(result.exact);
-        let object = (q * 7919) % objects.len();
-        let top: usize = result.matches[0].landmark_id[6..].parse().unwrap();
-        if top / 4 == object {
-            correct += 1;
-        } else {
-            missed.push(q);
-        }
         defaults.push(result);
     }
-    // Whether a wrong top-1 is the screen's (exact finds the true landmark first)
-    // or the score's (a copy of another object outscores it).
-    let true_first_when_exact = true_first_with_exact(&reg, &queries, &missed, &objects).await;
-    for (s, result) in queries.iter().zip(&defaults).take(exact_runs) {
+    // `exact` on the first queries, for recall, and on every wrong top-1: is it
+    // the screen's (exact finds the true landmark first) or the score's (a copy of
+    // another object outscores it)?
+    let (mut missed, mut true_first_when_exact) = (0, 0);
+    for (q, (s, result)) in queries.iter().zip(&defaults).enumerate() {
+        let object = viewed_object(q, objects.len());
+        let right = first_is(result, object);
+        correct += usize::from(right);
+        missed += usize::from(!right);
+        if q >= exact_runs && right {
+            continue;
+        }
         let t = Instant::now();
         let proven = reg.query(ask(s, true)).await.unwrap();
-        exact_latencies.push(t.elapsed());
         assert!(proven.exact);
-        recall_of += proven.matches.len();
-        recall_hits += proven
-            .matches
-            .iter()
-            .filter(|m| {
-                result
-                    .matches
-                    .iter()
-                    .any(|d| d.landmark_id == m.landmark_id)
-            })
-            .count();
+        if !right {
+            true_first_when_exact += usize::from(first_is(&proven, object));
+        }
+        if q < exact_runs {
+            exact_latencies.push(t.elapsed());
+            recall_of += proven.matches.len();
+            recall_hits += proven
+                .matches
+                .iter()
+                .filter(|m| {
+                    result
+                        .matches
+                        .iter()
+                        .any(|d| d.landmark_id == m.landmark_id)
+                })
+                .count();
+        }
     }
     latencies.sort();
     exact_latencies.sort();
@@ -255,10 +273,9 @@ async fn query_latency(size: usize) {
         ms(percentile(&latencies, 0.99)),
         recall_hits as f64 / recall_of.max(1) as f64,
     );
-    if !missed.is_empty() {
+    if missed > 0 {
         println!(
-            "| wrong top-1, {size} landmarks | {} of {count} | with exact the true landmark is first in {true_first_when_exact} of them |",
-            missed.len()
+            "| wrong top-1, {size} landmarks | {missed} of {count} | with exact the true landmark is first in {true_first_when_exact} of them |"
         );
     }
     println!(
@@ -292,23 +309,6 @@ async fn query_latency(size: usize) {
     );
 }
 
-/// How many of the queries numbered `missed` have the true landmark first when
-/// asked with `exact`.
-async fn true_first_with_exact(
-    reg: &Registry,
-    queries: &[Spatiogram],
-    missed: &[usize],
-    objects: &[landmark_registry::synth::cloud::CloudObject],
-) -> usize {
-    let mut first = 0;
-    for &q in missed {
-        let proven = reg.query(top10(queries[q].clone(), true)).await.unwrap();
-        let top: usize = proven.matches[0].landmark_id[6..].parse().unwrap();
-        first += usize::from(top / 4 == (q * 7919) % objects.len());
-    }
-    first
-}
-
 /// `--profile N DB [COUNT]`: opens (building it once if absent) a registry of N
 /// population landmarks at DB and runs COUNT (100) default queries, for a profiler.
 async fn profile_queries(size: usize, path: &std::path::Path, count: u64) {
@@ -320,7 +320,7 @@ async fn profile_queries(size: usize, path: &std::path::Path, count: u64) {
     }
     let queries: Vec<Spatiogram> = (0..count)
         .map(|q| {
-            let object = (q as usize * 7919) % objects.len();
+            let object = viewed_object(q as usize, objects.len());
             query_view(&objects[object], (q * 47 % 360) as f64, q)
         })
         .collect();
@@ -330,8 +330,7 @@ async fn profile_queries(size: usize, path: &std::path::Path, count: u64) {
         let t = Instant::now();
         let result = reg.query(top10(s, false)).await.unwrap();
         latencies.push(t.elapsed());
-        let top: usize = result.matches[0].landmark_id[6..].parse().unwrap();
-        correct += usize::from(top / 4 == (q * 7919) % objects.len());
+        correct += usize::from(first_is(&result, viewed_object(q, objects.len())));
     }
     let wall = t.elapsed();
     latencies.sort();

@@ -182,7 +182,6 @@ pub fn compile(descriptor: &Spatiogram, params: &ScreenParams) -> Compiled {
     }
 }
 
-/// An entry's parts from its stored record; `None` if the record is damaged.
 /// The stand-ins and screens of `seeds`' records, decoded in parallel (`None`
 /// where a seed has no intact record). Needs no index: start-up runs it on one
 /// chunk while the next is read.
@@ -194,6 +193,7 @@ pub fn decode_records(seeds: &[(IndexSeed, Vec<AspectMeta>)]) -> Vec<Option<(Pre
         .collect()
 }
 
+/// An entry's parts from its stored record; `None` if the record is damaged.
 fn restore(record: &[u8]) -> Option<(Prepared, Screen)> {
     let (stand_in, screen) = decode_index_record(record)?;
     Some((Prepared::without_bounds(&stand_in), screen))

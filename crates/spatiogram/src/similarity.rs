@@ -90,7 +90,7 @@ impl Prepared {
 
     /// For a descriptor that is only scored (the full search of a screened query):
     /// the same similarities, without the pairwise bound's per-component terms
-    /// (eigenvalues and roots, about a third of [`Prepared::new`]'s time). Its
+    /// (eigenvalues and roots, nearly half of [`Prepared::new`]'s time). Its
     /// [`Prepared::upper_bound`] falls back to the Cauchy–Schwarz terms, still a
     /// bound.
     pub fn without_bounds(h: &Spatiogram) -> Self {
