@@ -233,7 +233,9 @@ pub struct FusionConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SimilarityConfig {
-    /// `normalized` (ρ̂, *default*) or `raw` (ρ).
+    /// `colour_weighted` (ρ̂ · √B, B the colour histograms' agreement:
+    /// *default*, the recognising recipe's), `normalized` (ρ̂, the paper
+    /// recipe's) or `raw` (ρ).
     pub measure: String,
     /// `mean` (*default*) or `product` over channels.
     pub combine: String,
@@ -1135,6 +1137,7 @@ mod tests {
         assert_eq!(c.grpc.to_string(), "127.0.0.1:50051");
         // SPEC §3: the defaults are the recognising recipe.
         assert_eq!(c.pipeline.recipe, "recognition");
+        assert_eq!(c.similarity.measure, "colour_weighted");
         assert_eq!(c.pipeline.scheme, "rgYn8");
         assert_eq!(c.pipeline.centre, "window_quantile");
         assert_eq!(c.pipeline.origin, "axis");
@@ -1216,6 +1219,7 @@ mod tests {
             assert!(!c.registry.query_origin_search);
             assert!(!c.fusion.register_aspects);
             assert_eq!(c.yaw.cue, "all");
+            assert_eq!(c.similarity.measure, "normalized");
             let r = c.server_config().unwrap().registry;
             assert_eq!(r.pipeline, crate::vision::Recipe::Paper.pipeline());
             assert_eq!(r.recipe, crate::vision::Recipe::Paper);

@@ -61,7 +61,8 @@ pub struct RegistryConfig {
     pub stereo_range: RangePolicy,
     pub decode: DecodeLimits,
     pub fusion: FusionParams,
-    /// Ranking measure (normalized by default) and channel combination.
+    /// Ranking measure (the recipe's: colour-weighted ρ̂ by default, ρ̂ in the
+    /// paper's) and channel combination.
     pub similarity: SimilarityParams,
     pub yaw: YawSearchParams,
     /// The channels a match's yaw comes from (*default* chromaticity; all in the
@@ -121,7 +122,10 @@ impl RegistryConfig {
                 registration: recipe.registration(),
                 ..FusionParams::default()
             },
-            similarity: SimilarityParams::default(),
+            similarity: SimilarityParams {
+                measure: recipe.measure(),
+                ..SimilarityParams::default()
+            },
             yaw: YawSearchParams::default(),
             yaw_cue: recipe.yaw_cue(),
             yaw_ambiguous_below: 0.02,

@@ -161,11 +161,11 @@ impl Registry {
     }
 
     pub async fn query(&self, req: QueryRequest) -> Result<QueryResult> {
-        let measure = parse_named(
-            "measure",
-            req.measure.as_deref(),
-            self.config.similarity.measure,
-        )?;
+        // checked before any frame is processed; the default waits for the recipe
+        let requested_measure: Option<Measure> = match req.measure.as_deref() {
+            Some(name) => Some(parse_named("measure", Some(name), Measure::default())?),
+            None => None,
+        };
         let k = req.k.unwrap_or(self.config.default_k);
         if k == 0 || k > self.config.max_k {
             return Err(RegistryError::invalid(
@@ -207,6 +207,7 @@ impl Registry {
         }
         // A frame in another recipe than the server's gets that recipe's search.
         let mut origin_default = self.config.query_origin_search;
+        let mut measure_default = self.config.similarity.measure;
         let (spatiogram, warnings) = match req.probe {
             Probe::Spatiogram(s) => {
                 self.check_limits("spatiogram", &s)?;
@@ -220,12 +221,14 @@ impl Registry {
                 )?;
                 if recipe != self.config.recipe {
                     origin_default = recipe.query_origin_search();
+                    measure_default = recipe.measure();
                 }
                 // the frame is processed; its room is not needed for the search
                 let (processed, _) = self.frame_spatiogram(*frame, None).await?;
                 (processed.spatiogram, processed.warnings)
             }
         };
+        let measure = requested_measure.unwrap_or(measure_default);
         let estimate_yaw = req.estimate_yaw.unwrap_or(true);
         let params = TopKParams {
             k: k as usize,

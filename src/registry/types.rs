@@ -155,7 +155,8 @@ pub struct QueryRequest {
     pub k: Option<u32>,
     /// Absent = true.
     pub estimate_yaw: Option<bool>,
-    /// "normalized" | "raw" (absent = the configured default)
+    /// "colour_weighted" | "normalized" | "raw" (absent = the configured default,
+    /// or the frame's recipe's when it names another)
     pub measure: Option<String>,
     pub filter: QueryFilter,
     /// Search the query's origin with the yaw (absent = the configured default).

@@ -5,7 +5,7 @@
 //!
 //! Layout (little-endian): stand-in blob length (u32) and blob (the spatiogram
 //! blob format), scheme length (u16) and name, then channel ends, bins (index
-//! u16, cs f32, column sum f32, cells end u32), cells (slab u8, value f32) and
+//! u16, cs f32, √n f32, column sum f32, cells end u32), cells (slab u8, value f32) and
 //! self-similarities (f64), each as a u32 count and its items.
 
 use crate::spatiogram::{Screen, ScreenBin, Spatiogram};
@@ -14,12 +14,13 @@ use super::reader::Reader;
 use super::spatiogram::{decode_spatiogram_blob, encode_spatiogram_blob};
 
 /// Bumped whenever the layout, the screen or the stand-in changes meaning.
-pub const INDEX_RECORD_FORMAT: i64 = 1;
+/// 2: bins carry √n (the colour-weighted measure's bound).
+pub const INDEX_RECORD_FORMAT: i64 = 2;
 
 pub fn encode_index_record(stand_in: &Spatiogram, screen: &Screen) -> Vec<u8> {
     let (scheme, bin_ends, bins, cells, self_rho) = screen.parts();
     let blob = encode_spatiogram_blob(stand_in);
-    let mut out = Vec::with_capacity(blob.len() + 16 + bins.len() * 14 + cells.len() * 5);
+    let mut out = Vec::with_capacity(blob.len() + 16 + bins.len() * 18 + cells.len() * 5);
     out.extend_from_slice(&(blob.len() as u32).to_le_bytes());
     out.extend_from_slice(&blob);
     out.extend_from_slice(&(scheme.len() as u16).to_le_bytes());
@@ -32,6 +33,7 @@ pub fn encode_index_record(stand_in: &Spatiogram, screen: &Screen) -> Vec<u8> {
     for b in bins {
         out.extend_from_slice(&b.index.to_le_bytes());
         out.extend_from_slice(&b.cs.to_le_bytes());
+        out.extend_from_slice(&b.sqrt_n.to_le_bytes());
         out.extend_from_slice(&b.column_sum.to_le_bytes());
         out.extend_from_slice(&b.cells_end.to_le_bytes());
     }
@@ -55,10 +57,11 @@ pub fn decode_index_record(bytes: &[u8]) -> Option<(Spatiogram, Screen)> {
     let scheme_len = usize::from(r.u16()?);
     let scheme = std::str::from_utf8(r.take(scheme_len)?).ok()?.to_string();
     let bin_ends = r.list(4, |r| r.u32())?;
-    let bins = r.list(14, |r| {
+    let bins = r.list(18, |r| {
         Some(ScreenBin {
             index: r.u16()?,
             cs: r.f32()?,
+            sqrt_n: r.f32()?,
             column_sum: r.f32()?,
             cells_end: r.u32()?,
         })

@@ -152,7 +152,7 @@ async fn every_rest_operation() {
     )
     .await;
     assert_eq!(status, 200, "{found}");
-    assert_eq!(found["measure"], "normalized");
+    assert_eq!(found["measure"], "colour_weighted");
     assert_eq!(found["matches"][0]["landmark_id"], id.as_str());
     assert!(found["matches"][0]["yaw_deg"].is_number());
     let (status, cmp) = post_json(

@@ -5,8 +5,9 @@
 
 use landmark_registry::registry::{
     DepthSource, Frame, IngestFrameRequest, ParamOverrides, Probe, ProvenanceInput, QueryRequest,
-    RegisterSensorRequest, Registry, RegistryConfig,
+    QueryResult, RegisterSensorRequest, Registry, RegistryConfig,
 };
+use landmark_registry::spatiogram::Measure;
 use landmark_registry::vision::{
     landmark_spatiogram, DepthInput, FrameInput, PipelineParams, RangePolicy, Recipe,
 };
@@ -235,6 +236,34 @@ async fn the_paper_recipe_is_exactly_the_papers_pipeline() {
     per_frame.params.recipe = Some("paper".into());
     let (built, _, _) = reg.build_spatiogram(per_frame).await.unwrap();
     assert_eq!(built, paper, "params.recipe = paper on a default server");
+
+    // Ranking: colour-weighted ρ̂ by default, the paper's ρ̂ for a paper frame, and
+    // a measure the request names wins over both.
+    reg.ingest_frame(ingest(with_disparity(&frame), "create", None, 0.0))
+        .await
+        .unwrap();
+    let query = |recipe: Option<&str>, measure: Option<&str>| {
+        let mut probe = with_disparity(&frame);
+        probe.params.recipe = recipe.map(str::to_owned);
+        let mut request = QueryRequest::top(Probe::Frame(Box::new(probe)), 1);
+        request.measure = measure.map(str::to_owned);
+        reg.query(request)
+    };
+    // (a paper frame is rgY32: it reports its measure and matches no rgYn8 entry)
+    let measured =
+        |found: QueryResult| (found.measure, found.matches.first().map(|m| m.similarity));
+    let (measure, weighted) = measured(query(None, None).await.unwrap());
+    assert_eq!(measure, Measure::ColourWeighted);
+    let (measure, _) = measured(query(Some("paper"), None).await.unwrap());
+    assert_eq!(measure, Measure::Normalized);
+    let (measure, normalized) = measured(query(None, Some("normalized")).await.unwrap());
+    assert_eq!(measure, Measure::Normalized);
+    let (weighted, normalized) = (weighted.unwrap(), normalized.unwrap());
+    assert!(weighted <= normalized, "{weighted} > {normalized}");
+    let (measure, _) = measured(query(Some("paper"), Some("raw")).await.unwrap());
+    assert_eq!(measure, Measure::Raw);
+    let err = query(None, Some("cosine")).await.unwrap_err();
+    assert_eq!(err.field(), Some("measure"), "{err}");
 
     let dir = tempfile::tempdir().unwrap();
     let paper_server = open_with(&dir, RegistryConfig::for_recipe(Recipe::Paper)).await;

@@ -603,10 +603,12 @@ async fn full_descriptors_load_on_demand_and_follow_new_versions() {
     // compare (which reads the store) does.
     let reg = Registry::open_path(&path, uncached).await.unwrap();
     let probe = view(7, 180.0, 5);
+    // ρ̂, the measure compare reports
     let before = reg
         .query(QueryRequest {
             exact: Some(true),
             origin_search: Some(false),
+            measure: Some("normalized".into()),
             ..query(probe.clone(), 1)
         })
         .await
@@ -618,6 +620,7 @@ async fn full_descriptors_load_on_demand_and_follow_new_versions() {
         .query(QueryRequest {
             exact: Some(true),
             origin_search: Some(false),
+            measure: Some("normalized".into()),
             ..query(probe.clone(), 1)
         })
         .await

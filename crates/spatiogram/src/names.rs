@@ -87,7 +87,7 @@ mod tests {
         let err = "nope".parse::<Measure>().unwrap_err();
         assert_eq!(
             err.to_string(),
-            r#"must be "normalized" or "raw", got "nope""#
+            r#"must be "normalized", "raw" or "colour_weighted", got "nope""#
         );
     }
 }

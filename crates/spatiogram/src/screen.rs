@@ -88,11 +88,13 @@ fn normal_mass(a: f64, b: f64) -> f64 {
 }
 
 /// One occupied bin of a screen: its index, its Cauchy–Schwarz term
-/// `√(n_b ψᵐᵐ_b(m, m))` and where its slab cells end.
+/// `√(n_b ψᵐᵐ_b(m, m))`, `√n_b` (for the colour histograms' agreement of the
+/// colour-weighted measure) and where its slab cells end.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ScreenBin {
     pub index: u16,
     pub cs: f32,
+    pub sqrt_n: f32,
     /// Σ over all slabs (kept or dropped) of the bin's column.
     pub column_sum: f32,
     pub cells_end: u32,
@@ -152,6 +154,7 @@ impl Screen {
                 bins.push(ScreenBin {
                     index: bin.index(),
                     cs: round_up(cs),
+                    sqrt_n: round_up(scale),
                     column_sum: round_up(column_sum * (1.0 + 1e-6)),
                     cells_end: cells.len() as u32,
                 });
@@ -182,9 +185,13 @@ impl Screen {
             && bins
                 .last()
                 .is_none_or(|b| b.cells_end as usize == cells.len())
-            && bins
-                .iter()
-                .all(|b| b.cs.is_finite() && b.cs >= 0.0 && b.column_sum.is_finite())
+            && bins.iter().all(|b| {
+                b.cs.is_finite()
+                    && b.cs >= 0.0
+                    && b.sqrt_n.is_finite()
+                    && b.sqrt_n >= 0.0
+                    && b.column_sum.is_finite()
+            })
             && self_rho.iter().all(|v| v.is_finite() && *v >= 0.0)
             && cells.iter().all(|c| c.1.is_finite() && c.1 >= 0.0);
         fits.then_some(Self {
@@ -246,10 +253,11 @@ fn round_down(v: f64) -> f32 {
 pub struct ScreenQuery {
     scheme: String,
     slabs: usize,
-    /// Per channel: `[bin · slabs + slab]` values, `[bin]` Cauchy–Schwarz terms and
-    /// column sums.
+    /// Per channel: `[bin · slabs + slab]` values, `[bin]` Cauchy–Schwarz terms,
+    /// `√n_b` and column sums.
     cells: Vec<Vec<f32>>,
     cs: Vec<Vec<f32>>,
+    sqrt_n: Vec<Vec<f32>>,
     sums: Vec<Vec<f32>>,
     self_rho: Vec<f64>,
     similarity: SimilarityParams,
@@ -258,13 +266,15 @@ pub struct ScreenQuery {
 impl ScreenQuery {
     pub fn new(query: &Screen, params: &ScreenParams, similarity: SimilarityParams) -> Self {
         let slabs = params.slabs();
-        let (mut cells, mut cs, mut sums) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut cells, mut cs, mut sqrt_n, mut sums) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         let mut first_bin = 0usize;
         for &end in &query.bin_ends {
             let bins = &query.bins[first_bin..end as usize];
             let len = bins.last().map_or(0, |b| usize::from(b.index) + 1);
-            let (mut v, mut c, mut m) = (
+            let (mut v, mut c, mut n, mut m) = (
                 vec![0.0f32; len * slabs],
+                vec![0.0f32; len],
                 vec![0.0f32; len],
                 vec![0.0f32; len],
             );
@@ -275,6 +285,7 @@ impl ScreenQuery {
             };
             for b in bins {
                 c[usize::from(b.index)] = b.cs;
+                n[usize::from(b.index)] = b.sqrt_n;
                 m[usize::from(b.index)] = b.column_sum;
                 for &(slab, value) in &query.cells[start..b.cells_end as usize] {
                     v[usize::from(b.index) * slabs + usize::from(slab)] = value;
@@ -283,6 +294,7 @@ impl ScreenQuery {
             }
             cells.push(v);
             cs.push(c);
+            sqrt_n.push(n);
             sums.push(m);
             first_bin = end as usize;
         }
@@ -291,6 +303,7 @@ impl ScreenQuery {
             slabs,
             cells,
             cs,
+            sqrt_n,
             sums,
             self_rho: query.self_rho.clone(),
             similarity,
@@ -305,15 +318,18 @@ impl ScreenQuery {
             return None;
         }
         let mut per_channel = [0.0f64; super::similarity::MAX_CHANNELS];
+        let mut histogram = [0.0f64; super::similarity::MAX_CHANNELS];
         let channels = self.cells.len().min(candidate.bin_ends.len());
         let (mut bin, mut cell) = (0usize, 0usize);
         for (c, total) in per_channel.iter_mut().enumerate().take(channels) {
             let (q, qcs, qsum) = (&self.cells[c], &self.cs[c], &self.sums[c]);
             let mut sum = 0.0f32;
+            let mut colour = 0.0f32;
             for b in &candidate.bins[bin..candidate.bin_ends[c] as usize] {
                 let i = usize::from(b.index);
                 let end = b.cells_end as usize;
                 if let Some(&cs) = qcs.get(i) {
+                    colour += self.sqrt_n[c][i] * b.sqrt_n;
                     if cs > 0.0 {
                         let row = &q[i * self.slabs..(i + 1) * self.slabs];
                         let dot: f32 = candidate.cells[cell..end]
@@ -328,24 +344,34 @@ impl ScreenQuery {
                 cell = end;
             }
             *total = f64::from(sum);
+            histogram[c] = f64::from(colour);
             bin = candidate.bin_ends[c] as usize;
         }
+        let own = combine_channels(self.similarity.combine, candidate.self_rho.iter().copied());
+        Some(self.finish(&per_channel[..channels], &histogram[..channels], own))
+    }
+
+    /// The bound in this query's measure from the per-channel bounds on ρ_c, the
+    /// per-channel colour agreements and the candidate's combined ρ(h', h').
+    fn finish(&self, per_channel: &[f64], histogram: &[f64], own: f64) -> f64 {
         let combine = self.similarity.combine;
-        let rho =
-            combine_channels(combine, per_channel[..channels].iter().copied()) * (1.0 + SLACK);
-        Some(match self.similarity.measure {
-            Measure::Raw => rho,
-            Measure::Normalized => {
-                let norm = (combine_channels(combine, self.self_rho.iter().copied())
-                    * combine_channels(combine, candidate.self_rho.iter().copied()))
-                .sqrt();
-                if norm > 0.0 {
-                    rho / norm
-                } else {
-                    0.0
-                }
+        let rho = combine_channels(combine, per_channel.iter().copied()) * (1.0 + SLACK);
+        let normalized = || {
+            let norm = (combine_channels(combine, self.self_rho.iter().copied()) * own).sqrt();
+            if norm > 0.0 {
+                rho / norm
+            } else {
+                0.0
             }
-        })
+        };
+        match self.similarity.measure {
+            Measure::Raw => rho,
+            Measure::Normalized => normalized(),
+            Measure::ColourWeighted => {
+                let colour = combine_channels(combine, histogram.iter().map(|v| v.min(1.0)));
+                normalized() * (colour * (1.0 + SLACK)).min(1.0).sqrt()
+            }
+        }
     }
 }
 
@@ -371,6 +397,7 @@ pub struct ScreenSet {
     // bins of every entry, back to back
     bin_index: Vec<u16>,
     bin_cs: Vec<f32>,
+    bin_sqrt_n: Vec<f32>,
     bin_sum: Vec<f32>,
     bin_cells_end: Vec<u32>,
     // cells of every bin, back to back
@@ -414,6 +441,7 @@ impl ScreenSet {
         for b in &screen.bins {
             self.bin_index.push(b.index);
             self.bin_cs.push(b.cs);
+            self.bin_sqrt_n.push(b.sqrt_n);
             self.bin_sum.push(b.column_sum);
             self.bin_cells_end.push(cell_base + b.cells_end);
         }
@@ -493,6 +521,7 @@ impl ScreenSet {
             .map(|b| ScreenBin {
                 index: self.bin_index[b],
                 cs: self.bin_cs[b],
+                sqrt_n: self.bin_sqrt_n[b],
                 column_sum: self.bin_sum[b],
                 cells_end: self.bin_cells_end[b] - first_cell as u32,
             })
@@ -521,7 +550,11 @@ impl ScreenSet {
             + self.bin_ends.capacity() * std::mem::size_of::<[u32; MAX_SET_CHANNELS]>()
             + self.bin_start.capacity() * 4
             + self.bin_index.capacity() * 2
-            + (self.bin_cs.capacity() + self.bin_sum.capacity() + self.bin_cells_end.capacity()) * 4
+            + (self.bin_cs.capacity()
+                + self.bin_sqrt_n.capacity()
+                + self.bin_sum.capacity()
+                + self.bin_cells_end.capacity())
+                * 4
             + self.cell_slab.capacity()
             + self.cell_value.capacity() * 4
     }
@@ -536,6 +569,7 @@ impl ScreenSet {
         }
         let channels = usize::from(self.channels[i]).min(query.cells.len());
         let mut per_channel = [0.0f64; MAX_SET_CHANNELS];
+        let mut histogram = [0.0f64; MAX_SET_CHANNELS];
         let mut bin = self.bin_start[i] as usize;
         let mut cell = if bin == 0 {
             0
@@ -546,10 +580,12 @@ impl ScreenSet {
             let (q, qcs, qsum) = (&query.cells[c], &query.cs[c], &query.sums[c]);
             let end_bin = self.bin_ends[i][c] as usize;
             let mut sum = 0.0f32;
+            let mut colour = 0.0f32;
             while bin < end_bin {
                 let b = usize::from(self.bin_index[bin]);
                 let end = self.bin_cells_end[bin] as usize;
                 if let Some(&cs) = qcs.get(b) {
+                    colour += query.sqrt_n[c][b] * self.bin_sqrt_n[bin];
                     if cs > 0.0 {
                         let row = &q[b * query.slabs..(b + 1) * query.slabs];
                         let mut dot = 0.0f32;
@@ -567,24 +603,12 @@ impl ScreenSet {
                 bin += 1;
             }
             *total = f64::from(sum);
+            histogram[c] = f64::from(colour);
         }
-        let combine = query.similarity.combine;
-        let rho =
-            combine_channels(combine, per_channel[..channels].iter().copied()) * (1.0 + SLACK);
-        Some(match query.similarity.measure {
-            Measure::Raw => rho,
-            Measure::Normalized => {
-                let own = combine_channels(
-                    combine,
-                    self.self_rho[i][..channels].iter().map(|&v| f64::from(v)),
-                );
-                let norm = (combine_channels(combine, query.self_rho.iter().copied()) * own).sqrt();
-                if norm > 0.0 {
-                    rho / norm
-                } else {
-                    0.0
-                }
-            }
-        })
+        let own = combine_channels(
+            query.similarity.combine,
+            self.self_rho[i][..channels].iter().map(|&v| f64::from(v)),
+        );
+        Some(query.finish(&per_channel[..channels], &histogram[..channels], own))
     }
 }

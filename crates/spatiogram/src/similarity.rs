@@ -27,18 +27,34 @@ pub enum Combine {
     Product,
 }
 
-/// Which similarity ranks: ρ itself, or ρ̂ = ρ(h,h')/√(ρ(h,h)ρ(h',h')).
+/// Which similarity ranks: ρ itself, ρ̂ = ρ(h,h')/√(ρ(h,h)ρ(h',h')), or ρ̂
+/// weighted by the plain colour histograms' agreement.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Measure {
-    /// ρ̂: 1 for identical spatiograms also when bins are mixtures (*default*).
+    /// ρ̂: 1 for identical spatiograms also when bins are mixtures (SPEC §5's
+    /// default; the paper recipe's).
     #[default]
     Normalized,
     /// ρ as the paper defines it.
     Raw,
+    /// ρ̂ · √B, B the Bhattacharyya coefficient of the two colour histograms
+    /// (`Σ_b √(n_b n'_b)` per channel, combined like ρ): the spatiogram with
+    /// every ψ = 1. In ρ a bin's colour agreement is multiplied by its spatial
+    /// one, so a lookalike whose shapes agree better outranks the right landmark
+    /// whose colours agree better (raw pairs: beacon_tower_blue taken for
+    /// beacon_tower in 5 of 8 queries); √B gives colour a say of its own. Yaw-
+    /// and translation-invariant, so yaw, confidence and the origin found are
+    /// those of ρ̂; 1 for identical spatiograms, ≤ ρ̂ always (BENCHMARKS.md,
+    /// "Colour-weighted ranking").
+    ColourWeighted,
 }
 
 crate::named_enum!(Combine { Mean => "mean", Product => "product" });
-crate::named_enum!(Measure { Normalized => "normalized", Raw => "raw" });
+crate::named_enum!(Measure {
+    Normalized => "normalized",
+    Raw => "raw",
+    ColourWeighted => "colour_weighted",
+});
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct SimilarityParams {
@@ -175,20 +191,17 @@ impl Prepared {
         self.points
     }
 
-    /// The same spatiogram with every channel not in `keep` emptied (it then adds 0
-    /// to ρ and to ρ(h, h)): a similarity of some channels only.
+    /// The same spatiogram with only the channels in `keep` (in their order): a
+    /// similarity of some channels only. Two spatiograms compared this way must
+    /// keep the same channels. Dropped rather than emptied, so a product over
+    /// channels is not 0 for the channels left out.
     pub fn only_channels(&self, keep: &[usize]) -> Prepared {
         let channels = self
             .channels
             .iter()
             .enumerate()
-            .map(|(c, ch)| {
-                if keep.contains(&c) {
-                    ch.clone()
-                } else {
-                    PChannel::default()
-                }
-            })
+            .filter(|(c, _)| keep.contains(c))
+            .map(|(_, ch)| ch.clone())
             .collect();
         Prepared {
             scheme: self.scheme.clone(),
@@ -252,10 +265,13 @@ impl Prepared {
             Precision::Full => kernel::rho_lanes::<f64>(&call, rho_c),
             Precision::Coarse => kernel::rho_lanes::<f32>(&call, rho_c),
         }
+        let measure = self.measure_of(other, params);
         for (per_shift, values) in rho_c.chunks_exact(channels.max(1)).zip(out.iter_mut()) {
             *values = std::array::from_fn(|l| {
-                let rho = combine_channels(params.combine, per_shift.iter().map(|c| c[l]));
-                self.finish(other, rho, params)
+                measure.apply(combine_channels(
+                    params.combine,
+                    per_shift.iter().map(|c| c[l]),
+                ))
             });
         }
     }
@@ -350,19 +366,52 @@ impl Prepared {
 
     /// Turn a combined ρ into the requested measure.
     pub(crate) fn finish(&self, other: &Prepared, rho: f64, params: SimilarityParams) -> f64 {
-        match params.measure {
-            Measure::Raw => rho,
-            Measure::Normalized => {
-                let norm = (self.self_similarity(params.combine)
-                    * other.self_similarity(params.combine))
-                .sqrt();
-                if norm > 0.0 {
-                    (rho / norm).min(1.0)
-                } else {
-                    0.0
+        self.measure_of(other, params).apply(rho)
+    }
+
+    /// What turns this pair's ρ into `params.measure` (the same at every yaw and
+    /// offset: computed once where many ρ of one pair are finished).
+    pub(crate) fn measure_of(&self, other: &Prepared, params: SimilarityParams) -> Finish {
+        let normalized = || {
+            let norm = (self.self_similarity(params.combine)
+                * other.self_similarity(params.combine))
+            .sqrt();
+            if norm > 0.0 {
+                Finish::Normalize {
+                    inverse_norm: 1.0 / norm,
+                    colour: 1.0,
                 }
+            } else {
+                Finish::Zero
             }
+        };
+        match params.measure {
+            Measure::Raw => Finish::Raw,
+            Measure::Normalized => normalized(),
+            Measure::ColourWeighted => match normalized() {
+                Finish::Normalize { inverse_norm, .. } => Finish::Normalize {
+                    inverse_norm,
+                    colour: self.histogram_similarity(other, params.combine).sqrt(),
+                },
+                other => other,
+            },
         }
+    }
+
+    /// The Bhattacharyya coefficient of the two colour histograms, `Σ_b √(n_b n'_b)`
+    /// per channel, combined over channels (rotation and translation invariant).
+    pub fn histogram_similarity(&self, other: &Prepared, combine: Combine) -> f64 {
+        let mut per_channel = [0.0; MAX_CHANNELS];
+        let n = self.channels.len().min(other.channels.len());
+        for ((a, b), slot) in self
+            .channels
+            .iter()
+            .zip(&other.channels)
+            .zip(&mut per_channel)
+        {
+            merge_join(a, b, |ba, bb| *slot += ba.sqrt_n * bb.sqrt_n);
+        }
+        combine_channels(combine, per_channel[..n].iter().map(|v| v.min(1.0)))
     }
 
     /// Cauchy–Schwarz bound of SPEC §5: for every yaw R,
@@ -409,9 +458,10 @@ impl Prepared {
         for ((a, b), slot) in self.channels.iter().zip(&other.channels).zip(&mut cs_left) {
             merge_join(a, b, |ba, bb| *slot += ba.sqrt_n_self * bb.sqrt_n_self);
         }
+        let measure = self.measure_of(other, params);
         let bound = |per_channel: &[f64]| {
             let rho = combine_channels(params.combine, per_channel.iter().copied());
-            self.finish(other, rho * (1.0 + BOUND_SLACK), params)
+            measure.apply(rho * (1.0 + BOUND_SLACK))
         };
         let mut done = [0.0; MAX_CHANNELS];
         for (c, (a, b)) in self.channels.iter().zip(&other.channels).enumerate() {
@@ -458,6 +508,33 @@ impl Prepared {
             cs_left[c] = 0.0;
         }
         bound(&done[..n])
+    }
+}
+
+/// A pair's measure, ready to apply to its ρ ([`Prepared::measure_of`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Finish {
+    Raw,
+    /// `min(ρ / norm, 1) · colour`.
+    Normalize {
+        inverse_norm: f64,
+        colour: f64,
+    },
+    /// A side with ρ(h, h) = 0 (no occupied bins).
+    Zero,
+}
+
+impl Finish {
+    #[inline]
+    pub(crate) fn apply(self, rho: f64) -> f64 {
+        match self {
+            Finish::Raw => rho,
+            Finish::Normalize {
+                inverse_norm,
+                colour,
+            } => (rho * inverse_norm).min(1.0) * colour,
+            Finish::Zero => 0.0,
+        }
     }
 }
 

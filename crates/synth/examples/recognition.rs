@@ -161,6 +161,8 @@ fn steps() -> Vec<Recipe> {
     out.push(r.clone().named("7 + known enrolment axis"));
     r.translation = Some(TranslationSearch::standard());
     out.push(r.clone().named("8 + query origin search"));
+    r.similarity.measure = Measure::ColourWeighted;
+    out.push(r.clone().named("9 + colour-weighted ranking"));
     assert_eq!(
         Recipe {
             name: String::new(),
@@ -214,6 +216,9 @@ fn leave_one_out() -> Vec<Recipe> {
             r.pipeline.build.model = BinModel::Single
         }),
         with("improved, raw ρ", &|r| r.similarity.measure = Measure::Raw),
+        with("improved − colour weighting (ρ̂)", &|r| {
+            r.similarity.measure = Measure::Normalized
+        }),
         with("improved, oracle query origin (diagnostic)", &|r| {
             r.oracle_query_origin = true;
             r.translation = None;

@@ -167,6 +167,16 @@ impl Recipe {
         matches!(self, Recipe::Recognition).then(spatiogram::RegistrationParams::default)
     }
 
+    /// The measure that ranks matches: the colour-weighted ρ̂ in the recognising
+    /// recipe (raw pairs: top-1 96.1 → 100 % on the fleet mix, BENCHMARKS.md),
+    /// SPEC §5's normalized ρ̂ in the paper's.
+    pub fn measure(self) -> spatiogram::Measure {
+        match self {
+            Recipe::Recognition => spatiogram::Measure::ColourWeighted,
+            Recipe::Paper => spatiogram::Measure::Normalized,
+        }
+    }
+
     /// The channels a match's yaw is estimated from.
     pub fn yaw_cue(self) -> spatiogram::YawCue {
         match self {

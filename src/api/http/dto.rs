@@ -143,6 +143,7 @@ pub struct QueryBody {
     pub k: Option<u32>,
     #[serde(default)]
     pub estimate_yaw: Option<bool>,
+    /// "colour_weighted" (the default; "normalized" in the paper's recipe) |
     /// "normalized" | "raw"
     #[serde(default)]
     pub measure: Option<String>,

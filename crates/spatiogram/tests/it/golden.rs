@@ -152,3 +152,45 @@ fn mixture_bins_and_normalisation() {
     assert!((normalized - psi_mm / psi_mm.sqrt()).abs() < 1e-12);
     assert!((similarity(&h, &h, SimilarityParams::default()).unwrap() - 1.0).abs() < 1e-12);
 }
+
+/// Colour weighting, by hand (every channel alike, single Gaussians of .01 I):
+/// the query q has bin 1 (n .6) at 0 and bin 2 (n .4) at (0, .5, 0); the right
+/// landmark has both bins, each 0.16 m off along x; a lookalike has only bin 1
+/// (n 1), exactly at 0.
+///
+/// Right: ψ = exp(−⅛ · 0.0256 / 0.01) = e^{−0.32} = 0.726149 in both bins, so
+/// ρ̂ = (.6 + .4) ψ = 0.726149 and B = .6 + .4 = 1: colour-weighted 0.726149.
+/// Lookalike: ρ̂ = √.6 · 1 = 0.774597 (it wins under ρ̂), B = √.6, so
+/// colour-weighted = √.6 · .6^¼ = .6^¾ = 0.681732: the right landmark wins.
+#[test]
+fn colour_weighting_ranks_the_landmark_whose_colours_agree_above_a_closer_shape() {
+    let s = Scheme::rgyn(8).unwrap();
+    let three = |bins: Vec<(u16, f64, Mixture)>| -> Spatiogram {
+        Spatiogram::new(
+            s.clone(),
+            100,
+            (0..3).map(|_| channel(bins.clone())).collect(),
+        )
+        .unwrap()
+    };
+    let at = |x: f64, y: f64| Mixture::single(iso([x, y, 0.0], 0.01));
+    let query = three(vec![(1, 0.6, at(0.0, 0.0)), (2, 0.4, at(0.0, 0.5))]);
+    let right = three(vec![(1, 0.6, at(0.16, 0.0)), (2, 0.4, at(0.16, 0.5))]);
+    let lookalike = three(vec![(1, 1.0, at(0.0, 0.0))]);
+    let score = |entry: &Spatiogram, measure| {
+        let params = SimilarityParams {
+            measure,
+            ..Default::default()
+        };
+        similarity(&query, entry, params).unwrap()
+    };
+    let psi = (-0.32f64).exp();
+    assert!((score(&right, Measure::Normalized) - psi).abs() < 1e-12);
+    assert!((score(&lookalike, Measure::Normalized) - 0.6f64.sqrt()).abs() < 1e-12);
+    assert!((score(&right, Measure::ColourWeighted) - psi).abs() < 1e-12);
+    assert!((score(&lookalike, Measure::ColourWeighted) - 0.6f64.powf(0.75)).abs() < 1e-12);
+    assert!(score(&lookalike, Measure::Normalized) > score(&right, Measure::Normalized));
+    assert!(score(&right, Measure::ColourWeighted) > score(&lookalike, Measure::ColourWeighted));
+    // identical spatiograms still score 1
+    assert!((score(&query, Measure::ColourWeighted) - 1.0).abs() < 1e-12);
+}

@@ -10,7 +10,7 @@ use synth::cloud::{CloudObject, ViewSampling, DEBRIS_PALETTE};
 
 use synth::random::{random_spatiogram, single_gaussian, Shape};
 
-const ALL_PARAMS: [SimilarityParams; 4] = [
+const ALL_PARAMS: [SimilarityParams; 6] = [
     SimilarityParams {
         measure: Measure::Raw,
         combine: Combine::Mean,
@@ -25,6 +25,14 @@ const ALL_PARAMS: [SimilarityParams; 4] = [
     },
     SimilarityParams {
         measure: Measure::Normalized,
+        combine: Combine::Product,
+    },
+    SimilarityParams {
+        measure: Measure::ColourWeighted,
+        combine: Combine::Mean,
+    },
+    SimilarityParams {
+        measure: Measure::ColourWeighted,
         combine: Combine::Product,
     },
 ];
@@ -72,6 +80,22 @@ proptest! {
         let (g, g2) = (single_gaussian(a, 8), single_gaussian(b, 8));
         let raw = similarity(&g, &g2, ALL_PARAMS[0]).unwrap();
         prop_assert!((0.0..=1.0 + 1e-12).contains(&raw));
+    }
+
+    #[test]
+    fn colour_weighting_is_the_normalized_similarity_times_the_root_of_the_histograms_agreement(a in any::<u64>(), b in any::<u64>(), yaw in 0.0f64..6.3) {
+        let (h, h2) = (mixed(a).rotated_yaw(yaw), mixed(b));
+        let (ph, ph2) = (Prepared::new(&h), Prepared::new(&h2));
+        for combine in [Combine::Mean, Combine::Product] {
+            let at = |measure| ph.similarity(&ph2, SimilarityParams { measure, combine });
+            let (normalized, weighted) = (at(Measure::Normalized), at(Measure::ColourWeighted));
+            let histogram = ph.histogram_similarity(&ph2, combine);
+            prop_assert!((0.0..=1.0).contains(&histogram), "{histogram}");
+            prop_assert!((weighted - normalized * histogram.sqrt()).abs() <= 1e-12);
+            prop_assert!(weighted <= normalized);
+            // turning the query moves no point between colour bins
+            prop_assert_eq!(histogram, Prepared::new(&h.rotated_yaw(1.0)).histogram_similarity(&ph2, combine));
+        }
     }
 
     #[test]

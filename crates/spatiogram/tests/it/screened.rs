@@ -5,11 +5,13 @@
 use proptest::prelude::*;
 use spatiogram::screened::scoring;
 use spatiogram::{
-    screen_of, Entries, OriginSearchParams, ScreenParams, ScreenedParams, SimilarityParams,
-    Spatiogram, YawSearchParams,
+    screen_of, Entries, Measure, OriginSearchParams, ScreenParams, ScreenSet, ScreenedParams,
+    SimilarityParams, Spatiogram, YawSearchParams,
 };
 use synth::population::{population, query_view};
 use synth::random::{random_spatiogram, Shape};
+
+const MEASURES: [Measure; 3] = [Measure::Normalized, Measure::ColourWeighted, Measure::Raw];
 
 fn scoring_of(which: u8) -> spatiogram::Scoring {
     match which % 3 {
@@ -66,6 +68,7 @@ proptest! {
         k in 1usize..12,
         which in 0u8..3,
         floor in proptest::option::of(0.0f64..0.6),
+        measure in 0usize..3,
     ) {
         let shape = Shape { bins: 8, ..Shape::default() };
         let stored: Vec<Spatiogram> = (0..count as u64)
@@ -73,7 +76,8 @@ proptest! {
             .collect();
         let entries = numbered(&stored);
         let query = stored[count / 2].rotated_yaw(1.0).translated([0.1, 0.0, -0.2]).unwrap();
-        let plan = entries.plan(&query, scoring_of(which), SimilarityParams::default()).unwrap();
+        let similarity = SimilarityParams { measure: MEASURES[measure], ..Default::default() };
+        let plan = entries.plan(&query, scoring_of(which), similarity).unwrap();
         // stages far smaller than the registry, so certification does the work
         let params = ScreenedParams {
             k,
@@ -157,20 +161,33 @@ fn the_screen_bounds_every_score() {
         .iter()
         .map(|s| screen_of(s, &ScreenParams::default()))
         .collect();
-    for (q, which) in [(4usize, 2u8), (11, 1), (25, 0)] {
+    let mut set = ScreenSet::default();
+    let slots: Vec<_> = screens.iter().map(|s| set.push(s)).collect();
+    for ((q, which), measure) in [(4usize, 2u8), (11, 1), (25, 0)]
+        .into_iter()
+        .flat_map(|q| MEASURES.map(|m| (q, m)))
+    {
         let query = query_view(&objects[q], 100.0, q as u64)
             .translated([0.15, 0.0, 0.3])
             .unwrap();
-        let plan = entries
-            .plan(&query, scoring_of(which), SimilarityParams::default())
-            .unwrap();
+        let similarity = SimilarityParams {
+            measure,
+            ..Default::default()
+        };
+        let plan = entries.plan(&query, scoring_of(which), similarity).unwrap();
         for (m, _) in entries.exhaustive(&plan, stored.len(), None).unwrap() {
             let bound = plan.screen().bound(&screens[m.id as usize]).unwrap();
             assert!(
                 bound >= m.similarity,
-                "entry {}: bound {bound} below score {}",
+                "{measure:?}, entry {}: bound {bound} below score {}",
                 m.id,
                 m.similarity
+            );
+            // the packed set bounds as the screen does
+            let packed = set.bound(plan.screen(), slots[m.id as usize]).unwrap();
+            assert!(
+                (packed - bound).abs() <= 1e-6 * bound.max(1e-6),
+                "{packed} vs {bound}"
             );
         }
     }

@@ -11,7 +11,7 @@ use super::report::{
 };
 use super::BenchmarkError;
 use spatiogram::orientation::circular_distance;
-use spatiogram::{Entries, Spatiogram, SpatiogramError, TopKParams};
+use spatiogram::{Combine, Entries, Prepared, Spatiogram, SpatiogramError, TopKParams};
 
 impl Dataset {
     /// Run `recipe` on every view: enrol, fuse, query; with the histogram baseline
@@ -204,25 +204,5 @@ fn rank_with_yaw(
 /// `Σ_b √(n_b n'_b)` of the bin fractions (ρ with every ψ = 1), mean over channels.
 /// Rotation invariant, so it has no yaw.
 pub fn histogram_similarity(a: &Spatiogram, b: &Spatiogram) -> f64 {
-    let channels = a.channels().len().min(b.channels().len());
-    if channels == 0 {
-        return 0.0;
-    }
-    let mut total = 0.0;
-    for (ca, cb) in a.channels().iter().zip(b.channels()) {
-        let (mut i, mut j) = (0, 0);
-        let (ba, bb) = (ca.bins(), cb.bins());
-        while i < ba.len() && j < bb.len() {
-            match ba[i].index().cmp(&bb[j].index()) {
-                std::cmp::Ordering::Less => i += 1,
-                std::cmp::Ordering::Greater => j += 1,
-                std::cmp::Ordering::Equal => {
-                    total += (ba[i].n() * bb[j].n()).sqrt();
-                    i += 1;
-                    j += 1;
-                }
-            }
-        }
-    }
-    total / channels as f64
+    Prepared::without_bounds(a).histogram_similarity(&Prepared::without_bounds(b), Combine::Mean)
 }

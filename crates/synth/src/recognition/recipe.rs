@@ -63,8 +63,9 @@ impl Recipe {
     /// O on the estimated axis (queries) or the known axis (enrolment), relative
     /// luma with 8 bins per channel (`rgYn8`), covariance floor σ₀ = 5 cm, and a
     /// search of the query origin over ±0.2 m across × ±0.4 m along the view
-    /// ([`TranslationSearch::standard`]). Everything else as in [`Recipe::paper`]
-    /// (m = 4 k-means mixtures, `aspects` fusion, normalized ρ̂).
+    /// ([`TranslationSearch::standard`]), ranked by the colour-weighted ρ̂
+    /// ([`spatiogram::Measure::ColourWeighted`]). Everything else as in
+    /// [`Recipe::paper`] (m = 4 k-means mixtures, `aspects` fusion).
     pub fn improved() -> Recipe {
         let service = vision::Recipe::Recognition;
         Recipe {
@@ -75,6 +76,10 @@ impl Recipe {
             translation: service
                 .query_origin_search()
                 .then(TranslationSearch::standard),
+            similarity: SimilarityParams {
+                measure: service.measure(),
+                ..SimilarityParams::default()
+            },
             ..Recipe::paper()
         }
     }
