@@ -280,7 +280,9 @@ impl LandmarkRegistry for GrpcApi {
             Ok(Response::new(pb::CompareResponse {
                 similarity: result.similarity,
                 normalized_similarity: result.normalized_similarity,
+                colour_weighted_similarity: result.colour_weighted_similarity,
                 yaw_deg: result.yaw_deg,
+                measure: result.measure.as_str().into(),
                 curve: result
                     .curve
                     .iter()

@@ -172,7 +172,8 @@ pub struct QueryArgs {
     /// Skip the yaw search (faster; yaw columns stay empty).
     #[arg(long)]
     pub no_yaw: bool,
-    /// `normalized` (ρ̂, default) or `raw` (ρ).
+    /// `colour_weighted` (ρ̂ · √B), `normalized` (ρ̂) or `raw` (ρ) [default: the
+    /// server's, colour_weighted unless configured].
     #[arg(long)]
     pub measure: Option<String>,
     /// Only landmarks with an aspect of this robot.
@@ -437,11 +438,11 @@ pub async fn compare(a: CompareArgs) -> Result<(), Error> {
         })
         .await)?;
     println!(
-        "similarity {:.4}  normalized {:.4}  yaw {:.1}°",
-        r.similarity, r.normalized_similarity, r.yaw_deg
+        "similarity {:.4}  normalized {:.4}  colour-weighted {:.4}  yaw {:.1}°",
+        r.similarity, r.normalized_similarity, r.colour_weighted_similarity, r.yaw_deg
     );
     if a.curve {
-        let mut t = Table::new(["yaw°", "similarity"]);
+        let mut t = Table::new(["yaw°", r.measure.as_str()]);
         for p in &r.curve {
             t.row([format!("{:.1}", p.yaw_deg), format!("{:.4}", p.similarity)]);
         }

@@ -325,7 +325,9 @@ impl Registry {
             Ok(CompareResult {
                 similarity: at(Measure::Raw),
                 normalized_similarity: at(Measure::Normalized),
+                colour_weighted_similarity: at(Measure::ColourWeighted),
                 yaw_deg: yaw.to_degrees(),
+                measure: sim.measure,
                 curve,
             })
         })
@@ -338,7 +340,7 @@ impl Registry {
         &self,
         ids: &[String],
         estimate_yaw: Option<bool>,
-    ) -> Result<(Vec<LandmarkSummary>, Vec<Vec<f64>>)> {
+    ) -> Result<SimilarityMatrix> {
         if ids.is_empty() || ids.len() > MAX_MATRIX_LANDMARKS {
             return Err(RegistryError::invalid(
                 "landmark_ids",
@@ -384,6 +386,10 @@ impl Registry {
                 .collect::<Result<Vec<Vec<f64>>>>()
         })
         .await?;
-        Ok((summaries, values))
+        Ok(SimilarityMatrix {
+            landmarks: summaries,
+            values,
+            measure: sim.measure,
+        })
     }
 }

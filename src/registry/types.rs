@@ -227,9 +227,24 @@ pub struct CompareResult {
     pub similarity: f64,
     /// ρ̂ at the same yaw
     pub normalized_similarity: f64,
+    /// ρ̂ · √B at the same yaw (the recognising recipe's ranking)
+    pub colour_weighted_similarity: f64,
     pub yaw_deg: f64,
+    /// The server's measure: the curve's, a query's by default and the similarity
+    /// matrix's.
+    pub measure: Measure,
     /// (yaw_deg, similarity) over the coarse grid; empty without yaw estimation.
     pub curve: Vec<(f64, f64)>,
+}
+
+/// Pairwise similarities of a set of landmarks.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimilarityMatrix {
+    pub landmarks: Vec<LandmarkSummary>,
+    /// `values[i][j]`: landmark i as the query against landmark j.
+    pub values: Vec<Vec<f64>>,
+    /// The server's measure, the values'.
+    pub measure: Measure,
 }
 
 #[derive(Debug, Clone, PartialEq)]

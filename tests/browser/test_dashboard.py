@@ -443,7 +443,11 @@ def check_matrix(b, api, ids):
     b.wait(lambda: b.css("#pair-normalized"), "the pair view")
     cmp = api.ok("POST", "/v1/compare", {"a": {"landmark_id": ids[i]}, "b": {"landmark_id": ids[j]}})
     check(text(b.one("#pair-normalized")) == f"{cmp['normalized_similarity']:.3f}", "pair similarity")
-    check(abs(truth["values"][i][j] - cmp["normalized_similarity"]) < 1e-6, "matrix and compare agree")
+    check(text(b.one("#pair-colour-weighted")) == f"{cmp['colour_weighted_similarity']:.3f}", "pair colour-weighted similarity")
+    # both in the server's measure, which each names
+    check(truth["measure"] == cmp["measure"], f"matrix in {truth['measure']}, compare in {cmp['measure']}")
+    at_yaw = {"colour_weighted": "colour_weighted_similarity", "normalized": "normalized_similarity", "raw": "similarity"}
+    check(abs(truth["values"][i][j] - cmp[at_yaw[cmp["measure"]]]) < 1e-6, "matrix and compare agree")
     b.images_loaded("#main img.spatiogram", 2)
     b.screenshot("pair")
 

@@ -165,11 +165,16 @@ async fn every_rest_operation() {
     .await;
     assert_eq!(status, 200, "{cmp}");
     assert_eq!(cmp["curve"].as_array().unwrap().len(), 36);
+    // the curve is in the server's measure; every measure at the best yaw
+    assert_eq!(cmp["measure"], "colour_weighted");
+    let at = |c: &Value, field: &str| c[field].as_f64().unwrap();
+    assert!(at(&cmp, "colour_weighted_similarity") <= at(&cmp, "normalized_similarity") + 1e-12);
     let (_, plain) = post_json(&app, "/v1/compare", json!({
         "a": spatiogram_json(&view(4, 0.0, 1)), "b": spatiogram_json(&view(4, 0.0, 1)), "estimate_yaw": false
     }))
     .await;
-    assert!((plain["normalized_similarity"].as_f64().unwrap() - 1.0).abs() < 1e-9);
+    assert!((at(&plain, "normalized_similarity") - 1.0).abs() < 1e-9);
+    assert!((at(&plain, "colour_weighted_similarity") - 1.0).abs() < 1e-9);
     assert_eq!(plain["curve"].as_array().unwrap().len(), 0);
 
     // frames: build, ingest (multipart), query by frame
@@ -510,6 +515,8 @@ async fn every_grpc_operation_and_its_errors() {
         .unwrap()
         .into_inner();
     assert!((cmp.normalized_similarity - 1.0).abs() < 1e-9);
+    assert!((cmp.colour_weighted_similarity - 1.0).abs() < 1e-9);
+    assert_eq!(cmp.measure, "colour_weighted");
 
     // frames: build, unary ingest, client-streamed burst
     let (frame, _) = meadow_frame("snowman", 0.0, Sensor::default()).unwrap();
@@ -1002,6 +1009,25 @@ async fn visual_endpoints_draw_spatiograms_and_matrices() {
             }
         }
     }
+    // The matrix is in the server's measure, as compare at the same yaw says.
+    assert_eq!(m["measure"], "colour_weighted");
+    let (_, cmp) = post_json(
+        &app,
+        "/v1/compare",
+        json!({
+            "a": {"landmark_id": ids[0]}, "b": {"landmark_id": ids[1]}
+        }),
+    )
+    .await;
+    assert_eq!(cmp["measure"], m["measure"]);
+    let (cell, compared) = (
+        values[0][1].as_f64().unwrap(),
+        cmp["colour_weighted_similarity"].as_f64().unwrap(),
+    );
+    assert!(
+        (cell - compared).abs() < 1e-6,
+        "matrix {cell} vs compare {compared}"
+    );
     let r = app
         .http
         .get(format!(

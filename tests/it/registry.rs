@@ -645,8 +645,8 @@ async fn full_descriptors_load_on_demand_and_follow_new_versions() {
 }
 
 /// Start-up reads each entry's stored index record instead of recompiling it;
-/// a damaged, stale or missing record is compiled again, and every way gives the
-/// same answers.
+/// a damaged, stale, missing or older-format record is compiled again, and every
+/// way gives the same answers.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn start_up_reads_index_records_and_recompiles_bad_ones() {
     let dir = tempfile::tempdir().unwrap();
@@ -672,7 +672,8 @@ async fn start_up_reads_index_records_and_recompiles_bad_ones() {
     reg.shutdown().await.unwrap();
     drop(reg);
 
-    // Damage one record, make another stale, delete a third.
+    // Damage one record, make another stale, delete a third, write a fourth in
+    // the format before (format 1 had no √n per bin).
     let pool = crate::support::raw_pool(&path).await;
     sqlx::query("UPDATE index_records SET record = $1 WHERE landmark_id = $2")
         .bind(vec![0u8, 0xff])
@@ -686,13 +687,17 @@ async fn start_up_reads_index_records_and_recompiles_bad_ones() {
             &ids[2],
         ),
         ("DELETE FROM index_records WHERE landmark_id = $1", &ids[4]),
+        (
+            "UPDATE index_records SET format = format - 1 WHERE landmark_id = $1",
+            &ids[1],
+        ),
     ] {
         sqlx::query(sql).bind(id).execute(&pool).await.unwrap();
     }
     pool.close().await;
     let reg = open(&dir).await;
     let stats = reg.startup_stats();
-    assert_eq!((stats.from_records, stats.compiled), (3, 3), "{stats:?}");
+    assert_eq!((stats.from_records, stats.compiled), (2, 4), "{stats:?}");
     assert_eq!(reg.query(exact(probe.clone())).await.unwrap(), before);
     reg.shutdown().await.unwrap();
     drop(reg);

@@ -398,7 +398,8 @@ class Client:
         request.b.CopyFrom(_ref(b))
         r = self._call(self.stub.Compare, request, timeout)
         return Comparison(r.similarity, r.normalized_similarity, r.yaw_deg,
-                          [(p.yaw_deg, p.similarity) for p in r.curve], r)
+                          [(p.yaw_deg, p.similarity) for p in r.curve],
+                          r.colour_weighted_similarity, r.measure, r)
 
     # ---- reading ----------------------------------------------------------------
 

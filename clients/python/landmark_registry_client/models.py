@@ -70,8 +70,11 @@ class Comparison:
     similarity: float
     normalized_similarity: float
     yaw_deg: float
-    # (yaw_deg, similarity) over the yaw search
+    # (yaw_deg, similarity) over the yaw search, in `measure`
     curve: list[tuple[float, float]]
+    colour_weighted_similarity: float
+    # the server's measure: colour_weighted | normalized | raw
+    measure: str
     raw: Any = field(default=None, repr=False, compare=False)
 
 

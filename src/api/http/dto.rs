@@ -208,9 +208,15 @@ pub struct CurvePointJson {
 
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
 pub struct CompareResponse {
+    /// ρ at the yaw
     pub similarity: f64,
+    /// ρ̂ at the yaw
     pub normalized_similarity: f64,
+    /// ρ̂ · √B at the yaw
+    pub colour_weighted_similarity: f64,
     pub yaw_deg: f64,
+    /// The curve's measure (the server's).
+    pub measure: String,
     pub curve: Vec<CurvePointJson>,
 }
 
@@ -303,6 +309,8 @@ pub struct SimilarityMatrixResponse {
     pub landmarks: Vec<LandmarkSummaryJson>,
     /// `values[i][j]`: landmark i as the query against landmark j.
     pub values: Vec<Vec<f64>>,
+    /// The values' measure (the server's: `colour_weighted`, `normalized` or `raw`).
+    pub measure: String,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]

@@ -112,10 +112,11 @@ async fn matrix(
     ids: &[String],
     estimate_yaw: Option<bool>,
 ) -> Result<SimilarityMatrixResponse, RegistryError> {
-    let (summaries, values) = s.registry.similarity_matrix(ids, estimate_yaw).await?;
+    let m = s.registry.similarity_matrix(ids, estimate_yaw).await?;
     Ok(SimilarityMatrixResponse {
-        landmarks: summaries.iter().map(summary_json).collect(),
-        values,
+        landmarks: m.landmarks.iter().map(summary_json).collect(),
+        values: m.values,
+        measure: m.measure.as_str().into(),
     })
 }
 

@@ -2,7 +2,7 @@
 
 import { getJSON, postJSON, enc, allPages, objectURL } from './api.js';
 import { h, clear, fmt, showError, figure, section, landmarkName } from './ui.js';
-import { heatMap, curvePlot, yawDial, curvePeak, curveMeasure } from './plots.js';
+import { heatMap, curvePlot, yawDial, curvePeak, curveMeasure, MEASURE_NAMES } from './plots.js';
 
 const MAX = 40;
 
@@ -30,7 +30,7 @@ export async function render({ main, scope, params, navigate }) {
   const out = h('div', { id: 'mx-out' });
   const form = h('form', { class: 'card', id: 'mx-form' },
     h('h2', {}, 'Similarity matrix'),
-    h('p', { class: 'muted small' }, 'Pairwise similarity ρ̂ of the selected landmarks, each compared at its best yaw (as in the paper’s Figs. 6–8). Row: the query; column: the entry. Click a cell to see the pair.'),
+    h('p', { class: 'muted small' }, 'Pairwise similarity of the selected landmarks (in the server’s measure, the one queries rank by), each compared at its best yaw (as in the paper’s Figs. 6–8). Row: the query; column: the entry. Click a cell to see the pair.'),
     list.length ? h('div', { class: 'picks', id: 'mx-picks' }, ...boxes) : h('p', {}, 'No landmarks stored yet.'),
     h('div', { class: 'row' }, run, all, none, countText));
   main.append(form, out);
@@ -53,12 +53,12 @@ export async function render({ main, scope, params, navigate }) {
       const labels = m.landmarks.map((l) => landmarkName(l, m.landmarks));
       const svg = heatMap({
         title: 'Landmark similarity',
-        subtitle: `${labels.length} landmarks · normalised similarity ρ̂ at the best yaw`,
-        labels, values: m.values,
+        subtitle: `${labels.length} landmarks · ${MEASURE_NAMES[m.measure]} at the best yaw`,
+        labels, values: m.values, scaleLabel: { colour_weighted: 'ρ̂√B', normalized: 'ρ̂', raw: 'ρ' }[m.measure],
         onCell: (i, j) => navigate(`#/pair/${enc(m.landmarks[i].landmark_id)}/${enc(m.landmarks[j].landmark_id)}`),
       });
       clear(out).append(h('section', { class: 'card', id: 'mx-result' }, h('h2', {}, 'Heat map'),
-        figure('Colour: ρ̂ from 0 (nothing alike) to 1 (the same); the diagonal compares each landmark with itself.', svg, 'wide')));
+        figure(`Colour: ${MEASURE_NAMES[m.measure]} from 0 (nothing alike) to 1 (the same); the diagonal compares each landmark with itself.`, svg, 'wide')));
     } catch (e) {
       clear(out);
       showError(e, 'Similarity matrix');
@@ -92,6 +92,7 @@ export async function renderPair({ main, scope }, a, b) {
     h('p', {}, h('a', { href: `#/landmark/${enc(a)}` }, name(la)), ' turned by the yaw against ', h('a', { href: `#/landmark/${enc(b)}` }, name(lb)), '. ',
       h('a', { href: '#/matrix', onclick: (e) => { e.preventDefault(); history.back(); } }, 'Back to the matrix')),
     h('dl', { class: 'facts' },
+      h('dt', {}, 'Similarity ρ̂·√B (colour-weighted)'), h('dd', { id: 'pair-colour-weighted', 'data-value': cmp.colour_weighted_similarity }, fmt.sim(cmp.colour_weighted_similarity)),
       h('dt', {}, 'Similarity ρ̂ (normalised)'), h('dd', { id: 'pair-normalized', 'data-value': cmp.normalized_similarity }, fmt.sim(cmp.normalized_similarity)),
       h('dt', {}, 'Similarity ρ (raw)'), h('dd', { id: 'pair-raw', 'data-value': cmp.similarity }, fmt.sim(cmp.similarity)),
       h('dt', {}, 'Best yaw'), h('dd', { id: 'pair-yaw' }, fmt.deg(cmp.yaw_deg))),

@@ -85,16 +85,23 @@ function axes({ width, height, margin, title, subtitle, xLabel, yLabel, xDomain,
   return { root, plot, X, Y, L, R, T, B };
 }
 
-// The compare curve is in the server's configured measure (normalised by default),
-// while the response reports both: the one the curve's top is closest to is its measure.
+// The compare curve is in the server's measure, which the response names; the
+// response also gives the similarity at the best yaw in every measure.
 export function curveMeasure(cmp) {
-  const top = Math.max(...cmp.curve.map((p) => p.similarity));
-  return Math.abs(top - cmp.normalized_similarity) <= Math.abs(top - cmp.similarity) ? 'normalized' : 'raw';
+  return cmp.measure;
+}
+
+// The similarity of a compare response in a measure (the curve's by default).
+export function inMeasure(cmp, measure = cmp.measure) {
+  return { colour_weighted: cmp.colour_weighted_similarity, normalized: cmp.normalized_similarity, raw: cmp.similarity }[measure];
 }
 
 export function curvePeak(cmp) {
-  return [cmp.yaw_deg, curveMeasure(cmp) === 'normalized' ? cmp.normalized_similarity : cmp.similarity];
+  return [cmp.yaw_deg, inMeasure(cmp)];
 }
+
+// How the dashboard names a measure.
+export const MEASURE_NAMES = { colour_weighted: 'colour-weighted ρ̂·√B', normalized: 'normalised ρ̂', raw: 'raw ρ' };
 
 // Similarity versus yaw (the compare curve), one line per series; vertical marks
 // for the estimated and runner-up yaw.
@@ -293,7 +300,7 @@ export function viridis(v) {
 }
 
 // values[i][j]: row i = query, column j = entry. onCell(i, j) on click.
-export function heatMap({ title, subtitle, labels, values, onCell }) {
+export function heatMap({ title, subtitle, labels, values, onCell, scaleLabel = 'ρ̂' }) {
   const n = labels.length;
   const cell = Math.max(22, Math.min(56, Math.floor(560 / Math.max(1, n))));
   const labelW = Math.min(190, 16 + 7 * Math.max(4, ...labels.map((l) => l.length)));
@@ -338,6 +345,6 @@ export function heatMap({ title, subtitle, labels, values, onCell }) {
     const y = top + sh - t * sh;
     root.append(s('line', { x1: sx + 16, y1: y, x2: sx + 20, y2: y, stroke: '#333' }), s('text', { x: sx + 23, y: y + 4, class: 'tick' }, t.toFixed(2)));
   }
-  root.append(s('text', { x: sx, y: top - 10, class: 'legend-text' }, 'ρ̂'));
+  root.append(s('text', { x: sx, y: top - 10, class: 'legend-text' }, scaleLabel));
   return root;
 }

@@ -420,16 +420,20 @@ class CurvePoint(_message.Message):
     def __init__(self, yaw_deg: _Optional[float] = ..., similarity: _Optional[float] = ...) -> None: ...
 
 class CompareResponse(_message.Message):
-    __slots__ = ("similarity", "normalized_similarity", "yaw_deg", "curve")
+    __slots__ = ("similarity", "normalized_similarity", "yaw_deg", "curve", "colour_weighted_similarity", "measure")
     SIMILARITY_FIELD_NUMBER: _ClassVar[int]
     NORMALIZED_SIMILARITY_FIELD_NUMBER: _ClassVar[int]
     YAW_DEG_FIELD_NUMBER: _ClassVar[int]
     CURVE_FIELD_NUMBER: _ClassVar[int]
+    COLOUR_WEIGHTED_SIMILARITY_FIELD_NUMBER: _ClassVar[int]
+    MEASURE_FIELD_NUMBER: _ClassVar[int]
     similarity: float
     normalized_similarity: float
     yaw_deg: float
     curve: _containers.RepeatedCompositeFieldContainer[CurvePoint]
-    def __init__(self, similarity: _Optional[float] = ..., normalized_similarity: _Optional[float] = ..., yaw_deg: _Optional[float] = ..., curve: _Optional[_Iterable[_Union[CurvePoint, _Mapping]]] = ...) -> None: ...
+    colour_weighted_similarity: float
+    measure: str
+    def __init__(self, similarity: _Optional[float] = ..., normalized_similarity: _Optional[float] = ..., yaw_deg: _Optional[float] = ..., curve: _Optional[_Iterable[_Union[CurvePoint, _Mapping]]] = ..., colour_weighted_similarity: _Optional[float] = ..., measure: _Optional[str] = ...) -> None: ...
 
 class GetLandmarkRequest(_message.Message):
     __slots__ = ("landmark_id",)
