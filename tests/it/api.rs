@@ -1041,6 +1041,7 @@ async fn visual_endpoints_draw_spatiograms_and_matrices() {
     assert_eq!(r.status(), 200);
     let svg = r.text().await.unwrap();
     assert!(svg.contains("pile &lt;2&gt;") && svg.contains("1.00"));
+    assert!(svg.contains("landmark similarity (colour_weighted)"));
     let (status, _) = post_json(&app, "/v1/similarity-matrix", json!({"landmark_ids": []})).await;
     assert_eq!(status, 400);
     app.server.shutdown().await.unwrap();

@@ -187,8 +187,9 @@ async fn similarity_matrix_svg(
                 }
             })
             .collect();
+        let title = format!("landmark similarity ({})", m.measure.as_str());
         let picture = crate::svg::MatrixPicture {
-            title: "landmark similarity",
+            title: &title,
             labels: &labels,
             values: &m.values,
             cell_px: 48,
