@@ -15,6 +15,9 @@
 //! light); `--stereo` takes depth from the rendered pairs through the service's
 //! matcher with the per-frame disparity range (`vision::window_disparity`,
 //! `RangePolicy::Auto`) instead of the renderer's ground truth.
+//! `--axis-noise σ` moves every known enrolment axis by Gaussian noise of σ metres
+//! per horizontal axis (the axis as a robot's map pose would place it);
+//! `--registration` prints how far registration puts each view's origin.
 
 use std::time::Instant;
 
@@ -30,6 +33,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (mut scale, mut step) = (1.0, 22.5);
     let mut only: Option<String> = None;
     let mut dump_outcomes = false;
+    let mut axis_noise_m = 0.0;
     let (mut mixed, mut stereo, mut registration_check) = (false, false, false);
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
@@ -42,6 +46,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "--mixed" => mixed = true,
             "--stereo" => stereo = true,
             "--registration" => registration_check = true,
+            "--axis-noise" => axis_noise_m = value()?.parse()?,
             other => return Err(format!("unknown argument {other}").into()),
         }
     }
@@ -103,6 +108,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     if let Some(part) = &only {
         recipes.retain(|r| r.name.contains(part.as_str()));
+    }
+    for r in &mut recipes {
+        r.enrol_axis_noise_m = axis_noise_m;
     }
 
     if registration_check {

@@ -4,6 +4,7 @@
 use super::dataset::Capture;
 use super::{config_error, BenchmarkError};
 use crate::math::Vec3;
+use crate::SplitMix64;
 use spatiogram::{
     FusionParams, OriginSearchParams, SimilarityParams, SpatiogramError, YawCue, YawSearchParams,
 };
@@ -25,6 +26,11 @@ pub struct Recipe {
     /// known azimuths): [`OriginMode::Known`] with the renderer's camera pose.
     /// Overrides `pipeline.origin` for enrolment views.
     pub enrol_origin_known: bool,
+    /// With `enrol_origin_known`, the known axis is off by this much (σ of a
+    /// Gaussian, metres, each horizontal axis of the camera frame, its own draw
+    /// per view): the axis as a robot's map pose would place it, within its
+    /// localisation error.
+    pub enrol_axis_noise_m: f64,
     /// Diagnostic only: queries get the known axis too (an oracle no querying robot
     /// has), to measure what a perfect query origin would give.
     pub oracle_query_origin: bool,
@@ -52,6 +58,7 @@ impl Recipe {
             similarity: SimilarityParams::default(),
             yaw: YawSearchParams::default(),
             enrol_origin_known: false,
+            enrol_axis_noise_m: 0.0,
             oracle_query_origin: false,
             translation: None,
             yaw_cue: YawCue::All,
@@ -128,7 +135,17 @@ impl Recipe {
     pub(super) fn params_for(&self, capture: &Capture, enrol: bool) -> PipelineParams {
         let mut params = self.pipeline.clone();
         if (enrol && self.enrol_origin_known) || (!enrol && self.oracle_query_origin) {
-            let axis = capture.camera_pose.inverse().transform_point(Vec3::ZERO);
+            let mut axis = capture.camera_pose.inverse().transform_point(Vec3::ZERO);
+            if enrol && self.enrol_axis_noise_m > 0.0 {
+                // one deterministic draw per view, from where the view stands
+                let seed = axis
+                    .to_array()
+                    .iter()
+                    .fold(0u64, |h, v| SplitMix64::mix(h ^ v.to_bits()));
+                let mut rng = SplitMix64::new(seed);
+                axis.x += self.enrol_axis_noise_m * rng.next_normal();
+                axis.z += self.enrol_axis_noise_m * rng.next_normal();
+            }
             params.origin = OriginMode::Known {
                 axis_camera: axis.to_array(),
             };
