@@ -889,11 +889,12 @@ async fn many_large_frames_at_once_stay_within_the_frame_budget() {
     use landmark_registry::vision::{matcher_volume_bound, Camera, RangePolicy, SgmParams, Window};
     let budget_mib: u64 = 160;
     // Growth besides the frames' working sets: ≈ 30 MiB one-off when a process
-    // starts processing frames (blocking threads, the matcher's pool), and, under
-    // CPU contention, up to ≈ 75 MiB more in some runs, not yet explained (not
-    // malloc arenas: MALLOC_ARENA_MAX=1 keeps it; not request bodies: these are
-    // small). The two leaks this test found were 100 MiB and more.
-    const ALLOCATOR_ALLOWANCE: u64 = 96 << 20;
+    // starts processing frames (blocking threads, the matcher's pool). Before the
+    // binary fixed glibc's mmap threshold (main.rs), freed frame buffers stayed in
+    // the heap and peaks under CPU contention rose by up to ≈ 100 MiB more (growth
+    // 186–259 MiB in the full suite, 138–147 MiB with the threshold fixed). The
+    // two leaks this test found were 100 MiB and more.
+    const ALLOCATOR_ALLOWANCE: u64 = 48 << 20;
     let (width, height, frames) = (1024u32, 768u32, 6usize);
     let camera = Camera {
         fx: 800.0,
