@@ -193,9 +193,9 @@ async fn run(command: Command) -> Result<(), AnyError> {
 /// Large buffers (a frame's decoded images, the matcher's cost volume) come from
 /// the OS and go back to it when freed. By default glibc raises its mmap
 /// threshold after the first large free, so later frames' buffers come from the
-/// heap arenas, which keep their pages: six frames at once then peaked 40–120 MiB
-/// above the frame budget's bound under CPU contention (BENCHMARKS.md, "Frame
-/// memory"). A fixed threshold also turns that adjustment off.
+/// heap arenas, which keep their pages: six frames at once under CPU contention
+/// then peaked 40–120 MiB higher than with the threshold fixed (BENCHMARKS.md,
+/// "Frame memory"). Setting the threshold also turns that adjustment off.
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
 fn return_large_buffers_to_the_os() {
     const THRESHOLD_BYTES: libc::c_int = 128 * 1024;

@@ -2,7 +2,7 @@
 
 import { getJSON, postJSON, enc, allPages, objectURL } from './api.js';
 import { h, clear, fmt, showError, figure, section, landmarkName } from './ui.js';
-import { heatMap, curvePlot, yawDial, curvePeak, curveMeasure, MEASURE_NAMES } from './plots.js';
+import { heatMap, curvePlot, yawDial, curvePeak, MEASURE_NAMES, MEASURE_SYMBOLS } from './plots.js';
 
 const MAX = 40;
 
@@ -54,7 +54,7 @@ export async function render({ main, scope, params, navigate }) {
       const svg = heatMap({
         title: 'Landmark similarity',
         subtitle: `${labels.length} landmarks · ${MEASURE_NAMES[m.measure]} at the best yaw`,
-        labels, values: m.values, scaleLabel: { colour_weighted: 'ρ̂√B', normalized: 'ρ̂', raw: 'ρ' }[m.measure],
+        labels, values: m.values, scaleLabel: MEASURE_SYMBOLS[m.measure],
         onCell: (i, j) => navigate(`#/pair/${enc(m.landmarks[i].landmark_id)}/${enc(m.landmarks[j].landmark_id)}`),
       });
       clear(out).append(h('section', { class: 'card', id: 'mx-result' }, h('h2', {}, 'Heat map'),
@@ -98,7 +98,7 @@ export async function renderPair({ main, scope }, a, b) {
       h('dt', {}, 'Best yaw'), h('dd', { id: 'pair-yaw' }, fmt.deg(cmp.yaw_deg))),
     h('div', { class: 'figs two' },
       cmp.curve.length ? figure('The first landmark turned by θ about the vertical and compared with the second; the peak is the yaw.',
-        curvePlot({ title: 'Similarity versus yaw', subtitle: `${name(la)} → ${name(lb)}`, yLabel: `similarity (${curveMeasure(cmp)})`,
+        curvePlot({ title: 'Similarity versus yaw', subtitle: `${name(la)} → ${name(lb)}`, yLabel: `similarity (${cmp.measure})`,
           series: [{ label: `${name(la)} → ${name(lb)}`, colour: '#1f77b4', points: cmp.curve.map((p) => [p.yaw_deg, p.similarity]), width: 3, peak: curvePeak(cmp) }],
           marks: [{ x: cmp.yaw_deg, colour: '#d62728', label: `best yaw ${fmt.deg(cmp.yaw_deg)}` }] })) : h('p', { class: 'placeholder' }, 'No curve: the server compared without a yaw search.'),
       figure('The best yaw as a dial: the landmark’s top view, 0° = its front.', yawDial({ title: 'Best yaw', yaw: cmp.yaw_deg })))));

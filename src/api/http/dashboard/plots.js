@@ -85,12 +85,8 @@ function axes({ width, height, margin, title, subtitle, xLabel, yLabel, xDomain,
   return { root, plot, X, Y, L, R, T, B };
 }
 
-// The compare curve is in the server's measure, which the response names; the
-// response also gives the similarity at the best yaw in every measure.
-export function curveMeasure(cmp) {
-  return cmp.measure;
-}
-
+// A compare response's curve is in the server's measure, which it names
+// (`cmp.measure`); it also gives the similarity at the best yaw in every measure.
 // The similarity of a compare response in a measure (the curve's by default).
 export function inMeasure(cmp, measure = cmp.measure) {
   return { colour_weighted: cmp.colour_weighted_similarity, normalized: cmp.normalized_similarity, raw: cmp.similarity }[measure];
@@ -100,8 +96,9 @@ export function curvePeak(cmp) {
   return [cmp.yaw_deg, inMeasure(cmp)];
 }
 
-// How the dashboard names a measure.
+// How the dashboard names a measure, in words and as a symbol.
 export const MEASURE_NAMES = { colour_weighted: 'colour-weighted ρ̂·√B', normalized: 'normalised ρ̂', raw: 'raw ρ' };
+export const MEASURE_SYMBOLS = { colour_weighted: 'ρ̂√B', normalized: 'ρ̂', raw: 'ρ' };
 
 // Similarity versus yaw (the compare curve), one line per series; vertical marks
 // for the estimated and runner-up yaw.

@@ -4,7 +4,7 @@
 
 import { getJSON, postJSON, postForm, enc, allPages } from './api.js';
 import { h, clear, fmt, showError, simBar, figure, section, pool, landmarkName } from './ui.js';
-import { yawDial, curvePlot, curvePeak, curveMeasure, PALETTE } from './plots.js';
+import { yawDial, curvePlot, curvePeak, PALETTE } from './plots.js';
 
 const DEPTH_KINDS = [['right', 'right image (raw stereo pair)'], ['disparity', 'disparity (16-bit PNG, d·256)'], ['depth', 'depth (16-bit PNG, mm)']];
 
@@ -230,7 +230,7 @@ export async function render({ main, scope, params }) {
       clear(curveBox).append(series.length
         ? figure('The probe turned by θ about the vertical and compared with each match (POST /v1/compare, the coarse grid); the peak is the estimated yaw, refined.',
           curvePlot({ title: 'Similarity versus yaw', subtitle: `selected: ${i + 1}. ${m.label || m.landmark_id}`, series,
-            yLabel: `similarity (${curveMeasure(curves.find((c) => c && c.curve.length))})`,
+            yLabel: `similarity (${curves.find((c) => c && c.curve.length).measure})`,
             marks: [{ x: m.yaw_deg, colour: '#d62728', label: `estimated ${fmt.deg(m.yaw_deg)}` }, { x: m.runner_up_yaw_deg, colour: '#888', dash: true, label: `runner-up ${fmt.deg(m.runner_up_yaw_deg)}` }] }))
         : h('p', { class: 'placeholder' }, 'No curves (the comparisons failed).'));
     };
