@@ -1,7 +1,6 @@
 //! API key rows (only hashes of the secrets are stored).
 
-use sqlx::Row;
-
+use super::columns::Columns;
 use super::{Result, Store};
 
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -45,19 +44,19 @@ impl Store {
         .await?;
         rows.iter()
             .map(|r| {
-                let key_id: String = r.try_get(0)?;
-                let hash: Vec<u8> = r.try_get(4)?;
+                let c = Columns::new(r, "api_keys", "key_id")?;
+                let hash: Vec<u8> = c.get("secret_sha256")?;
                 let secret_sha256 = <[u8; 32]>::try_from(hash.as_slice())
-                    .map_err(|_| super::corrupt("api_keys", &key_id, "hash is not 32 bytes"))?;
+                    .map_err(|_| c.corrupt("hash is not 32 bytes"))?;
                 Ok(KeyRow {
-                    name: r.try_get(1)?,
-                    role: r.try_get(2)?,
-                    robot_id: r.try_get(3)?,
+                    name: c.get("name")?,
+                    role: c.get("role")?,
+                    robot_id: c.get("robot_id")?,
                     secret_sha256,
-                    created_at_ms: r.try_get(5)?,
-                    expires_at_ms: r.try_get(6)?,
-                    revoked_at_ms: r.try_get(7)?,
-                    key_id,
+                    created_at_ms: c.get("created_at")?,
+                    expires_at_ms: c.get("expires_at")?,
+                    revoked_at_ms: c.get("revoked_at")?,
+                    key_id: c.id,
                 })
             })
             .collect()

@@ -3,7 +3,9 @@
 //! id), so a page costs one index range scan however deep it is and stays correct
 //! while rows are added (`migrations/sqlite/0004_listing.sql` has the indexes).
 
-use super::{Columns, Engine, Result, Sql, Store};
+use super::columns::Columns;
+use super::engine::{Engine, Sql};
+use super::{Result, Store};
 use crate::domain::{LandmarkSort, SortOrder};
 
 /// A sort key's value in one row: where the next page starts.
