@@ -8,10 +8,10 @@ use std::time::{Duration, Instant};
 
 use landmark_registry::api::server::{Server, ServerConfig};
 use landmark_registry::domain::format_time;
-use landmark_registry::synth::population::{population, query_view};
 use landmark_registry::wire::json::{ExportDocument, ExportedLandmark, EXPORT_FORMAT};
 use landmark_registry::wire::pb::landmark_registry_client::LandmarkRegistryClient;
 use landmark_registry::wire::{pb, spatiogram_to_pb};
+use synth::population::{population, query_view};
 
 fn arg(name: &str, default: usize) -> usize {
     let args: Vec<String> = std::env::args().collect();

@@ -12,9 +12,9 @@ use landmark_registry::registry::{
     CreateLandmarkRequest, Probe, QueryFilter, QueryRequest, QueryResult, Registry, RegistryConfig,
 };
 use landmark_registry::spatiogram::Spatiogram;
-use landmark_registry::synth::population::{population, query_view};
 use landmark_registry::wire::json::{ExportDocument, ExportedLandmark, EXPORT_FORMAT};
 use landmark_registry::wire::{encode_spatiogram_blob, spatiogram_to_pb};
+use synth::population::{population, query_view};
 
 mod support;
 use support::{percentile, provenance};

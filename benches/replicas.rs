@@ -20,7 +20,7 @@ use landmark_registry::registry::{
     CreateLandmarkRequest, Probe, QueryRequest, Registry, RegistryConfig,
 };
 use landmark_registry::spatiogram::Spatiogram;
-use landmark_registry::synth::population::{population, query_view};
+use synth::population::{population, query_view};
 
 mod support;
 use support::{percentile, provenance};

@@ -9,7 +9,6 @@
 //! reads `crate::spatiogram::…`; the compiler keeps them free of I/O and transport:
 //! - [`spatiogram`]: model, similarity, orientation, building, fusion, top-k.
 //! - [`vision`]: frames to spatiograms (decoding, camera model, stereo, pipeline).
-//! - [`synth`]: synthetic landmarks and stereo scenes for tests, benchmarks and the demo.
 //!
 //! The service on top, arrows pointing down:
 //! - [`api`]: the transports (REST in `api::http`, gRPC in `api::grpc`), the one
@@ -21,7 +20,9 @@
 //! - [`svg`]: spatiogram projections and similarity matrices as SVG (dashboards, CLI).
 //! - [`wire`]: the protobuf types (`landmark.v1`) and domain conversions.
 //! - [`auth`]: API keys and roles; [`config`]: the one configuration (file, env, flags).
-//! - [`cli`]: the command-line client (gRPC) and the demo.
+//! - [`cli`]: the command-line client (gRPC) and the demo (which alone renders
+//!   its robots' frames with the `synth` crate; tests and benchmarks use it as a
+//!   dev-dependency).
 //!
 //! See ARCHITECTURE.md for the bird's-eye view and the invariants.
 
@@ -36,5 +37,4 @@ pub mod svg;
 pub mod wire;
 
 pub use spatiogram;
-pub use synth;
 pub use vision;

@@ -12,6 +12,9 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use synth::encode::{png_disparity, png_rgb};
+use synth::{landmark, render_stereo, CameraPreset, RenderOptions, Scene, Site, StereoFrame};
+
 use super::commands::{landmark_svg, matches_table};
 use super::frames::read_frame_dir;
 use super::keys::create_key_on;
@@ -20,10 +23,6 @@ use super::table::Table;
 use super::{status_line, ClientArgs, Clients, Error};
 use crate::api::server::{Server, ServerConfig};
 use crate::auth::Role;
-use crate::synth::encode::{png_disparity, png_rgb};
-use crate::synth::{
-    landmark, render_stereo, CameraPreset, RenderOptions, Scene, Site, StereoFrame,
-};
 use crate::wire::meta::{CameraJson, FrameMeta, ParamsJson, PoseJson, WindowJson};
 use crate::wire::pb;
 
@@ -322,7 +321,7 @@ async fn session(
                 frame
                     .camera_pose
                     .inverse()
-                    .transform_point(crate::synth::Vec3::ZERO)
+                    .transform_point(synth::Vec3::ZERO)
                     .to_array()
             });
             write_frame(&dir, &frame, "robot_a", false, name, Some(az), axis)?;

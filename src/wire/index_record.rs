@@ -82,7 +82,7 @@ mod tests {
 
     #[test]
     fn a_record_round_trips_and_damage_is_refused() {
-        let s = crate::synth::random::single_gaussian(3, 8);
+        let s = synth::random::single_gaussian(3, 8);
         let screen = Screen::new(&s, &Prepared::new(&s), &ScreenParams::default());
         let record = encode_index_record(&stand_in(&s), &screen);
         let (back, screen_back) = decode_index_record(&record).unwrap();

@@ -242,7 +242,7 @@ fn decode_flat(body: &[u8]) -> Result<Spatiogram, SpatiogramError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::synth::cloud::{CloudObject, ViewSampling, DEBRIS_PALETTE};
+    use synth::cloud::{CloudObject, ViewSampling, DEBRIS_PALETTE};
 
     fn sample() -> Spatiogram {
         CloudObject::random(3, &DEBRIS_PALETTE)

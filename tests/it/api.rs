@@ -8,13 +8,12 @@ use std::time::Duration;
 use futures_util::StreamExt;
 use landmark_registry::api::http::HttpConfig;
 use landmark_registry::spatiogram::Spatiogram;
-use landmark_registry::synth::{Sensor, StereoFrame};
 use landmark_registry::wire::{pb, spatiogram_to_pb};
 use serde_json::{json, Value};
 use tonic::transport::Channel;
 
 use crate::registry::view;
-use synth::meadow_frame;
+use synth::{meadow_frame, Sensor, StereoFrame};
 
 pub use crate::support::{spawn_app, spawn_app_with, App};
 

@@ -9,7 +9,7 @@ use landmark_registry::registry::{
     QueryRequest, Registry, RegistryConfig, RegistryError,
 };
 use landmark_registry::spatiogram::{fuse, Aspect, Spatiogram};
-use landmark_registry::synth::cloud::{CloudObject, ViewSampling, DEBRIS_PALETTE};
+use synth::cloud::{CloudObject, ViewSampling, DEBRIS_PALETTE};
 
 pub fn view(object: u64, azimuth_deg: f64, seed: u64) -> Spatiogram {
     CloudObject::random(object, &DEBRIS_PALETTE)

@@ -7,10 +7,9 @@ use landmark_registry::registry::{
     DepthSource, Frame, IngestFrameRequest, ParamOverrides, Probe, ProvenanceInput, QueryFilter,
     QueryRequest, RegistryError,
 };
-use landmark_registry::synth::{Sensor, StereoFrame};
 
 use crate::registry::open;
-use synth::meadow_frame;
+use synth::{meadow_frame, Sensor, StereoFrame};
 
 fn png_rgb(frame: &StereoFrame) -> Vec<u8> {
     let img =
