@@ -116,10 +116,6 @@ impl TlsMaterial {
         Ok(material)
     }
 
-    pub fn requires_client_certs(&self) -> bool {
-        self.client_roots.is_some()
-    }
-
     /// The REST server's rustls configuration (HTTP/1.1).
     pub fn rest_config(&self) -> Result<Arc<rustls::ServerConfig>, TlsError> {
         let key = PrivateKeyDer::from_pem_slice(&self.key_pem)

@@ -496,10 +496,12 @@ impl Registry {
     }
 
     pub(super) fn landmark_lock(&self, id: &str) -> Arc<Mutex<()>> {
+        // A panic under this guard leaves at worst a dead weak entry (dropped by
+        // the next `retain`), so a poisoned map is still sound to use.
         let mut locks = self
             .landmark_locks
             .lock()
-            .expect("lock map is never poisoned by panics in safe code");
+            .unwrap_or_else(|p| p.into_inner());
         if let Some(lock) = locks.get(id).and_then(Weak::upgrade) {
             return lock;
         }

@@ -334,14 +334,6 @@ impl Dataset {
             enrol_stats,
         })
     }
-
-    /// The true landmark and azimuth (degrees) of each query, in query order.
-    pub fn query_truth(&self) -> Vec<(usize, f64)> {
-        self.queries
-            .iter()
-            .map(|c| (c.landmark, c.azimuth_deg))
-            .collect()
-    }
 }
 
 /// Spatiograms of one recipe on a [`Dataset`] (see [`Dataset::build`]).

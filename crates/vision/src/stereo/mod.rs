@@ -104,11 +104,6 @@ impl DisparityMap {
             .copied()
             .filter(|d| !d.is_nan())
     }
-
-    /// Number of valid pixels.
-    pub fn valid_count(&self) -> usize {
-        self.data.iter().filter(|d| !d.is_nan()).count()
-    }
 }
 
 /// Matches one pair with a throw-away [`SgmMatcher`]. For a video stream keep a matcher:
