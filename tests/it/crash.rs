@@ -12,13 +12,15 @@ use crate::registry::{provenance, view};
 
 const DB_ENV: &str = "LANDMARK_CRASH_TEST_DB";
 
-/// The child: runs only when the parent test starts it with the database path.
+/// The child: runs only when the parent test starts it with the database path
+/// (`--ignored --exact crash::crash_child`); anywhere else it fails, so it never
+/// counts as a pass.
 #[test]
 #[ignore = "run by acknowledged_ingests_survive_sigkill as a child process"]
 fn crash_child() {
-    let Ok(path) = std::env::var(DB_ENV) else {
-        return;
-    };
+    let path = std::env::var(DB_ENV).expect(
+        "crash_child is the child of acknowledged_ingests_survive_sigkill, which sets the database",
+    );
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()

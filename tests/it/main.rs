@@ -4,9 +4,11 @@
 mod api;
 mod crash;
 mod dashboard;
+mod demo;
 mod fuzz;
 mod hardening;
 mod out_of_the_box;
+mod query;
 mod registry;
 mod registry_frames;
 mod replicas;

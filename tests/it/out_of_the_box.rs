@@ -154,22 +154,20 @@ async fn a_landmark_nearer_than_64_disparities_is_recognised_with_the_defaults()
     };
     let dir = tempfile::tempdir().unwrap();
     let reg = open_with(&dir, fixed).await;
-    let refused_or_warned = reg
+    // The frame still gives depth (a wrong one) and is stored, with the warning.
+    let warned = reg
         .ingest_frame(ingest(raw_pair(&views[0]), "create", None, 0.0))
-        .await;
-    match refused_or_warned {
-        Ok(result) => assert!(
-            result
-                .warnings
-                .iter()
-                .any(|w| w.field == "stereo.disparity_range"
-                    && w.message.contains("outside the searched")),
-            "no warning: {:?}",
-            result.warnings
-        ),
-        // No valid depth left where the slab is anchored is also an answer.
-        Err(e) => assert_eq!(e.field(), Some("frame.window"), "{e}"),
-    }
+        .await
+        .unwrap();
+    assert_eq!(warned.warnings.len(), 1, "{:?}", warned.warnings);
+    assert_eq!(warned.warnings[0].field, "stereo.disparity_range");
+    assert!(
+        warned.warnings[0]
+            .message
+            .contains("disparity 67 px), outside the searched 1.59–inf m (disparities 0..63)"),
+        "{:?}",
+        warned.warnings
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -181,14 +179,16 @@ async fn a_depth_range_that_misses_the_landmark_is_reported() {
     // The robot says landmarks are 3–10 m away; this one is a metre away.
     let mut frame = raw_pair(&view);
     frame.params.depth_range_m = Some([3.0, 10.0]);
-    match reg.build_spatiogram(frame).await {
-        Ok((_, _, warnings)) => assert!(
-            warnings.iter().any(|w| w.field == "stereo.disparity_range"
-                && w.message.contains("outside the searched")),
-            "{warnings:?}"
-        ),
-        Err(e) => assert_eq!(e.field(), Some("frame.window"), "{e}"),
-    }
+    // The frame is built (with the wrong depth) and the miss reported.
+    let (_, _, warnings) = reg.build_spatiogram(frame).await.unwrap();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert_eq!(warnings[0].field, "stereo.disparity_range");
+    assert!(
+        warnings[0]
+            .message
+            .contains("disparity 67 px), outside the searched 2.86–11.11 m (disparities 9..35)"),
+        "{warnings:?}"
+    );
     let mut bad = raw_pair(&view);
     bad.params.depth_range_m = Some([2.0, 1.0]);
     let err = reg.build_spatiogram(bad).await.unwrap_err();

@@ -570,10 +570,11 @@ async fn full_descriptors_load_on_demand_and_follow_new_versions() {
             .await
             .unwrap();
         assert!(exact.exact, "exact on request is proven");
+        // 24 entries, no more than the full search takes: the default search
+        // scores every one, so it is exact and says so
         let default = reg.query(query(p.clone(), 5)).await.unwrap();
-        if default.exact {
-            assert_eq!(ranked(&default), ranked(&exact));
-        }
+        assert!(default.exact, "a default query of 24 entries is proven");
+        assert_eq!(ranked(&default), ranked(&exact));
         cold.push(ranked(&exact));
     }
     reg.shutdown().await.unwrap();

@@ -4,8 +4,10 @@
 //! nothing, and a replica killed under load loses nothing it acknowledged.
 //!
 //! They need the PostgreSQL switch (`LANDMARK_TEST_POSTGRES`, see
-//! `support::test_db`): a SQLite file has one service process, so under SQLite
-//! each test says it did not run and returns.
+//! `support::test_db`): a SQLite file has one service process. So they are
+//! ignored by a plain `cargo test` (reported as ignored, not as passed), and
+//! `.ci/run` runs them on PostgreSQL with `--include-ignored`; run without the
+//! switch they fail, saying what they need.
 
 use std::time::{Duration, Instant};
 
@@ -22,14 +24,14 @@ use crate::support::{on_postgres, serve_process, start_app, App};
 /// a poll every 500 ms); the lag itself is measured in benches/replicas.rs.
 const SEEN_WITHIN: Duration = Duration::from_secs(10);
 
-fn skipped(test: &str) -> bool {
-    if on_postgres() {
-        return false;
-    }
-    eprintln!(
-        "{test}: needs LANDMARK_TEST_POSTGRES (replicas share a PostgreSQL database); not run"
+/// Fails the test, naming the switch, when it is not on PostgreSQL (as the
+/// tests' `ignore` reason says).
+fn require_postgres() {
+    assert!(
+        on_postgres(),
+        "needs PostgreSQL: LANDMARK_TEST_POSTGRES (replicas share a PostgreSQL database; \
+         see tests/postgres/cluster.sh)"
     );
-    true
 }
 
 /// Two servers on one database.
@@ -80,10 +82,9 @@ where
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "needs PostgreSQL: LANDMARK_TEST_POSTGRES"]
 async fn a_write_on_one_replica_reaches_queries_and_feeds_on_the_other() {
-    if skipped("a_write_on_one_replica_reaches_queries_and_feeds_on_the_other") {
-        return;
-    }
+    require_postgres();
     let (a, mut b) = replica_pair().await;
     let mut watch = b
         .grpc
@@ -165,10 +166,9 @@ async fn a_write_on_one_replica_reaches_queries_and_feeds_on_the_other() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "needs PostgreSQL: LANDMARK_TEST_POSTGRES"]
 async fn the_same_observation_sent_to_two_replicas_at_once_makes_one_aspect() {
-    if skipped("the_same_observation_sent_to_two_replicas_at_once_makes_one_aspect") {
-        return;
-    }
+    require_postgres();
     let (a, b) = replica_pair().await;
     // creates: the same observation to both at once is one landmark
     for n in 0..4u64 {
@@ -207,10 +207,9 @@ async fn the_same_observation_sent_to_two_replicas_at_once_makes_one_aspect() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "needs PostgreSQL: LANDMARK_TEST_POSTGRES"]
 async fn concurrent_fusions_from_two_replicas_lose_nothing() {
-    if skipped("concurrent_fusions_from_two_replicas_lose_nothing") {
-        return;
-    }
+    require_postgres();
     let (a, b) = replica_pair().await;
     let (_, made) = post_json(&a, "/v1/landmarks", landmark_body(30, "beacon")).await;
     let id = made["landmark_id"].as_str().unwrap().to_string();
@@ -275,10 +274,9 @@ async fn post(http: reqwest::Client, url: String, body: Value) -> Option<(u16, V
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "needs PostgreSQL: LANDMARK_TEST_POSTGRES"]
 async fn a_replica_killed_under_load_loses_nothing_and_the_other_keeps_serving() {
-    if skipped("a_replica_killed_under_load_loses_nothing_and_the_other_keeps_serving") {
-        return;
-    }
+    require_postgres();
     let dir = tempfile::tempdir().unwrap();
     let db = crate::support::test_db(dir.path(), "replicas");
     let (mut a, a_url) = serve_process(&db, &[]);

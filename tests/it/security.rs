@@ -1,6 +1,6 @@
 //! Deployment: API keys and roles on both transports, the loopback rule, TLS
 //! with client certificates, request ids, graceful shutdown, the binary's
-//! configuration printing, and the demo's numbers.
+//! configuration printing.
 
 use landmark_registry::api::server::{ServeError, TlsFiles};
 use landmark_registry::auth::Role;
@@ -772,104 +772,4 @@ async fn connection_errors_say_what_to_check() {
         e.contains(&format!("http://127.0.0.1:{port} (plaintext)")),
         "{e}"
     );
-}
-
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn demo_recognises_landmarks_across_robots() {
-    let dir = tempfile::tempdir().unwrap();
-    let report = landmark_registry::cli::demo::run(landmark_registry::cli::demo::DemoArgs {
-        out: dir.path().to_path_buf(),
-        landmarks: 3,
-        recipe: "tuned".into(),
-    })
-    .await
-    .unwrap();
-    assert_eq!(report.aspects_stored, 12);
-    assert_eq!(report.queries.len(), 12);
-    let n = report.labels.len();
-    for i in 0..n {
-        for j in 0..n {
-            assert!(
-                (0.0..=1.0 + 1e-9).contains(&report.matrix[i][j]),
-                "{:?}",
-                report.matrix
-            );
-        }
-    }
-    eprintln!(
-        "demo: top-1 {}/12, median yaw error {:.1}°, matrix {:?}",
-        report.top1_correct, report.median_yaw_error_deg, report.matrix
-    );
-    // Seeded renders, deterministic matching and search: every query is right
-    // (BENCHMARKS.md, "Demo"); one miss is a regression.
-    assert_eq!(report.top1_correct, 12, "top-1 {}/12", report.top1_correct);
-    // Queries sit midway (45°) between enrolled views. Measured: 1.3° (BENCHMARKS.md,
-    // "Demo"); the bound is the recognition goal of issue 4.
-    assert!(
-        report.median_yaw_error_deg <= 5.0,
-        "median yaw error {}",
-        report.median_yaw_error_deg
-    );
-    let diagonal = (0..n)
-        .map(|i| report.matrix[i][i])
-        .fold(f64::INFINITY, f64::min);
-    let off = (0..n)
-        .flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j)))
-        .map(|(i, j)| report.matrix[i][j])
-        .fold(0.0, f64::max);
-    assert!(
-        diagonal > off,
-        "every landmark is most similar to itself: {:?}",
-        report.matrix
-    );
-    assert!(dir.path().join("svg/similarity_matrix.svg").exists());
-    assert!(dir
-        .path()
-        .join("frames/robot_b/kiosk_az045/right.png")
-        .exists());
-}
-
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn origin_search_is_a_query_option_on_rest() {
-    let app = spawn_app().await;
-    let post = |path: &str, body: Value| {
-        app.http
-            .post(format!("{}{path}", app.base))
-            .json(&body)
-            .send()
-    };
-    let made: Value = post("/v1/landmarks", landmark_body("robot_a", 11))
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
-    // The stored spatiogram seen with its origin 0.2 m off (on the search grid):
-    // only the origin search brings it back to similarity 1.
-    let probe = single_gaussian(11, 8).translated([0.2, 0.0, -0.2]).unwrap();
-    let spatiogram = serde_json::to_value(spatiogram_to_pb(&probe)).unwrap();
-    let mut similarity = std::collections::HashMap::new();
-    for origin_search in [false, true] {
-        let query = json!({"spatiogram": spatiogram, "k": 1, "origin_search": origin_search});
-        let r: Value = post("/v1/query", query)
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
-        assert_eq!(r["matches"][0]["landmark_id"], made["landmark_id"]);
-        similarity.insert(
-            origin_search,
-            r["matches"][0]["similarity"].as_f64().unwrap(),
-        );
-    }
-    assert!((similarity[&true] - 1.0).abs() < 1e-9, "{similarity:?}");
-    assert!(similarity[&false] < 0.95, "{similarity:?}");
-    let contradiction =
-        json!({"spatiogram": spatiogram, "origin_search": true, "estimate_yaw": false});
-    let refused = post("/v1/query", contradiction).await.unwrap();
-    assert_eq!(refused.status(), 400);
-    let body: Value = refused.json().await.unwrap();
-    assert_eq!(body["error"]["details"]["field"], "origin_search");
-    app.server.shutdown().await.unwrap();
 }

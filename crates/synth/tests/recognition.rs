@@ -3,7 +3,9 @@
 //! site, enrolled by robot A at the meadow from 0/90/180/270°, queried by robot B at
 //! the quarry every 45° (half of the queries between enrolled views), rendered at
 //! half resolution. BENCHMARKS.md has the full-size numbers (`cargo run --release
-//! --example recognition`); the bounds here sit below what this size measured.
+//! --example recognition`). The run is deterministic, so this size's counts are
+//! asserted exactly and its yaw medians to a hundredth of a degree: a change that
+//! moves them must update them here knowingly.
 
 use spatiogram::BuildParams;
 use std::sync::Arc;
@@ -37,17 +39,26 @@ fn improved_pipeline_recognises_and_orients_far_better_than_the_paper_and_the_hi
     eprintln!("{paper}\n{improved}");
 
     let (s, h) = (&improved.spatiogram, &improved.histogram);
-    // Measured at this size: top-1 96.1 % (123/128), median yaw error 2.8°;
-    // histogram 63.3 %; the paper's recipe 65.6 % with a median yaw error of 32°.
+    let p = &paper.spatiogram;
     assert_eq!(s.failed, 0, "no query frame is rejected");
     assert_eq!(improved.enrol_failures, 0);
-    // The goal (issue 4): top-1 at least 95 %. The run is deterministic, so a drop
-    // below it is a regression, not noise.
-    assert!(s.top1_accuracy >= 0.95, "top-1 {:.3}", s.top1_accuracy);
+    // Measured (2026-12-25): top-1 123/128 (96.1 %, above the 95 % goal of issue
+    // 4), median yaw error 3.33°; the histogram 81/128; the paper's recipe 84/128
+    // with a median yaw error of 32.22°.
+    assert_eq!(
+        (s.correct, h.correct, p.correct, s.queries),
+        (123, 81, 84, 128),
+        "top-1 of the improved recipe, the histogram, the paper's recipe"
+    );
     assert!(
-        yaw_median(s) <= 4.5,
-        "median yaw error {:.2}°",
+        (yaw_median(s) - 3.33).abs() < 0.01,
+        "median yaw error {:.3}° (measured 3.33)",
         yaw_median(s)
+    );
+    assert!(
+        (yaw_median(p) - 32.22).abs() < 0.01,
+        "the paper's median yaw error {:.3}° (measured 32.22)",
+        yaw_median(p)
     );
     // Well ahead of the colour-histogram-only baseline and of the paper's recipe.
     assert!(
@@ -56,7 +67,6 @@ fn improved_pipeline_recognises_and_orients_far_better_than_the_paper_and_the_hi
         s.top1_accuracy,
         h.top1_accuracy
     );
-    let p = &paper.spatiogram;
     assert!(
         s.top1_accuracy >= p.top1_accuracy + 0.2,
         "improved {:.3} vs paper {:.3}",

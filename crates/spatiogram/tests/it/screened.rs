@@ -235,3 +235,51 @@ fn the_shortlist_is_at_least_its_share_of_the_candidates() {
     assert_eq!(swept(0.5), stored.len() / 2 - 4);
     assert_eq!(swept(1.0), stored.len() - 4);
 }
+
+/// The recall of the default screened search against `exact`, with the service's
+/// defaults (yaw and origin search, the colour-weighted measure,
+/// `ScreenedParams::default()`), on a fixed population larger than the shortlist
+/// (600 entries, 480 swept), so every stage chooses. Seeded and deterministic:
+/// the count is what the search does, not a sample; a change that moves it must
+/// update it knowingly (and BENCHMARKS.md's recall figures with it).
+#[test]
+fn the_default_search_recalls_what_exact_finds() {
+    let (objects, stored) = population(150, 4);
+    let entries = numbered(&stored);
+    let similarity = SimilarityParams {
+        measure: Measure::ColourWeighted,
+        ..Default::default()
+    };
+    let (mut recalled, mut proven) = (0, 0);
+    for q in 0..8usize {
+        let object = q * 37 % objects.len();
+        let query = query_view(&objects[object], (q * 47 % 360) as f64, q as u64);
+        let plan = entries.plan(&query, scoring_of(2), similarity).unwrap();
+        let default = entries.search(&plan, &ScreenedParams::default()).unwrap();
+        assert_eq!(default.stats.candidates, 600);
+        let exact = entries
+            .search(
+                &plan,
+                &ScreenedParams {
+                    exact: true,
+                    ..ScreenedParams::default()
+                },
+            )
+            .unwrap();
+        assert!(exact.exact);
+        assert_eq!(exact.matches.len(), 10);
+        proven += exact.matches.len();
+        recalled += exact
+            .matches
+            .iter()
+            .filter(|e| default.matches.iter().any(|d| d.found.id == e.found.id))
+            .count();
+    }
+    // Measured: 77 of the 80 exact matches (recall@10 0.9625); the three it
+    // misses fall out of the top 10 by the screen's stages, not by their scores.
+    assert_eq!(
+        (recalled, proven),
+        (77, 80),
+        "recall@10 {recalled}/{proven}"
+    );
+}
