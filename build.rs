@@ -28,6 +28,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "#[derive(serde::Serialize, serde::Deserialize, utoipa::ToSchema)] #[serde(default, deny_unknown_fields)]",
         );
     }
+    // Answers whose REST JSON is the message field for field: REST serves them as
+    // they are, so each has one encoder (api::convert).
+    for message in [
+        "CreateLandmarkResponse",
+        "AddAspectResponse",
+        "CompareResponse",
+        "CurvePoint",
+    ] {
+        config = config.type_attribute(
+            format!("landmark.v1.{message}"),
+            "#[derive(serde::Serialize, utoipa::ToSchema)]",
+        );
+    }
     config
         .build_server(true)
         .build_client(true)

@@ -5,7 +5,12 @@
 //! time. Roles are ordered: `viewer` reads, `robot` also writes observations but
 //! only under its own robot id, `admin` does everything (delete, rebuild,
 //! backup, import, keys). Which role an operation needs is decided here, once,
-//! by operation name; the transports authenticate the caller and pass it on.
+//! in the [`Operation`] table; the transports authenticate the caller and ask
+//! [`Principal::authorize`] before they run an operation.
+
+mod operation;
+
+pub use operation::Operation;
 
 use std::collections::HashMap;
 use std::future::Future;
@@ -49,49 +54,6 @@ impl Role {
     }
 }
 
-/// Operations anyone may call, with or without a key: the probes (health,
-/// readiness, metrics), the API's own description and its interactive page, and
-/// the dashboard's page and files, which carry no data (every API call the pages
-/// make needs a key).
-pub const OPEN_OPERATIONS: &[&str] = &[
-    "healthz",
-    "readyz",
-    "metrics_text",
-    "openapi_json",
-    "dashboard_index",
-    "dashboard_asset",
-    "api_docs_index",
-    "api_docs_asset",
-];
-
-pub fn is_open(operation: &str) -> bool {
-    OPEN_OPERATIONS.contains(&operation)
-}
-
-/// The role an operation needs (names as in the metrics). Unknown names need
-/// `admin`, so a new operation is closed until someone decides otherwise.
-pub fn required_role(operation: &str) -> Role {
-    match operation {
-        "build_spatiogram"
-        | "query"
-        | "compare"
-        | "get_landmark"
-        | "list_landmarks"
-        | "list_aspects"
-        | "get_aspect"
-        | "aspect_spatiogram_svg"
-        | "watch_landmarks"
-        | "spatiogram_svg"
-        | "similarity_matrix"
-        | "similarity_matrix_svg"
-        | "get_sensor"
-        | "list_sensors"
-        | "whoami" => Role::Viewer,
-        "ingest_frame" | "create_landmark" | "add_aspect" | "register_sensor" => Role::Robot,
-        _ => Role::Admin,
-    }
-}
-
 fn no_credential() -> RegistryError {
     RegistryError::Unauthenticated("an API key is required (Authorization: Bearer <key>)".into())
 }
@@ -130,15 +92,18 @@ impl Principal {
     }
 
     /// May this caller run `operation`?
-    pub fn authorize(&self, operation: &str) -> Result<(), RegistryError> {
-        let needed = required_role(operation);
+    pub fn authorize(&self, operation: Operation) -> Result<(), RegistryError> {
+        let Some(needed) = operation.required_role() else {
+            return Ok(());
+        };
         match self.role {
             None => Err(no_credential()),
             Some(role) if role >= needed => Ok(()),
             Some(role) => Err(RegistryError::denied(
                 "role",
                 format!(
-                    "{operation} needs the {} role; this key has {}",
+                    "{} needs the {} role; this key has {}",
+                    operation.name(),
                     needed.as_str(),
                     role.as_str()
                 ),
@@ -572,12 +537,15 @@ mod tests {
     use super::*;
 
     #[test]
-    fn roles_are_ordered_and_operations_closed_by_default() {
+    fn roles_are_ordered_and_operations_need_theirs() {
         assert!(Role::Admin > Role::Robot && Role::Robot > Role::Viewer);
-        assert_eq!(required_role("query"), Role::Viewer);
-        assert_eq!(required_role("ingest_frame"), Role::Robot);
-        assert_eq!(required_role("delete_landmark"), Role::Admin);
-        assert_eq!(required_role("something_new"), Role::Admin);
+        assert_eq!(Operation::Query.required_role(), Some(Role::Viewer));
+        assert_eq!(Operation::IngestFrame.required_role(), Some(Role::Robot));
+        assert_eq!(Operation::DeleteLandmark.required_role(), Some(Role::Admin));
+        assert_eq!(Operation::Healthz.required_role(), None);
+        Principal::anonymous()
+            .authorize(Operation::Healthz)
+            .unwrap();
     }
 
     #[test]
@@ -641,13 +609,13 @@ mod tests {
         ));
         Principal::local().claim(other).unwrap();
         assert!(matches!(
-            Principal::anonymous().authorize("query"),
+            Principal::anonymous().authorize(Operation::Query),
             Err(RegistryError::Unauthenticated(_))
         ));
         assert!(matches!(
-            robot.authorize("backup"),
+            robot.authorize(Operation::Backup),
             Err(RegistryError::PermissionDenied { .. })
         ));
-        robot.authorize("ingest_frame").unwrap();
+        robot.authorize(Operation::IngestFrame).unwrap();
     }
 }

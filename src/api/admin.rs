@@ -4,9 +4,8 @@ use std::sync::Arc;
 
 use tonic::{Request, Response, Status};
 
-use super::error::to_status;
-use super::metrics::{caller, observe, Transport};
-use crate::auth::{Authenticator, KeyInfo, NewKey};
+use super::grpc::unary;
+use crate::auth::{Authenticator, KeyInfo, NewKey, Operation};
 use crate::domain;
 use crate::registry::Registry;
 use crate::wire::json::ExportDocument;
@@ -48,124 +47,106 @@ impl LandmarkAdmin for AdminApi {
         &self,
         req: Request<pb::RebuildLandmarkRequest>,
     ) -> Result<Response<pb::Landmark>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "rebuild_landmark", &caller, async {
-            let d = self.registry.rebuild(&req.into_inner().landmark_id).await?;
-            Ok(Response::new(super::convert::landmark(&d)))
+        unary(Operation::RebuildLandmark, req, |_, r| async move {
+            let d = self.registry.rebuild(&r.landmark_id).await?;
+            Ok(super::convert::landmark(&d))
         })
         .await
-        .map_err(to_status)
     }
 
     async fn backup(
         &self,
         req: Request<pb::BackupRequest>,
     ) -> Result<Response<pb::BackupResponse>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "backup", &caller, async {
-            let path = self.registry.backup_named(&req.into_inner().name).await?;
-            Ok(Response::new(pb::BackupResponse {
+        unary(Operation::Backup, req, |_, r| async move {
+            let path = self.registry.backup_named(&r.name).await?;
+            Ok(pb::BackupResponse {
                 path: path.display().to_string(),
-            }))
+            })
         })
         .await
-        .map_err(to_status)
     }
 
     async fn export(
         &self,
         req: Request<pb::ExportRequest>,
     ) -> Result<Response<pb::ExportResponse>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "export", &caller, async {
+        unary(Operation::Export, req, |_, _| async move {
             let doc = self.registry.export().await?;
             let document_json =
                 serde_json::to_string(&doc).map_err(crate::registry::RegistryError::internal)?;
-            Ok(Response::new(pb::ExportResponse { document_json }))
+            Ok(pb::ExportResponse { document_json })
         })
         .await
-        .map_err(to_status)
     }
 
     async fn import(
         &self,
         req: Request<pb::ImportRequest>,
     ) -> Result<Response<pb::ImportResponse>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "import", &caller, async {
-            let doc: ExportDocument =
-                parse_json("document_json", req.into_inner().document_json.as_bytes())?;
+        unary(Operation::Import, req, |_, r| async move {
+            let doc: ExportDocument = parse_json("document_json", r.document_json.as_bytes())?;
             let report = self.registry.import(doc).await?;
-            Ok(Response::new(pb::ImportResponse {
+            Ok(pb::ImportResponse {
                 imported: report.imported,
                 skipped_existing: report.skipped_existing,
-            }))
+            })
         })
         .await
-        .map_err(to_status)
     }
 
     async fn create_api_key(
         &self,
         req: Request<pb::CreateApiKeyRequest>,
     ) -> Result<Response<pb::CreateApiKeyResponse>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "create_api_key", &caller, async {
-            let r = req.into_inner();
+        unary(Operation::CreateApiKey, req, |_, r| async move {
             let new = NewKey::parse(&r.name, &r.role, &r.robot_id, &r.expires_at)?;
             let (key, secret) = self.auth.create_key(new).await?;
-            Ok(Response::new(pb::CreateApiKeyResponse {
+            Ok(pb::CreateApiKeyResponse {
                 key: Some(api_key(&key)),
                 secret,
-            }))
+            })
         })
         .await
-        .map_err(to_status)
     }
 
     async fn list_api_keys(
         &self,
         req: Request<pb::ListApiKeysRequest>,
     ) -> Result<Response<pb::ListApiKeysResponse>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "list_api_keys", &caller, async {
+        unary(Operation::ListApiKeys, req, |_, _| async move {
             let keys = self.auth.list_keys().await?;
-            Ok(Response::new(pb::ListApiKeysResponse {
+            Ok(pb::ListApiKeysResponse {
                 keys: keys.iter().map(api_key).collect(),
-            }))
+            })
         })
         .await
-        .map_err(to_status)
     }
 
     async fn who_am_i(
         &self,
         req: Request<pb::WhoAmIRequest>,
     ) -> Result<Response<pb::WhoAmIResponse>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "whoami", &caller, async {
+        unary(Operation::WhoAmI, req, |caller, _| async move {
             let me = caller.whoami(self.auth.required())?;
-            Ok(Response::new(pb::WhoAmIResponse {
+            Ok(pb::WhoAmIResponse {
                 role: me.role.as_str().to_string(),
                 key_id: me.key_id.unwrap_or_default(),
                 robot_id: me.robot_id.unwrap_or_default(),
                 auth_required: me.auth_required,
-            }))
+            })
         })
         .await
-        .map_err(to_status)
     }
 
     async fn revoke_api_key(
         &self,
         req: Request<pb::RevokeApiKeyRequest>,
     ) -> Result<Response<pb::ApiKey>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "revoke_api_key", &caller, async {
-            let key = self.auth.revoke_key(&req.into_inner().key_id).await?;
-            Ok(Response::new(api_key(&key)))
+        unary(Operation::RevokeApiKey, req, |_, r| async move {
+            let key = self.auth.revoke_key(&r.key_id).await?;
+            Ok(api_key(&key))
         })
         .await
-        .map_err(to_status)
     }
 }

@@ -1,15 +1,18 @@
-//! Shared field-level conversions between wire messages and registry requests.
-//! Both transports carry the same messages (REST multipart `meta` is the JSON form
-//! of the same fields), so both go through these functions.
+//! The gRPC mapping: protobuf messages into registry requests, and every registry
+//! result into its message (REST's JSON is in `http::convert`). REST shares two
+//! pieces: a frame's pipeline overrides go through [`checked_params`] (its
+//! `params` JSON maps onto `PipelineParams`), and the answers whose JSON is their
+//! message field for field (create, add an aspect, compare) are encoded here once.
 
 use crate::domain::{self, LandmarkEvent, Pose};
 use crate::registry::{
-    AspectInfo, DepthSource, Frame, IngestResult, LandmarkDetail, LandmarkSummary,
-    ListLandmarksRequest, Match, ParamOverrides, ProvenanceInput, QueryFilter, Region,
-    RegisterSensorRequest, RegistryError, Sensor, Warning,
+    AspectInfo, CompareResult, DepthSource, Frame, IngestResult, LandmarkDetail, LandmarkSummary,
+    ListLandmarksRequest, Match, ParamOverrides, Probe, ProvenanceInput, QueryFilter, QueryRequest,
+    QueryResult, Region, RegisterSensorRequest, RegistryError, Sensor, SpatiogramRef, Warning,
 };
+use crate::spatiogram::Spatiogram;
 use crate::vision::{Camera, Window};
-use crate::wire::pb;
+use crate::wire::{pb, spatiogram_from_pb, spatiogram_to_pb};
 
 /// An empty string means "absent" (proto3 strings have no presence).
 pub fn non_empty(s: &str) -> Option<String> {
@@ -81,21 +84,51 @@ pub fn frame(f: pb::Frame) -> Result<Frame, RegistryError> {
     })
 }
 
-pub fn provenance(
-    robot_id: &str,
-    sensor_id: &str,
-    p: Option<&pb::Pose>,
-    captured_at: &str,
-) -> ProvenanceInput {
-    ProvenanceInput {
-        robot_id: robot_id.to_string(),
-        sensor_id: sensor_id.to_string(),
-        pose: p.map(Pose::from),
-        captured_at: non_empty(captured_at),
+/// A request's provenance; absent is all empty (the registry says what is missing).
+pub fn provenance(p: Option<&pb::Provenance>) -> ProvenanceInput {
+    p.map(|p| ProvenanceInput {
+        robot_id: p.robot_id.clone(),
+        sensor_id: p.sensor_id.clone(),
+        pose: p.pose.as_ref().map(Pose::from),
+        captured_at: non_empty(&p.captured_at),
+    })
+    .unwrap_or_default()
+}
+
+/// A query of `probe` with the options of `r`.
+pub fn query_request(probe: Probe, r: &pb::QueryRequest) -> QueryRequest {
+    QueryRequest {
+        probe,
+        // 0: the server's default_k
+        k: (r.k != 0).then_some(r.k),
+        estimate_yaw: r.estimate_yaw,
+        measure: non_empty(&r.measure),
+        filter: filter(r.filter.as_ref()),
+        origin_search: r.origin_search,
+        min_similarity: r.min_similarity,
+        exact: r.exact,
     }
 }
 
-pub fn filter(f: Option<&pb::QueryFilter>) -> QueryFilter {
+pub fn spatiogram_ref(
+    field: &str,
+    r: Option<pb::SpatiogramRef>,
+) -> Result<SpatiogramRef, RegistryError> {
+    use pb::spatiogram_ref::Target;
+    match r.and_then(|r| r.target) {
+        Some(Target::Spatiogram(s)) => Ok(SpatiogramRef::Spatiogram(spatiogram_from_pb(
+            &format!("{field}.spatiogram"),
+            &s,
+        )?)),
+        Some(Target::LandmarkId(id)) => Ok(SpatiogramRef::Landmark(id)),
+        None => Err(RegistryError::invalid(
+            field,
+            "a spatiogram or a landmark_id is required",
+        )),
+    }
+}
+
+fn filter(f: Option<&pb::QueryFilter>) -> QueryFilter {
     f.map(|f| QueryFilter {
         robot_id: non_empty(&f.robot_id),
         sensor_id: non_empty(&f.sensor_id),
@@ -110,6 +143,56 @@ pub fn filter(f: Option<&pb::QueryFilter>) -> QueryFilter {
         }),
     })
     .unwrap_or_default()
+}
+
+pub fn built(s: &Spatiogram, w: &[Warning]) -> pb::BuildSpatiogramResponse {
+    pb::BuildSpatiogramResponse {
+        spatiogram: Some(spatiogram_to_pb(s)),
+        warnings: warnings(w),
+    }
+}
+
+pub fn created(r: &IngestResult) -> pb::CreateLandmarkResponse {
+    pb::CreateLandmarkResponse {
+        landmark_id: r.landmark_id.clone(),
+        aspect_id: r.aspect_id.clone(),
+    }
+}
+
+pub fn added(r: &IngestResult) -> pb::AddAspectResponse {
+    pb::AddAspectResponse {
+        landmark_id: r.landmark_id.clone(),
+        aspect_id: r.aspect_id.clone(),
+        view_yaw_deg: r.view_yaw_deg,
+        yaw_source: r.yaw_source.as_str().to_string(),
+    }
+}
+
+pub fn query_result(r: &QueryResult) -> pb::QueryResponse {
+    pb::QueryResponse {
+        matches: r.matches.iter().map(matched).collect(),
+        measure: r.measure.as_str().to_string(),
+        warnings: warnings(&r.warnings),
+        exact: r.exact,
+    }
+}
+
+pub fn compared(r: &CompareResult) -> pb::CompareResponse {
+    pb::CompareResponse {
+        similarity: r.similarity,
+        normalized_similarity: r.normalized_similarity,
+        colour_weighted_similarity: r.colour_weighted_similarity,
+        yaw_deg: r.yaw_deg,
+        measure: r.measure.as_str().into(),
+        curve: r
+            .curve
+            .iter()
+            .map(|&(yaw_deg, similarity)| pb::CurvePoint {
+                yaw_deg,
+                similarity,
+            })
+            .collect(),
+    }
 }
 
 pub fn ingest_result(r: &IngestResult) -> pb::IngestFrameResponse {
@@ -199,7 +282,7 @@ pub fn landmark(d: &LandmarkDetail) -> pb::Landmark {
         label: s.label,
         aspects: s.aspects,
         updated_at: s.updated_at,
-        spatiogram: Some(crate::wire::spatiogram_to_pb(&d.spatiogram)),
+        spatiogram: Some(spatiogram_to_pb(&d.spatiogram)),
         version: d.version as u64,
         created_at: s.created_at,
         position: d.position.map(|p| p.to_vec()).unwrap_or_default(),

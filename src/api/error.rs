@@ -142,9 +142,21 @@ pub struct ErrorInfo {
 #[derive(Debug)]
 pub struct ApiError(pub RegistryError);
 
+/// The code of the error a REST response answers (a response extension): the
+/// outcome the route layer counts in the metrics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ErrorCode(pub &'static str);
+
 impl From<RegistryError> for ApiError {
     fn from(e: RegistryError) -> Self {
         Self(e)
+    }
+}
+
+/// A spatiogram of a request that is not valid (`spatiogram_from_pb`).
+impl From<crate::spatiogram::SpatiogramError> for ApiError {
+    fn from(e: crate::spatiogram::SpatiogramError) -> Self {
+        Self(e.into())
     }
 }
 
@@ -177,6 +189,7 @@ impl IntoResponse for ApiError {
         log_internal(&self.0);
         let status = http_status(&self.0);
         let mut response = (status, axum::Json(self.body())).into_response();
+        response.extensions_mut().insert(ErrorCode(self.0.code()));
         if status == StatusCode::PAYLOAD_TOO_LARGE {
             // The rest of the body may be unread, so the connection cannot carry
             // another request: say so, or a client reusing it sees a reset.

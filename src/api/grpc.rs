@@ -1,5 +1,6 @@
 //! The gRPC adapter: decode, one registry call, encode.
 
+use std::future::Future;
 use std::pin::Pin;
 use std::sync::Arc;
 
@@ -8,12 +9,12 @@ use tonic::{Request, Response, Status, Streaming};
 
 use super::convert::{self, non_empty};
 use super::error::{to_status, to_stream_error};
-use super::metrics::{caller, observe, Transport};
+use super::metrics::{observe, Transport};
 use crate::api::feed::FeedItem;
-use crate::auth::{Authenticator, Principal};
+use crate::auth::{Authenticator, Operation, Principal};
 use crate::registry::{
-    AddAspectRequest, CompareRequest, CreateLandmarkRequest, IngestFrameRequest, Probe,
-    QueryRequest, Registry, RegistryError, SpatiogramRef,
+    AddAspectRequest, CompareRequest, CreateLandmarkRequest, IngestFrameRequest, Probe, Registry,
+    RegistryError,
 };
 use crate::wire::pb::landmark_registry_server::LandmarkRegistry;
 use crate::wire::{pb, spatiogram_from_pb, spatiogram_to_pb};
@@ -28,6 +29,47 @@ impl GrpcApi {
     pub fn new(registry: Arc<Registry>, auth: Arc<Authenticator>) -> Self {
         Self { registry, auth }
     }
+}
+
+/// The caller that the authentication layer attached to a request (anonymous if
+/// none: authorisation then refuses).
+fn caller<T>(req: &Request<T>) -> Principal {
+    req.extensions()
+        .get::<Principal>()
+        .cloned()
+        .unwrap_or_else(Principal::anonymous)
+}
+
+/// The one place gRPC authorises: `work` runs if `caller`'s role allows
+/// `operation`; either way the call is counted and timed with its outcome.
+pub(super) async fn call<T>(
+    operation: Operation,
+    caller: &Principal,
+    work: impl Future<Output = Result<T, RegistryError>>,
+) -> Result<T, RegistryError> {
+    observe(Transport::Grpc, operation, async {
+        caller.authorize(operation)?;
+        work.await
+    })
+    .await
+}
+
+/// A unary method as `operation`: the caller and the message go to `work` (run
+/// only once authorised), its error to the status of the one error mapping.
+pub(super) async fn unary<M, T, Fut>(
+    operation: Operation,
+    req: Request<M>,
+    work: impl FnOnce(Principal, M) -> Fut,
+) -> Result<Response<T>, Status>
+where
+    Fut: Future<Output = Result<T, RegistryError>>,
+{
+    let caller = caller(&req);
+    let work = work(caller.clone(), req.into_inner());
+    call(operation, &caller, work)
+        .await
+        .map(Response::new)
+        .map_err(to_status)
 }
 
 fn required_spatiogram(
@@ -48,36 +90,13 @@ fn ingest_request(
     )?;
     Ok(IngestFrameRequest {
         frame,
-        provenance: caller.claim(convert::provenance(
-            &r.robot_id,
-            &r.sensor_id,
-            r.pose.as_ref(),
-            &r.captured_at,
-        ))?,
+        provenance: caller.claim(convert::provenance(r.provenance.as_ref()))?,
         mode: non_empty(&r.mode),
         landmark_id: non_empty(&r.landmark_id),
         label: non_empty(&r.label),
         view_yaw_deg: r.view_yaw_deg,
         observation_id: non_empty(&r.observation_id),
     })
-}
-
-fn spatiogram_ref(
-    field: &str,
-    r: Option<pb::SpatiogramRef>,
-) -> Result<SpatiogramRef, RegistryError> {
-    use pb::spatiogram_ref::Target;
-    match r.and_then(|r| r.target) {
-        Some(Target::Spatiogram(s)) => Ok(SpatiogramRef::Spatiogram(spatiogram_from_pb(
-            &format!("{field}.spatiogram"),
-            &s,
-        )?)),
-        Some(Target::LandmarkId(id)) => Ok(SpatiogramRef::Landmark(id)),
-        None => Err(RegistryError::invalid(
-            field,
-            "a spatiogram or a landmark_id is required",
-        )),
-    }
 }
 
 type EventStream = Pin<Box<dyn Stream<Item = Result<pb::LandmarkEvent, Status>> + Send>>;
@@ -87,48 +106,30 @@ impl LandmarkRegistry for GrpcApi {
     async fn build_spatiogram(
         &self,
         req: Request<pb::BuildSpatiogramRequest>,
-    ) -> Result<Response<pb::Spatiogram>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "build_spatiogram", &caller, async {
-            let frame = req
-                .into_inner()
+    ) -> Result<Response<pb::BuildSpatiogramResponse>, Status> {
+        unary(Operation::BuildSpatiogram, req, |_, r| async move {
+            let frame = r
                 .frame
                 .ok_or_else(|| RegistryError::invalid("frame", "is required"))?;
             let (s, _, warnings) = self
                 .registry
                 .build_spatiogram(convert::frame(frame)?)
                 .await?;
-            // The response is the spatiogram itself: warnings travel as metadata.
-            let mut response = Response::new(spatiogram_to_pb(&s));
-            if !warnings.is_empty() {
-                let text: Vec<String> = warnings
-                    .iter()
-                    .map(|w| format!("{}: {}", w.field, w.message))
-                    .collect();
-                if let Ok(v) = tonic::metadata::MetadataValue::try_from(text.join("; ")) {
-                    response.metadata_mut().insert("x-landmark-warnings", v);
-                }
-            }
-            Ok(response)
+            Ok(convert::built(&s, &warnings))
         })
         .await
-        .map_err(to_status)
     }
 
     async fn ingest_frame(
         &self,
         req: Request<pb::IngestFrameRequest>,
     ) -> Result<Response<pb::IngestFrameResponse>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "ingest_frame", &caller, async {
-            let result = self
-                .registry
-                .ingest_frame(ingest_request(req.into_inner(), &caller)?)
-                .await?;
-            Ok(Response::new(convert::ingest_result(&result)))
+        unary(Operation::IngestFrame, req, |caller, r| async move {
+            let request = ingest_request(r, &caller)?;
+            let result = self.registry.ingest_frame(request).await?;
+            Ok(convert::ingest_result(&result))
         })
         .await
-        .map_err(to_status)
     }
 
     async fn ingest_frames(
@@ -140,7 +141,8 @@ impl LandmarkRegistry for GrpcApi {
         let mut results = Vec::new();
         while let Some(next) = stream.next().await {
             let message = next?;
-            let outcome = observe(Transport::Grpc, "ingest_frame", &caller, async {
+            // each frame is an ingest_frame call of its own, answered in the results
+            let outcome = call(Operation::IngestFrame, &caller, async {
                 self.registry
                     .ingest_frame(ingest_request(message, &caller)?)
                     .await
@@ -160,75 +162,49 @@ impl LandmarkRegistry for GrpcApi {
         &self,
         req: Request<pb::CreateLandmarkRequest>,
     ) -> Result<Response<pb::CreateLandmarkResponse>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "create_landmark", &caller, async {
-            let r = req.into_inner();
+        unary(Operation::CreateLandmark, req, |caller, r| async move {
             let result = self
                 .registry
                 .create_landmark(CreateLandmarkRequest {
                     label: non_empty(&r.label),
                     spatiogram: required_spatiogram("spatiogram", r.spatiogram.as_ref())?,
-                    provenance: caller.claim(convert::provenance(
-                        &r.robot_id,
-                        &r.sensor_id,
-                        r.pose.as_ref(),
-                        &r.captured_at,
-                    ))?,
+                    provenance: caller.claim(convert::provenance(r.provenance.as_ref()))?,
                     view_yaw_deg: r.view_yaw_deg,
                     observation_id: non_empty(&r.observation_id),
                 })
                 .await?;
-            Ok(Response::new(pb::CreateLandmarkResponse {
-                landmark_id: result.landmark_id,
-                aspect_id: result.aspect_id,
-            }))
+            Ok(convert::created(&result))
         })
         .await
-        .map_err(to_status)
     }
 
     async fn add_aspect(
         &self,
         req: Request<pb::AddAspectRequest>,
     ) -> Result<Response<pb::AddAspectResponse>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "add_aspect", &caller, async {
-            let r = req.into_inner();
+        unary(Operation::AddAspect, req, |caller, r| async move {
             let result = self
                 .registry
                 .add_aspect(AddAspectRequest {
-                    landmark_id: r.landmark_id.clone(),
+                    landmark_id: r.landmark_id,
                     spatiogram: required_spatiogram("spatiogram", r.spatiogram.as_ref())?,
-                    provenance: caller.claim(convert::provenance(
-                        &r.robot_id,
-                        &r.sensor_id,
-                        r.pose.as_ref(),
-                        &r.captured_at,
-                    ))?,
+                    provenance: caller.claim(convert::provenance(r.provenance.as_ref()))?,
                     view_yaw_deg: r.view_yaw_deg,
                     observation_id: non_empty(&r.observation_id),
                 })
                 .await?;
-            Ok(Response::new(pb::AddAspectResponse {
-                landmark_id: result.landmark_id,
-                aspect_id: result.aspect_id,
-                view_yaw_deg: result.view_yaw_deg,
-                yaw_source: result.yaw_source.as_str().to_string(),
-            }))
+            Ok(convert::added(&result))
         })
         .await
-        .map_err(to_status)
     }
 
     async fn query(
         &self,
         req: Request<pb::QueryRequest>,
     ) -> Result<Response<pb::QueryResponse>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "query", &caller, async {
+        unary(Operation::Query, req, |_, mut r| async move {
             use pb::query_request::Probe as P;
-            let r = req.into_inner();
-            let probe = match r.probe {
+            let probe = match r.probe.take() {
                 Some(P::Spatiogram(s)) => Probe::Spatiogram(spatiogram_from_pb("spatiogram", &s)?),
                 Some(P::Frame(f)) => Probe::Frame(Box::new(convert::frame(f)?)),
                 None => {
@@ -240,105 +216,64 @@ impl LandmarkRegistry for GrpcApi {
             };
             let result = self
                 .registry
-                .query(QueryRequest {
-                    probe,
-                    k: (r.k != 0).then_some(r.k),
-                    estimate_yaw: r.estimate_yaw,
-                    measure: non_empty(&r.measure),
-                    filter: convert::filter(r.filter.as_ref()),
-                    origin_search: r.origin_search,
-                    min_similarity: r.min_similarity,
-                    exact: r.exact,
-                })
+                .query(convert::query_request(probe, &r))
                 .await?;
-            Ok(Response::new(pb::QueryResponse {
-                matches: result.matches.iter().map(convert::matched).collect(),
-                measure: result.measure.as_str().to_string(),
-                warnings: convert::warnings(&result.warnings),
-                exact: result.exact,
-            }))
+            Ok(convert::query_result(&result))
         })
         .await
-        .map_err(to_status)
     }
 
     async fn compare(
         &self,
         req: Request<pb::CompareRequest>,
     ) -> Result<Response<pb::CompareResponse>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "compare", &caller, async {
-            let r = req.into_inner();
+        unary(Operation::Compare, req, |_, r| async move {
             let result = self
                 .registry
                 .compare(CompareRequest {
-                    a: spatiogram_ref("a", r.a)?,
-                    b: spatiogram_ref("b", r.b)?,
+                    a: convert::spatiogram_ref("a", r.a)?,
+                    b: convert::spatiogram_ref("b", r.b)?,
                     estimate_yaw: r.estimate_yaw,
                 })
                 .await?;
-            Ok(Response::new(pb::CompareResponse {
-                similarity: result.similarity,
-                normalized_similarity: result.normalized_similarity,
-                colour_weighted_similarity: result.colour_weighted_similarity,
-                yaw_deg: result.yaw_deg,
-                measure: result.measure.as_str().into(),
-                curve: result
-                    .curve
-                    .iter()
-                    .map(|&(yaw_deg, similarity)| pb::CurvePoint {
-                        yaw_deg,
-                        similarity,
-                    })
-                    .collect(),
-            }))
+            Ok(convert::compared(&result))
         })
         .await
-        .map_err(to_status)
     }
 
     async fn get_landmark(
         &self,
         req: Request<pb::GetLandmarkRequest>,
     ) -> Result<Response<pb::Landmark>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "get_landmark", &caller, async {
-            let d = self
-                .registry
-                .get_landmark(&req.into_inner().landmark_id)
-                .await?;
-            Ok(Response::new(convert::landmark(&d)))
+        unary(Operation::GetLandmark, req, |_, r| async move {
+            let d = self.registry.get_landmark(&r.landmark_id).await?;
+            Ok(convert::landmark(&d))
         })
         .await
-        .map_err(to_status)
     }
 
     async fn list_landmarks(
         &self,
         req: Request<pb::ListLandmarksRequest>,
     ) -> Result<Response<pb::ListLandmarksResponse>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "list_landmarks", &caller, async {
+        unary(Operation::ListLandmarks, req, |_, r| async move {
             let page = self
                 .registry
-                .list_landmarks(convert::list_request(req.into_inner()))
+                .list_landmarks(convert::list_request(r))
                 .await?;
-            Ok(Response::new(pb::ListLandmarksResponse {
+            Ok(pb::ListLandmarksResponse {
                 landmarks: page.items.iter().map(convert::summary).collect(),
                 next_cursor: page.next_cursor.unwrap_or_default(),
-            }))
+            })
         })
         .await
-        .map_err(to_status)
     }
 
     async fn list_aspects(
         &self,
         req: Request<pb::ListAspectsRequest>,
     ) -> Result<Response<pb::ListAspectsResponse>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "list_aspects", &caller, async {
-            let r = req.into_inner();
+        unary(Operation::ListAspects, req, |_, r| async move {
             let page = self
                 .registry
                 .list_aspects(
@@ -347,99 +282,82 @@ impl LandmarkRegistry for GrpcApi {
                     non_empty(&r.cursor),
                 )
                 .await?;
-            Ok(Response::new(pb::ListAspectsResponse {
+            Ok(pb::ListAspectsResponse {
                 aspects: page.items.iter().map(convert::aspect).collect(),
                 next_cursor: page.next_cursor.unwrap_or_default(),
-            }))
+            })
         })
         .await
-        .map_err(to_status)
     }
 
     async fn register_sensor(
         &self,
         req: Request<pb::RegisterSensorRequest>,
     ) -> Result<Response<pb::Sensor>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "register_sensor", &caller, async {
-            let r = convert::register_sensor(req.into_inner(), &caller)?;
+        unary(Operation::RegisterSensor, req, |caller, r| async move {
+            let r = convert::register_sensor(r, &caller)?;
             let sensor = self.registry.register_sensor(r).await?;
-            Ok(Response::new(convert::sensor(&sensor)))
+            Ok(convert::sensor(&sensor))
         })
         .await
-        .map_err(to_status)
     }
 
     async fn get_sensor(
         &self,
         req: Request<pb::GetSensorRequest>,
     ) -> Result<Response<pb::Sensor>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "get_sensor", &caller, async {
-            let sensor = self
-                .registry
-                .get_sensor(&req.into_inner().sensor_id)
-                .await?;
-            Ok(Response::new(convert::sensor(&sensor)))
+        unary(Operation::GetSensor, req, |_, r| async move {
+            let sensor = self.registry.get_sensor(&r.sensor_id).await?;
+            Ok(convert::sensor(&sensor))
         })
         .await
-        .map_err(to_status)
     }
 
     async fn list_sensors(
         &self,
         req: Request<pb::ListSensorsRequest>,
     ) -> Result<Response<pb::ListSensorsResponse>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "list_sensors", &caller, async {
-            let r = req.into_inner();
+        unary(Operation::ListSensors, req, |_, r| async move {
             let page = self
                 .registry
                 .list_sensors((r.limit != 0).then_some(r.limit), non_empty(&r.cursor))
                 .await?;
-            Ok(Response::new(pb::ListSensorsResponse {
+            Ok(pb::ListSensorsResponse {
                 sensors: page.items.iter().map(convert::sensor).collect(),
                 next_cursor: page.next_cursor.unwrap_or_default(),
-            }))
+            })
         })
         .await
-        .map_err(to_status)
     }
 
     async fn get_aspect(
         &self,
         req: Request<pb::GetAspectRequest>,
     ) -> Result<Response<pb::Aspect>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "get_aspect", &caller, async {
-            let r = req.into_inner();
+        unary(Operation::GetAspect, req, |_, r| async move {
             let a = self
                 .registry
                 .get_aspect(&r.landmark_id, &r.aspect_id)
                 .await?;
-            Ok(Response::new(pb::Aspect {
+            Ok(pb::Aspect {
                 spatiogram: Some(spatiogram_to_pb(&a.spatiogram)),
                 ..convert::aspect(&a.info)
-            }))
+            })
         })
         .await
-        .map_err(to_status)
     }
 
     async fn delete_landmark(
         &self,
         req: Request<pb::DeleteLandmarkRequest>,
     ) -> Result<Response<pb::DeleteLandmarkResponse>, Status> {
-        let caller = caller(&req);
-        observe(Transport::Grpc, "delete_landmark", &caller, async {
-            let id = req.into_inner().landmark_id;
-            self.registry.delete_landmark(&id).await?;
-            Ok(Response::new(pb::DeleteLandmarkResponse {
-                landmark_id: id,
-            }))
+        unary(Operation::DeleteLandmark, req, |_, r| async move {
+            self.registry.delete_landmark(&r.landmark_id).await?;
+            Ok(pb::DeleteLandmarkResponse {
+                landmark_id: r.landmark_id,
+            })
         })
         .await
-        .map_err(to_status)
     }
 
     type WatchLandmarksStream = EventStream;
@@ -449,16 +367,18 @@ impl LandmarkRegistry for GrpcApi {
         req: Request<pb::WatchLandmarksRequest>,
     ) -> Result<Response<EventStream>, Status> {
         let caller = caller(&req);
-        caller.authorize("watch_landmarks").map_err(to_status)?;
-        let after = req
-            .get_ref()
-            .after
-            .map(|a| {
-                i64::try_from(a)
-                    .map_err(|_| RegistryError::invalid("after", "is not a sequence number"))
-            })
-            .transpose()
-            .map_err(to_status)?;
+        // counted when the feed starts, as REST counts its response
+        let after = call(Operation::WatchLandmarks, &caller, async {
+            req.get_ref()
+                .after
+                .map(|a| {
+                    i64::try_from(a)
+                        .map_err(|_| RegistryError::invalid("after", "is not a sequence number"))
+                })
+                .transpose()
+        })
+        .await
+        .map_err(to_status)?;
         let stream = crate::api::feed::feed(&self.registry, &self.auth, &caller, after).map(
             |item| match item {
                 FeedItem::Event(event) => Ok(convert::event(&event)),

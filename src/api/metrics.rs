@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use metrics_exporter_prometheus::{PrometheusBuilder, PrometheusHandle};
 
-use crate::auth::Principal;
+use crate::auth::Operation;
 use crate::registry::RegistryError;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -39,28 +39,15 @@ pub fn handle() -> &'static PrometheusHandle {
     })
 }
 
-/// The caller that the authentication layer attached to a gRPC request
-/// (anonymous if none: authorisation then refuses).
-pub fn caller<T>(req: &tonic::Request<T>) -> Principal {
-    req.extensions()
-        .get::<Principal>()
-        .cloned()
-        .unwrap_or_else(Principal::anonymous)
-}
-
-/// Run one operation if the caller's role allows it, counting and timing it.
+/// Run one operation, counting and timing it with its outcome. (Whether the
+/// caller may run it is the transport's to decide, before or inside `work`.)
 pub async fn observe<T>(
     transport: Transport,
-    operation: &'static str,
-    caller: &Principal,
+    operation: Operation,
     work: impl Future<Output = Result<T, RegistryError>>,
 ) -> Result<T, RegistryError> {
-    handle();
     let start = Instant::now();
-    let result = match caller.authorize(operation) {
-        Ok(()) => work.await,
-        Err(refused) => Err(refused),
-    };
+    let result = work.await;
     let outcome = match &result {
         Ok(_) => "ok",
         Err(e) => e.code(),
@@ -72,7 +59,7 @@ pub async fn observe<T>(
 /// Count one call of `operation` and its outcome (`ok` or the error's code).
 pub fn record(
     transport: Transport,
-    operation: &'static str,
+    operation: Operation,
     outcome: &'static str,
     elapsed: std::time::Duration,
 ) {
@@ -80,14 +67,14 @@ pub fn record(
     metrics::counter!(
         "landmark_requests_total",
         "transport" => transport.as_str(),
-        "operation" => operation,
+        "operation" => operation.name(),
         "outcome" => outcome
     )
     .increment(1);
     metrics::histogram!(
         "landmark_request_duration_seconds",
         "transport" => transport.as_str(),
-        "operation" => operation
+        "operation" => operation.name()
     )
     .record(elapsed.as_secs_f64());
 }

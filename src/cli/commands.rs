@@ -42,6 +42,17 @@ pub struct IngestArgs {
     pub force: bool,
 }
 
+/// What a response warned of, one line each, after its table: `warning: <input>:
+/// <field>: <message>` (the input left out for a single query).
+fn print_warnings(input: Option<&str>, warnings: &[pb::Warning]) {
+    for w in warnings {
+        match input {
+            Some(input) => eprintln!("warning: {input}: {}: {}", w.field, w.message),
+            None => eprintln!("warning: {}: {}", w.field, w.message),
+        }
+    }
+}
+
 /// Expand folders of frame directories; keep spatiogram files and frame dirs.
 fn ingest_items(paths: &[PathBuf]) -> Result<Vec<PathBuf>, Error> {
     let mut items = Vec::new();
@@ -75,6 +86,7 @@ pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
         "input", "landmark", "aspect", "new", "yaw°", "source", "points",
     ]);
     let mut failures = 0usize;
+    let mut warned = Vec::new();
     let mut progress = Progress::new(items.len());
     for item in &items {
         let name = item
@@ -87,6 +99,9 @@ pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
                 let mut request = ingest_request(frame, meta);
                 derive_observation_id(&mut request, |r| &mut r.observation_id, a.force);
                 let r = rpc(c.registry.ingest_frame(request).await)?;
+                if !r.warnings.is_empty() {
+                    warned.push((name.clone(), r.warnings.clone()));
+                }
                 Ok(vec![
                     r.landmark_id,
                     r.aspect_id,
@@ -103,8 +118,11 @@ pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
                         let mut request = pb::AddAspectRequest {
                             landmark_id: id.clone(),
                             spatiogram,
-                            robot_id: a.robot.clone(),
-                            sensor_id: a.sensor.clone(),
+                            provenance: Some(pb::Provenance {
+                                robot_id: a.robot.clone(),
+                                sensor_id: a.sensor.clone(),
+                                ..Default::default()
+                            }),
                             view_yaw_deg: a.view_yaw,
                             ..Default::default()
                         };
@@ -123,8 +141,11 @@ pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
                         let mut request = pb::CreateLandmarkRequest {
                             label: a.label.clone().unwrap_or_default(),
                             spatiogram,
-                            robot_id: a.robot.clone(),
-                            sensor_id: a.sensor.clone(),
+                            provenance: Some(pb::Provenance {
+                                robot_id: a.robot.clone(),
+                                sensor_id: a.sensor.clone(),
+                                ..Default::default()
+                            }),
                             view_yaw_deg: a.view_yaw,
                             ..Default::default()
                         };
@@ -153,6 +174,9 @@ pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
         progress.step(&name);
     }
     print!("{}", table.render());
+    for (input, warnings) in &warned {
+        print_warnings(Some(input), warnings);
+    }
     if failures > 0 {
         return Err(format!("{failures} of {} inputs failed", items.len()).into());
     }
@@ -266,6 +290,7 @@ pub async fn query(a: QueryArgs) -> Result<(), Error> {
         };
         println!("measure: {}, {proof}", r.measure);
     }
+    print_warnings(None, &r.warnings);
     Ok(())
 }
 

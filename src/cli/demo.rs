@@ -23,7 +23,7 @@ use super::table::Table;
 use super::{status_line, ClientArgs, Clients, Error};
 use crate::api::server::{Server, ServerConfig};
 use crate::auth::Role;
-use crate::wire::meta::{CameraJson, FrameMeta, ParamsJson, PoseJson, WindowJson};
+use crate::wire::meta::{CameraJson, FrameMeta, ParamsJson, ProvenanceJson, WindowJson};
 use crate::wire::pb;
 
 /// Catalogue landmarks the demo uses, lookalike pairs included.
@@ -167,10 +167,12 @@ fn write_frame(
         window: WindowJson::from(window),
         pitch_deg: frame.pitch_rad.to_degrees(),
         roll_deg: 0.0,
-        robot_id: robot.into(),
-        sensor_id: format!("{robot}-stereo"),
-        pose: None::<PoseJson>,
-        captured_at: None,
+        provenance: ProvenanceJson {
+            robot_id: robot.into(),
+            sensor_id: format!("{robot}-stereo"),
+            pose: None,
+            captured_at: None,
+        },
         mode: Some("auto".into()),
         landmark_id: None,
         label: Some(label.into()),
@@ -180,13 +182,7 @@ fn write_frame(
             axis_camera: Some(a),
             ..ParamsJson::default()
         }),
-        k: None,
-        estimate_yaw: None,
-        measure: None,
-        filter: None,
-        origin_search: None,
-        min_similarity: None,
-        exact: None,
+        query: Default::default(),
     };
     std::fs::write(dir.join("meta.json"), serde_json::to_vec_pretty(&meta)?)?;
     Ok(meta)
@@ -284,7 +280,10 @@ async fn session(
         .registry
         .ingest_frame(pb::IngestFrameRequest {
             frame: Some(spoof_frame),
-            robot_id: "robot_b".into(),
+            provenance: Some(pb::Provenance {
+                robot_id: "robot_b".into(),
+                ..Default::default()
+            }),
             mode: "create".into(),
             ..Default::default()
         })
@@ -331,14 +330,16 @@ async fn session(
                 .registry
                 .ingest_frame(pb::IngestFrameRequest {
                     frame: Some(pb_frame),
-                    robot_id: "robot_a".into(),
-                    sensor_id: "robot_a-stereo".into(),
+                    provenance: Some(pb::Provenance {
+                        robot_id: "robot_a".into(),
+                        sensor_id: "robot_a-stereo".into(),
+                        ..Default::default()
+                    }),
                     mode: if first { "create" } else { "fuse" }.into(),
                     landmark_id: landmark_id.clone(),
                     label: name.to_string(),
                     view_yaw_deg: Some(az),
                     observation_id: format!("{name}-{az}"),
-                    ..Default::default()
                 })
                 .await
                 .map_err(|s| status_line(&s))?

@@ -50,7 +50,7 @@ pub fn read_frame_dir(dir: &Path) -> Result<(pb::Frame, FrameMeta), Error> {
         pitch_deg: meta.pitch_deg,
         roll_deg: meta.roll_deg,
         params: meta.params.as_ref().map(pb::PipelineParams::from),
-        sensor_id: meta.sensor_id.clone(),
+        sensor_id: meta.provenance.sensor_id.clone(),
     };
     Ok((frame, meta))
 }
@@ -80,10 +80,7 @@ pub(super) fn derive_observation_id<M: prost::Message>(
 pub(super) fn ingest_request(frame: pb::Frame, meta: FrameMeta) -> pb::IngestFrameRequest {
     pb::IngestFrameRequest {
         frame: Some(frame),
-        robot_id: meta.robot_id,
-        sensor_id: meta.sensor_id,
-        pose: meta.pose.as_ref().map(pb::Pose::from),
-        captured_at: meta.captured_at.unwrap_or_default(),
+        provenance: Some(pb::Provenance::from(&meta.provenance)),
         mode: meta.mode.unwrap_or_default(),
         landmark_id: meta.landmark_id.unwrap_or_default(),
         label: meta.label.unwrap_or_default(),

@@ -1,7 +1,7 @@
 //! Protobuf ⇄ core and domain types, as `From` impls in one place, so every
 //! adapter (gRPC, CLI, store) converts the same way.
 
-use super::meta::{CameraJson, ParamsJson, PoseJson, WindowJson};
+use super::meta::{CameraJson, ParamsJson, PoseJson, ProvenanceJson, WindowJson};
 use super::pb;
 use crate::domain::Pose;
 use crate::vision::{Camera, Window};
@@ -87,6 +87,18 @@ impl From<Pose> for pb::Pose {
 impl From<&PoseJson> for pb::Pose {
     fn from(p: &PoseJson) -> Self {
         Pose::from(*p).into()
+    }
+}
+
+/// The JSON provenance (a frame directory's `meta.json`) as the CLI sends it.
+impl From<&ProvenanceJson> for pb::Provenance {
+    fn from(p: &ProvenanceJson) -> Self {
+        pb::Provenance {
+            robot_id: p.robot_id.clone(),
+            sensor_id: p.sensor_id.clone(),
+            pose: p.pose.as_ref().map(pb::Pose::from),
+            captured_at: p.captured_at.clone().unwrap_or_default(),
+        }
     }
 }
 

@@ -3,7 +3,7 @@
 //! CLI and the export document, so there is one definition of each shape.
 
 use serde::de::DeserializeOwned;
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize};
 use utoipa::ToSchema;
 
 use crate::domain::Pose;
@@ -84,6 +84,48 @@ pub struct FilterJson {
     pub region: Option<[f64; 4]>,
 }
 
+/// Who observed, with which sensor, from where and when: the protobuf
+/// `Provenance`, flattened into every JSON body that writes an observation (the
+/// field names of SPEC §8 at the top level).
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema, Default, PartialEq)]
+pub struct ProvenanceJson {
+    /// Optional with a robot key, which supplies it.
+    #[serde(default)]
+    pub robot_id: String,
+    #[serde(default)]
+    pub sensor_id: String,
+    #[serde(default)]
+    pub pose: Option<PoseJson>,
+    /// RFC 3339; absent = when the server receives it.
+    #[serde(default)]
+    pub captured_at: Option<String>,
+}
+
+/// What a query asks besides its probe: flattened into the JSON query body and
+/// into a frame's `meta` when the frame is the probe.
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema, Default)]
+pub struct QueryOptionsJson {
+    #[serde(default)]
+    pub k: Option<u32>,
+    #[serde(default)]
+    pub estimate_yaw: Option<bool>,
+    /// "colour_weighted" (the default; "normalized" in the paper's recipe) |
+    /// "normalized" | "raw"
+    #[serde(default)]
+    pub measure: Option<String>,
+    #[serde(default)]
+    pub filter: Option<FilterJson>,
+    /// Search the query's origin with the yaw (absent = the server's default).
+    #[serde(default)]
+    pub origin_search: Option<bool>,
+    /// Return only matches at or above this similarity, in [0, 1].
+    #[serde(default)]
+    pub min_similarity: Option<f64>,
+    /// Return exactly what scoring every candidate would (absent = false).
+    #[serde(default)]
+    pub exact: Option<bool>,
+}
+
 /// The `meta` part of a multipart frame upload (ingest, build, or query).
 #[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
@@ -96,14 +138,8 @@ pub struct FrameMeta {
     pub pitch_deg: f64,
     #[serde(default)]
     pub roll_deg: f64,
-    #[serde(default)]
-    pub robot_id: String,
-    #[serde(default)]
-    pub sensor_id: String,
-    #[serde(default)]
-    pub pose: Option<PoseJson>,
-    #[serde(default)]
-    pub captured_at: Option<String>,
+    #[serde(flatten, deserialize_with = "flattened")]
+    pub provenance: ProvenanceJson,
     /// "create" | "fuse" | "auto"
     #[serde(default)]
     pub mode: Option<String>,
@@ -117,21 +153,9 @@ pub struct FrameMeta {
     pub observation_id: Option<String>,
     #[serde(default)]
     pub params: Option<ParamsJson>,
-    // query-only fields, when a frame is the probe
-    #[serde(default)]
-    pub k: Option<u32>,
-    #[serde(default)]
-    pub estimate_yaw: Option<bool>,
-    #[serde(default)]
-    pub measure: Option<String>,
-    #[serde(default)]
-    pub filter: Option<FilterJson>,
-    #[serde(default)]
-    pub origin_search: Option<bool>,
-    #[serde(default)]
-    pub min_similarity: Option<f64>,
-    #[serde(default)]
-    pub exact: Option<bool>,
+    /// When a frame is the probe of a query.
+    #[serde(flatten, deserialize_with = "flattened")]
+    pub query: QueryOptionsJson,
 }
 
 impl From<&CameraJson> for Camera {
@@ -219,21 +243,51 @@ pub struct JsonError {
     pub message: String,
 }
 
+/// Marks the path a flattened part puts in front of its error message.
+const PATH_MARK: char = '\u{1f}';
+
+/// A flattened field's deserializer (`#[serde(flatten, deserialize_with =
+/// "flattened")]`): serde reads a flattened part from a buffer after the map, so
+/// the path of an error inside it is lost; this one tracks it and puts it in the
+/// message, where [`parse_json`] finds it again.
+pub fn flattened<'de, D: Deserializer<'de>, T: Deserialize<'de>>(d: D) -> Result<T, D::Error> {
+    serde_path_to_error::deserialize(d).map_err(|e| {
+        serde::de::Error::custom(format_args!(
+            "{PATH_MARK}{}{PATH_MARK}{}",
+            e.path(),
+            e.inner()
+        ))
+    })
+}
+
 /// Parse JSON, naming the offending field by its path below `prefix` (`body` when
 /// the document itself is wrong and there is no prefix).
 pub fn parse_json<T: DeserializeOwned>(prefix: &str, bytes: &[u8]) -> Result<T, JsonError> {
     let mut de = serde_json::Deserializer::from_slice(bytes);
     serde_path_to_error::deserialize(&mut de).map_err(|e| {
-        let path = e.path().to_string();
+        let mut path = e.path().to_string();
+        let mut message = e.inner().to_string();
+        if path == "." {
+            if let Some((inner, rest)) = message
+                .strip_prefix(PATH_MARK)
+                .and_then(|m| m.split_once(PATH_MARK))
+            {
+                // an error inside a flattened part
+                (path, message) = (inner.to_string(), rest.to_string());
+            } else if let Some(name) = message
+                .strip_prefix("unknown field `")
+                .and_then(|m| m.split('`').next())
+            {
+                // beside flattened parts, unknown fields are found after the map
+                path = name.to_string();
+            }
+        }
         let field = match (prefix.is_empty(), path.as_str()) {
             (true, ".") => "body".to_string(),
             (true, p) => p.to_string(),
             (false, ".") => prefix.to_string(),
             (false, p) => format!("{prefix}.{p}"),
         };
-        JsonError {
-            field,
-            message: e.inner().to_string(),
-        }
+        JsonError { field, message }
     })
 }

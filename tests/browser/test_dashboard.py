@@ -120,8 +120,8 @@ class Api:
         return self.ok("POST", path, body, content_type=f"multipart/form-data; boundary={boundary}")
 
     def query_frame(self, frame_dir, k=5):
-        sp = self.multipart("/v1/spatiograms", frame_dir)
-        return self.ok("POST", "/v1/query", {"spatiogram": sp, "k": k})
+        built = self.multipart("/v1/spatiograms", frame_dir)
+        return self.ok("POST", "/v1/query", {"spatiogram": built["spatiogram"], "k": k})
 
 
 # ---- the browser ----------------------------------------------------------------------------

@@ -18,8 +18,8 @@ from pathlib import Path
 import grpc
 import numpy as np
 
-from landmark_registry_client import (Camera, Client, Frame, IngestResult, RegistryError,
-                                      decode_png, spatiogram_pb2 as spb)
+from landmark_registry_client import (Camera, Client, FieldWarning, Frame, IngestResult,
+                                      RegistryError, decode_png, spatiogram_pb2 as spb)
 
 CHECKS: list[str] = []
 
@@ -165,8 +165,11 @@ def plain(addr: str, demo: Path) -> None:
 
     # the same frames from numpy arrays: the server computes the same spatiogram
     for d in (view0, demo / "robot_b" / f"{name}_az045"):
-        from_arrays = client.build_spatiogram(frame_from_arrays(d))
-        from_files = client.build_spatiogram(Frame.from_dir(d))
+        from_arrays = client.build_spatiogram(frame_from_arrays(d)).spatiogram
+        built = client.build_spatiogram(Frame.from_dir(d))
+        from_files = built.spatiogram
+        check(built.warnings == tuple(FieldWarning(w.field, w.message) for w in built.raw.warnings),
+              "build warnings are the response's", built.warnings)
         check(from_arrays == from_files and from_files.points > 100,
               f"Frame.from_arrays == Frame.from_dir ({d.parent.name}/{d.name}, "
               f"{Frame.from_dir(d).depth_source})", (from_arrays.points, from_files.points))
@@ -176,6 +179,8 @@ def plain(addr: str, demo: Path) -> None:
     seen = client.query(pair, k=2)
     check(seen and seen[0].landmark_id == first.landmark_id, f"raw stereo query finds the {name}",
           seen)
+    check(seen.measure == seen.raw.measure and seen.warnings == (), "query answer: measure, no warnings",
+          (seen.measure, seen.warnings))
     check(yaw_error(seen[0].yaw_deg, 45.0) < 20.0, "raw stereo query yaw near 45 deg", seen[0])
 
     # a stream of frames: one result per frame, errors in place

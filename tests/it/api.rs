@@ -187,7 +187,11 @@ async fn every_rest_operation() {
         .unwrap();
     assert_eq!(r.status(), 200);
     let built: Value = r.json().await.unwrap();
-    assert_eq!(built["channels"].as_array().unwrap().len(), 3);
+    assert_eq!(built["spatiogram"]["channels"].as_array().unwrap().len(), 3);
+    assert!(
+        built.get("warnings").is_none(),
+        "no warnings, no key: {built}"
+    );
     let r = app
         .http
         .post(format!("{}/v1/frames", app.base))
@@ -437,8 +441,11 @@ async fn every_grpc_operation_and_its_errors() {
         .create_landmark(pb::CreateLandmarkRequest {
             label: "pile".into(),
             spatiogram: Some(spatiogram_to_pb(&view(5, 0.0, 1))),
-            robot_id: "r1".into(),
-            sensor_id: "s1".into(),
+            provenance: Some(pb::Provenance {
+                robot_id: "r1".into(),
+                sensor_id: "s1".into(),
+                ..Default::default()
+            }),
             observation_id: "g1".into(),
             ..Default::default()
         })
@@ -449,8 +456,11 @@ async fn every_grpc_operation_and_its_errors() {
         .add_aspect(pb::AddAspectRequest {
             landmark_id: made.landmark_id.clone(),
             spatiogram: Some(spatiogram_to_pb(&view(5, 120.0, 2))),
-            robot_id: "r2".into(),
-            sensor_id: "s2".into(),
+            provenance: Some(pb::Provenance {
+                robot_id: "r2".into(),
+                sensor_id: "s2".into(),
+                ..Default::default()
+            }),
             ..Default::default()
         })
         .await
@@ -526,11 +536,15 @@ async fn every_grpc_operation_and_its_errors() {
         .await
         .unwrap()
         .into_inner();
-    assert_eq!(built.channels.len(), 3);
+    assert_eq!(built.spatiogram.unwrap().channels.len(), 3);
+    assert!(built.warnings.is_empty(), "{:?}", built.warnings);
     let ingest = |mode: &str| pb::IngestFrameRequest {
         frame: Some(pb_frame(&frame)),
-        robot_id: "robot-a".into(),
-        sensor_id: "robot-a-stereo".into(),
+        provenance: Some(pb::Provenance {
+            robot_id: "robot-a".into(),
+            sensor_id: "robot-a-stereo".into(),
+            ..Default::default()
+        }),
         mode: mode.into(),
         ..Default::default()
     };
@@ -599,8 +613,11 @@ async fn every_grpc_operation_and_its_errors() {
     let err = g
         .create_landmark(pb::CreateLandmarkRequest {
             spatiogram: Some(bad),
-            robot_id: "r".into(),
-            sensor_id: "s".into(),
+            provenance: Some(pb::Provenance {
+                robot_id: "r".into(),
+                sensor_id: "s".into(),
+                ..Default::default()
+            }),
             ..Default::default()
         })
         .await
@@ -623,8 +640,11 @@ async fn every_grpc_operation_and_its_errors() {
         .create_landmark(pb::CreateLandmarkRequest {
             label: "other".into(),
             spatiogram: Some(spatiogram_to_pb(&view(5, 0.0, 1))),
-            robot_id: "r1".into(),
-            sensor_id: "s1".into(),
+            provenance: Some(pb::Provenance {
+                robot_id: "r1".into(),
+                sensor_id: "s1".into(),
+                ..Default::default()
+            }),
             observation_id: "g1".into(),
             ..Default::default()
         })
@@ -747,8 +767,11 @@ async fn rest_and_grpc_answer_the_same() {
             .add_aspect(pb::AddAspectRequest {
                 landmark_id: id,
                 spatiogram: Some(spatiogram_to_pb(&view(object, 180.0, 2))),
-                robot_id: "r".into(),
-                sensor_id: "s".into(),
+                provenance: Some(pb::Provenance {
+                    robot_id: "r".into(),
+                    sensor_id: "s".into(),
+                    ..Default::default()
+                }),
                 view_yaw_deg: Some(180.0),
                 ..Default::default()
             })
@@ -1073,6 +1096,8 @@ async fn grpc_deadlines_are_honoured() {
             .await
             .unwrap()
             .into_inner()
+            .spatiogram
+            .unwrap()
             .channels
             .len(),
         3
@@ -1174,8 +1199,11 @@ async fn cli_query_defaults_to_the_servers_k() {
             .grpc
             .create_landmark(pb::CreateLandmarkRequest {
                 spatiogram: Some(spatiogram_to_pb(&view(object, 0.0, 1))),
-                robot_id: "r".into(),
-                sensor_id: "s".into(),
+                provenance: Some(pb::Provenance {
+                    robot_id: "r".into(),
+                    sensor_id: "s".into(),
+                    ..Default::default()
+                }),
                 ..Default::default()
             })
             .await

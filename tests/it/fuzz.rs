@@ -3,7 +3,9 @@
 //! spatiogram blob, an index record, a frame's meta JSON and an export document —
 //! mutated (bytes overwritten, the input cut short, a run spliced from elsewhere)
 //! for a bounded number of cases each. Every case must end in a value or an
-//! error, never a panic or an abort; errors must name a field.
+//! error, never a panic or an abort; errors must name a field; and what decodes
+//! must round-trip (encoded again, it decodes to itself). Each unmutated input
+//! decodes to what was encoded, so the success path is taken.
 
 use std::io::Cursor;
 
@@ -73,9 +75,95 @@ fn png_disparity(width: u32, height: u32) -> Vec<u8> {
     out
 }
 
+/// A frame's meta with every kind of field: camera, window, provenance (flattened),
+/// ingest fields, params, and query options (flattened).
 const META: &str = r#"{"camera": {"fx": 500, "fy": 500, "cx": 31.5, "cy": 23.5, "baseline_m": 0.12, "width": 64, "height": 48},
  "window": {"x": 8, "y": 8, "w": 40, "h": 30}, "robot_id": "rover-1", "sensor_id": "rover-1-stereo",
- "mode": "auto", "observation_id": "rover-1-000042", "params": {"recipe": "paper"}}"#;
+ "pose": {"x": 1.5, "y": -2.0, "yaw_deg": 30.0}, "captured_at": "2026-12-17T09:30:00Z",
+ "mode": "auto", "observation_id": "rover-1-000042", "params": {"recipe": "paper"},
+ "k": 3, "filter": {"robot_id": "rover-2", "region": [0, 0, 10, 10]}, "exact": true}"#;
+
+/// An export document as the service writes it (every required field).
+fn export_document() -> String {
+    serde_json::json!({
+        "format": landmark_registry::wire::json::EXPORT_FORMAT, "exported_at": "2026-12-17T00:00:00Z",
+        "landmarks": [{"landmark_id": "a", "label": "x", "created_at": "2026-12-17T00:00:00Z",
+                       "updated_at": "2026-12-17T00:00:00Z", "aspects": []}]
+    })
+    .to_string()
+}
+
+fn spatiogram() -> landmark_registry::spatiogram::Spatiogram {
+    synth::random::single_gaussian(7, 8)
+}
+
+fn index_record() -> Vec<u8> {
+    let s = spatiogram();
+    let screen = Screen::new(&s, &Prepared::new(&s), &ScreenParams::default());
+    encode_index_record(&stand_in(&s), &screen)
+}
+
+/// `meta` parsed, written and parsed again gives the same JSON.
+fn meta_round_trips(meta: &FrameMeta) -> bool {
+    let json = serde_json::to_value(meta).unwrap();
+    let again: FrameMeta = serde_json::from_value(json.clone()).unwrap();
+    serde_json::to_value(&again).unwrap() == json
+}
+
+#[test]
+fn unmutated_inputs_decode_and_round_trip() {
+    let meta = parse_json::<FrameMeta>("meta", META.as_bytes()).unwrap();
+    assert_eq!(meta.provenance.sensor_id, "rover-1-stereo");
+    assert_eq!(meta.provenance.pose.unwrap().yaw_deg, Some(30.0));
+    assert_eq!((meta.query.k, meta.query.exact), (Some(3), Some(true)));
+    assert!(meta_round_trips(&meta));
+    let doc = parse_json::<ExportDocument>("document", export_document().as_bytes()).unwrap();
+    assert_eq!(doc.landmarks[0].created_at, "2026-12-17T00:00:00Z");
+    let again: ExportDocument =
+        serde_json::from_str(&serde_json::to_string(&doc).unwrap()).unwrap();
+    assert_eq!(again, doc);
+    let s = spatiogram();
+    assert_eq!(
+        decode_spatiogram_blob(&encode_spatiogram_blob(&s)).unwrap(),
+        s
+    );
+    let (decoded, screen) = decode_index_record(&index_record()).unwrap();
+    assert_eq!(decoded, stand_in(&s));
+    assert_eq!(
+        screen,
+        Screen::new(&s, &Prepared::new(&s), &ScreenParams::default())
+    );
+}
+
+#[test]
+fn errors_inside_flattened_fields_name_the_field() {
+    for (meta, field) in [
+        (
+            r#"{"window": {"x": 0, "y": 0, "w": 1, "h": 1}, "pose": {"x": "far"}}"#,
+            "meta.pose.x",
+        ),
+        (
+            r#"{"window": {"x": 0, "y": 0, "w": 1, "h": 1}, "k": -1}"#,
+            "meta.k",
+        ),
+        (
+            r#"{"window": {"x": 0, "y": 0, "w": 1, "h": 1}, "filter": {"robot": "a"}}"#,
+            "meta.filter.robot",
+        ),
+        (
+            r#"{"window": {"x": 0, "y": 0, "w": 1, "h": 1}, "robot": "a"}"#,
+            "meta.robot",
+        ),
+        (
+            r#"{"window": {"x": 0, "y": "top", "w": 1, "h": 1}}"#,
+            "meta.window.y",
+        ),
+    ] {
+        let err = parse_json::<FrameMeta>("meta", meta.as_bytes()).unwrap_err();
+        assert_eq!(err.field, field, "{meta}: {err}");
+        assert!(!err.message.contains('\u{1f}'), "{err}");
+    }
+}
 
 fn edits() -> impl Strategy<Value = Vec<(usize, u8)>> {
     proptest::collection::vec((any::<usize>(), any::<u8>()), 0..6)
@@ -107,29 +195,54 @@ proptest! {
 
     #[test]
     fn stored_blobs_and_index_records_decode_or_refuse(e in edits(), s in splice(), c in cut()) {
-        let spatiogram = synth::random::single_gaussian(7, 8);
-        let blob = mutate(&encode_spatiogram_blob(&spatiogram), &e, s, c);
-        let _ = decode_spatiogram_blob(&blob);
-        let screen = Screen::new(&spatiogram, &Prepared::new(&spatiogram), &ScreenParams::default());
-        let record = mutate(&encode_index_record(&stand_in(&spatiogram), &screen), &e, s, c);
-        // a record that decodes is usable: its stand-in can be prepared
-        if let Some((stand_in, _)) = decode_index_record(&record) {
-            let _ = Prepared::new(&stand_in);
+        let original = spatiogram();
+        let encoded = encode_spatiogram_blob(&original);
+        let blob = mutate(&encoded, &e, s, c);
+        match decode_spatiogram_blob(&blob) {
+            // what decodes is a valid spatiogram: written again, it reads back the same
+            Ok(decoded) => {
+                prop_assert_eq!(&decode_spatiogram_blob(&encode_spatiogram_blob(&decoded)).unwrap(), &decoded);
+                if blob == encoded {
+                    prop_assert_eq!(&decoded, &original);
+                }
+            }
+            Err(err) => prop_assert!(blob != encoded, "the unmutated blob is refused: {}", err),
+        }
+        let encoded = index_record();
+        let record = mutate(&encoded, &e, s, c);
+        match decode_index_record(&record) {
+            // a record that decodes is usable (its stand-in can be prepared) and
+            // round-trips
+            Some((stand_in, screen)) => {
+                let _ = Prepared::new(&stand_in);
+                let again = decode_index_record(&encode_index_record(&stand_in, &screen));
+                prop_assert_eq!(again, Some((stand_in, screen)));
+            }
+            None => prop_assert!(record != encoded, "the unmutated record is refused"),
         }
     }
 
     #[test]
     fn frame_meta_and_export_documents_parse_or_refuse_naming_the_field(e in edits(), s in splice(), c in cut()) {
         let meta = mutate(META.as_bytes(), &e, s, c);
-        if let Err(err) = parse_json::<FrameMeta>("meta", &meta) {
-            prop_assert!(err.to_string().starts_with("meta"), "{err}");
+        match parse_json::<FrameMeta>("meta", &meta) {
+            Ok(parsed) => prop_assert!(meta_round_trips(&parsed)),
+            Err(err) => {
+                prop_assert!(meta != META.as_bytes(), "the unmutated meta is refused: {}", err);
+                prop_assert!(err.to_string().starts_with("meta"), "{}", err);
+            }
         }
-        let doc = serde_json::json!({
-            "format": "landmark-registry/export-v1", "exported_at": "2026-12-17T00:00:00Z",
-            "landmarks": [{"landmark_id": "a", "label": "x", "aspects": []}]
-        })
-        .to_string();
-        let doc = mutate(doc.as_bytes(), &e, s, c);
-        let _ = parse_json::<ExportDocument>("document", &doc);
+        let base = export_document();
+        let doc = mutate(base.as_bytes(), &e, s, c);
+        match parse_json::<ExportDocument>("document", &doc) {
+            Ok(parsed) => {
+                let again: ExportDocument = serde_json::from_str(&serde_json::to_string(&parsed).unwrap()).unwrap();
+                prop_assert_eq!(again, parsed);
+            }
+            Err(err) => {
+                prop_assert!(doc != base.as_bytes(), "the unmutated document is refused: {}", err);
+                prop_assert!(err.to_string().starts_with("document"), "{}", err);
+            }
+        }
     }
 }

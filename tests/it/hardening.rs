@@ -46,9 +46,9 @@ async fn every_rest_route_checks_the_caller_before_the_body() {
     let junk = json!({"x": 1});
     let mut checked = 0;
     for (method, path, operation) in landmark_registry::api::http::operations() {
-        if landmark_registry::auth::is_open(operation) {
+        let Some(needed) = operation.required_role() else {
             continue;
-        }
+        };
         let path = concrete(path);
         let m = method.to_uppercase();
         // no key: 401, whatever the body says
@@ -56,7 +56,6 @@ async fn every_rest_route_checks_the_caller_before_the_body() {
         assert_eq!(status, 401, "{m} {path}: {e}");
         assert_eq!(e["error"]["code"], "unauthenticated", "{m} {path}");
         // a viewer on a robot or admin operation: 403 before the body
-        let needed = landmark_registry::auth::required_role(operation);
         // (the status only: the feed's body never ends)
         let status = app
             .http

@@ -28,8 +28,11 @@ fn create_request(robot_id: &str, seed: u64) -> pb::CreateLandmarkRequest {
     pb::CreateLandmarkRequest {
         label: format!("cairn {seed}"),
         spatiogram: Some(spatiogram_to_pb(&single_gaussian(seed, 8))),
-        robot_id: robot_id.into(),
-        sensor_id: "stereo".into(),
+        provenance: Some(pb::Provenance {
+            robot_id: robot_id.into(),
+            sensor_id: "stereo".into(),
+            ..Default::default()
+        }),
         ..Default::default()
     }
 }
@@ -308,7 +311,10 @@ async fn grpc_roles_are_enforced() {
         .add_aspect(pb::AddAspectRequest {
             landmark_id: made.landmark_id.clone(),
             spatiogram: Some(spatiogram_to_pb(&single_gaussian(9, 8))),
-            robot_id: "robot_b".into(),
+            provenance: Some(pb::Provenance {
+                robot_id: "robot_b".into(),
+                ..Default::default()
+            }),
             view_yaw_deg: Some(10.0),
             ..Default::default()
         })

@@ -20,14 +20,18 @@ from ._pb.landmark.v1 import registry_pb2_grpc as pb_grpc
 from ._pb.landmark.v1 import spatiogram_pb2 as spb
 from .errors import RegistryError
 from .frame import Frame, Pose
-from .models import (Aspect, AspectResult, Comparison, CreateResult, Event, IngestResult,
-                     Landmark, LandmarkSummary, Match)
+from .models import (Aspect, AspectResult, BuildResult, Comparison, CreateResult, Event,
+                     FieldWarning, IngestResult, Landmark, LandmarkSummary, Matches)
 
 DEFAULT_SERVER = "http://127.0.0.1:50051"
 
-SpatiogramLike = Union[spb.Spatiogram, Mapping[str, Any], Path]
-"""A ``landmark.v1.Spatiogram``, its JSON shape as a dict (SPEC §8), or a Path to a
-JSON file of it."""
+SpatiogramLike = Union[spb.Spatiogram, BuildResult, Mapping[str, Any], Path]
+"""A ``landmark.v1.Spatiogram`` (or a ``build_spatiogram`` result), its JSON shape as
+a dict (SPEC §8), or a Path to a JSON file of it."""
+
+_PROVENANCE = tuple(pb.Provenance.DESCRIPTOR.fields_by_name)
+"""robot_id, sensor_id, pose, captured_at: flat in meta.json, in REST bodies and in
+this client's keywords; one ``Provenance`` message in a gRPC request."""
 
 Probe = Union[Frame, SpatiogramLike, str]
 """What a query or compare takes: a Frame, a spatiogram (see SpatiogramLike), or a
@@ -93,13 +97,26 @@ def _fill(target: Message, value: Any) -> None:
 def _request(cls: type, fields: Mapping[str, Any], meta: Mapping[str, Any] | None = None,
              skip: Sequence[str] = ()) -> Message:
     """``cls`` built from ``fields`` (None = absent); keys of ``meta`` (a frame's
-    meta.json) that the message has fill the fields not given."""
+    meta.json) that the message has fill the fields not given. A request with a
+    ``provenance`` takes its fields flat as well (``robot_id=...``, as meta.json has
+    them), or whole as ``provenance=``."""
     msg = cls()
+    names = set(cls.DESCRIPTOR.fields_by_name)
     merged = dict(fields)
+    nested = "provenance" in names
+    if nested and merged.get("provenance") is None:
+        names.update(_PROVENANCE)
     for key, value in (meta or {}).items():
-        if (key in cls.DESCRIPTOR.fields_by_name and key not in skip
-                and merged.get(key) is None):
+        if key in names and key not in skip and merged.get(key) is None:
             merged[key] = value
+    if nested:
+        flat = {k: merged.pop(k) for k in _PROVENANCE if k in merged}
+        flat = {k: v for k, v in flat.items() if v is not None}
+        if flat and merged.get("provenance") is not None:
+            raise TypeError("give the provenance as provenance= or as its fields "
+                            f"({', '.join(_PROVENANCE)}), not both")
+        if flat:
+            merged["provenance"] = flat
     for key, value in merged.items():
         assign(msg, key, value)
     return msg
@@ -109,6 +126,8 @@ def spatiogram(value: SpatiogramLike) -> spb.Spatiogram:
     """A ``landmark.v1.Spatiogram`` from a message, its JSON dict, or a JSON file."""
     if isinstance(value, spb.Spatiogram):
         return value
+    if isinstance(value, BuildResult):
+        return value.spatiogram
     if isinstance(value, (str, os.PathLike)):
         import json
 
@@ -279,11 +298,13 @@ class Client:
     # ---- frames -----------------------------------------------------------------
 
     def build_spatiogram(self, frame: Union[Frame, str, os.PathLike], *,
-                         timeout: Optional[float] = None) -> spb.Spatiogram:
-        """The frame's spatiogram, computed by the server; nothing is stored."""
+                         timeout: Optional[float] = None) -> BuildResult:
+        """The frame's spatiogram, computed by the server, and what the frame warned
+        of; nothing is stored."""
         frame = _frame(frame)
-        return self._call(self.stub.BuildSpatiogram,
-                          pb.BuildSpatiogramRequest(frame=frame.to_proto()), timeout)
+        r = self._call(self.stub.BuildSpatiogram,
+                       pb.BuildSpatiogramRequest(frame=frame.to_proto()), timeout)
+        return BuildResult(r.spatiogram, FieldWarning.all_of(r), r)
 
     def ingest_frame(self, frame: Union[Frame, str, os.PathLike], *,
                      robot_id: Optional[str] = None, sensor_id: Optional[str] = None,
@@ -366,13 +387,14 @@ class Client:
               measure: Optional[str] = None,
               filter: Union[Mapping[str, Any], Message, None] = None,
               origin_search: Optional[bool] = None, exact: Optional[bool] = None,
-              timeout: Optional[float] = None, **fields: Any) -> list[Match]:
+              timeout: Optional[float] = None, **fields: Any) -> Matches:
         """The top-``k`` landmarks most similar to ``probe`` (a Frame, a spatiogram,
         or a path to a frame directory / spatiogram JSON), best first, each with the
         estimated yaw of the probe's view. ``min_similarity`` keeps only matches at
         or above it; ``filter``: ``{"robot_id", "sensor_id", "label", "since",
         "until"}``; ``exact=True`` returns exactly what scoring every landmark would
-        (slower). A Frame's meta (k, filter, ...) fills arguments not given."""
+        (slower). A Frame's meta (k, filter, ...) fills arguments not given. The
+        list also carries ``measure``, ``exact`` and the frame's ``warnings``."""
         probe = _probe(probe)
         meta = probe.meta if isinstance(probe, Frame) else None
         request = _request(pb.QueryRequest, dict(
@@ -383,8 +405,7 @@ class Client:
             request.frame.CopyFrom(probe.to_proto())
         else:
             request.spatiogram.CopyFrom(probe)
-        r = self._call(self.stub.Query, request, timeout)
-        return [Match.from_proto(m) for m in r.matches]
+        return Matches(self._call(self.stub.Query, request, timeout))
 
     def compare(self, a: Union[str, Landmark, SpatiogramLike], b: Union[str, Landmark, SpatiogramLike],
                 *, estimate_yaw: Optional[bool] = None, timeout: Optional[float] = None,
@@ -569,6 +590,8 @@ def _frame(value: Union[Frame, str, os.PathLike]) -> Frame:
 
 
 def _probe(value: Probe) -> Union[Frame, spb.Spatiogram]:
+    if isinstance(value, BuildResult):
+        return value.spatiogram
     if isinstance(value, (Frame, spb.Spatiogram)):
         return value
     if isinstance(value, (str, os.PathLike)) and Path(value).is_dir():

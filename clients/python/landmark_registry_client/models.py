@@ -12,6 +12,20 @@ def _opt(msg: Any, name: str) -> Optional[float]:
 
 
 @dataclass(frozen=True)
+class FieldWarning:
+    """Something the server noticed that did not stop the request, e.g. a landmark
+    nearer than the stereo range searched (``field`` "stereo.disparity_range")."""
+
+    field: str
+    message: str
+
+    @classmethod
+    def all_of(cls, r: Any) -> Tuple["FieldWarning", ...]:
+        """The ``warnings`` of a response message."""
+        return tuple(cls(w.field, w.message) for w in r.warnings)
+
+
+@dataclass(frozen=True)
 class Match:
     landmark_id: str
     label: str
@@ -41,12 +55,36 @@ class IngestResult:
     # similarity to the landmark it was fused into (fuse / auto), else None
     similarity: Optional[float]
     points: int
+    warnings: Tuple[FieldWarning, ...] = ()
     raw: Any = field(default=None, repr=False, compare=False)
 
     @classmethod
     def from_proto(cls, r: Any) -> "IngestResult":
         return cls(r.landmark_id, r.aspect_id, r.created, r.view_yaw_deg, r.yaw_source,
-                   _opt(r, "similarity"), r.points, r)
+                   _opt(r, "similarity"), r.points, FieldWarning.all_of(r), r)
+
+
+@dataclass(frozen=True)
+class BuildResult:
+    """A frame's spatiogram as the server built it (nothing stored)."""
+
+    # a landmark.v1.Spatiogram (pass it, or this result, to query / compare)
+    spatiogram: Any = field(repr=False)
+    warnings: Tuple[FieldWarning, ...] = ()
+    raw: Any = field(default=None, repr=False, compare=False)
+
+
+class Matches(list):
+    """A query's matches, best first (a list of Match), with what the answer says
+    about them: ``measure``, ``exact`` (proven equal to exhaustive search) and the
+    probe frame's ``warnings``."""
+
+    def __init__(self, r: Any):
+        super().__init__(Match.from_proto(m) for m in r.matches)
+        self.measure: str = r.measure
+        self.exact: bool = r.exact
+        self.warnings: Tuple[FieldWarning, ...] = FieldWarning.all_of(r)
+        self.raw = r
 
 
 @dataclass(frozen=True)

@@ -67,10 +67,21 @@ class FrameDirTest(unittest.TestCase):
             f = Frame.from_dir(self.write_dir(tmp, pose={"x": 1, "y": 2, "yaw_deg": 30}))
         r = _request(pb.IngestFrameRequest, {"mode": "create", "observation_id": "o-1"}, f.meta,
                      skip=("frame",))
-        self.assertEqual((r.robot_id, r.mode, r.label, r.observation_id),
+        self.assertEqual((r.provenance.robot_id, r.mode, r.label, r.observation_id),
                          ("robot_a", "create", "kiosk", "o-1"))
-        self.assertEqual((r.pose.x, r.pose.y, r.pose.yaw_deg), (1.0, 2.0, 30.0))
+        self.assertEqual(r.provenance.sensor_id, "robot_a-stereo")
+        p = r.provenance.pose
+        self.assertEqual((p.x, p.y, p.yaw_deg), (1.0, 2.0, 30.0))
         self.assertFalse(r.HasField("view_yaw_deg"))
+        # a keyword wins over the meta, inside the provenance too
+        r = _request(pb.IngestFrameRequest, {"robot_id": "robot_b"}, f.meta, skip=("frame",))
+        self.assertEqual((r.provenance.robot_id, r.provenance.sensor_id),
+                         ("robot_b", "robot_a-stereo"))
+        # the provenance whole, or its fields: not both
+        r = _request(pb.CreateLandmarkRequest, {"provenance": {"sensor_id": "s"}})
+        self.assertEqual(r.provenance.sensor_id, "s")
+        with self.assertRaisesRegex(TypeError, "not both"):
+            _request(pb.CreateLandmarkRequest, {"provenance": {"sensor_id": "s"}, "robot_id": "r"})
         # query-only keys of the meta go to a query, provenance does not
         q = _request(pb.QueryRequest, {"k": None}, {"k": 3, "robot_id": "x"}, skip=("frame",))
         self.assertEqual(q.k, 3)

@@ -9,7 +9,7 @@ use axum::{Extension, Json};
 
 use super::dto::*;
 use super::extract::ApiJson;
-use super::{http, ApiResult, AppState};
+use super::{ApiResult, AppState};
 use crate::api::error::ErrorBody;
 use crate::auth::Principal;
 
@@ -28,45 +28,31 @@ super::routes! {
     responses((status = 200, body = LandmarkJson), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 /// Recompute a landmark's entry from its stored aspects with the current fusion parameters.
 async fn rebuild_landmark(
-    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     Path(id): Path<String>,
 ) -> ApiResult<Json<LandmarkJson>> {
-    http(&caller, "rebuild_landmark", async {
-        let d = s.registry.rebuild(&id).await?;
-        Ok(Json(landmark_json(&d)))
-    })
-    .await
+    let d = s.registry.rebuild(&id).await?;
+    Ok(Json(landmark_json(&d)))
 }
 
 #[utoipa::path(post, path = "/v1/admin/backup", tag = "admin", request_body = BackupBody,
     responses((status = 200, body = BackupResponse), (status = 400, body = ErrorBody), (status = 409, body = ErrorBody)))]
 /// An online, consistent copy of the database into the backup directory.
 async fn backup(
-    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     ApiJson(b): ApiJson<BackupBody>,
 ) -> ApiResult<Json<BackupResponse>> {
-    http(&caller, "backup", async {
-        let path = s.registry.backup_named(&b.name).await?;
-        Ok(Json(BackupResponse {
-            path: path.display().to_string(),
-        }))
-    })
-    .await
+    let path = s.registry.backup_named(&b.name).await?;
+    Ok(Json(BackupResponse {
+        path: path.display().to_string(),
+    }))
 }
 
 #[utoipa::path(get, path = "/v1/admin/export", tag = "admin",
     responses((status = 200, description = "The export document (format landmark-registry-export/1)", content_type = "application/json")))]
 /// Every landmark with its aspects and provenance, spatiograms in the SPEC shape.
-async fn export(
-    Extension(caller): Extension<Principal>,
-    State(s): State<AppState>,
-) -> ApiResult<Json<crate::wire::json::ExportDocument>> {
-    http(&caller, "export", async {
-        Ok(Json(s.registry.export().await?))
-    })
-    .await
+async fn export(State(s): State<AppState>) -> ApiResult<Json<crate::wire::json::ExportDocument>> {
+    Ok(Json(s.registry.export().await?))
 }
 
 #[utoipa::path(post, path = "/v1/admin/import", tag = "admin",
@@ -74,73 +60,55 @@ async fn export(
     responses((status = 200, body = ImportResponse), (status = 400, body = ErrorBody), (status = 413, body = ErrorBody)))]
 /// Import an export document: all validated first; existing ids are skipped.
 async fn import(
-    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     ApiJson(doc): ApiJson<crate::wire::json::ExportDocument>,
 ) -> ApiResult<Json<ImportResponse>> {
-    http(&caller, "import", async {
-        let report = s.registry.import(doc).await?;
-        Ok(Json(ImportResponse {
-            imported: report.imported,
-            skipped_existing: report.skipped_existing,
-        }))
-    })
-    .await
+    let report = s.registry.import(doc).await?;
+    Ok(Json(ImportResponse {
+        imported: report.imported,
+        skipped_existing: report.skipped_existing,
+    }))
 }
 
 #[utoipa::path(post, path = "/v1/admin/keys", tag = "admin", request_body = CreateKeyBody,
     responses((status = 201, body = CreateKeyResponse), (status = 400, body = ErrorBody), (status = 403, body = ErrorBody)))]
 /// Create an API key; the secret is in this response only.
 async fn create_api_key(
-    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     ApiJson(b): ApiJson<CreateKeyBody>,
 ) -> ApiResult<Response> {
-    http(&caller, "create_api_key", async {
-        let new = crate::auth::NewKey::parse(
-            &b.name,
-            &b.role,
-            b.robot_id.as_deref().unwrap_or(""),
-            b.expires_at.as_deref().unwrap_or(""),
-        )?;
-        let (key, secret) = s.auth.create_key(new).await?;
-        let body = CreateKeyResponse {
-            key: key_json(&key),
-            secret,
-        };
-        Ok((StatusCode::CREATED, Json(body)).into_response())
-    })
-    .await
+    let new = crate::auth::NewKey::parse(
+        &b.name,
+        &b.role,
+        b.robot_id.as_deref().unwrap_or(""),
+        b.expires_at.as_deref().unwrap_or(""),
+    )?;
+    let (key, secret) = s.auth.create_key(new).await?;
+    let body = CreateKeyResponse {
+        key: key_json(&key),
+        secret,
+    };
+    Ok((StatusCode::CREATED, Json(body)).into_response())
 }
 
 #[utoipa::path(get, path = "/v1/admin/keys", tag = "admin",
     responses((status = 200, body = KeysResponse), (status = 403, body = ErrorBody)))]
 /// Every API key, without secrets.
-async fn list_api_keys(
-    Extension(caller): Extension<Principal>,
-    State(s): State<AppState>,
-) -> ApiResult<Json<KeysResponse>> {
-    http(&caller, "list_api_keys", async {
-        let keys = s.auth.list_keys().await?;
-        Ok(Json(KeysResponse {
-            keys: keys.iter().map(key_json).collect(),
-        }))
-    })
-    .await
+async fn list_api_keys(State(s): State<AppState>) -> ApiResult<Json<KeysResponse>> {
+    let keys = s.auth.list_keys().await?;
+    Ok(Json(KeysResponse {
+        keys: keys.iter().map(key_json).collect(),
+    }))
 }
 
 #[utoipa::path(delete, path = "/v1/admin/keys/{id}", tag = "admin", params(("id" = String, Path)),
     responses((status = 200, body = ApiKeyJson), (status = 404, body = ErrorBody)))]
 /// Revoke an API key; it stops working at once.
 async fn revoke_api_key(
-    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     Path(id): Path<String>,
 ) -> ApiResult<Json<ApiKeyJson>> {
-    http(&caller, "revoke_api_key", async {
-        Ok(Json(key_json(&s.auth.revoke_key(&id).await?)))
-    })
-    .await
+    Ok(Json(key_json(&s.auth.revoke_key(&id).await?)))
 }
 
 #[utoipa::path(get, path = "/v1/auth/whoami", tag = "admin",
@@ -150,8 +118,5 @@ async fn whoami(
     Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
 ) -> ApiResult<Json<WhoAmIResponse>> {
-    http(&caller, "whoami", async {
-        Ok(Json(whoami_json(&caller.whoami(s.auth.required())?)))
-    })
-    .await
+    Ok(Json(whoami_json(&caller.whoami(s.auth.required())?)))
 }

@@ -3,10 +3,19 @@
 
 use super::dto::*;
 use crate::auth::{KeyInfo, WhoAmI};
-use crate::domain;
+use crate::domain::{self, LandmarkEvent};
+use crate::registry::{IngestResult, QueryResult, Warning};
+use crate::spatiogram::Spatiogram;
 use crate::wire::spatiogram_to_pb;
 
-pub(super) fn ingest_json(r: &crate::registry::IngestResult) -> IngestResponse {
+pub(super) fn built_json(spatiogram: &Spatiogram, warnings: &[Warning]) -> BuildSpatiogramResponse {
+    BuildSpatiogramResponse {
+        spatiogram: spatiogram_to_pb(spatiogram),
+        warnings: warnings_json(warnings),
+    }
+}
+
+pub(super) fn ingest_json(r: &IngestResult) -> IngestResponse {
     IngestResponse {
         landmark_id: r.landmark_id.clone(),
         aspect_id: r.aspect_id.clone(),
@@ -16,6 +25,26 @@ pub(super) fn ingest_json(r: &crate::registry::IngestResult) -> IngestResponse {
         similarity: r.similarity,
         points: r.points,
         warnings: warnings_json(&r.warnings),
+    }
+}
+
+pub(super) fn query_json(r: &QueryResult) -> QueryResponse {
+    QueryResponse {
+        matches: r.matches.iter().map(match_json).collect(),
+        measure: r.measure.as_str().into(),
+        exact: r.exact,
+        warnings: warnings_json(&r.warnings),
+    }
+}
+
+pub(super) fn event_json(e: &LandmarkEvent) -> EventJson {
+    EventJson {
+        sequence: e.sequence,
+        kind: e.kind.as_str().into(),
+        landmark_id: e.landmark_id.clone(),
+        aspect_id: e.aspect_id.clone(),
+        version: e.version,
+        at: domain::format_time(e.at_ms),
     }
 }
 
@@ -31,7 +60,7 @@ pub(super) fn match_json(m: &crate::registry::Match) -> MatchJson {
     }
 }
 
-pub(super) fn warnings_json(w: &[crate::registry::Warning]) -> Vec<WarningJson> {
+pub(super) fn warnings_json(w: &[Warning]) -> Vec<WarningJson> {
     w.iter()
         .map(|w| WarningJson {
             field: w.field.clone(),

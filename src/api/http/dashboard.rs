@@ -32,7 +32,7 @@ super::routes! {
 
 /// The routes of this module: web assets, not API operations, so the OpenAPI
 /// document leaves them out (the coverage test checks everything else).
-pub const NOT_IN_OPENAPI: &[(&str, &str, &str)] = ROUTES;
+pub const NOT_IN_OPENAPI: &[(&str, &str, crate::auth::Operation)] = ROUTES;
 
 /// What the dashboard may load: its own origin only; pictures also from `blob:`.
 const CSP: &str = "default-src 'self'; img-src 'self' blob:; style-src 'self'; \

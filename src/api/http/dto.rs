@@ -3,8 +3,13 @@
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
-pub use crate::wire::meta::{CameraJson, FilterJson, FrameMeta, ParamsJson, PoseJson, WindowJson};
+pub use crate::wire::meta::{
+    flattened, CameraJson, FilterJson, FrameMeta, ParamsJson, PoseJson, ProvenanceJson,
+    QueryOptionsJson, WindowJson,
+};
 use crate::wire::pb;
+/// Answers that are their protobuf message field for field.
+pub use crate::wire::pb::{AddAspectResponse, CompareResponse, CreateLandmarkResponse};
 
 /// Multipart frame upload (documentation of the parts).
 #[derive(ToSchema)]
@@ -26,11 +31,22 @@ pub struct FrameUpload {
     meta: FrameMeta,
 }
 
-/// Something the caller should know that did not stop the request.
+/// Something the caller should know that did not stop the request: in every
+/// response that can warn, as `warnings` (absent when none).
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema, PartialEq)]
 pub struct WarningJson {
+    /// The input it is about, e.g. `stereo.disparity_range`.
     pub field: String,
     pub message: String,
+}
+
+/// `POST /v1/spatiograms`: the frame's spatiogram and what the frame warned of.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct BuildSpatiogramResponse {
+    pub spatiogram: pb::Spatiogram,
+    /// e.g. a landmark nearer than the stereo range searched; absent when none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<WarningJson>,
 }
 
 /// A sensor as registered (or only seen in provenance: no camera).
@@ -89,75 +105,33 @@ pub struct CreateLandmarkBody {
     #[serde(default)]
     pub label: Option<String>,
     pub spatiogram: pb::Spatiogram,
-    /// Optional with a robot key, which supplies it.
-    #[serde(default)]
-    pub robot_id: String,
-    pub sensor_id: String,
-    #[serde(default)]
-    pub pose: Option<PoseJson>,
-    #[serde(default)]
-    pub captured_at: Option<String>,
+    #[serde(flatten, deserialize_with = "flattened")]
+    pub provenance: ProvenanceJson,
     #[serde(default)]
     pub view_yaw_deg: Option<f64>,
     #[serde(default)]
     pub observation_id: Option<String>,
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
-pub struct CreateLandmarkResponse {
-    pub landmark_id: String,
-    pub aspect_id: String,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct AddAspectBody {
     pub spatiogram: pb::Spatiogram,
-    /// Optional with a robot key, which supplies it.
-    #[serde(default)]
-    pub robot_id: String,
-    pub sensor_id: String,
-    #[serde(default)]
-    pub pose: Option<PoseJson>,
-    #[serde(default)]
-    pub captured_at: Option<String>,
+    #[serde(flatten, deserialize_with = "flattened")]
+    pub provenance: ProvenanceJson,
+    /// Absent: estimated against the landmark.
     #[serde(default)]
     pub view_yaw_deg: Option<f64>,
     #[serde(default)]
     pub observation_id: Option<String>,
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
-pub struct AddAspectResponse {
-    pub landmark_id: String,
-    pub aspect_id: String,
-    pub view_yaw_deg: f64,
-    pub yaw_source: String,
-}
-
 #[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct QueryBody {
     pub spatiogram: pb::Spatiogram,
-    #[serde(default)]
-    pub k: Option<u32>,
-    #[serde(default)]
-    pub estimate_yaw: Option<bool>,
-    /// "colour_weighted" (the default; "normalized" in the paper's recipe) |
-    /// "normalized" | "raw"
-    #[serde(default)]
-    pub measure: Option<String>,
-    #[serde(default)]
-    pub filter: Option<FilterJson>,
-    /// Search the query's origin with the yaw (absent = the server's default).
-    #[serde(default)]
-    pub origin_search: Option<bool>,
-    /// Return only matches at or above this similarity, in [0, 1].
-    #[serde(default)]
-    pub min_similarity: Option<f64>,
-    /// Return exactly what scoring every candidate would (absent = false).
-    #[serde(default)]
-    pub exact: Option<bool>,
+    #[serde(flatten, deserialize_with = "flattened")]
+    pub options: QueryOptionsJson,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema, PartialEq)]
@@ -198,26 +172,6 @@ pub struct CompareBody {
     pub b: SpatiogramRefJson,
     #[serde(default)]
     pub estimate_yaw: Option<bool>,
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
-pub struct CurvePointJson {
-    pub yaw_deg: f64,
-    pub similarity: f64,
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
-pub struct CompareResponse {
-    /// ρ at the yaw
-    pub similarity: f64,
-    /// ρ̂ at the yaw
-    pub normalized_similarity: f64,
-    /// ρ̂ · √B at the yaw
-    pub colour_weighted_similarity: f64,
-    pub yaw_deg: f64,
-    /// The curve's measure (the server's).
-    pub measure: String,
-    pub curve: Vec<CurvePointJson>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]

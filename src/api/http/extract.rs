@@ -6,11 +6,12 @@ use axum::extract::{FromRequest, Multipart, Request};
 use axum::http::{header, StatusCode};
 use serde::de::DeserializeOwned;
 
-use super::dto::{FilterJson, FrameMeta, PoseJson};
+use super::dto::{FilterJson, FrameMeta, ProvenanceJson, QueryOptionsJson};
 use super::AppState;
 use crate::api::error::ApiError;
 use crate::registry::{
-    DepthSource, Frame, ListLandmarksRequest, ProvenanceInput, QueryFilter, Region, RegistryError,
+    DepthSource, Frame, ListLandmarksRequest, Probe, ProvenanceInput, QueryFilter, QueryRequest,
+    Region, RegistryError,
 };
 use crate::vision::{Camera, Window};
 
@@ -166,7 +167,8 @@ pub async fn frame_upload(
         left,
         depth,
         camera: meta.camera.as_ref().map(Camera::from),
-        sensor_id: (!meta.sensor_id.is_empty()).then(|| meta.sensor_id.clone()),
+        sensor_id: (!meta.provenance.sensor_id.is_empty())
+            .then(|| meta.provenance.sensor_id.clone()),
         window: Window::from(meta.window),
         pitch_deg: meta.pitch_deg,
         roll_deg: meta.roll_deg,
@@ -175,25 +177,34 @@ pub async fn frame_upload(
     Ok((frame, meta))
 }
 
-pub fn provenance(
-    robot_id: &str,
-    sensor_id: &str,
-    pose: Option<&PoseJson>,
-    captured_at: &Option<String>,
-) -> ProvenanceInput {
+pub fn provenance(p: ProvenanceJson) -> ProvenanceInput {
     ProvenanceInput {
-        robot_id: robot_id.to_string(),
-        sensor_id: sensor_id.to_string(),
-        pose: pose.copied().map(crate::domain::Pose::from),
-        captured_at: captured_at.clone(),
+        robot_id: p.robot_id,
+        sensor_id: p.sensor_id,
+        pose: p.pose.map(crate::domain::Pose::from),
+        captured_at: p.captured_at,
     }
 }
 
-pub fn filter(f: Option<FilterJson>) -> Result<QueryFilter, RegistryError> {
+/// A query of `probe` with the options of a JSON body or a frame's `meta`.
+pub fn query_request(probe: Probe, o: QueryOptionsJson) -> QueryRequest {
+    QueryRequest {
+        probe,
+        k: o.k,
+        estimate_yaw: o.estimate_yaw,
+        measure: o.measure,
+        filter: filter(o.filter),
+        origin_search: o.origin_search,
+        min_similarity: o.min_similarity,
+        exact: o.exact,
+    }
+}
+
+fn filter(f: Option<FilterJson>) -> QueryFilter {
     let Some(f) = f else {
-        return Ok(QueryFilter::default());
+        return QueryFilter::default();
     };
-    Ok(QueryFilter {
+    QueryFilter {
         robot_id: f.robot_id,
         sensor_id: f.sensor_id,
         label: f.label,
@@ -205,7 +216,7 @@ pub fn filter(f: Option<FilterJson>) -> Result<QueryFilter, RegistryError> {
             max_x,
             max_y,
         }),
-    })
+    }
 }
 
 /// The decoded `key=value` pairs of a query string (`+` and `%XX` as forms and

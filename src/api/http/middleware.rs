@@ -1,7 +1,8 @@
 //! Layers in front of every handler: browser checks (Host, Origin), CORS, who is
 //! calling (the API key), and per route whether that caller may call it, all
-//! before any extractor has read a byte of the body; and the answers to requests
-//! no route takes (404, 405), in the same error shape.
+//! before any extractor has read a byte of the body, and the call's count and
+//! time; and the answers to requests no route takes (404, 405), in the same
+//! error shape.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -13,9 +14,9 @@ use axum::routing::MethodRouter;
 use tower_http::cors::{AllowOrigin, CorsLayer};
 
 use super::{AppState, HttpConfig};
-use crate::api::error::{ApiError, ErrorBody};
+use crate::api::error::{ApiError, ErrorBody, ErrorCode};
 use crate::api::metrics::{self, Transport};
-use crate::auth::{Authenticator, Principal};
+use crate::auth::{Authenticator, Operation, Principal};
 use crate::registry::RegistryError;
 
 /// Who is calling: the key in the headers, checked against the keys in memory.
@@ -61,25 +62,23 @@ pub(super) fn cors(origins: &[String]) -> Option<CorsLayer> {
     )
 }
 
-/// `route` with the role check of `operation` in front of its handler (and so of
-/// its extractors: an anonymous or under-privileged caller costs no body read).
+/// `route` as `operation`, behind the one place REST authorises: the role check
+/// in front of its handler (and so of its extractors: an anonymous or
+/// under-privileged caller costs no body read).
 pub(super) fn guarded(
     route: MethodRouter<AppState>,
-    operation: &'static str,
+    operation: Operation,
 ) -> MethodRouter<AppState> {
     route.route_layer(axum::middleware::from_fn(
-        move |req: Request, next: axum::middleware::Next| authorize(operation, req, next),
+        move |req: Request, next: axum::middleware::Next| authorized(operation, req, next),
     ))
 }
 
-/// The permission table's answer for this caller and operation; a refusal is
-/// counted like any other outcome of the operation.
-async fn authorize(
-    operation: &'static str,
-    req: Request,
-    next: axum::middleware::Next,
-) -> Response {
-    if crate::auth::is_open(operation) {
+/// The permission table's answer for this caller and operation, then the
+/// handler; every outcome, a refusal too, is counted and timed. Open operations
+/// (probes, pages) are neither checked nor counted.
+async fn authorized(operation: Operation, req: Request, next: axum::middleware::Next) -> Response {
+    if operation.required_role().is_none() {
         return next.run(req).await;
     }
     let start = Instant::now();
@@ -88,13 +87,19 @@ async fn authorize(
         .get::<Principal>()
         .cloned()
         .unwrap_or_else(Principal::anonymous);
-    match caller.authorize(operation) {
+    let response = match caller.authorize(operation) {
         Ok(()) => next.run(req).await,
-        Err(refused) => {
-            metrics::record(Transport::Http, operation, refused.code(), start.elapsed());
-            ApiError(refused).into_response()
-        }
-    }
+        Err(refused) => ApiError(refused).into_response(),
+    };
+    let outcome = match response.extensions().get::<ErrorCode>() {
+        Some(code) => code.0,
+        // axum's own rejections (a path segment that is not UTF-8)
+        None if response.status().is_client_error() => "invalid_argument",
+        None if response.status().is_server_error() => "internal",
+        None => "ok",
+    };
+    metrics::record(Transport::Http, operation, outcome, start.elapsed());
+    response
 }
 
 /// What keeps browsers on other sites out (CSRF, DNS rebinding).

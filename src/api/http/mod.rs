@@ -22,9 +22,8 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 use super::error::ApiError;
-use super::metrics::{observe, Transport};
-use crate::auth::{Authenticator, Principal};
-use crate::registry::{Registry, RegistryError};
+use crate::auth::Authenticator;
+use crate::registry::Registry;
 
 pub use dashboard::NOT_IN_OPENAPI;
 pub use router::{operations, route_table, router, ApiDoc};
@@ -64,29 +63,39 @@ pub struct AppState {
 
 pub(super) type ApiResult<T> = Result<T, ApiError>;
 
-pub(super) async fn http<T>(
-    caller: &Principal,
-    operation: &'static str,
-    work: impl std::future::Future<Output = Result<T, RegistryError>>,
-) -> ApiResult<T> {
-    Ok(observe(Transport::Http, operation, caller, work).await?)
-}
 /// A module's routes and its `(method, path, operation)` table, written once. The
-/// handler's name is the operation's (the names of the permission table and the
-/// metrics); each route checks the caller's role for it before any extractor reads
-/// the body, and the table is what the OpenAPI coverage test compares with the
-/// document.
+/// handler's name is the operation's (`auth::Operation`: the permission table and
+/// the metrics label; a name that is not an operation does not compile); each
+/// route checks the caller's role for it before any extractor reads the body, and
+/// the table is what the OpenAPI coverage test compares with the document.
 macro_rules! routes {
     ($($method:ident $path:literal => $handler:ident),* $(,)?) => {
         pub(super) fn routes() -> axum::Router<super::AppState> {
             axum::Router::new()$(.route(
                 $path,
-                super::middleware::guarded(axum::routing::$method($handler), stringify!($handler)),
+                super::middleware::guarded(axum::routing::$method($handler), super::operation!($handler)),
             ))*
         }
 
-        pub(super) const ROUTES: &[(&str, &str, &str)] =
-            &[$((stringify!($method), $path, stringify!($handler))),*];
+        pub(super) const ROUTES: &[(&str, &str, crate::auth::Operation)] =
+            &[$((stringify!($method), $path, super::operation!($handler))),*];
     };
 }
 use routes;
+
+/// The operation a handler is named after, found when the code compiles.
+macro_rules! operation {
+    ($handler:ident) => {
+        const {
+            match crate::auth::Operation::named(stringify!($handler)) {
+                Some(operation) => operation,
+                None => panic!(concat!(
+                    "`",
+                    stringify!($handler),
+                    "` is not an operation: add it to auth::Operation"
+                )),
+            }
+        }
+    };
+}
+use operation;

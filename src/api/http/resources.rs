@@ -10,10 +10,13 @@ use axum::response::sse::{Event, KeepAlive, Sse};
 use futures_util::{Stream, StreamExt};
 
 use super::convert::{
-    aspect_json, ingest_json, landmark_json, match_json, sensor_json, summary_json, warnings_json,
+    aspect_json, built_json, event_json, ingest_json, landmark_json, query_json, sensor_json,
+    summary_json,
 };
+use crate::api::convert::{added, compared, created};
 use crate::registry::{
-    AddAspectRequest, CompareRequest, CreateLandmarkRequest, Probe, QueryRequest, SpatiogramRef,
+    AddAspectRequest, CompareRequest, CreateLandmarkRequest, IngestFrameRequest, Probe,
+    SpatiogramRef,
 };
 use axum::extract::{Path, RawQuery, Request, State};
 use axum::http::StatusCode;
@@ -21,13 +24,12 @@ use axum::response::{IntoResponse, Response};
 use axum::{Extension, Json};
 
 use super::dto::*;
-use super::extract::{self, frame_upload, page_params, ApiJson};
-use super::{http, ApiResult, AppState};
+use super::extract::{self, frame_upload, page_params, query_request, ApiJson};
+use super::{ApiResult, AppState};
 use crate::api::error::ErrorBody;
 use crate::auth::Principal;
-use crate::domain;
 use crate::registry::RegistryError;
-use crate::wire::{pb, spatiogram_from_pb, spatiogram_to_pb};
+use crate::wire::{spatiogram_from_pb, spatiogram_to_pb};
 
 super::routes! {
     post "/v1/spatiograms" => build_spatiogram,
@@ -49,29 +51,16 @@ super::routes! {
 
 #[utoipa::path(post, path = "/v1/spatiograms", tag = "frames",
     request_body(content = FrameUpload, content_type = "multipart/form-data"),
-    responses((status = 200, body = pb::Spatiogram,
-        headers(("x-landmark-warnings" = String, description = "JSON array of {field, message} when the frame gave warnings"))),
+    responses((status = 200, body = BuildSpatiogramResponse),
         (status = 400, body = ErrorBody), (status = 413, body = ErrorBody), (status = 422, body = ErrorBody)))]
-/// A frame in, its spatiogram out; nothing is stored.
+/// A frame in, its spatiogram (and what the frame warned of) out; nothing is stored.
 async fn build_spatiogram(
-    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     req: Request,
-) -> ApiResult<Response> {
-    http(&caller, "build_spatiogram", async {
-        let (frame, _) = frame_upload(req, &s).await?;
-        let (spatiogram, _, warnings) = s.registry.build_spatiogram(frame).await?;
-        let mut response = Json(spatiogram_to_pb(&spatiogram)).into_response();
-        // The body is the spatiogram itself (SPEC §8): warnings go in a header.
-        if !warnings.is_empty() {
-            let json = serde_json::to_string(&warnings_json(&warnings)).unwrap_or_default();
-            if let Ok(v) = axum::http::HeaderValue::from_str(&json) {
-                response.headers_mut().insert("x-landmark-warnings", v);
-            }
-        }
-        Ok(response)
-    })
-    .await
+) -> ApiResult<Json<BuildSpatiogramResponse>> {
+    let (frame, _) = frame_upload(req, &s).await?;
+    let (spatiogram, _, warnings) = s.registry.build_spatiogram(frame).await?;
+    Ok(Json(built_json(&spatiogram, &warnings)))
 }
 
 #[utoipa::path(post, path = "/v1/frames", tag = "frames",
@@ -84,28 +73,20 @@ async fn ingest_frame(
     State(s): State<AppState>,
     req: Request,
 ) -> ApiResult<Json<IngestResponse>> {
-    http(&caller, "ingest_frame", async {
-        let (frame, meta) = frame_upload(req, &s).await?;
-        let result = s
-            .registry
-            .ingest_frame(crate::registry::IngestFrameRequest {
-                frame,
-                provenance: caller.claim(extract::provenance(
-                    &meta.robot_id,
-                    &meta.sensor_id,
-                    meta.pose.as_ref(),
-                    &meta.captured_at,
-                ))?,
-                mode: meta.mode,
-                landmark_id: meta.landmark_id,
-                label: meta.label,
-                view_yaw_deg: meta.view_yaw_deg,
-                observation_id: meta.observation_id,
-            })
-            .await?;
-        Ok(Json(ingest_json(&result)))
-    })
-    .await
+    let (frame, meta) = frame_upload(req, &s).await?;
+    let result = s
+        .registry
+        .ingest_frame(IngestFrameRequest {
+            frame,
+            provenance: caller.claim(extract::provenance(meta.provenance))?,
+            mode: meta.mode,
+            landmark_id: meta.landmark_id,
+            label: meta.label,
+            view_yaw_deg: meta.view_yaw_deg,
+            observation_id: meta.observation_id,
+        })
+        .await?;
+    Ok(Json(ingest_json(&result)))
 }
 
 #[utoipa::path(post, path = "/v1/landmarks", tag = "landmarks", request_body = CreateLandmarkBody,
@@ -116,29 +97,17 @@ async fn create_landmark(
     State(s): State<AppState>,
     ApiJson(b): ApiJson<CreateLandmarkBody>,
 ) -> ApiResult<Response> {
-    http(&caller, "create_landmark", async {
-        let result = s
-            .registry
-            .create_landmark(CreateLandmarkRequest {
-                label: b.label,
-                spatiogram: spatiogram_from_pb("spatiogram", &b.spatiogram)?,
-                provenance: caller.claim(extract::provenance(
-                    &b.robot_id,
-                    &b.sensor_id,
-                    b.pose.as_ref(),
-                    &b.captured_at,
-                ))?,
-                view_yaw_deg: b.view_yaw_deg,
-                observation_id: b.observation_id,
-            })
-            .await?;
-        let body = CreateLandmarkResponse {
-            landmark_id: result.landmark_id,
-            aspect_id: result.aspect_id,
-        };
-        Ok((StatusCode::CREATED, Json(body)).into_response())
-    })
-    .await
+    let result = s
+        .registry
+        .create_landmark(CreateLandmarkRequest {
+            label: b.label,
+            spatiogram: spatiogram_from_pb("spatiogram", &b.spatiogram)?,
+            provenance: caller.claim(extract::provenance(b.provenance))?,
+            view_yaw_deg: b.view_yaw_deg,
+            observation_id: b.observation_id,
+        })
+        .await?;
+    Ok((StatusCode::CREATED, Json(created(&result))).into_response())
 }
 
 #[utoipa::path(post, path = "/v1/landmarks/{id}/aspects", tag = "landmarks", request_body = AddAspectBody,
@@ -151,92 +120,35 @@ async fn add_aspect(
     Path(id): Path<String>,
     ApiJson(b): ApiJson<AddAspectBody>,
 ) -> ApiResult<Json<AddAspectResponse>> {
-    http(&caller, "add_aspect", async {
-        let result = s
-            .registry
-            .add_aspect(AddAspectRequest {
-                landmark_id: id,
-                spatiogram: spatiogram_from_pb("spatiogram", &b.spatiogram)?,
-                provenance: caller.claim(extract::provenance(
-                    &b.robot_id,
-                    &b.sensor_id,
-                    b.pose.as_ref(),
-                    &b.captured_at,
-                ))?,
-                view_yaw_deg: b.view_yaw_deg,
-                observation_id: b.observation_id,
-            })
-            .await?;
-        Ok(Json(AddAspectResponse {
-            landmark_id: result.landmark_id,
-            aspect_id: result.aspect_id,
-            view_yaw_deg: result.view_yaw_deg,
-            yaw_source: result.yaw_source.as_str().into(),
-        }))
-    })
-    .await
+    let result = s
+        .registry
+        .add_aspect(AddAspectRequest {
+            landmark_id: id,
+            spatiogram: spatiogram_from_pb("spatiogram", &b.spatiogram)?,
+            provenance: caller.claim(extract::provenance(b.provenance))?,
+            view_yaw_deg: b.view_yaw_deg,
+            observation_id: b.observation_id,
+        })
+        .await?;
+    Ok(Json(added(&result)))
 }
 
 #[utoipa::path(post, path = "/v1/query", tag = "query", request_body = QueryBody,
     responses((status = 200, body = QueryResponse), (status = 400, body = ErrorBody), (status = 413, body = ErrorBody)))]
 /// Top-k similar landmarks with the estimated yaw. JSON with a spatiogram, or
 /// multipart with a frame and the query fields in `meta`.
-async fn query(
-    Extension(caller): Extension<Principal>,
-    State(s): State<AppState>,
-    req: Request,
-) -> ApiResult<Json<QueryResponse>> {
-    http(&caller, "query", async {
-        let (probe, k, estimate_yaw, measure, filter, origin_search, min_similarity, exact) =
-            if extract::is_multipart(&req) {
-                let (frame, meta) = frame_upload(req, &s).await?;
-                (
-                    Probe::Frame(Box::new(frame)),
-                    meta.k,
-                    meta.estimate_yaw,
-                    meta.measure,
-                    meta.filter,
-                    meta.origin_search,
-                    meta.min_similarity,
-                    meta.exact,
-                )
-            } else {
-                let ApiJson(b) = ApiJson::<QueryBody>::from_request(req, &s)
-                    .await
-                    .map_err(|e| e.0)?;
-                let spatiogram = spatiogram_from_pb("spatiogram", &b.spatiogram)?;
-                (
-                    Probe::Spatiogram(spatiogram),
-                    b.k,
-                    b.estimate_yaw,
-                    b.measure,
-                    b.filter,
-                    b.origin_search,
-                    b.min_similarity,
-                    b.exact,
-                )
-            };
-        let result = s
-            .registry
-            .query(QueryRequest {
-                probe,
-                k,
-                estimate_yaw,
-                measure,
-                filter: extract::filter(filter)?,
-                origin_search,
-                min_similarity,
-                exact,
-            })
-            .await?;
-        Ok(Json(QueryResponse {
-            matches: result.matches.iter().map(match_json).collect(),
-            measure: result.measure.as_str().into(),
-            exact: result.exact,
-            warnings: warnings_json(&result.warnings),
-        }))
-    })
-    .await
+async fn query(State(s): State<AppState>, req: Request) -> ApiResult<Json<QueryResponse>> {
+    let request = if extract::is_multipart(&req) {
+        let (frame, meta) = frame_upload(req, &s).await?;
+        query_request(Probe::Frame(Box::new(frame)), meta.query)
+    } else {
+        let ApiJson(b) = ApiJson::<QueryBody>::from_request(req, &s)
+            .await
+            .map_err(|e| e.0)?;
+        let spatiogram = spatiogram_from_pb("spatiogram", &b.spatiogram)?;
+        query_request(Probe::Spatiogram(spatiogram), b.options)
+    };
+    Ok(Json(query_json(&s.registry.query(request).await?)))
 }
 
 fn spatiogram_ref(field: &str, r: SpatiogramRefJson) -> Result<SpatiogramRef, RegistryError> {
@@ -250,36 +162,18 @@ fn spatiogram_ref(field: &str, r: SpatiogramRefJson) -> Result<SpatiogramRef, Re
     responses((status = 200, body = CompareResponse), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 /// Two spatiograms (or landmarks): similarity, yaw and the similarity-versus-yaw curve.
 async fn compare(
-    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     ApiJson(b): ApiJson<CompareBody>,
 ) -> ApiResult<Json<CompareResponse>> {
-    http(&caller, "compare", async {
-        let result = s
-            .registry
-            .compare(CompareRequest {
-                a: spatiogram_ref("a", b.a)?,
-                b: spatiogram_ref("b", b.b)?,
-                estimate_yaw: b.estimate_yaw,
-            })
-            .await?;
-        Ok(Json(CompareResponse {
-            similarity: result.similarity,
-            normalized_similarity: result.normalized_similarity,
-            colour_weighted_similarity: result.colour_weighted_similarity,
-            yaw_deg: result.yaw_deg,
-            measure: result.measure.as_str().into(),
-            curve: result
-                .curve
-                .iter()
-                .map(|&(yaw_deg, similarity)| CurvePointJson {
-                    yaw_deg,
-                    similarity,
-                })
-                .collect(),
-        }))
-    })
-    .await
+    let result = s
+        .registry
+        .compare(CompareRequest {
+            a: spatiogram_ref("a", b.a)?,
+            b: spatiogram_ref("b", b.b)?,
+            estimate_yaw: b.estimate_yaw,
+        })
+        .await?;
+    Ok(Json(compared(&result)))
 }
 
 #[utoipa::path(get, path = "/v1/landmarks", tag = "landmarks",
@@ -295,36 +189,28 @@ async fn compare(
     responses((status = 200, body = LandmarkListResponse), (status = 400, body = ErrorBody)))]
 /// A page of landmarks, filtered and sorted (default: oldest first).
 async fn list_landmarks(
-    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     RawQuery(query): RawQuery,
 ) -> ApiResult<Json<LandmarkListResponse>> {
-    http(&caller, "list_landmarks", async {
-        let page = s
-            .registry
-            .list_landmarks(extract::list_params(query.as_deref())?)
-            .await?;
-        Ok(Json(LandmarkListResponse {
-            landmarks: page.items.iter().map(summary_json).collect(),
-            next_cursor: page.next_cursor,
-        }))
-    })
-    .await
+    let page = s
+        .registry
+        .list_landmarks(extract::list_params(query.as_deref())?)
+        .await?;
+    Ok(Json(LandmarkListResponse {
+        landmarks: page.items.iter().map(summary_json).collect(),
+        next_cursor: page.next_cursor,
+    }))
 }
 
 #[utoipa::path(get, path = "/v1/landmarks/{id}", tag = "landmarks", params(("id" = String, Path)),
     responses((status = 200, body = LandmarkJson), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 /// One landmark with its fused spatiogram.
 async fn get_landmark(
-    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     Path(id): Path<String>,
 ) -> ApiResult<Json<LandmarkJson>> {
-    http(&caller, "get_landmark", async {
-        let d = s.registry.get_landmark(&id).await?;
-        Ok(Json(landmark_json(&d)))
-    })
-    .await
+    let d = s.registry.get_landmark(&id).await?;
+    Ok(Json(landmark_json(&d)))
 }
 
 #[utoipa::path(get, path = "/v1/landmarks/{id}/aspects", tag = "landmarks",
@@ -332,20 +218,16 @@ async fn get_landmark(
     responses((status = 200, body = AspectListResponse), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 /// A page of a landmark's aspects with their provenance.
 async fn list_aspects(
-    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     Path(id): Path<String>,
     RawQuery(query): RawQuery,
 ) -> ApiResult<Json<AspectListResponse>> {
-    http(&caller, "list_aspects", async {
-        let (limit, cursor) = page_params(query.as_deref())?;
-        let page = s.registry.list_aspects(&id, limit, cursor).await?;
-        Ok(Json(AspectListResponse {
-            aspects: page.items.iter().map(aspect_json).collect(),
-            next_cursor: page.next_cursor,
-        }))
-    })
-    .await
+    let (limit, cursor) = page_params(query.as_deref())?;
+    let page = s.registry.list_aspects(&id, limit, cursor).await?;
+    Ok(Json(AspectListResponse {
+        aspects: page.items.iter().map(aspect_json).collect(),
+        next_cursor: page.next_cursor,
+    }))
 }
 
 #[utoipa::path(get, path = "/v1/landmarks/{id}/aspects/{aspect_id}", tag = "landmarks",
@@ -354,33 +236,25 @@ async fn list_aspects(
 /// One aspect with its provenance and its own spatiogram (in its view frame, before
 /// the rotation by its yaw).
 async fn get_aspect(
-    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     Path((id, aspect_id)): Path<(String, String)>,
 ) -> ApiResult<Json<AspectDetailJson>> {
-    http(&caller, "get_aspect", async {
-        let a = s.registry.get_aspect(&id, &aspect_id).await?;
-        Ok(Json(AspectDetailJson {
-            aspect: aspect_json(&a.info),
-            spatiogram: spatiogram_to_pb(&a.spatiogram),
-        }))
-    })
-    .await
+    let a = s.registry.get_aspect(&id, &aspect_id).await?;
+    Ok(Json(AspectDetailJson {
+        aspect: aspect_json(&a.info),
+        spatiogram: spatiogram_to_pb(&a.spatiogram),
+    }))
 }
 
 #[utoipa::path(delete, path = "/v1/landmarks/{id}", tag = "landmarks", params(("id" = String, Path)),
     responses((status = 204), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 /// Delete a landmark and its aspects.
 async fn delete_landmark(
-    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     Path(id): Path<String>,
 ) -> ApiResult<StatusCode> {
-    http(&caller, "delete_landmark", async {
-        s.registry.delete_landmark(&id).await?;
-        Ok(StatusCode::NO_CONTENT)
-    })
-    .await
+    s.registry.delete_landmark(&id).await?;
+    Ok(StatusCode::NO_CONTENT)
 }
 
 #[utoipa::path(get, path = "/v1/events", tag = "landmarks",
@@ -419,21 +293,11 @@ async fn watch_landmarks(
         .transpose()?;
     let stream = crate::api::feed::feed(&s.registry, &s.auth, &caller, after).map(|item| {
         Ok(match item {
-            FeedItem::Event(e) => {
-                let json = EventJson {
-                    sequence: e.sequence,
-                    kind: e.kind.as_str().into(),
-                    landmark_id: e.landmark_id.clone(),
-                    aspect_id: e.aspect_id.clone(),
-                    version: e.version,
-                    at: domain::format_time(e.at_ms),
-                };
-                Event::default()
-                    .event(e.kind.as_str())
-                    .id(e.sequence.to_string())
-                    .json_data(json)
-                    .unwrap_or_else(|_| Event::default().comment("unserialisable event"))
-            }
+            FeedItem::Event(e) => Event::default()
+                .event(e.kind.as_str())
+                .id(e.sequence.to_string())
+                .json_data(event_json(&e))
+                .unwrap_or_else(|_| Event::default().comment("unserialisable event")),
             FeedItem::Lagged(n) => Event::default()
                 .event("lagged")
                 .data(format!("{n} events were dropped; re-read the listing")),
@@ -457,34 +321,27 @@ async fn register_sensor(
     Path(id): Path<String>,
     ApiJson(b): ApiJson<RegisterSensorBody>,
 ) -> ApiResult<Json<SensorJson>> {
-    http(&caller, "register_sensor", async {
-        let sensor = s
-            .registry
-            .register_sensor(crate::registry::RegisterSensorRequest {
-                sensor_id: id,
-                robot_id: caller.claim_robot(&b.robot_id)?,
-                camera: crate::vision::Camera::from(&b.camera),
-                mount_height_m: b.mount_height_m,
-                depth_range_m: b.depth_range_m,
-            })
-            .await?;
-        Ok(Json(sensor_json(&sensor)))
-    })
-    .await
+    let sensor = s
+        .registry
+        .register_sensor(crate::registry::RegisterSensorRequest {
+            sensor_id: id,
+            robot_id: caller.claim_robot(&b.robot_id)?,
+            camera: crate::vision::Camera::from(&b.camera),
+            mount_height_m: b.mount_height_m,
+            depth_range_m: b.depth_range_m,
+        })
+        .await?;
+    Ok(Json(sensor_json(&sensor)))
 }
 
 #[utoipa::path(get, path = "/v1/sensors/{id}", tag = "sensors", params(("id" = String, Path)),
     responses((status = 200, body = SensorJson), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 /// One sensor.
 async fn get_sensor(
-    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     Path(id): Path<String>,
 ) -> ApiResult<Json<SensorJson>> {
-    http(&caller, "get_sensor", async {
-        Ok(Json(sensor_json(&s.registry.get_sensor(&id).await?)))
-    })
-    .await
+    Ok(Json(sensor_json(&s.registry.get_sensor(&id).await?)))
 }
 
 #[utoipa::path(get, path = "/v1/sensors", tag = "sensors",
@@ -492,17 +349,13 @@ async fn get_sensor(
     responses((status = 200, body = SensorListResponse), (status = 400, body = ErrorBody)))]
 /// Sensors in id order: registered ones and those only seen in provenance.
 async fn list_sensors(
-    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     RawQuery(query): RawQuery,
 ) -> ApiResult<Json<SensorListResponse>> {
-    http(&caller, "list_sensors", async {
-        let (limit, cursor) = page_params(query.as_deref())?;
-        let page = s.registry.list_sensors(limit, cursor).await?;
-        Ok(Json(SensorListResponse {
-            sensors: page.items.iter().map(sensor_json).collect(),
-            next_cursor: page.next_cursor,
-        }))
-    })
-    .await
+    let (limit, cursor) = page_params(query.as_deref())?;
+    let page = s.registry.list_sensors(limit, cursor).await?;
+    Ok(Json(SensorListResponse {
+        sensors: page.items.iter().map(sensor_json).collect(),
+        next_cursor: page.next_cursor,
+    }))
 }

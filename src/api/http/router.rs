@@ -8,11 +8,12 @@ use utoipa::OpenApi;
 use super::dto::*;
 use super::{admin, dashboard, middleware, ops, resources, visual, AppState, HttpConfig};
 use crate::api::error::ErrorBody;
+use crate::auth::Operation;
 use crate::wire::pb;
 
 /// Every (method, path, operation) the router serves, from the same lists it is
 /// built from.
-pub fn operations() -> Vec<(&'static str, &'static str, &'static str)> {
+pub fn operations() -> Vec<(&'static str, &'static str, Operation)> {
     [
         resources::ROUTES,
         admin::ROUTES,

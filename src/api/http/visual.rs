@@ -5,13 +5,12 @@ use super::convert::summary_json;
 use axum::extract::{Path, RawQuery, State};
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
-use axum::{Extension, Json};
+use axum::Json;
 
 use super::dto::*;
 use super::extract::{query_pairs, ApiJson};
-use super::{http, ApiResult, AppState};
+use super::{ApiResult, AppState};
 use crate::api::error::ErrorBody;
-use crate::auth::Principal;
 use crate::registry::RegistryError;
 
 super::routes! {
@@ -67,17 +66,13 @@ fn picture(
         (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 /// The fused spatiogram drawn as ellipses on a plane (paper Figs. 1c/d).
 async fn spatiogram_svg(
-    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     Path(id): Path<String>,
     RawQuery(query): RawQuery,
 ) -> ApiResult<Response> {
-    http(&caller, "spatiogram_svg", async {
-        let plane = plane_param(query.as_deref())?;
-        let d = s.registry.get_landmark(&id).await?;
-        Ok(picture(landmark_name(&d.summary), &d.spatiogram, plane))
-    })
-    .await
+    let plane = plane_param(query.as_deref())?;
+    let d = s.registry.get_landmark(&id).await?;
+    Ok(picture(landmark_name(&d.summary), &d.spatiogram, plane))
 }
 
 #[utoipa::path(get, path = "/v1/landmarks/{id}/aspects/{aspect_id}/spatiogram.svg", tag = "visual",
@@ -87,24 +82,20 @@ async fn spatiogram_svg(
         (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 /// One aspect's spatiogram drawn like the fused one, in the aspect's view frame.
 async fn aspect_spatiogram_svg(
-    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     Path((id, aspect_id)): Path<(String, String)>,
     RawQuery(query): RawQuery,
 ) -> ApiResult<Response> {
-    http(&caller, "aspect_spatiogram_svg", async {
-        let plane = plane_param(query.as_deref())?;
-        let d = s.registry.get_landmark(&id).await?;
-        let a = s.registry.get_aspect(&id, &aspect_id).await?;
-        let title = format!(
-            "{}: aspect of {} at {:.0}\u{b0}",
-            landmark_name(&d.summary),
-            a.info.provenance.robot_id,
-            a.info.view_yaw_deg
-        );
-        Ok(picture(&title, &a.spatiogram, plane))
-    })
-    .await
+    let plane = plane_param(query.as_deref())?;
+    let d = s.registry.get_landmark(&id).await?;
+    let a = s.registry.get_aspect(&id, &aspect_id).await?;
+    let title = format!(
+        "{}: aspect of {} at {:.0}\u{b0}",
+        landmark_name(&d.summary),
+        a.info.provenance.robot_id,
+        a.info.view_yaw_deg
+    );
+    Ok(picture(&title, &a.spatiogram, plane))
 }
 
 async fn matrix(
@@ -124,14 +115,10 @@ async fn matrix(
     responses((status = 200, body = SimilarityMatrixResponse), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 /// Pairwise similarities of a set of landmarks (paper Figs. 6–8); row = query, column = entry.
 async fn similarity_matrix(
-    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     ApiJson(b): ApiJson<SimilarityMatrixBody>,
 ) -> ApiResult<Json<SimilarityMatrixResponse>> {
-    http(&caller, "similarity_matrix", async {
-        Ok(Json(matrix(&s, &b.landmark_ids, b.estimate_yaw).await?))
-    })
-    .await
+    Ok(Json(matrix(&s, &b.landmark_ids, b.estimate_yaw).await?))
 }
 
 #[utoipa::path(get, path = "/v1/similarity-matrix.svg", tag = "visual",
@@ -139,62 +126,58 @@ async fn similarity_matrix(
     responses((status = 200, description = "Heat map", content_type = "image/svg+xml"), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 /// The similarity matrix as an SVG heat map.
 async fn similarity_matrix_svg(
-    Extension(caller): Extension<Principal>,
     State(s): State<AppState>,
     RawQuery(query): RawQuery,
 ) -> ApiResult<Response> {
-    http(&caller, "similarity_matrix_svg", async {
-        let mut ids = Vec::new();
-        let mut estimate_yaw = None;
-        for (key, value) in query_pairs(query.as_deref()) {
-            match key.as_str() {
-                "ids" => {
-                    ids = value
-                        .split(',')
-                        .filter(|v| !v.is_empty())
-                        .map(str::to_string)
-                        .collect()
-                }
-                "estimate_yaw" => {
-                    estimate_yaw = Some(match value.as_str() {
-                        "true" | "1" => true,
-                        "false" | "0" => false,
-                        _ => {
-                            return Err(RegistryError::invalid(
-                                "estimate_yaw",
-                                "must be true or false",
-                            ))
-                        }
-                    })
-                }
-                other => {
-                    return Err(RegistryError::invalid(
-                        other,
-                        "unknown query parameter (expected ids, estimate_yaw)",
-                    ))
-                }
+    let mut ids = Vec::new();
+    let mut estimate_yaw = None;
+    for (key, value) in query_pairs(query.as_deref()) {
+        match key.as_str() {
+            "ids" => {
+                ids = value
+                    .split(',')
+                    .filter(|v| !v.is_empty())
+                    .map(str::to_string)
+                    .collect()
+            }
+            "estimate_yaw" => {
+                estimate_yaw = Some(match value.as_str() {
+                    "true" | "1" => true,
+                    "false" | "0" => false,
+                    _ => {
+                        return Err(
+                            RegistryError::invalid("estimate_yaw", "must be true or false").into(),
+                        )
+                    }
+                })
+            }
+            other => {
+                return Err(RegistryError::invalid(
+                    other,
+                    "unknown query parameter (expected ids, estimate_yaw)",
+                )
+                .into())
             }
         }
-        let m = matrix(&s, &ids, estimate_yaw).await?;
-        let labels: Vec<String> = m
-            .landmarks
-            .iter()
-            .map(|l| {
-                if l.label.is_empty() {
-                    l.landmark_id.chars().take(8).collect()
-                } else {
-                    l.label.clone()
-                }
-            })
-            .collect();
-        let title = format!("landmark similarity ({})", m.measure.as_str());
-        let picture = crate::svg::MatrixPicture {
-            title: &title,
-            labels: &labels,
-            values: &m.values,
-            cell_px: 48,
-        };
-        Ok(svg_response(crate::svg::similarity_matrix_svg(&picture)))
-    })
-    .await
+    }
+    let m = matrix(&s, &ids, estimate_yaw).await?;
+    let labels: Vec<String> = m
+        .landmarks
+        .iter()
+        .map(|l| {
+            if l.label.is_empty() {
+                l.landmark_id.chars().take(8).collect()
+            } else {
+                l.label.clone()
+            }
+        })
+        .collect();
+    let title = format!("landmark similarity ({})", m.measure.as_str());
+    let picture = crate::svg::MatrixPicture {
+        title: &title,
+        labels: &labels,
+        values: &m.values,
+        cell_px: 48,
+    };
+    Ok(svg_response(crate::svg::similarity_matrix_svg(&picture)))
 }

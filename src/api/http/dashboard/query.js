@@ -168,8 +168,8 @@ export async function render({ main, scope, params }) {
     fd.append('left', left, left.name);
     fd.append(depthKind.value, depth, depth.name);
     fd.append('meta', new Blob([text], { type: 'application/json' }), 'meta.json');
-    const sp = await postForm('/v1/spatiograms', fd, { signal });
-    return { spatiogram: sp, what: `the frame ${left.name} + ${depth.name}` };
+    const built = await postForm('/v1/spatiograms', fd, { signal });
+    return { spatiogram: built.spatiogram, warnings: built.warnings || [], what: `the frame ${left.name} + ${depth.name}` };
   }
 
   form.addEventListener('submit', async (e) => {
@@ -241,6 +241,7 @@ export async function render({ main, scope, params }) {
     clear(results).append(h('section', { class: 'card', id: 'q-result' },
       h('h2', {}, `Top ${res.matches.length} for ${probe.what}`),
       h('p', { class: 'muted small', id: 'q-probe' }, `Probe: ${fmt.int(sp.points)} points, ${sp.scheme}, ${bins} occupied bins. Similarity: ${res.measure}. Click a row to see its yaw.`),
+      ...(probe.warnings || []).map((w) => h('p', { class: 'warn q-warning' }, `The frame: ${w.field}: ${w.message}`)),
       res.matches.length
         ? h('div', { class: 'table-wrap' }, h('table', { class: 'data', id: 'q-matches' },
           h('thead', {}, h('tr', {}, ...['#', 'Landmark', `Similarity (${res.measure})`, 'Yaw', 'Confidence', 'Runner-up yaw'].map((t) => h('th', {}, t)))),

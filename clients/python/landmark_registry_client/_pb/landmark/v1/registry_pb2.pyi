@@ -118,6 +118,18 @@ class Warning(_message.Message):
     message: str
     def __init__(self, field: _Optional[str] = ..., message: _Optional[str] = ...) -> None: ...
 
+class Provenance(_message.Message):
+    __slots__ = ("robot_id", "sensor_id", "pose", "captured_at")
+    ROBOT_ID_FIELD_NUMBER: _ClassVar[int]
+    SENSOR_ID_FIELD_NUMBER: _ClassVar[int]
+    POSE_FIELD_NUMBER: _ClassVar[int]
+    CAPTURED_AT_FIELD_NUMBER: _ClassVar[int]
+    robot_id: str
+    sensor_id: str
+    pose: Pose
+    captured_at: str
+    def __init__(self, robot_id: _Optional[str] = ..., sensor_id: _Optional[str] = ..., pose: _Optional[_Union[Pose, _Mapping]] = ..., captured_at: _Optional[str] = ...) -> None: ...
+
 class Sensor(_message.Message):
     __slots__ = ("sensor_id", "robot_id", "camera", "mount_height_m", "depth_range_m", "registered_at", "updated_at")
     SENSOR_ID_FIELD_NUMBER: _ClassVar[int]
@@ -178,29 +190,31 @@ class BuildSpatiogramRequest(_message.Message):
     frame: Frame
     def __init__(self, frame: _Optional[_Union[Frame, _Mapping]] = ...) -> None: ...
 
+class BuildSpatiogramResponse(_message.Message):
+    __slots__ = ("spatiogram", "warnings")
+    SPATIOGRAM_FIELD_NUMBER: _ClassVar[int]
+    WARNINGS_FIELD_NUMBER: _ClassVar[int]
+    spatiogram: _spatiogram_pb2.Spatiogram
+    warnings: _containers.RepeatedCompositeFieldContainer[Warning]
+    def __init__(self, spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ..., warnings: _Optional[_Iterable[_Union[Warning, _Mapping]]] = ...) -> None: ...
+
 class IngestFrameRequest(_message.Message):
-    __slots__ = ("frame", "robot_id", "sensor_id", "pose", "captured_at", "mode", "landmark_id", "label", "view_yaw_deg", "observation_id")
+    __slots__ = ("frame", "provenance", "mode", "landmark_id", "label", "view_yaw_deg", "observation_id")
     FRAME_FIELD_NUMBER: _ClassVar[int]
-    ROBOT_ID_FIELD_NUMBER: _ClassVar[int]
-    SENSOR_ID_FIELD_NUMBER: _ClassVar[int]
-    POSE_FIELD_NUMBER: _ClassVar[int]
-    CAPTURED_AT_FIELD_NUMBER: _ClassVar[int]
+    PROVENANCE_FIELD_NUMBER: _ClassVar[int]
     MODE_FIELD_NUMBER: _ClassVar[int]
     LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
     LABEL_FIELD_NUMBER: _ClassVar[int]
     VIEW_YAW_DEG_FIELD_NUMBER: _ClassVar[int]
     OBSERVATION_ID_FIELD_NUMBER: _ClassVar[int]
     frame: Frame
-    robot_id: str
-    sensor_id: str
-    pose: Pose
-    captured_at: str
+    provenance: Provenance
     mode: str
     landmark_id: str
     label: str
     view_yaw_deg: float
     observation_id: str
-    def __init__(self, frame: _Optional[_Union[Frame, _Mapping]] = ..., robot_id: _Optional[str] = ..., sensor_id: _Optional[str] = ..., pose: _Optional[_Union[Pose, _Mapping]] = ..., captured_at: _Optional[str] = ..., mode: _Optional[str] = ..., landmark_id: _Optional[str] = ..., label: _Optional[str] = ..., view_yaw_deg: _Optional[float] = ..., observation_id: _Optional[str] = ...) -> None: ...
+    def __init__(self, frame: _Optional[_Union[Frame, _Mapping]] = ..., provenance: _Optional[_Union[Provenance, _Mapping]] = ..., mode: _Optional[str] = ..., landmark_id: _Optional[str] = ..., label: _Optional[str] = ..., view_yaw_deg: _Optional[float] = ..., observation_id: _Optional[str] = ...) -> None: ...
 
 class IngestFrameResponse(_message.Message):
     __slots__ = ("landmark_id", "aspect_id", "created", "view_yaw_deg", "yaw_source", "similarity", "points", "warnings")
@@ -254,24 +268,18 @@ class Error(_message.Message):
     def __init__(self, code: _Optional[str] = ..., message: _Optional[str] = ..., details: _Optional[_Mapping[str, str]] = ...) -> None: ...
 
 class CreateLandmarkRequest(_message.Message):
-    __slots__ = ("label", "spatiogram", "robot_id", "sensor_id", "pose", "captured_at", "view_yaw_deg", "observation_id")
+    __slots__ = ("label", "spatiogram", "provenance", "view_yaw_deg", "observation_id")
     LABEL_FIELD_NUMBER: _ClassVar[int]
     SPATIOGRAM_FIELD_NUMBER: _ClassVar[int]
-    ROBOT_ID_FIELD_NUMBER: _ClassVar[int]
-    SENSOR_ID_FIELD_NUMBER: _ClassVar[int]
-    POSE_FIELD_NUMBER: _ClassVar[int]
-    CAPTURED_AT_FIELD_NUMBER: _ClassVar[int]
+    PROVENANCE_FIELD_NUMBER: _ClassVar[int]
     VIEW_YAW_DEG_FIELD_NUMBER: _ClassVar[int]
     OBSERVATION_ID_FIELD_NUMBER: _ClassVar[int]
     label: str
     spatiogram: _spatiogram_pb2.Spatiogram
-    robot_id: str
-    sensor_id: str
-    pose: Pose
-    captured_at: str
+    provenance: Provenance
     view_yaw_deg: float
     observation_id: str
-    def __init__(self, label: _Optional[str] = ..., spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ..., robot_id: _Optional[str] = ..., sensor_id: _Optional[str] = ..., pose: _Optional[_Union[Pose, _Mapping]] = ..., captured_at: _Optional[str] = ..., view_yaw_deg: _Optional[float] = ..., observation_id: _Optional[str] = ...) -> None: ...
+    def __init__(self, label: _Optional[str] = ..., spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ..., provenance: _Optional[_Union[Provenance, _Mapping]] = ..., view_yaw_deg: _Optional[float] = ..., observation_id: _Optional[str] = ...) -> None: ...
 
 class CreateLandmarkResponse(_message.Message):
     __slots__ = ("landmark_id", "aspect_id")
@@ -282,24 +290,18 @@ class CreateLandmarkResponse(_message.Message):
     def __init__(self, landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ...) -> None: ...
 
 class AddAspectRequest(_message.Message):
-    __slots__ = ("landmark_id", "spatiogram", "robot_id", "sensor_id", "pose", "captured_at", "view_yaw_deg", "observation_id")
+    __slots__ = ("landmark_id", "spatiogram", "provenance", "view_yaw_deg", "observation_id")
     LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
     SPATIOGRAM_FIELD_NUMBER: _ClassVar[int]
-    ROBOT_ID_FIELD_NUMBER: _ClassVar[int]
-    SENSOR_ID_FIELD_NUMBER: _ClassVar[int]
-    POSE_FIELD_NUMBER: _ClassVar[int]
-    CAPTURED_AT_FIELD_NUMBER: _ClassVar[int]
+    PROVENANCE_FIELD_NUMBER: _ClassVar[int]
     VIEW_YAW_DEG_FIELD_NUMBER: _ClassVar[int]
     OBSERVATION_ID_FIELD_NUMBER: _ClassVar[int]
     landmark_id: str
     spatiogram: _spatiogram_pb2.Spatiogram
-    robot_id: str
-    sensor_id: str
-    pose: Pose
-    captured_at: str
+    provenance: Provenance
     view_yaw_deg: float
     observation_id: str
-    def __init__(self, landmark_id: _Optional[str] = ..., spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ..., robot_id: _Optional[str] = ..., sensor_id: _Optional[str] = ..., pose: _Optional[_Union[Pose, _Mapping]] = ..., captured_at: _Optional[str] = ..., view_yaw_deg: _Optional[float] = ..., observation_id: _Optional[str] = ...) -> None: ...
+    def __init__(self, landmark_id: _Optional[str] = ..., spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ..., provenance: _Optional[_Union[Provenance, _Mapping]] = ..., view_yaw_deg: _Optional[float] = ..., observation_id: _Optional[str] = ...) -> None: ...
 
 class AddAspectResponse(_message.Message):
     __slots__ = ("landmark_id", "aspect_id", "view_yaw_deg", "yaw_source")

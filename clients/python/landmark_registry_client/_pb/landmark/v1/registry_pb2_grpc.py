@@ -4,7 +4,6 @@ import grpc
 import warnings
 
 from landmark_registry_client._pb.landmark.v1 import registry_pb2 as landmark_dot_v1_dot_registry__pb2
-from landmark_registry_client._pb.landmark.v1 import spatiogram_pb2 as landmark_dot_v1_dot_spatiogram__pb2
 
 GRPC_GENERATED_VERSION = '1.71.2'
 GRPC_VERSION = grpc.__version__
@@ -38,7 +37,7 @@ class LandmarkRegistryStub(object):
         self.BuildSpatiogram = channel.unary_unary(
                 '/landmark.v1.LandmarkRegistry/BuildSpatiogram',
                 request_serializer=landmark_dot_v1_dot_registry__pb2.BuildSpatiogramRequest.SerializeToString,
-                response_deserializer=landmark_dot_v1_dot_spatiogram__pb2.Spatiogram.FromString,
+                response_deserializer=landmark_dot_v1_dot_registry__pb2.BuildSpatiogramResponse.FromString,
                 _registered_method=True)
         self.IngestFrame = channel.unary_unary(
                 '/landmark.v1.LandmarkRegistry/IngestFrame',
@@ -121,7 +120,7 @@ class LandmarkRegistryServicer(object):
     """Missing associated documentation comment in .proto file."""
 
     def BuildSpatiogram(self, request, context):
-        """A frame in, its spatiogram out; nothing is stored.
+        """A frame in, its spatiogram (and what the frame warned of) out; nothing is stored.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')
@@ -233,7 +232,7 @@ def add_LandmarkRegistryServicer_to_server(servicer, server):
             'BuildSpatiogram': grpc.unary_unary_rpc_method_handler(
                     servicer.BuildSpatiogram,
                     request_deserializer=landmark_dot_v1_dot_registry__pb2.BuildSpatiogramRequest.FromString,
-                    response_serializer=landmark_dot_v1_dot_spatiogram__pb2.Spatiogram.SerializeToString,
+                    response_serializer=landmark_dot_v1_dot_registry__pb2.BuildSpatiogramResponse.SerializeToString,
             ),
             'IngestFrame': grpc.unary_unary_rpc_method_handler(
                     servicer.IngestFrame,
@@ -337,7 +336,7 @@ class LandmarkRegistry(object):
             target,
             '/landmark.v1.LandmarkRegistry/BuildSpatiogram',
             landmark_dot_v1_dot_registry__pb2.BuildSpatiogramRequest.SerializeToString,
-            landmark_dot_v1_dot_spatiogram__pb2.Spatiogram.FromString,
+            landmark_dot_v1_dot_registry__pb2.BuildSpatiogramResponse.FromString,
             options,
             channel_credentials,
             insecure,
