@@ -133,11 +133,14 @@ class FrameDirTest(unittest.TestCase):
         self.assertEqual((q.filter.robot_id, q.filter.label, q.min_similarity), ("a", "kiosk", 0.4))
         with self.assertRaisesRegex(TypeError, "no field 'regoin'.*generate.sh"):
             assign(q.filter, "regoin", [0, 0, 1, 1])
-        r = pb.IngestFrameRequest()
+        r = pb.Provenance()
         assign(r, "pose", Pose(1, 2, orientation=(1, 0, 0, 0)))
         self.assertEqual(r.pose.orientation.w, 1.0)
         assign(r, "pose", {"x": 3, "y": 4, "orientation": [0, 0, 0, 1]})
         self.assertEqual((r.pose.x, r.pose.orientation.z), (3.0, 1.0))
+        r = pb.IngestFrameRequest()
+        assign(r, "provenance", {"sensor_id": "s", "pose": Pose(5, 6)})
+        self.assertEqual((r.provenance.sensor_id, r.provenance.pose.x), ("s", 5.0))
 
 
 @unittest.skipIf(np is None, "numpy not installed")
