@@ -103,6 +103,15 @@ pub struct Aspect<'a> {
 
 /// Fuse aspects into one entry. The result depends only on the set of aspects.
 pub fn fuse(aspects: &[Aspect<'_>], params: &FusionParams) -> Result<Spatiogram> {
+    Ok(fuse_registered(aspects, params)?.0)
+}
+
+/// [`fuse`], with the registration offset it gave each aspect (landmark-frame x,
+/// z, metres; in the order of `aspects`; zero without registration).
+pub fn fuse_registered(
+    aspects: &[Aspect<'_>],
+    params: &FusionParams,
+) -> Result<(Spatiogram, Vec<[f64; 2]>)> {
     params.validate()?;
     let first = aspects
         .first()
@@ -120,62 +129,182 @@ pub fn fuse(aspects: &[Aspect<'_>], params: &FusionParams) -> Result<Spatiogram>
         }
     }
 
-    let mut ordered: Vec<(f64, u64, &Aspect<'_>)> = aspects
+    let mut ordered: Vec<(f64, u64, &Aspect<'_>, usize)> = aspects
         .iter()
-        .map(|a| (a.yaw.rem_euclid(TAU), a.spatiogram.fingerprint(), a))
+        .enumerate()
+        .map(|(i, a)| (a.yaw.rem_euclid(TAU), a.spatiogram.fingerprint(), a, i))
         .collect();
     ordered.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
 
     let offsets = match &params.registration {
         Some(r) => {
-            let canonical: Vec<Aspect<'_>> = ordered.iter().map(|(_, _, a)| **a).collect();
+            let canonical: Vec<Aspect<'_>> = ordered.iter().map(|(_, _, a, _)| **a).collect();
             register(&canonical, r)?
         }
         None => vec![[0.0, 0.0]; ordered.len()],
     };
+    let placed: Vec<Placed<'_>> = ordered
+        .iter()
+        .zip(&offsets)
+        .map(|(&(yaw, _, aspect, _), offset)| Placed {
+            spatiogram: aspect.spatiogram,
+            yaw,
+            offset_m: *offset,
+        })
+        .collect();
     let scheme = first.spatiogram.scheme().clone();
-    let total_points: u64 = ordered.iter().map(|(_, _, a)| a.spatiogram.points()).sum();
-    let mut channels = Vec::with_capacity(scheme.channels().len());
-    for c in 0..scheme.channels().len() {
-        // bin index → (Σ points·n, pooled weighted Gaussians in landmark frame)
-        let mut pooled: BTreeMap<u16, (f64, Vec<(f64, Gaussian)>)> = BTreeMap::new();
-        for (&(yaw, _, aspect), offset) in ordered.iter().zip(&offsets) {
-            let shift = [offset[0], 0.0, offset[1]];
-            let points = aspect.spatiogram.points() as f64;
-            for bin in aspect.spatiogram.channels()[c].bins() {
+    let mut pool = Pool::new(&scheme);
+    for p in &placed {
+        pool.add_aspect(p);
+    }
+    let mut in_order = vec![[0.0, 0.0]; aspects.len()];
+    for (&(_, _, _, i), offset) in ordered.iter().zip(&offsets) {
+        in_order[i] = *offset;
+    }
+    Ok((pool.finish(scheme, params), in_order))
+}
+
+/// An aspect as fusion places it in the landmark frame: turned by its yaw
+/// (radians), then moved by its registration offset (landmark-frame x, z, metres).
+#[derive(Debug, Clone, Copy)]
+pub struct Placed<'a> {
+    pub spatiogram: &'a Spatiogram,
+    pub yaw: f64,
+    pub offset_m: [f64; 2],
+}
+
+/// `entry` with one more aspect fused in (`None`: the aspect is the entry's
+/// first): the entry's components, weighted by the points they stand for, pooled
+/// with the placed aspect's and reduced to the entry's bound again. The cost
+/// depends on the bound and the aspect, not on how many aspects the entry
+/// already holds (SPEC §7); folding the aspects one by one in the same order
+/// always gives the same entry, which is how an entry is rebuilt.
+///
+/// The same as [`fuse`] while no bin exceeds `max_components_per_bin` (up to
+/// rounding and the members' order); beyond it the greedy merges see the pool
+/// one aspect at a time, so the entry depends on the order aspects arrived in.
+pub fn fold(
+    entry: Option<&Spatiogram>,
+    aspect: Placed<'_>,
+    params: &FusionParams,
+) -> Result<Spatiogram> {
+    params.validate()?;
+    if !aspect.yaw.is_finite() || aspect.offset_m.iter().any(|v| !v.is_finite()) {
+        return Err(SpatiogramError::invalid(
+            "aspect",
+            "yaw and offset must be finite",
+        ));
+    }
+    let scheme = aspect.spatiogram.scheme().clone();
+    let mut pool = Pool::new(&scheme);
+    if let Some(entry) = entry {
+        entry.scheme().ensure_same(&scheme)?;
+        pool.add_entry(entry);
+    }
+    pool.add_aspect(&aspect);
+    Ok(pool.finish(scheme, params))
+}
+
+/// [`fold`] over `aspects` in their order, from the first: an entry rebuilt
+/// from its stored aspects (in the order they were fused).
+pub fn fold_all(aspects: &[Placed<'_>], params: &FusionParams) -> Result<Spatiogram> {
+    let (first, rest) = aspects
+        .split_first()
+        .ok_or_else(|| SpatiogramError::invalid("aspects", "at least one aspect is required"))?;
+    let mut entry = fold(None, *first, params)?;
+    for a in rest {
+        entry = fold(Some(&entry), *a, params)?;
+    }
+    Ok(entry)
+}
+
+/// One bin of a pool: the mass its members stand for (points · n) and the
+/// members, weighted Gaussians in the landmark frame.
+type PooledBin = (f64, Vec<(f64, Gaussian)>);
+
+/// Per channel, by bin index, what the aspects put in each bin.
+struct Pool {
+    channels: Vec<BTreeMap<u16, PooledBin>>,
+    points: u64,
+}
+
+impl Pool {
+    fn new(scheme: &super::Scheme) -> Self {
+        Self {
+            channels: vec![BTreeMap::new(); scheme.channels().len()],
+            points: 0,
+        }
+    }
+
+    /// A fused entry's components as they are (already in the landmark frame).
+    fn add_entry(&mut self, entry: &Spatiogram) {
+        self.add(entry, None);
+    }
+
+    fn add_aspect(&mut self, a: &Placed<'_>) {
+        self.add(
+            a.spatiogram,
+            Some((a.yaw, [a.offset_m[0], 0.0, a.offset_m[1]])),
+        );
+    }
+
+    /// `s`'s members, turned and moved by `placement` (yaw, shift) if given.
+    fn add(&mut self, s: &Spatiogram, placement: Option<(f64, [f64; 3])>) {
+        let points = s.points() as f64;
+        self.points += s.points();
+        for (pooled, channel) in self.channels.iter_mut().zip(s.channels()) {
+            for bin in channel.bins() {
                 let entry = pooled.entry(bin.index()).or_default();
                 let mass = points * bin.n();
                 entry.0 += mass;
                 for comp in bin.mixture().components() {
-                    let g = comp.gaussian.rotated_yaw(yaw).shifted(shift);
+                    let g = match placement {
+                        Some((yaw, shift)) => comp.gaussian.rotated_yaw(yaw).shifted(shift),
+                        None => comp.gaussian,
+                    };
                     entry.1.push((mass * comp.weight, g));
                 }
             }
         }
-        let bins = pooled
+    }
+
+    /// Each bin reduced to the bound (or re-clustered), renormalised.
+    fn finish(self, scheme: super::Scheme, params: &FusionParams) -> Spatiogram {
+        let channels = self
+            .channels
             .into_iter()
-            .map(|(index, (mass, members))| {
-                let seed =
-                    SplitMix64::mix(params.kmeans.seed ^ ((c as u64) << 32 | u64::from(index)));
-                let reduced = match params.strategy {
-                    FusionStrategy::Aspects => {
-                        reduce_runnalls(members, params.max_components_per_bin)
-                    }
-                    FusionStrategy::Cluster => {
-                        cluster_gaussians(members, params.cluster_components, &params.kmeans, seed)
-                    }
-                };
-                let components = reduced
+            .enumerate()
+            .map(|(c, pooled)| {
+                let bins = pooled
                     .into_iter()
-                    .map(|(weight, gaussian)| Component { weight, gaussian })
+                    .map(|(index, (mass, members))| {
+                        let seed = SplitMix64::mix(
+                            params.kmeans.seed ^ ((c as u64) << 32 | u64::from(index)),
+                        );
+                        let reduced = match params.strategy {
+                            FusionStrategy::Aspects => {
+                                reduce_runnalls(members, params.max_components_per_bin)
+                            }
+                            FusionStrategy::Cluster => cluster_gaussians(
+                                members,
+                                params.cluster_components,
+                                &params.kmeans,
+                                seed,
+                            ),
+                        };
+                        let components = reduced
+                            .into_iter()
+                            .map(|(weight, gaussian)| Component { weight, gaussian })
+                            .collect();
+                        Bin::from_parts(index, mass, Mixture::renormalised(components))
+                    })
                     .collect();
-                Bin::from_parts(index, mass, Mixture::renormalised(components))
+                // Aspects with an empty channel (all-black views) simply do not count in it.
+                Channel::renormalised(bins)
             })
             .collect();
-        // Aspects with an empty channel (all-black views) simply do not count in it.
-        channels.push(Channel::renormalised(bins));
+        Spatiogram::from_parts(scheme, self.points, channels)
     }
-    Ok(Spatiogram::from_parts(scheme, total_points, channels))
 }
 
 /// `s` with every bin's mixture merged (moments preserved, Runnalls' order) down to

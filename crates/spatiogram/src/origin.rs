@@ -394,6 +394,44 @@ impl OriginSearch {
         }
     }
 
+    /// The origin offset (view-frame x, z) at which the query, turned by a known
+    /// `yaw`, agrees best with `candidate`, and the similarity there: the grid's
+    /// offsets at that yaw, then the refinement levels on the offset alone (full
+    /// precision). A view of known yaw registered against an entry.
+    pub fn offset_at_yaw(
+        &self,
+        candidate: &Prepared,
+        yaw: f64,
+        similarity: SimilarityParams,
+    ) -> ([f64; 2], f64) {
+        let mut best = ([0.0, 0.0], f64::NEG_INFINITY);
+        let consider = |offsets: &[[f64; 2]], best: &mut ([f64; 2], f64)| {
+            let values = self.prepared.similarities_at_offsets(
+                candidate,
+                &[yaw],
+                offsets,
+                similarity,
+                Precision::Full,
+            );
+            for (offset, v) in offsets.iter().zip(&values) {
+                if v[0] > best.1 {
+                    *best = (*offset, v[0]);
+                }
+            }
+        };
+        consider(&self.offsets, &mut best);
+        let mut spacing = self.params.step_m;
+        for _ in 0..self.params.refine_levels {
+            spacing *= 0.5;
+            let c = best.0;
+            let around = [(-1, 0), (1, 0), (0, -1), (0, 1)].map(|(i, j)| {
+                self.snapped([c[0] + f64::from(i) * spacing, c[1] + f64::from(j) * spacing])
+            });
+            consider(&around, &mut best);
+        }
+        best
+    }
+
     /// The yaw of a match found at `offset` from the channels in `keep` only (the
     /// cached moved query; [`yaw_on_channels`] for a query not searched).
     pub fn yaw_on_channels(

@@ -209,38 +209,93 @@ pub fn register(aspects: &[Aspect<'_>], params: &RegistrationParams) -> Result<V
     if n < 2 || aspects.iter().all(|a| a.anchored) {
         return Ok(vec![[0.0, 0.0]; n]);
     }
-    let turned: Vec<Spatiogram> = aspects
-        .iter()
-        .map(|a| coarse(a.spatiogram, a.yaw))
-        .collect::<Result<_>>()?;
-    let prepared: Vec<Prepared> = turned.iter().map(Prepared::new).collect();
-    let radius: Vec<f64> = aspects
-        .iter()
-        .map(|a| across_radius(a.spatiogram))
-        .collect();
-    // Pairwise offsets t_ij ≈ c_j − c_i, weighted by how well the pair agrees.
-    let max_gap = params.max_pair_angle_deg.to_radians().min(PI);
+    let views: Vec<Registered> = aspects.iter().map(Registered::new).collect::<Result<_>>()?;
     let mut pairs = Vec::new();
     for i in 0..n {
         for j in i + 1..n {
             if aspects[i].anchored && aspects[j].anchored {
                 continue;
             }
-            if azimuth_gap(aspects[i].yaw, aspects[j].yaw) > max_gap + 1e-9 {
-                continue;
-            }
-            let (t, agreement) = best_offset(&turned[j], &prepared[i], params)?;
-            if agreement >= params.min_similarity {
-                // The fronts seen from i and j sit k·r toward their cameras:
-                // t = c_j − c_i + k·r·(d_i − d_j).
-                let r = 0.5 * (radius[i] + radius[j]) * params.front_share;
-                let (di, dj) = (toward(aspects[i].yaw), toward(aspects[j].yaw));
-                let t = [t[0] - r * (di[0] - dj[0]), t[1] - r * (di[1] - dj[1])];
+            if let Some((t, agreement)) = views[i].offset_to(&views[j], params)? {
                 pairs.push((i, j, t, agreement));
             }
         }
     }
     Ok(solve(aspects, &pairs))
+}
+
+/// The offset of one more aspect against aspects already registered (their
+/// offsets fixed, e.g. an entry's nearest views by yaw): the least-squares
+/// placement of `new` alone, `Σ w (c_new − c_i − t_i,new)²`, so the cost does not
+/// grow with the entry's history. `None` when it registers to none of them (it
+/// then keeps its own origin) or is anchored.
+pub fn register_one(
+    new: &Aspect<'_>,
+    placed: &[(Aspect<'_>, [f64; 2])],
+    params: &RegistrationParams,
+) -> Result<Option<[f64; 2]>> {
+    params.validate()?;
+    if new.anchored {
+        return Ok(None);
+    }
+    let view = Registered::new(new)?;
+    let (mut sum, mut weight) = ([0.0f64; 2], 0.0f64);
+    for (other, offset) in placed {
+        if let Some((t, agreement)) = Registered::new(other)?.offset_to(&view, params)? {
+            let w = agreement * agreement;
+            sum[0] += w * (offset[0] + t[0]);
+            sum[1] += w * (offset[1] + t[1]);
+            weight += w;
+        }
+    }
+    Ok((weight > 0.0).then(|| [sum[0] / weight, sum[1] / weight]))
+}
+
+/// One aspect ready for pairwise registration: its coarse summary turned into
+/// the landmark's orientation, and the radius its view sees.
+struct Registered<'a> {
+    aspect: &'a Aspect<'a>,
+    turned: Spatiogram,
+    prepared: Prepared,
+    radius: f64,
+}
+
+impl<'a> Registered<'a> {
+    fn new(aspect: &'a Aspect<'a>) -> Result<Self> {
+        let turned = coarse(aspect.spatiogram, aspect.yaw)?;
+        let prepared = Prepared::new(&turned);
+        Ok(Self {
+            aspect,
+            turned,
+            prepared,
+            radius: across_radius(aspect.spatiogram),
+        })
+    }
+
+    /// `t ≈ c_other − c_self` and the agreement it was found at, or `None` when
+    /// the two are too far apart in azimuth or agree too little.
+    fn offset_to(
+        &self,
+        other: &Registered<'_>,
+        params: &RegistrationParams,
+    ) -> Result<Option<([f64; 2], f64)>> {
+        let max_gap = params.max_pair_angle_deg.to_radians().min(PI);
+        if azimuth_gap(self.aspect.yaw, other.aspect.yaw) > max_gap + 1e-9 {
+            return Ok(None);
+        }
+        let (t, agreement) = best_offset(&other.turned, &self.prepared, params)?;
+        if agreement < params.min_similarity {
+            return Ok(None);
+        }
+        // The fronts seen from i and j sit k·r toward their cameras:
+        // t = c_j − c_i + k·r·(d_i − d_j).
+        let r = 0.5 * (self.radius + other.radius) * params.front_share;
+        let (di, dj) = (toward(self.aspect.yaw), toward(other.aspect.yaw));
+        Ok(Some((
+            [t[0] - r * (di[0] - dj[0]), t[1] - r * (di[1] - dj[1])],
+            agreement,
+        )))
+    }
 }
 
 /// Least squares for the offsets c: Σ w (c_j − c_i − t_ij)² with anchored c = 0,

@@ -2,9 +2,9 @@
 
 use proptest::prelude::*;
 use spatiogram::{
-    estimate_yaw, fuse, similarity, upper_bound, Aspect, Bin, Channel, Combine, FusionParams,
-    FusionStrategy, Gaussian, Measure, Mixture, Prepared, Scheme, SimilarityParams, Spatiogram,
-    YawSearchParams,
+    estimate_yaw, fold, fold_all, fuse, fuse_registered, register, register_one, similarity,
+    upper_bound, Aspect, Bin, Channel, Combine, FusionParams, FusionStrategy, Gaussian, Measure,
+    Mixture, Placed, Prepared, Scheme, SimilarityParams, Spatiogram, YawSearchParams,
 };
 use synth::cloud::{CloudObject, ViewSampling, DEBRIS_PALETTE};
 
@@ -36,6 +36,13 @@ const ALL_PARAMS: [SimilarityParams; 6] = [
         combine: Combine::Product,
     },
 ];
+
+/// Random spatiograms with every channel filled: a fused entry keeps one point
+/// count, not one per channel, so folding into it weighs an aspect with an
+/// empty channel by all its points in the others (batch fusion by its own).
+fn filled(seed: u64) -> Spatiogram {
+    random_spatiogram(seed, &Shape::default())
+}
 
 fn mixed(seed: u64) -> Spatiogram {
     random_spatiogram(
@@ -169,6 +176,51 @@ proptest! {
         prop_assert_eq!(one.points(), points);
     }
 
+    /// Folding aspects in one at a time keeps every bin within its bound and
+    /// counts every point, however many aspects came before; the same order always
+    /// gives the same entry; and while no bin overflows, the fold is the batch
+    /// fusion (the same pooled members, up to rounding and their order).
+    #[test]
+    fn folding_is_bounded_repeatable_and_the_batch_fusion_within_the_bound(seeds in prop::collection::vec(any::<u64>(), 2..12), yaws in prop::collection::vec(0.0f64..6.3, 12), cap in 2usize..8) {
+        let views: Vec<Spatiogram> = seeds.iter().map(|&s| filled(s)).collect();
+        let params = FusionParams { max_components_per_bin: cap, cluster_components: 1, ..FusionParams::default() };
+        let placed: Vec<Placed> = views.iter().zip(&yaws).map(|(s, &yaw)| Placed { spatiogram: s, yaw, offset_m: [0.0, 0.0] }).collect();
+        let mut entry: Option<Spatiogram> = None;
+        for (k, p) in placed.iter().enumerate() {
+            let next = fold(entry.as_ref(), *p, &params).unwrap();
+            prop_assert!(next.max_components_per_bin() <= cap);
+            let points: u64 = views[..=k].iter().map(|v| v.points()).sum();
+            prop_assert_eq!(next.points(), points);
+            entry = Some(next);
+        }
+        let entry = entry.unwrap();
+        prop_assert_eq!(&fold_all(&placed, &params).unwrap(), &entry);
+        // with room for every member, folding and batch fusion pool the same Gaussians
+        let roomy = FusionParams { max_components_per_bin: 256, ..FusionParams::default() };
+        let folded = fold_all(&placed, &roomy).unwrap();
+        let aspects: Vec<Aspect> = placed.iter().map(|p| Aspect { spatiogram: p.spatiogram, yaw: p.yaw, anchored: false }).collect();
+        let batch = fuse(&aspects, &roomy).unwrap();
+        prop_assert_eq!(folded.component_count(), batch.component_count());
+        let normalized = SimilarityParams { measure: Measure::Normalized, combine: Combine::Mean };
+        let agreement = similarity(&folded, &batch, normalized).unwrap();
+        prop_assert!((agreement - 1.0).abs() < 1e-9, "ρ̂ {agreement}");
+    }
+
+    /// `fuse_registered` names each aspect's offset in the caller's order: placing
+    /// the aspects by them and folding within the bound gives the fused entry.
+    #[test]
+    fn registration_offsets_place_the_aspects_as_fusion_did(seeds in prop::collection::vec(any::<u64>(), 2..5), yaws in prop::collection::vec(0.0f64..6.3, 5)) {
+        let views: Vec<Spatiogram> = seeds.iter().map(|&s| filled(s)).collect();
+        let params = FusionParams { max_components_per_bin: 256, registration: Some(Default::default()), ..FusionParams::default() };
+        let aspects: Vec<Aspect> = views.iter().zip(&yaws).map(|(s, &yaw)| Aspect { spatiogram: s, yaw, anchored: false }).collect();
+        let (entry, offsets) = fuse_registered(&aspects, &params).unwrap();
+        prop_assert_eq!(offsets.len(), aspects.len());
+        let placed: Vec<Placed> = aspects.iter().zip(&offsets).map(|(a, o)| Placed { spatiogram: a.spatiogram, yaw: a.yaw, offset_m: *o }).collect();
+        let folded = fold_all(&placed, &params).unwrap();
+        let normalized = SimilarityParams { measure: Measure::Normalized, combine: Combine::Mean };
+        prop_assert!((similarity(&folded, &entry, normalized).unwrap() - 1.0).abs() < 1e-9);
+    }
+
     #[test]
     fn rotation_is_recovered_within_one_degree(seed in 0u64..10_000, yaw_deg in 0.0f64..360.0) {
         let object = CloudObject::random(seed, &DEBRIS_PALETTE);
@@ -260,4 +312,63 @@ fn comparing_different_schemes_is_an_error() {
     )
     .unwrap_err();
     assert_eq!(err.field(), Some("scheme"));
+}
+
+/// A view registered on its own against views already placed is put where the
+/// joint registration would put it when those are fixed (anchored): the same
+/// least squares with one unknown.
+#[test]
+fn one_view_registers_against_placed_ones_as_the_joint_registration_does() {
+    let object = CloudObject::random(7, &DEBRIS_PALETTE);
+    let sampling = |seed| ViewSampling {
+        samples: 6000,
+        seed,
+        ..ViewSampling::default()
+    };
+    let build = |azimuth_deg: f64, seed| {
+        object
+            .view(azimuth_deg.to_radians(), &sampling(seed))
+            .spatiogram(&Default::default())
+            .unwrap()
+    };
+    let (a, b) = (build(0.0, 1), build(40.0, 2));
+    let c = build(80.0, 3).translated([0.08, 0.0, -0.05]).unwrap();
+    let params = spatiogram::RegistrationParams::default();
+    let aspect = |s, deg: f64, anchored| Aspect {
+        spatiogram: s,
+        yaw: deg.to_radians(),
+        anchored,
+    };
+    let joint = register(
+        &[
+            aspect(&a, 0.0, true),
+            aspect(&b, 40.0, true),
+            aspect(&c, 80.0, false),
+        ],
+        &params,
+    )
+    .unwrap();
+    let alone = register_one(
+        &aspect(&c, 80.0, false),
+        &[
+            (aspect(&a, 0.0, true), [0.0, 0.0]),
+            (aspect(&b, 40.0, true), [0.0, 0.0]),
+        ],
+        &params,
+    )
+    .unwrap()
+    .expect("it overlaps the others");
+    for k in 0..2 {
+        assert!(
+            (alone[k] - joint[2][k]).abs() < 1e-12,
+            "{alone:?} against {:?}",
+            joint[2]
+        );
+    }
+    // nothing near it in azimuth: it keeps its own origin
+    let far = aspect(&c, 80.0 + 150.0, false);
+    assert_eq!(
+        register_one(&far, &[(aspect(&a, 0.0, true), [0.0, 0.0])], &params).unwrap(),
+        None
+    );
 }
