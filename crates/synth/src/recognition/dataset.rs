@@ -336,6 +336,17 @@ impl Dataset {
     }
 }
 
+impl Dataset {
+    /// The true landmark and azimuth (degrees) of each query, in query order
+    /// (what `examples/fleet_study.rs` replays as arrivals).
+    pub fn query_truth(&self) -> Vec<(usize, f64)> {
+        self.queries
+            .iter()
+            .map(|c| (c.landmark, c.azimuth_deg))
+            .collect()
+    }
+}
+
 /// Spatiograms of one recipe on a [`Dataset`] (see [`Dataset::build`]).
 #[derive(Debug, Clone)]
 pub struct Built {
