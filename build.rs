@@ -41,6 +41,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "#[derive(serde::Serialize, utoipa::ToSchema)]",
         );
     }
+    // ... and parts of REST answers that clients (and tests) read back.
+    for message in ["AutoDecision", "AutoCandidate"] {
+        config = config.type_attribute(
+            format!("landmark.v1.{message}"),
+            "#[derive(serde::Serialize, serde::Deserialize, utoipa::ToSchema)]",
+        );
+    }
     config
         .build_server(true)
         .build_client(true)

@@ -17,6 +17,38 @@ pub struct AspectInfo {
     pub points: u64,
     pub observation_id: Option<String>,
     pub created_at_ms: i64,
+    pub placement: Placement,
+    /// Why `mode: auto` put the view in this landmark (its decision's reason),
+    /// for whoever curates the map later.
+    pub join_reason: Option<String>,
+}
+
+/// Where fusion put an aspect in its landmark's entry, besides its yaw: kept
+/// with the aspect, so the entry is rebuilt from its aspects as it was built.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Placement {
+    /// The registration offset (landmark-frame x, z, metres) that moved the
+    /// view's origin onto the entry's.
+    pub offset_m: [f64; 2],
+    /// In the fused mixture; `false`: held out, its estimated yaw ambiguous.
+    pub in_entry: bool,
+    /// How much the estimated yaw's peak beat the best one ≥ 30° away
+    /// (estimated yaws only).
+    pub yaw_confidence: Option<f64>,
+    /// How many aspects the entry held when this held-out aspect was last
+    /// estimated against it (it is tried again once the entry has grown).
+    pub checked_entry_aspects: i64,
+}
+
+impl Default for Placement {
+    fn default() -> Self {
+        Self {
+            offset_m: [0.0, 0.0],
+            in_entry: true,
+            yaw_confidence: None,
+            checked_entry_aspects: 0,
+        }
+    }
 }
 
 /// A registered sensor (or one only seen in provenance, with no camera yet): what

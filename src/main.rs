@@ -45,6 +45,8 @@ enum Command {
     Render(commands::RenderArgs),
     /// An online backup into the server's backup directory.
     Backup(commands::BackupArgs),
+    /// Admin fixes to the map: delete or move one aspect, merge two landmarks.
+    Curate(cli::curate::CurateArgs),
     /// Manage API keys (on a running server, or directly on a database file).
     Keys(keys::KeysArgs),
     /// Generate a private CA with server and client certificates for TLS.
@@ -182,6 +184,7 @@ async fn run(command: Command) -> Result<(), AnyError> {
                 Command::Import(a) => commands::import(a).await,
                 Command::Render(a) => commands::render(a).await,
                 Command::Backup(a) => commands::backup(a).await,
+                Command::Curate(a) => cli::curate::curate(a).await,
                 Command::Keys(a) => keys::keys(a).await,
                 Command::Certs(a) => cli::certs(a),
                 Command::Healthcheck(a) => cli::healthcheck(a).await,

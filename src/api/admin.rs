@@ -1,4 +1,5 @@
-//! The gRPC admin service: rebuild, backup, export, import, API keys, whoami.
+//! The gRPC admin service: rebuild and curation, backup, export, import, API
+//! keys, whoami.
 
 use std::sync::Arc;
 
@@ -50,6 +51,54 @@ impl LandmarkAdmin for AdminApi {
         unary(Operation::RebuildLandmark, req, |_, r| async move {
             let d = self.registry.rebuild(&r.landmark_id).await?;
             Ok(super::convert::landmark(&d))
+        })
+        .await
+    }
+
+    async fn delete_aspect(
+        &self,
+        req: Request<pb::DeleteAspectRequest>,
+    ) -> Result<Response<pb::CurationResponse>, Status> {
+        unary(Operation::DeleteAspect, req, |_, r| async move {
+            let c = self
+                .registry
+                .delete_aspect(&r.landmark_id, &r.aspect_id)
+                .await?;
+            Ok(super::convert::curated(&c))
+        })
+        .await
+    }
+
+    async fn move_aspect(
+        &self,
+        req: Request<pb::MoveAspectRequest>,
+    ) -> Result<Response<pb::CurationResponse>, Status> {
+        unary(Operation::MoveAspect, req, |_, r| async move {
+            let to = super::convert::non_empty(&r.to_landmark_id);
+            let c = self
+                .registry
+                .move_aspect(
+                    &r.landmark_id,
+                    &r.aspect_id,
+                    to.as_deref(),
+                    r.label.as_deref(),
+                )
+                .await?;
+            Ok(super::convert::curated(&c))
+        })
+        .await
+    }
+
+    async fn merge_landmarks(
+        &self,
+        req: Request<pb::MergeLandmarksRequest>,
+    ) -> Result<Response<pb::CurationResponse>, Status> {
+        unary(Operation::MergeLandmarks, req, |_, r| async move {
+            let c = self
+                .registry
+                .merge_landmarks(&r.landmark_id, &r.from_landmark_id)
+                .await?;
+            Ok(super::convert::curated(&c))
         })
         .await
     }

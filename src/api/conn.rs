@@ -1,10 +1,13 @@
 //! REST connections served with the limits `axum::serve` does not set (issue 14):
-//! a deadline for a request's headers, an idle timeout (no byte either way; an
-//! open change feed stays alive by its keep-alive comments), a deadline for each
-//! request's whole handling (slow bodies), and a cap on open connections.
+//! a deadline for a request's headers, an idle timeout (no byte either way while
+//! no request is being handled: a request waiting for a landmark's lock or
+//! computing is never cut; an open change feed stays alive by its keep-alive
+//! comments), a deadline for each request's whole handling (slow bodies), and a
+//! cap on open connections.
 
 use std::future::Future;
 use std::pin::Pin;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::task::{Context, Poll};
 use std::time::Duration;
@@ -22,7 +25,8 @@ use super::tls::Peer;
 pub struct ConnectionLimits {
     /// Time a client has to send a request's headers.
     pub header_timeout: Duration,
-    /// A connection with no byte read or written for this long is closed.
+    /// A connection with no byte read or written for this long, and no request
+    /// being handled, is closed.
     pub idle_timeout: Duration,
     /// Time a request (body included) may take before it is answered; a long
     /// response body, like the change feed, is not counted.
@@ -70,16 +74,22 @@ pub async fn serve<L>(
             accepted = listener.accept() => accepted,
             () = &mut shutdown => break,
         };
-        let service = hyper_util::service::TowerToHyperService::new(tower::Layer::layer(
-            &axum::Extension(ConnectInfo(Peer(peer))),
-            app.clone(),
-        ));
+        let busy = Arc::new(AtomicUsize::new(0));
+        let service = Counted {
+            inner: hyper_util::service::TowerToHyperService::new(tower::Layer::layer(
+                &axum::Extension(ConnectInfo(Peer(peer))),
+                app.clone(),
+            )),
+            busy: busy.clone(),
+        };
         let mut http = hyper::server::conn::http1::Builder::new();
         http.timer(TokioTimer::new())
             .header_read_timeout(limits.header_timeout);
         // no upgrades: the API has no WebSocket routes
-        let connection =
-            http.serve_connection(TokioIo::new(Idle::new(io, limits.idle_timeout)), service);
+        let connection = http.serve_connection(
+            TokioIo::new(Idle::new(io, limits.idle_timeout, busy)),
+            service,
+        );
         let watched = graceful.watch(connection);
         tokio::spawn(async move {
             if let Err(e) = watched.await {
@@ -92,19 +102,124 @@ pub async fn serve<L>(
     graceful.shutdown().await;
 }
 
-/// A stream that fails once no byte has moved either way for `timeout`.
+/// A connection's service that counts the requests being handled (their body
+/// read, their answer not yet ready), so the idle timeout leaves a connection
+/// alone while its request waits for a lock or computes. A body that stalls is
+/// still idle.
+struct Counted<S> {
+    inner: S,
+    busy: Arc<AtomicUsize>,
+}
+
+/// One request on its way: counted as being handled from the end of its body
+/// until its answer is ready or it is dropped.
+struct Handling {
+    busy: Arc<AtomicUsize>,
+    counted: std::sync::atomic::AtomicBool,
+}
+
+impl Handling {
+    fn start(&self) {
+        if !self.counted.swap(true, Ordering::SeqCst) {
+            self.busy.fetch_add(1, Ordering::SeqCst);
+        }
+    }
+
+    fn stop(&self) {
+        if self.counted.swap(false, Ordering::SeqCst) {
+            self.busy.fetch_sub(1, Ordering::SeqCst);
+        }
+    }
+}
+
+/// Ends the request's handling however its answer's future ends.
+struct Answering(Arc<Handling>);
+
+impl Drop for Answering {
+    fn drop(&mut self) {
+        self.0.stop();
+    }
+}
+
+/// A request body that starts its request's handling once it has been read.
+struct Tracked<B> {
+    inner: B,
+    handling: Arc<Handling>,
+}
+
+impl<B: hyper::body::Body + Unpin> hyper::body::Body for Tracked<B> {
+    type Data = B::Data;
+    type Error = B::Error;
+
+    fn poll_frame(
+        mut self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+    ) -> Poll<Option<Result<hyper::body::Frame<B::Data>, B::Error>>> {
+        let frame = Pin::new(&mut self.inner).poll_frame(cx);
+        if matches!(frame, Poll::Ready(None)) || self.inner.is_end_stream() {
+            self.handling.start();
+        }
+        frame
+    }
+
+    fn is_end_stream(&self) -> bool {
+        self.inner.is_end_stream()
+    }
+
+    fn size_hint(&self) -> hyper::body::SizeHint {
+        self.inner.size_hint()
+    }
+}
+
+impl<S> hyper::service::Service<axum::http::Request<hyper::body::Incoming>> for Counted<S>
+where
+    S: hyper::service::Service<axum::http::Request<Tracked<hyper::body::Incoming>>>,
+    S::Future: Send + 'static,
+{
+    type Response = S::Response;
+    type Error = S::Error;
+    type Future = Pin<Box<dyn Future<Output = Result<S::Response, S::Error>> + Send>>;
+
+    fn call(&self, request: axum::http::Request<hyper::body::Incoming>) -> Self::Future {
+        let handling = Arc::new(Handling {
+            busy: self.busy.clone(),
+            counted: false.into(),
+        });
+        let request = request.map(|inner| {
+            if hyper::body::Body::is_end_stream(&inner) {
+                handling.start();
+            }
+            Tracked {
+                inner,
+                handling: handling.clone(),
+            }
+        });
+        let answering = Answering(handling);
+        let response = self.inner.call(request);
+        Box::pin(async move {
+            let answered = response.await;
+            drop(answering);
+            answered
+        })
+    }
+}
+
+/// A stream that fails once no byte has moved either way for `timeout` while
+/// no request is being handled.
 struct Idle<S> {
     inner: S,
     timeout: Duration,
     deadline: Pin<Box<Sleep>>,
+    busy: Arc<AtomicUsize>,
 }
 
 impl<S> Idle<S> {
-    fn new(inner: S, timeout: Duration) -> Self {
+    fn new(inner: S, timeout: Duration, busy: Arc<AtomicUsize>) -> Self {
         Self {
             inner,
             timeout,
             deadline: Box::pin(tokio::time::sleep(timeout)),
+            busy,
         }
     }
 
@@ -114,12 +229,17 @@ impl<S> Idle<S> {
 
     /// `Pending` from the inner stream: an error once the deadline has passed.
     fn idle(&mut self, cx: &mut Context<'_>) -> Poll<std::io::Result<()>> {
-        match self.deadline.as_mut().poll(cx) {
-            Poll::Ready(()) => Poll::Ready(Err(std::io::Error::new(
-                std::io::ErrorKind::TimedOut,
-                "connection idle",
-            ))),
-            Poll::Pending => Poll::Pending,
+        loop {
+            match self.deadline.as_mut().poll(cx) {
+                Poll::Ready(()) if self.busy.load(Ordering::SeqCst) > 0 => self.moved(),
+                Poll::Ready(()) => {
+                    return Poll::Ready(Err(std::io::Error::new(
+                        std::io::ErrorKind::TimedOut,
+                        "connection idle",
+                    )))
+                }
+                Poll::Pending => return Poll::Pending,
+            }
         }
     }
 }
@@ -169,5 +289,69 @@ impl<S: AsyncWrite + Unpin> AsyncWrite for Idle<S> {
 
     fn poll_shutdown(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<std::io::Result<()>> {
         Pin::new(&mut self.inner).poll_shutdown(cx)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+
+    /// What the server sent before closing, or `None` if still open after `within`.
+    async fn answer(stream: &mut tokio::net::TcpStream, within: Duration) -> Option<String> {
+        let mut got = Vec::new();
+        let mut buf = [0u8; 1024];
+        let deadline = Instant::now() + within;
+        loop {
+            match tokio::time::timeout_at(deadline, stream.read(&mut buf)).await {
+                Ok(Ok(0)) | Ok(Err(_)) => return Some(String::from_utf8_lossy(&got).into()),
+                Ok(Ok(n)) => got.extend_from_slice(&buf[..n]),
+                Err(_) => return None,
+            }
+        }
+    }
+
+    /// A request that computes for longer than the idle timeout is answered; a
+    /// stalled body and an idle keep-alive connection are still cut.
+    #[tokio::test]
+    async fn idle_timeout_counts_only_between_requests() {
+        let app = Router::new().route(
+            "/slow",
+            axum::routing::post(|body: String| async move {
+                tokio::time::sleep(Duration::from_millis(1500)).await;
+                format!("done {}", body.len())
+            }),
+        );
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let addr = listener.local_addr().unwrap();
+        let limits = ConnectionLimits {
+            idle_timeout: Duration::from_millis(300),
+            ..ConnectionLimits::default()
+        };
+        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+        let server = tokio::spawn(serve(listener, app, limits, async {
+            stopped.await.ok();
+        }));
+
+        let mut slow = tokio::net::TcpStream::connect(addr).await.unwrap();
+        slow.write_all(b"POST /slow HTTP/1.1\r\nHost: x\r\ncontent-length: 2\r\n\r\nab")
+            .await
+            .unwrap();
+        let mut stalled = tokio::net::TcpStream::connect(addr).await.unwrap();
+        stalled
+            .write_all(b"POST /slow HTTP/1.1\r\nHost: x\r\ncontent-length: 9\r\n\r\nab")
+            .await
+            .unwrap();
+
+        // answered after 1.5 s of handling, then idle again and closed
+        let slow_answer = answer(&mut slow, Duration::from_secs(10)).await.unwrap();
+        assert!(slow_answer.starts_with("HTTP/1.1 200"), "{slow_answer}");
+        assert!(slow_answer.ends_with("done 2"), "{slow_answer}");
+        let stalled_answer = answer(&mut stalled, Duration::from_secs(10))
+            .await
+            .expect("a stalled body is cut");
+        assert!(!stalled_answer.contains("done"), "{stalled_answer}");
+        stop.send(()).unwrap();
+        server.await.unwrap();
     }
 }

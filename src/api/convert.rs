@@ -2,13 +2,15 @@
 //! result into its message (REST's JSON is in `http::convert`). REST shares two
 //! pieces: a frame's pipeline overrides go through [`checked_params`] (its
 //! `params` JSON maps onto `PipelineParams`), and the answers whose JSON is their
-//! message field for field (create, add an aspect, compare) are encoded here once.
+//! message field for field (create, add an aspect, compare, an auto decision) are
+//! encoded here once.
 
 use crate::domain::{self, LandmarkEvent, Pose};
 use crate::registry::{
-    AspectInfo, CompareResult, DepthSource, Frame, IngestResult, LandmarkDetail, LandmarkSummary,
-    ListLandmarksRequest, Match, ParamOverrides, Probe, ProvenanceInput, QueryFilter, QueryRequest,
-    QueryResult, Region, RegisterSensorRequest, RegistryError, Sensor, SpatiogramRef, Warning,
+    AspectInfo, AutoCandidate, AutoDecision, CompareResult, Curated, DepthSource, Frame,
+    IngestResult, LandmarkDetail, LandmarkSummary, ListLandmarksRequest, Match, ParamOverrides,
+    Probe, ProvenanceInput, QueryFilter, QueryRequest, QueryResult, Region, RegisterSensorRequest,
+    RegistryError, Sensor, SpatiogramRef, Warning,
 };
 use crate::spatiogram::Spatiogram;
 use crate::vision::{Camera, Window};
@@ -152,6 +154,34 @@ pub fn built(s: &Spatiogram, w: &[Warning]) -> pb::BuildSpatiogramResponse {
     }
 }
 
+/// Why `mode: auto` joined or created (both transports serve this message).
+pub fn decision(d: &AutoDecision) -> pb::AutoDecision {
+    let candidate = |c: &AutoCandidate| pb::AutoCandidate {
+        landmark_id: c.landmark_id.clone(),
+        label: c.label.clone(),
+        similarity: c.similarity,
+        distance_m: c.distance_m,
+    };
+    pb::AutoDecision {
+        best: d.best.as_ref().map(candidate),
+        runner_up: d.runner_up.as_ref().map(candidate),
+        threshold: d.threshold,
+        margin: d.margin,
+        max_distance_m: d.max_distance_m,
+        joined: d.joined,
+        reason: d.reason.clone(),
+    }
+}
+
+pub fn curated(c: &Curated) -> pb::CurationResponse {
+    pb::CurationResponse {
+        landmarks: c.landmarks.iter().map(landmark).collect(),
+        deleted_landmark_ids: c.deleted_landmark_ids.clone(),
+        yaw_deg: c.yaw_deg,
+        yaw_confidence: c.yaw_confidence,
+    }
+}
+
 pub fn created(r: &IngestResult) -> pb::CreateLandmarkResponse {
     pb::CreateLandmarkResponse {
         landmark_id: r.landmark_id.clone(),
@@ -165,6 +195,9 @@ pub fn added(r: &IngestResult) -> pb::AddAspectResponse {
         aspect_id: r.aspect_id.clone(),
         view_yaw_deg: r.view_yaw_deg,
         yaw_source: r.yaw_source.as_str().to_string(),
+        similarity: r.similarity,
+        yaw_confidence: r.yaw_confidence,
+        held_out: !r.in_entry,
     }
 }
 
@@ -205,6 +238,9 @@ pub fn ingest_result(r: &IngestResult) -> pb::IngestFrameResponse {
         similarity: r.similarity,
         points: r.points,
         warnings: warnings(&r.warnings),
+        yaw_confidence: r.yaw_confidence,
+        held_out: !r.in_entry,
+        decision: r.decision.as_ref().map(decision),
     }
 }
 
@@ -288,6 +324,7 @@ pub fn landmark(d: &LandmarkDetail) -> pb::Landmark {
         position: d.position.map(|p| p.to_vec()).unwrap_or_default(),
         robots: s.robots,
         sensors: s.sensors,
+        entry_aspects: d.entry_aspects,
     }
 }
 
@@ -317,6 +354,9 @@ pub fn aspect(a: &AspectInfo) -> pb::Aspect {
         points: a.points,
         observation_id: a.observation_id.clone().unwrap_or_default(),
         spatiogram: None,
+        held_out: !a.placement.in_entry,
+        yaw_confidence: a.placement.yaw_confidence,
+        join_reason: a.join_reason.clone().unwrap_or_default(),
     }
 }
 

@@ -57,6 +57,9 @@ operations! {
     ListSensors "list_sensors" VIEWER,
     // administration (both transports)
     RebuildLandmark "rebuild_landmark" ADMIN,
+    DeleteAspect "delete_aspect" ADMIN,
+    MoveAspect "move_aspect" ADMIN,
+    MergeLandmarks "merge_landmarks" ADMIN,
     Backup "backup" ADMIN,
     Export "export" ADMIN,
     Import "import" ADMIN,

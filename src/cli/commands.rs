@@ -53,6 +53,32 @@ fn print_warnings(input: Option<&str>, warnings: &[pb::Warning]) {
     }
 }
 
+/// Whether an aspect went into the fused entry, with its yaw's confidence when
+/// it was estimated.
+fn entry_cell(held_out: bool, confidence: Option<f64>) -> String {
+    let state = if held_out { "held out" } else { "in" };
+    match confidence {
+        Some(c) => format!("{state} ({c:.3})"),
+        None => state.into(),
+    }
+}
+
+/// `mode: auto` in a few characters: joined or new, best vs runner-up.
+fn decision_cell(d: &pb::AutoDecision) -> String {
+    let best = d
+        .best
+        .as_ref()
+        .map(|b| format!("{:.3}", b.similarity))
+        .unwrap_or_else(|| "-".into());
+    let runner_up = d
+        .runner_up
+        .as_ref()
+        .map(|r| format!(" vs {:.3}", r.similarity))
+        .unwrap_or_default();
+    let verdict = if d.joined { "joined" } else { "new" };
+    format!("{verdict}: {best}{runner_up} (≥ {:.2})", d.threshold)
+}
+
 /// Expand folders of frame directories; keep spatiogram files and frame dirs.
 fn ingest_items(paths: &[PathBuf]) -> Result<Vec<PathBuf>, Error> {
     let mut items = Vec::new();
@@ -83,10 +109,11 @@ pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
     let items = ingest_items(&a.paths)?;
     let mut c = a.client.connect().await?;
     let mut table = Table::new([
-        "input", "landmark", "aspect", "new", "yaw°", "source", "points",
+        "input", "landmark", "aspect", "new", "yaw°", "source", "points", "entry", "auto",
     ]);
     let mut failures = 0usize;
     let mut warned = Vec::new();
+    let mut decided = Vec::new();
     let mut progress = Progress::new(items.len());
     for item in &items {
         let name = item
@@ -102,6 +129,9 @@ pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
                 if !r.warnings.is_empty() {
                     warned.push((name.clone(), r.warnings.clone()));
                 }
+                if let Some(d) = &r.decision {
+                    decided.push((name.clone(), d.reason.clone()));
+                }
                 Ok(vec![
                     r.landmark_id,
                     r.aspect_id,
@@ -109,6 +139,8 @@ pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
                     format!("{:.1}", r.view_yaw_deg),
                     r.yaw_source,
                     r.points.to_string(),
+                    entry_cell(r.held_out, r.yaw_confidence),
+                    r.decision.as_ref().map(decision_cell).unwrap_or_default(),
                 ])
             } else {
                 let spatiogram = Some(read_spatiogram(item)?);
@@ -135,6 +167,8 @@ pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
                             format!("{:.1}", r.view_yaw_deg),
                             r.yaw_source,
                             points.to_string(),
+                            entry_cell(r.held_out, r.yaw_confidence),
+                            String::new(),
                         ])
                     }
                     None => {
@@ -158,6 +192,8 @@ pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
                             format!("{:.1}", a.view_yaw.unwrap_or(0.0)),
                             "given".into(),
                             points.to_string(),
+                            entry_cell(false, None),
+                            String::new(),
                         ])
                     }
                 }
@@ -174,6 +210,9 @@ pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
         progress.step(&name);
     }
     print!("{}", table.render());
+    for (input, reason) in &decided {
+        println!("auto: {input}: {reason}");
+    }
     for (input, warnings) in &warned {
         print_warnings(Some(input), warnings);
     }

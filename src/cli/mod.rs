@@ -4,6 +4,7 @@
 //! container health check.
 
 pub mod commands;
+pub mod curate;
 pub mod demo;
 pub mod frames;
 pub mod keys;

@@ -623,8 +623,8 @@ mod tests {
         );
         // a check of the value names the key and the flag that set it
         assert_eq!(
-            flag_error(Flag::set("registry.auto_fuse_threshold", "2")),
-            "registry.auto_fuse_threshold (from --set registry.auto_fuse_threshold): \
+            flag_error(Flag::set("registry.auto_join_threshold", "2")),
+            "registry.auto_join_threshold (from --set registry.auto_join_threshold): \
              must be in [0, 1]"
         );
         // a check across keys names the ones set

@@ -214,8 +214,21 @@ pub struct YawConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RegistrySection {
-    /// `mode: auto` fuses into the best match at or above this similarity.
-    pub auto_fuse_threshold: f64,
+    /// `mode: auto` joins a view to its best match only at or above this
+    /// similarity (the ranking measure's units; calibrated in BENCHMARKS.md,
+    /// "Fusion over a fleet's life") …
+    pub auto_join_threshold: f64,
+    /// … or this one when the frame and the match both have map positions,
+    /// no farther apart than `auto_join_max_distance_m`.
+    pub auto_join_threshold_near: f64,
+    /// … and only when the best beats the runner-up by this much.
+    pub auto_join_margin: f64,
+    /// Landmarks farther than this from a frame's map position (metres) are
+    /// not candidates for it, however alike they look.
+    pub auto_join_max_distance_m: f64,
+    /// An aspect whose estimated yaw has a lower confidence (the flip of a
+    /// symmetric landmark) is held out of the fused entry until it can tell.
+    pub hold_yaw_below: f64,
     /// Capacity of the live change feed.
     pub event_buffer: usize,
     /// Queries search their origin (±across × ±along, see [origin_search]) with
@@ -377,7 +390,11 @@ impl Config {
                 ambiguous_below: r.yaw_ambiguous_below,
             },
             registry: RegistrySection {
-                auto_fuse_threshold: r.auto_fuse_threshold,
+                auto_join_threshold: r.auto_join.threshold,
+                auto_join_threshold_near: r.auto_join.threshold_near,
+                auto_join_margin: r.auto_join.margin,
+                auto_join_max_distance_m: r.auto_join.max_distance_m,
+                hold_yaw_below: r.hold_yaw_below,
                 event_buffer: r.event_buffer,
                 query_origin_search: r.query_origin_search,
                 descriptor_cache_mib: r.descriptor_cache_bytes >> 20,

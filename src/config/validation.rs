@@ -4,7 +4,7 @@
 use crate::api::conn::ConnectionLimits;
 use crate::api::http::HttpConfig;
 use crate::api::server::{ServerConfig, TlsFiles};
-use crate::registry::RegistryConfig;
+use crate::registry::{AutoJoin, RegistryConfig};
 use crate::spatiogram::{
     BinModel, BuildParams, CovarianceFloor, FusionParams, KMeansParams, OriginSearchParams, Scheme,
     ScreenedParams, SimilarityParams, YawSearchParams,
@@ -170,10 +170,32 @@ impl Config {
         if l.max_request_bytes < 1024 {
             return Err(invalid("limits.max_request_bytes", "must be at least 1024"));
         }
-        let threshold = self.registry.auto_fuse_threshold;
-        if !(threshold.is_finite() && (0.0..=1.0).contains(&threshold)) {
-            return Err(invalid("registry.auto_fuse_threshold", "must be in [0, 1]"));
+        let r = &self.registry;
+        for (key, v) in [
+            ("registry.auto_join_threshold", r.auto_join_threshold),
+            (
+                "registry.auto_join_threshold_near",
+                r.auto_join_threshold_near,
+            ),
+            ("registry.auto_join_margin", r.auto_join_margin),
+            ("registry.hold_yaw_below", r.hold_yaw_below),
+        ] {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return Err(invalid(key, "must be in [0, 1]"));
+            }
         }
+        if !(r.auto_join_max_distance_m.is_finite() && r.auto_join_max_distance_m > 0.0) {
+            return Err(invalid(
+                "registry.auto_join_max_distance_m",
+                "must be a positive number of metres",
+            ));
+        }
+        let auto_join = AutoJoin {
+            threshold: r.auto_join_threshold,
+            threshold_near: r.auto_join_threshold_near,
+            margin: r.auto_join_margin,
+            max_distance_m: r.auto_join_max_distance_m,
+        };
         let origin_search = OriginSearchParams {
             across_m: self.origin_search.across_m,
             along_m: self.origin_search.along_m,
@@ -277,7 +299,8 @@ impl Config {
                 yaw,
                 yaw_cue,
                 yaw_ambiguous_below,
-                auto_fuse_threshold: threshold,
+                auto_join,
+                hold_yaw_below: self.registry.hold_yaw_below,
                 default_k: l.default_k,
                 max_k: l.max_k,
                 max_components_per_bin: l.max_components_per_bin,

@@ -3,14 +3,16 @@
 use std::path::Path;
 
 use crate::domain;
-use crate::store::{AspectMeta, AspectRow, LandmarkRow, StoreError};
+use crate::domain::{AspectInfo, EventKind};
+use crate::store::{AspectMeta, AspectRow, Changes, LandmarkRow, NewEvent, StoreError};
 use crate::wire::json::{self, ExportDocument};
 
 use super::error::{RegistryError, Result};
 use super::export;
+use super::fusion::rebuild_all;
 use super::types::*;
 use super::validate::{validate_id, validate_label};
-use super::{blocking, fuse_aspect_rows, meta_of, Registry};
+use super::{blocking, meta_of, Registry};
 
 /// Landmarks per import transaction: large enough to amortise the fsync.
 const IMPORT_BATCH: usize = 256;
@@ -49,19 +51,35 @@ impl Registry {
         let _guard = lock.lock().await;
         let current = self.stored_landmark("landmark_id", id).await?;
         let rows = self.store.aspects_of(id).await?;
-        let (descriptor, compiled, rows) = self.fuse_rows(rows).await?;
+        let (descriptor, compiled, rows, entry_aspects) = self.rebuilt(rows).await?;
         let landmark = LandmarkRow {
             version: current.version + 1,
             aspect_count: rows.len() as i64,
+            entry_aspects,
             descriptor,
             updated_at_ms: domain::now_ms(),
             ..current.clone()
         };
+        let placed: Vec<&AspectInfo> = rows.iter().map(|r| &r.info).collect();
+        let changes = Changes {
+            updated: vec![(&landmark, current.version)],
+            placed,
+            events: vec![NewEvent {
+                kind: EventKind::Rebuilt,
+                landmark_id: id,
+                aspect_id: None,
+                version: landmark.version,
+                at_ms: landmark.updated_at_ms,
+            }],
+            ..Changes::default()
+        };
         let _write = self.write_lock.lock().await;
-        let event = self.store.replace_entry(&landmark, current.version).await?;
+        let events = self.store.apply(&changes).await?;
         let meta: Vec<AspectMeta> = rows.iter().map(|r| meta_of(&r.info)).collect();
         self.reindex(&landmark, &meta, compiled).await;
-        self.publish(event);
+        for event in events {
+            self.publish(event);
+        }
         self.detail(landmark).await
     }
 
@@ -192,8 +210,9 @@ impl Registry {
             use rayon::prelude::*;
             fresh
                 .into_par_iter()
-                .map(|l| {
-                    let descriptor = fuse_aspect_rows(&l.aspects, &fusion)?;
+                .map(|mut l| {
+                    l.aspects.sort_by(|a, b| a.info.id.cmp(&b.info.id));
+                    let (descriptor, entry_aspects) = rebuild_all(&mut l.aspects, &fusion)?;
                     let landmark = LandmarkRow {
                         id: l.id,
                         label: l.label,
@@ -201,6 +220,7 @@ impl Registry {
                         map_aligned: l.map_aligned,
                         version: 1,
                         aspect_count: l.aspects.len() as i64,
+                        entry_aspects,
                         descriptor,
                         created_at_ms: l.created_at_ms,
                         updated_at_ms: domain::now_ms(),

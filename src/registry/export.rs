@@ -1,7 +1,7 @@
 //! Stored landmarks ⇄ the export document (`wire::json`).
 
-use crate::domain::AspectInfo;
 use crate::domain::{self, AspectSource, Pose, Provenance, YawSource};
+use crate::domain::{AspectInfo, Placement};
 use crate::spatiogram::SpatiogramError;
 use crate::store::{AspectRow, LandmarkRow};
 use crate::wire::json::{ExportedAspect, ExportedLandmark, PoseJson};
@@ -29,6 +29,10 @@ pub fn export_landmark(row: &LandmarkRow, aspects: &[AspectRow]) -> ExportedLand
                 captured_at: domain::format_time(a.info.provenance.captured_at_ms),
                 observation_id: a.info.observation_id.clone(),
                 anchored: a.info.anchored,
+                offset_m: Some(a.info.placement.offset_m).filter(|o| *o != [0.0, 0.0]),
+                held_out: !a.info.placement.in_entry,
+                yaw_confidence: a.info.placement.yaw_confidence,
+                join_reason: a.info.join_reason.clone(),
                 spatiogram: spatiogram_to_pb(&a.spatiogram),
             })
             .collect(),
@@ -99,6 +103,22 @@ pub fn import_landmark(
                     observation_id: a.observation_id.clone(),
                     created_at_ms: domain::now_ms(),
                     anchored: a.anchored,
+                    placement: Placement {
+                        offset_m: match a.offset_m {
+                            Some(o) if o.iter().all(|v| v.is_finite() && v.abs() <= 100.0) => o,
+                            Some(_) => {
+                                return Err(SpatiogramError::invalid(
+                                    here("offset_m"),
+                                    "must be two finite numbers of at most 100 m",
+                                ))
+                            }
+                            None => [0.0, 0.0],
+                        },
+                        in_entry: !a.held_out,
+                        yaw_confidence: a.yaw_confidence.filter(|c| c.is_finite()),
+                        checked_entry_aspects: 0,
+                    },
+                    join_reason: a.join_reason.clone(),
                 },
                 spatiogram: spatiogram_from_pb(&here("spatiogram"), &a.spatiogram)?,
             })

@@ -169,6 +169,14 @@ pub struct Compiled {
     pub record: Vec<u8>,
 }
 
+impl Compiled {
+    /// The grid stage's stand-in and the full descriptor, for scoring against
+    /// an entry before it is committed.
+    pub fn parts(&self) -> (&Prepared, &Prepared) {
+        (&self.stand_in, &self.full)
+    }
+}
+
 pub fn compile(descriptor: &Spatiogram, params: &ScreenParams) -> Compiled {
     // the index only scores what it holds (its bounds are the screens)
     let full = Prepared::without_bounds(descriptor);
@@ -290,6 +298,25 @@ impl Index {
         );
     }
 
+    /// Replace the entry of a landmark that gained the aspects `added` (their
+    /// provenance joins what the entry already filters on; the rest of the
+    /// landmark's aspects need not be read again).
+    pub fn upsert_adding(&mut self, row: &LandmarkRow, added: &[AspectMeta], compiled: Compiled) {
+        let kept = self
+            .entries
+            .get(row.id.as_str())
+            .map(|e| e.provenance.clone())
+            .unwrap_or_default();
+        self.insert_keys(
+            row.into(),
+            kept,
+            added,
+            &compiled.screen,
+            compiled.stand_in,
+            Some(compiled.full),
+        );
+    }
+
     /// Insert or replace many stored landmarks, compiling their descriptors in
     /// parallel (import); their records, to be stored.
     pub fn insert_all(&mut self, rows: &[(LandmarkRow, Vec<AspectMeta>)]) -> Vec<Record> {
@@ -360,14 +387,26 @@ impl Index {
         stand_in: Prepared,
         full: Option<Prepared>,
     ) {
-        let provenance = provenance
-            .iter()
-            .map(|m| AspectKey {
-                robot: self.names.intern(&m.robot_id),
-                sensor: self.names.intern(&m.sensor_id),
-                captured_at_ms: m.captured_at_ms,
-            })
-            .collect();
+        self.insert_keys(head, Vec::new(), provenance, screen, stand_in, full);
+    }
+
+    /// [`Index::insert`] with provenance keys already interned (`kept`) ahead of
+    /// the new ones.
+    fn insert_keys(
+        &mut self,
+        head: Head<'_>,
+        mut kept: Vec<AspectKey>,
+        provenance: &[AspectMeta],
+        screen: &Screen,
+        stand_in: Prepared,
+        full: Option<Prepared>,
+    ) {
+        kept.extend(provenance.iter().map(|m| AspectKey {
+            robot: self.names.intern(&m.robot_id),
+            sensor: self.names.intern(&m.sensor_id),
+            captured_at_ms: m.captured_at_ms,
+        }));
+        let provenance = kept;
         let id: Arc<str> = Arc::from(head.id);
         let slot = self.screens.push(screen);
         // the newest version is the likeliest to be asked for next

@@ -1,18 +1,22 @@
 //! The write path: frames and prebuilt spatiograms become aspects, created as new
 //! landmarks or fused into existing ones, idempotently (observation ids).
 
-use crate::domain::{self, AspectInfo, AspectSource, LandmarkEvent, Provenance, YawSource};
-use crate::spatiogram::{Prepared, Spatiogram, YawSearch};
-use crate::store::{AspectMeta, AspectRow, LandmarkRow, ObservationRow, StoreError};
+use crate::domain::{
+    self, AspectInfo, AspectSource, EventKind, LandmarkEvent, Placement, Provenance, YawSource,
+};
+use crate::spatiogram::Spatiogram;
+use crate::store::{AspectRow, Changes, LandmarkRow, NewEvent, ObservationRow, StoreError};
 use crate::vision::{PointReport, Warning};
 
 use super::error::{RegistryError, Result};
 use super::fingerprint::Fingerprint;
+use super::fusion::{rebuild_all, Entry};
 use super::geometry::{azimuth_from_map, locate};
 use super::index::{compile, screen_params, Compiled};
+use super::query::Estimate;
 use super::types::*;
 use super::validate::{validate_id, validate_label, validate_provenance, validate_yaw};
-use super::{blocking, fuse_aspect_rows, meta_of, Registry};
+use super::{blocking, meta_of, Registry};
 
 /// What a write wants to do with its aspect.
 enum Target {
@@ -22,15 +26,17 @@ enum Target {
 }
 
 /// An aspect ready to be stored, before its yaw is known.
-struct NewAspect {
-    spatiogram: Spatiogram,
-    source: AspectSource,
-    provenance: Provenance,
+pub(super) struct NewAspect {
+    pub spatiogram: Spatiogram,
+    pub source: AspectSource,
+    pub provenance: Provenance,
     /// Landmark centre in the camera frame (frames only), to locate it on the map.
-    origin_camera: Option<[f64; 3]>,
+    pub origin_camera: Option<[f64; 3]>,
     /// The origin is on the landmark's axis (the frame gave it).
-    anchored: bool,
-    pitch_rad: f64,
+    pub anchored: bool,
+    pub pitch_rad: f64,
+    /// `mode: auto`: why it went where it went (set once decided).
+    pub join_reason: Option<String>,
 }
 
 /// The common part of CreateLandmark and AddAspect.
@@ -50,15 +56,16 @@ struct Observation {
 /// Outcome of a write: committed (with its event), or answered from the
 /// idempotency record of an earlier identical request.
 enum Written {
-    Done(IngestResult, LandmarkEvent),
+    Done(IngestResult, Vec<LandmarkEvent>),
     Replayed(IngestResult),
     /// The landmark changed between reading and committing (another process
     /// wrote to a shared database): read it again and redo the fusion.
     Stale,
 }
 
-/// Fusions into one landmark retried after losing a race to another process.
-const FUSE_ATTEMPTS: usize = 8;
+/// Fusions into one landmark retried after losing a race to another process
+/// (a shared database; within one process the landmark's lock orders them).
+const FUSE_ATTEMPTS: usize = 64;
 
 pub(super) fn new_id() -> String {
     uuid::Uuid::now_v7().to_string()
@@ -122,6 +129,7 @@ impl Registry {
             origin_camera: Some(processed.origin_camera),
             anchored: processed.anchored,
             pitch_rad: processed.pitch_rad,
+            join_reason: None,
         };
         let mut result = self.ingest(aspect, target, view_yaw, observation).await?;
         result.warnings = processed.warnings;
@@ -189,6 +197,7 @@ impl Registry {
             origin_camera: None,
             anchored: false,
             pitch_rad: 0.0,
+            join_reason: None,
         };
         self.ingest(aspect, target, view_yaw, observation).await
     }
@@ -238,13 +247,16 @@ impl Registry {
             yaw_source: row.yaw_source,
             similarity: row.similarity,
             points: row.points,
+            yaw_confidence: row.yaw_confidence,
+            in_entry: row.in_entry,
+            decision: None,
             warnings: Vec::new(),
         }))
     }
 
     async fn ingest(
         &self,
-        aspect: NewAspect,
+        mut aspect: NewAspect,
         target: Target,
         view_yaw_deg: Option<f64>,
         observation: Option<Observation>,
@@ -253,23 +265,38 @@ impl Registry {
         let outcome = match target {
             Target::Create { label } => self.create(&aspect, label, view_yaw_deg, obs).await?,
             Target::Fuse { landmark_id } => {
-                self.fuse_into(&landmark_id, &aspect, view_yaw_deg, obs)
+                self.fuse_into(&landmark_id, &aspect, view_yaw_deg, None, obs)
                     .await?
             }
-            Target::Auto { label } => match self.best_match(&aspect.spatiogram).await? {
-                Some(id) => match self.fuse_into(&id, &aspect, view_yaw_deg, obs).await {
-                    // deleted between the search and the lock: it is a new landmark after all
-                    Err(RegistryError::NotFound { .. }) => {
-                        self.create(&aspect, label, view_yaw_deg, obs).await?
+            Target::Auto { label } => {
+                let (decision, estimate) = self.decide(&aspect).await?;
+                aspect.join_reason = Some(decision.reason.clone());
+                let mut outcome = match (&decision.best, decision.joined) {
+                    (Some(best), true) => {
+                        match self
+                            .fuse_into(&best.landmark_id, &aspect, view_yaw_deg, estimate, obs)
+                            .await
+                        {
+                            // deleted between the search and the lock: it is a new landmark after all
+                            Err(RegistryError::NotFound { .. }) => {
+                                self.create(&aspect, label, view_yaw_deg, obs).await?
+                            }
+                            other => other?,
+                        }
                     }
-                    other => other?,
-                },
-                None => self.create(&aspect, label, view_yaw_deg, obs).await?,
-            },
+                    _ => self.create(&aspect, label, view_yaw_deg, obs).await?,
+                };
+                if let Written::Done(result, _) = &mut outcome {
+                    result.decision = Some(decision);
+                }
+                outcome
+            }
         };
         match outcome {
-            Written::Done(result, event) => {
-                self.publish(event);
+            Written::Done(result, events) => {
+                for event in events {
+                    self.publish(event);
+                }
                 Ok(result)
             }
             Written::Replayed(result) => Ok(result),
@@ -277,6 +304,85 @@ impl Registry {
                 "the landmark kept changing under this fusion ({FUSE_ATTEMPTS} attempts); retry"
             ))),
         }
+    }
+
+    /// `mode: auto`: the best and runner-up landmark by the default query's
+    /// search (within the distance gate when the frame has a map position) and
+    /// whether the evidence is enough to join the best (SPEC §7); with the best's
+    /// yaw estimate, which a join stores.
+    async fn decide(&self, aspect: &NewAspect) -> Result<(AutoDecision, Option<Estimate>)> {
+        let rule = self.config.auto_join;
+        let position = match (aspect.origin_camera, aspect.provenance.pose) {
+            (Some(origin), Some(pose)) => locate(&pose, origin, aspect.pitch_rad),
+            _ => None,
+        };
+        let near = position.map(|p| ([p[0], p[1]], rule.max_distance_m));
+        let found = self.auto_candidates(&aspect.spatiogram, near).await?;
+        let candidate =
+            |(entry, e): &(std::sync::Arc<super::index::IndexEntry>, Estimate)| AutoCandidate {
+                landmark_id: entry.id.to_string(),
+                label: entry.label.clone(),
+                similarity: e.similarity,
+                distance_m: position
+                    .zip(entry.position)
+                    .map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])),
+            };
+        let best = found.first().map(candidate);
+        let runner_up = found.get(1).map(candidate);
+        let threshold = match best.as_ref().and_then(|b| b.distance_m) {
+            Some(_) => rule.threshold_near,
+            None => rule.threshold,
+        };
+        let (joined, reason) = match (&best, &runner_up) {
+            (None, _) => (
+                false,
+                match position {
+                    Some(_) => format!(
+                        "no landmark within {} m of the frame's map position, or without one",
+                        rule.max_distance_m
+                    ),
+                    None => "no landmark to compare with".to_string(),
+                },
+            ),
+            (Some(b), _) if b.similarity < threshold => (
+                false,
+                format!(
+                    "the best match's similarity {:.3} is below the threshold {threshold:.3}",
+                    b.similarity
+                ),
+            ),
+            (Some(b), Some(r)) if b.similarity - r.similarity < rule.margin => (
+                false,
+                format!(
+                    "the best match ({:.3}) beats the runner-up ({:.3}) by less than the margin {:.3}",
+                    b.similarity, r.similarity, rule.margin
+                ),
+            ),
+            (Some(b), _) => (
+                true,
+                format!(
+                    "the best match's similarity {:.3} reaches the threshold {threshold:.3}{}",
+                    b.similarity,
+                    match &runner_up {
+                        Some(r) => format!(" and beats the runner-up by {:.3}", b.similarity - r.similarity),
+                        None => String::new(),
+                    }
+                ),
+            ),
+        };
+        let estimate = found.first().map(|(_, e)| *e);
+        Ok((
+            AutoDecision {
+                best,
+                runner_up,
+                threshold,
+                margin: rule.margin,
+                max_distance_m: position.map(|_| rule.max_distance_m),
+                joined,
+                reason,
+            },
+            estimate,
+        ))
     }
 
     /// A commit failed because a concurrent retry recorded the observation first:
@@ -315,6 +421,8 @@ impl Registry {
             yaw_source: result.yaw_source,
             similarity: result.similarity,
             points: result.points,
+            in_entry: result.in_entry,
+            yaw_confidence: result.yaw_confidence,
         })
     }
 
@@ -337,25 +445,11 @@ impl Registry {
                 observation_id: obs.map(|o| o.id.clone()),
                 created_at_ms: domain::now_ms(),
                 anchored: aspect.anchored,
+                placement: Placement::default(),
+                join_reason: aspect.join_reason.clone(),
             },
             spatiogram: aspect.spatiogram.clone(),
         }
-    }
-
-    /// The entry of `rows` and its index form, both computed off the runtime
-    /// before any lock is taken.
-    pub(super) async fn fuse_rows(
-        &self,
-        rows: Vec<AspectRow>,
-    ) -> Result<(Spatiogram, Compiled, Vec<AspectRow>)> {
-        let params = self.config.fusion;
-        let screen = screen_params();
-        blocking(move || {
-            let descriptor = fuse_aspect_rows(&rows, &params)?;
-            let compiled = compile(&descriptor, &screen);
-            Ok((descriptor, compiled, rows))
-        })
-        .await
     }
 
     async fn create(
@@ -382,7 +476,7 @@ impl Registry {
             (None, None) => (0.0, YawSource::Given),
         };
         let row = Self::aspect_row(aspect, &landmark_id, yaw, source, obs);
-        let (descriptor, compiled, mut rows) = self.fuse_rows(vec![row]).await?;
+        let (descriptor, compiled, mut rows, _) = self.rebuilt(vec![row]).await?;
         let row = rows.pop().expect("one row in, one row out");
         let now = domain::now_ms();
         let landmark = LandmarkRow {
@@ -392,6 +486,7 @@ impl Registry {
             map_aligned: position.is_some() && view_yaw_deg.is_none(),
             version: 1,
             aspect_count: 1,
+            entry_aspects: 1,
             descriptor,
             created_at_ms: now,
             updated_at_ms: now,
@@ -404,6 +499,9 @@ impl Registry {
             yaw_source: source,
             similarity: None,
             points: row.info.points,
+            yaw_confidence: None,
+            in_entry: true,
+            decision: None,
             warnings: Vec::new(),
         };
         let robot = &aspect.provenance.robot_id;
@@ -417,39 +515,89 @@ impl Registry {
             Ok(event) => event,
             Err(e) => return self.lost_race(robot, obs, e).await,
         };
-        let meta = vec![meta_of(&row.info)];
-        self.reindex(&landmark, &meta, compiled).await;
-        Ok(Written::Done(result, event))
+        self.reindex(&landmark, &[meta_of(&row.info)], compiled)
+            .await;
+        Ok(Written::Done(result, vec![event]))
     }
 
+    /// The entry of a landmark's aspects (`rows`, in the order they came;
+    /// [`rebuild_all`]) and its index form, computed off the runtime; the rows
+    /// with their placements as rebuilt, and how many are in the entry.
+    pub(super) async fn rebuilt(
+        &self,
+        mut rows: Vec<AspectRow>,
+    ) -> Result<(Spatiogram, Compiled, Vec<AspectRow>, i64)> {
+        let params = self.config.fusion;
+        let screen = screen_params();
+        blocking(move || {
+            let (descriptor, count) = rebuild_all(&mut rows, &params)?;
+            let compiled = compile(&descriptor, &screen);
+            Ok((descriptor, compiled, rows, count))
+        })
+        .await
+    }
+
+    /// Fuse `aspect` into `landmark_id`; the server retries a fusion that lost a
+    /// race with another process (a shared database), so the caller never has to.
     async fn fuse_into(
         &self,
         landmark_id: &str,
         aspect: &NewAspect,
         view_yaw_deg: Option<f64>,
+        estimate: Option<Estimate>,
         obs: Option<&Observation>,
     ) -> Result<Written> {
-        for _ in 1..FUSE_ATTEMPTS {
+        validate_id("landmark_id", landmark_id)?;
+        for attempt in 0..FUSE_ATTEMPTS {
             match self
-                .fuse_once(landmark_id, aspect, view_yaw_deg, obs)
+                .fuse_once(landmark_id, aspect, view_yaw_deg, estimate, obs)
                 .await?
             {
-                Written::Stale => continue,
+                Written::Stale => {
+                    // another process committed first: back off a little, read again
+                    let pause = 5 * (1 + attempt as u64).min(20);
+                    tokio::time::sleep(std::time::Duration::from_millis(pause)).await;
+                }
                 done => return Ok(done),
             }
         }
-        self.fuse_once(landmark_id, aspect, view_yaw_deg, obs).await
+        Ok(Written::Stale)
     }
 
-    /// One attempt of [`Registry::fuse_into`], on the landmark as read now.
+    /// One attempt of [`Registry::fuse_into`]. The yaw search (the costly part)
+    /// runs before the landmark's lock, against the entry as indexed then; under
+    /// the lock the aspect is registered and folded into the entry as stored now,
+    /// at a cost bounded by the entry, not by its history.
     async fn fuse_once(
         &self,
         landmark_id: &str,
         aspect: &NewAspect,
         view_yaw_deg: Option<f64>,
+        estimate: Option<Estimate>,
         obs: Option<&Observation>,
     ) -> Result<Written> {
-        validate_id("landmark_id", landmark_id)?;
+        let known = self.known_yaw(landmark_id, aspect, view_yaw_deg).await?;
+        let estimate = match (known, estimate) {
+            (Some(_), _) => None,
+            (None, Some(e)) => Some(e),
+            (None, None) => match self
+                .estimate_against(&aspect.spatiogram, landmark_id)
+                .await?
+            {
+                Some(e) => Some(e),
+                None => {
+                    // not indexed, or not comparable: say which
+                    let current = self.stored_landmark("landmark_id", landmark_id).await?;
+                    current
+                        .descriptor
+                        .scheme()
+                        .ensure_same(aspect.spatiogram.scheme())?;
+                    return Err(RegistryError::Unavailable(format!(
+                        "landmark {landmark_id:?} is not in the index yet; retry"
+                    )));
+                }
+            },
+        };
         let lock = self.landmark_lock(landmark_id);
         let _guard = lock.lock().await;
         let current = self.stored_landmark("landmark_id", landmark_id).await?;
@@ -457,42 +605,31 @@ impl Registry {
             .descriptor
             .scheme()
             .ensure_same(aspect.spatiogram.scheme())?;
-        let pose_yaw = match (
-            current.map_aligned,
-            current.position,
-            aspect.provenance.pose,
-        ) {
-            (true, Some(p), Some(pose)) => {
-                Some(azimuth_from_map([pose.x, pose.y], [p[0], p[1]]).to_degrees())
-            }
-            _ => None,
+        let (yaw, source) = match (known, &estimate) {
+            (Some(known), _) => known,
+            (None, Some(e)) => (e.yaw_deg, YawSource::Estimated),
+            (None, None) => unreachable!("an unknown yaw is estimated above"),
         };
-        let (yaw, source, similarity) = match (view_yaw_deg, pose_yaw) {
-            (Some(y), _) => (y, YawSource::Given, None),
-            (None, Some(y)) => (y, YawSource::Pose, None),
-            (None, None) => {
-                let query = Prepared::new(&aspect.spatiogram);
-                let entry = Prepared::new(&current.descriptor);
-                let (sim, yaw) = (self.config.similarity, self.config.yaw);
-                let estimate =
-                    blocking(move || Ok(YawSearch::new(&query, yaw)?.search(&entry, sim, false)))
-                        .await?;
-                (
-                    estimate.best.yaw_deg(),
-                    YawSource::Estimated,
-                    Some(estimate.best.similarity),
-                )
-            }
+        let mut row = Self::aspect_row(aspect, landmark_id, yaw, source, obs);
+        let held = estimate.is_some_and(|e| e.confidence < self.config.hold_yaw_below);
+        row.info.placement.in_entry = !held;
+        row.info.placement.yaw_confidence = estimate.map(|e| e.confidence);
+        row.info.placement.checked_entry_aspects = current.entry_aspects;
+        let mut entry = Entry::of(&current);
+        let mut placed = Vec::new();
+        if !held {
+            self.admit(&mut entry, &mut row, &mut placed).await?;
+            self.recheck_held(&mut entry, &mut placed).await?;
+        }
+        let compiled = {
+            let (descriptor, screen) = (entry.descriptor.clone(), screen_params());
+            blocking(move || Ok(compile(&descriptor, &screen))).await?
         };
-        let row = Self::aspect_row(aspect, landmark_id, yaw, source, obs);
-        let mut rows = self.store.aspects_of(landmark_id).await?;
-        rows.push(row);
-        let (descriptor, compiled, rows) = self.fuse_rows(rows).await?;
-        let row = rows.last().expect("the new row is there").clone();
         let landmark = LandmarkRow {
             version: current.version + 1,
-            aspect_count: rows.len() as i64,
-            descriptor,
+            aspect_count: current.aspect_count + 1,
+            entry_aspects: entry.count,
+            descriptor: entry.descriptor,
             updated_at_ms: domain::now_ms(),
             ..current.clone()
         };
@@ -502,23 +639,37 @@ impl Registry {
             created: false,
             view_yaw_deg: yaw,
             yaw_source: source,
-            similarity,
+            similarity: estimate.map(|e| e.similarity),
             points: row.info.points,
+            yaw_confidence: estimate.map(|e| e.confidence),
+            in_entry: row.info.placement.in_entry,
+            decision: None,
             warnings: Vec::new(),
         };
         let robot = &aspect.provenance.robot_id;
         let obs_row = Self::observation_row(obs, robot, &result);
+        let placed_refs: Vec<&AspectInfo> = placed.iter().collect();
+        let changes = Changes {
+            observation: obs_row.as_ref(),
+            updated: vec![(&landmark, current.version)],
+            new_aspects: vec![&row],
+            placed: placed_refs,
+            events: vec![NewEvent {
+                kind: EventKind::Fused,
+                landmark_id,
+                aspect_id: Some(&row.info.id),
+                version: landmark.version,
+                at_ms: landmark.updated_at_ms,
+            }],
+            ..Changes::default()
+        };
         let _write = self.write_lock.lock().await;
-        let event = match self
-            .store
-            .append_aspect(&landmark, current.version, &row, obs_row.as_ref())
-            .await
-        {
-            Ok(event) => event,
+        let events = match self.store.apply(&changes).await {
+            Ok(events) => events,
             Err(e) => return self.lost_race(robot, obs, e).await,
         };
-        let meta: Vec<AspectMeta> = rows.iter().map(|r| meta_of(&r.info)).collect();
-        self.reindex(&landmark, &meta, compiled).await;
-        Ok(Written::Done(result, event))
+        self.reindex_adding(&landmark, &[meta_of(&row.info)], compiled)
+            .await;
+        Ok(Written::Done(result, events))
     }
 }

@@ -9,11 +9,13 @@
 //! interleaving, and the index changes in commit order.
 
 mod admin;
+mod curation;
 mod error;
 mod export;
 mod fingerprint;
 mod follow;
 mod frames;
+mod fusion;
 mod geometry;
 mod index;
 mod ingest;
@@ -31,13 +33,14 @@ use tokio::sync::{broadcast, Mutex, RwLock};
 
 use crate::domain::LandmarkEvent;
 use crate::spatiogram::{
-    fuse, Aspect, FusionParams, OriginSearchParams, ScreenedParams, SimilarityParams, Spatiogram,
-    YawCue, YawSearchParams,
+    FusionParams, OriginSearchParams, ScreenedParams, SimilarityParams, Spatiogram, YawCue,
+    YawSearchParams,
 };
-use crate::store::{AspectMeta, AspectRow, Counts, LandmarkRow, Store};
+use crate::store::{AspectMeta, Counts, LandmarkRow, Store};
 use crate::vision::{DecodeLimits, PipelineParams, RangePolicy, Recipe, SgmParams};
 
 pub use admin::ImportReport;
+pub use curation::Curated;
 pub use error::{RegistryError, Result};
 pub use frames::{camera_height, depth_range, frame_setup, FrameSetup};
 pub use query::MAX_MATRIX_LANDMARKS;
@@ -71,8 +74,12 @@ pub struct RegistryConfig {
     /// A match's yaw is reported ambiguous when its confidence (how much the best
     /// peak beats the best one ≥ 30° away) is below this: two near-equal peaks.
     pub yaw_ambiguous_below: f64,
-    /// `mode: auto` fuses into the best match at or above this similarity.
-    pub auto_fuse_threshold: f64,
+    /// The evidence `mode: auto` needs to join a view to its best match.
+    pub auto_join: AutoJoin,
+    /// An aspect whose estimated yaw has a confidence below this is held out of
+    /// the fused mixture until the entry can tell (SPEC §7): the flip of a
+    /// symmetric landmark is not written in as if it were certain.
+    pub hold_yaw_below: f64,
     pub default_k: u32,
     pub max_k: u32,
     /// Incoming spatiograms may not have more components in any bin.
@@ -129,7 +136,8 @@ impl RegistryConfig {
             yaw: YawSearchParams::default(),
             yaw_cue: recipe.yaw_cue(),
             yaw_ambiguous_below: 0.02,
-            auto_fuse_threshold: 0.5,
+            auto_join: AutoJoin::default(),
+            hold_yaw_below: 0.06,
             default_k: 10,
             max_k: 100,
             max_components_per_bin: 64,
@@ -143,6 +151,33 @@ impl RegistryConfig {
             query_origin_search: recipe.query_origin_search(),
             origin_search: OriginSearchParams::default(),
             screened: ScreenedParams::default(),
+        }
+    }
+}
+
+/// When `mode: auto` joins a view to its best match (SPEC §7); similarities in
+/// the units of the ranking measure (the colour-weighted ρ̂ by default).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AutoJoin {
+    /// The best match must reach this …
+    pub threshold: f64,
+    /// … or this when the frame and the landmark both have map positions,
+    /// within `max_distance_m` of each other (the position is evidence too).
+    pub threshold_near: f64,
+    /// The best must beat the runner-up by this much.
+    pub margin: f64,
+    /// Landmarks farther than this from the frame's map position are not
+    /// candidates, however alike they look (metres).
+    pub max_distance_m: f64,
+}
+
+impl Default for AutoJoin {
+    fn default() -> Self {
+        Self {
+            threshold: 0.75,
+            threshold_near: 0.35,
+            margin: 0.01,
+            max_distance_m: 3.0,
         }
     }
 }
@@ -215,19 +250,6 @@ pub(super) async fn blocking<T: Send + 'static>(
     tokio::task::spawn_blocking(f)
         .await
         .map_err(RegistryError::internal)?
-}
-
-/// The entry of a landmark: the fusion of its stored aspects at their yaws.
-pub(super) fn fuse_aspect_rows(rows: &[AspectRow], params: &FusionParams) -> Result<Spatiogram> {
-    let aspects: Vec<Aspect> = rows
-        .iter()
-        .map(|r| Aspect {
-            spatiogram: &r.spatiogram,
-            yaw: r.info.view_yaw_deg.to_radians(),
-            anchored: r.info.anchored,
-        })
-        .collect();
-    Ok(fuse(&aspects, params)?)
 }
 
 pub(super) fn meta_of(a: &AspectInfo) -> AspectMeta {
@@ -536,6 +558,23 @@ impl Registry {
     ) {
         let record = std::mem::take(&mut compiled.record);
         self.index.write().await.upsert(landmark, meta, compiled);
+        self.queue_record((landmark.id.clone(), landmark.version, record))
+            .await;
+    }
+
+    /// [`Registry::reindex`] for a landmark that gained the aspects `added`: the
+    /// others' provenance is kept from its index entry, not read again.
+    pub(super) async fn reindex_adding(
+        &self,
+        landmark: &LandmarkRow,
+        added: &[AspectMeta],
+        mut compiled: index::Compiled,
+    ) {
+        let record = std::mem::take(&mut compiled.record);
+        self.index
+            .write()
+            .await
+            .upsert_adding(landmark, added, compiled);
         self.queue_record((landmark.id.clone(), landmark.version, record))
             .await;
     }

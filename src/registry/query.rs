@@ -20,6 +20,52 @@ use super::{blocking, Registry};
 /// Largest similarity matrix the service computes (N² yaw searches).
 pub const MAX_MATRIX_LANDMARKS: usize = 50;
 
+/// Which indexed landmarks a search considers, besides its filter.
+enum Scope {
+    All,
+    One(String),
+    /// Those within `radius_m` of `at` on the map, or without a map position.
+    Near {
+        at: [f64; 2],
+        radius_m: f64,
+    },
+}
+
+impl Scope {
+    fn admits(&self, e: &IndexEntry) -> bool {
+        match self {
+            Scope::All => true,
+            Scope::One(id) => *e.id == **id,
+            Scope::Near { at, radius_m } => e
+                .position
+                .is_none_or(|p| (p[0] - at[0]).hypot(p[1] - at[1]) <= *radius_m),
+        }
+    }
+}
+
+/// A match's yaw and how sure it is: what fusing a view of unknown yaw stores.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Estimate {
+    pub similarity: f64,
+    pub yaw_deg: f64,
+    /// How much the best peak beats the best one ≥ 30° away (SPEC §6).
+    pub confidence: f64,
+}
+
+impl Estimate {
+    fn of<Id>(m: &crate::spatiogram::Match<Id>) -> Self {
+        let (yaw_deg, confidence) = m
+            .yaw
+            .as_ref()
+            .map_or((0.0, 0.0), |y| (y.best.yaw_deg(), y.confidence));
+        Self {
+            similarity: m.similarity,
+            yaw_deg,
+            confidence,
+        }
+    }
+}
+
 /// A search's matches, and whether they are proven equal to exhaustive search.
 struct Found {
     matches: Vec<(Arc<IndexEntry>, crate::spatiogram::Match<u32>)>,
@@ -27,14 +73,23 @@ struct Found {
 }
 
 impl Registry {
-    /// The best landmark above the auto-fuse threshold, if any.
-    pub(super) async fn best_match(&self, spatiogram: &Spatiogram) -> Result<Option<String>> {
+    /// The two best landmarks for an aspect of unknown identity (`mode: auto`),
+    /// with their yaw estimates: the default query's search, over the landmarks
+    /// within `near` (map position, metres) or without a position when given.
+    pub(super) async fn auto_candidates(
+        &self,
+        spatiogram: &Spatiogram,
+        near: Option<([f64; 2], f64)>,
+    ) -> Result<Vec<(Arc<IndexEntry>, Estimate)>> {
         let params = TopKParams {
-            k: 1,
+            k: 2,
             similarity: self.config.similarity,
             yaw: Some(self.config.yaw),
-            // prunes every candidate whose bound is below the threshold
-            min_similarity: Some(self.config.auto_fuse_threshold),
+            min_similarity: None,
+        };
+        let scope = match near {
+            Some((at, radius_m)) => Scope::Near { at, radius_m },
+            None => Scope::All,
         };
         let found = self
             .search(
@@ -47,13 +102,77 @@ impl Registry {
                     .query_origin_search
                     .then_some(self.config.origin_search),
                 false,
+                scope,
             )
             .await?;
         Ok(found
             .matches
             .into_iter()
-            .next()
-            .map(|(entry, _)| entry.id.to_string()))
+            .map(|(entry, m)| (entry, Estimate::of(&m)))
+            .collect())
+    }
+
+    /// The yaw a query of `spatiogram` would answer for landmark `id` as indexed
+    /// now (the same search, origin included, on that landmark alone); `None`
+    /// when it is not indexed (deleted meanwhile).
+    pub(super) async fn estimate_against(
+        &self,
+        spatiogram: &Spatiogram,
+        id: &str,
+    ) -> Result<Option<Estimate>> {
+        let params = TopKParams {
+            k: 1,
+            similarity: self.config.similarity,
+            yaw: Some(self.config.yaw),
+            min_similarity: None,
+        };
+        let found = self
+            .search(
+                spatiogram.clone(),
+                QueryFilter::default(),
+                None,
+                None,
+                params,
+                self.config
+                    .query_origin_search
+                    .then_some(self.config.origin_search),
+                false,
+                Scope::One(id.to_string()),
+            )
+            .await?;
+        Ok(found.matches.first().map(|(_, m)| Estimate::of(m)))
+    }
+
+    /// [`Registry::estimate_against`] for an entry not yet committed (its
+    /// compiled parts), as the search scores a candidate.
+    pub(super) fn estimate_against_compiled(
+        &self,
+        spatiogram: &Spatiogram,
+        entry: &super::index::Compiled,
+    ) -> Result<Estimate> {
+        let plan = QueryPlan::new(
+            spatiogram,
+            scoring(
+                Some(self.config.yaw),
+                self.config
+                    .query_origin_search
+                    .then_some(self.config.origin_search),
+            ),
+            self.config.similarity,
+            &super::index::screen_params(),
+        )?
+        .with_yaw_channels(self.config.yaw_cue.channels(spatiogram.scheme()));
+        let (stand_in, full) = entry.parts();
+        let full = Arc::new(full.clone());
+        let found =
+            crate::spatiogram::screened::exhaustive(&plan, &[(0u32, stand_in, &full)], 1, None)?;
+        let (m, _) = found.first().ok_or_else(|| {
+            RegistryError::invalid(
+                "spatiogram",
+                "cannot be compared with the entry (another scheme)",
+            )
+        })?;
+        Ok(Estimate::of(m))
     }
 
     /// The screened top-k over the index entries passing `filter` (off the
@@ -68,6 +187,7 @@ impl Registry {
         params: TopKParams,
         origin_search: Option<OriginSearchParams>,
         exact: bool,
+        scope: Scope,
     ) -> Result<Found> {
         let index = self.index.clone().read_owned().await;
         let (cue, similarity) = (self.config.yaw_cue, params.similarity);
@@ -93,7 +213,10 @@ impl Registry {
         let (store, runtime) = (self.store.clone(), tokio::runtime::Handle::current());
         blocking(move || {
             let resolved = index.resolve(&filter, since, until);
-            let entries: Vec<&Arc<IndexEntry>> = index.candidates(&resolved).collect();
+            let entries: Vec<&Arc<IndexEntry>> = index
+                .candidates(&resolved)
+                .filter(|e| scope.admits(e))
+                .collect();
             let candidates: Vec<Candidate<'_, u32>> = entries
                 .iter()
                 .enumerate()
@@ -258,6 +381,7 @@ impl Registry {
                 params,
                 origin_search,
                 req.exact.unwrap_or(false),
+                Scope::All,
             )
             .await?;
         let matches = found

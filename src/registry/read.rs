@@ -42,6 +42,7 @@ impl Registry {
         Ok(LandmarkDetail {
             summary: self.summarize(&row).await?,
             version: row.version,
+            entry_aspects: row.entry_aspects as u32,
             created_at_ms: row.created_at_ms,
             position: row.position,
             spatiogram: row.descriptor,

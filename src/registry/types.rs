@@ -89,9 +89,46 @@ pub struct IngestResult {
     /// Similarity to the entry the aspect was fused into, when it was estimated.
     pub similarity: Option<f64>,
     pub points: u64,
+    /// How sure the estimated yaw is (estimated yaws only): how much its peak
+    /// beats the best one ≥ 30° away.
+    pub yaw_confidence: Option<f64>,
+    /// The aspect is part of the fused entry; `false`: its estimated yaw is
+    /// ambiguous, so it is stored but held out until the entry can tell.
+    pub in_entry: bool,
+    /// How `mode: auto` decided (auto only; not kept for replays).
+    pub decision: Option<AutoDecision>,
     /// What the caller should know that did not stop the request (not kept for
     /// replays: an idempotent retry answers without them).
     pub warnings: Vec<Warning>,
+}
+
+/// Why `mode: auto` joined a landmark or made a new one (SPEC §7): the best and
+/// runner-up match, and the evidence the join needed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AutoDecision {
+    pub best: Option<AutoCandidate>,
+    pub runner_up: Option<AutoCandidate>,
+    /// The similarity the best needed (in the ranking measure's units): the
+    /// threshold, or the lower one when both have map positions close together.
+    pub threshold: f64,
+    /// How far the best had to beat the runner-up.
+    pub margin: f64,
+    /// Landmarks farther than this on the map were not candidates (when the frame
+    /// has a map position).
+    pub max_distance_m: Option<f64>,
+    pub joined: bool,
+    /// The decision in words.
+    pub reason: String,
+}
+
+/// A landmark `mode: auto` weighed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AutoCandidate {
+    pub landmark_id: String,
+    pub label: String,
+    pub similarity: f64,
+    /// From the frame's map position to the landmark's, when both are known.
+    pub distance_m: Option<f64>,
 }
 
 /// A sensor as a client registers it.
@@ -284,6 +321,8 @@ pub struct ListLandmarksRequest {
 pub struct LandmarkDetail {
     pub summary: LandmarkSummary,
     pub spatiogram: Spatiogram,
+    /// Aspects in the fused entry; the others are held out (ambiguous yaw).
+    pub entry_aspects: u32,
     pub version: i64,
     pub created_at_ms: i64,
     pub position: Option<[f64; 3]>,

@@ -24,6 +24,8 @@ pub struct LandmarkRow {
     pub map_aligned: bool,
     pub version: i64,
     pub aspect_count: i64,
+    /// Aspects in the fused mixture (the rest are held out).
+    pub entry_aspects: i64,
     pub descriptor: Spatiogram,
     pub created_at_ms: i64,
     pub updated_at_ms: i64,
@@ -41,6 +43,7 @@ impl Store {
             map_aligned: c.get::<i64>("map_aligned")? != 0,
             version: c.get("version")?,
             aspect_count: c.get("aspect_count")?,
+            entry_aspects: c.get("entry_aspects")?,
             descriptor,
             created_at_ms: c.get("created_at")?,
             updated_at_ms: c.get("updated_at")?,
@@ -54,6 +57,21 @@ impl Store {
             .fetch_optional(&self.pool)
             .await?;
         row.as_ref().map(Self::landmark_from_row).transpose()
+    }
+
+    /// Whether a landmark's frame follows the map's axes, and its map position
+    /// (`None`: no such landmark); without decoding its descriptor.
+    pub async fn map_frame(&self, id: &str) -> Result<Option<(bool, Option<[f64; 3]>)>> {
+        let row =
+            sqlx::query("SELECT id, map_aligned, map_x, map_y, map_z FROM landmarks WHERE id = $1")
+                .bind(id)
+                .fetch_optional(&self.pool)
+                .await?;
+        row.map(|r| {
+            let c = Columns::new(&r, "landmarks", "id")?;
+            Ok((c.get::<i64>("map_aligned")? != 0, c.map_position()?))
+        })
+        .transpose()
     }
 
     /// The current descriptors of `ids` with their versions (those still stored),
@@ -220,7 +238,8 @@ impl Store {
 pub(super) async fn insert_landmark_row(tx: &mut Tx<'_>, landmark: &LandmarkRow) -> Result<()> {
     sqlx::query(
         "INSERT INTO landmarks (id, label, map_x, map_y, map_z, map_aligned, version, aspect_count, scheme, \
-         descriptor, created_at, updated_at) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12)",
+         descriptor, created_at, updated_at, entry_aspects) \
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13)",
     )
     .bind(&landmark.id)
     .bind(&landmark.label)
@@ -234,6 +253,7 @@ pub(super) async fn insert_landmark_row(tx: &mut Tx<'_>, landmark: &LandmarkRow)
     .bind(encode_spatiogram_blob(&landmark.descriptor))
     .bind(landmark.created_at_ms)
     .bind(landmark.updated_at_ms)
+    .bind(landmark.entry_aspects)
     .execute(&mut **tx)
     .await
     .map_err(unique_as(|| StoreError::DuplicateLandmark(landmark.id.clone())))?;
@@ -247,7 +267,8 @@ pub(super) async fn update_landmark(
 ) -> Result<()> {
     let done = sqlx::query(
         "UPDATE landmarks SET label = $1, map_x = $2, map_y = $3, map_z = $4, map_aligned = $5, version = $6, \
-         aspect_count = $7, scheme = $8, descriptor = $9, updated_at = $10 WHERE id = $11 AND version = $12",
+         aspect_count = $7, scheme = $8, descriptor = $9, updated_at = $10, entry_aspects = $11 \
+         WHERE id = $12 AND version = $13",
     )
     .bind(&landmark.label)
     .bind(landmark.position.map(|p| p[0]))
@@ -259,6 +280,7 @@ pub(super) async fn update_landmark(
     .bind(landmark.descriptor.scheme().name())
     .bind(encode_spatiogram_blob(&landmark.descriptor))
     .bind(landmark.updated_at_ms)
+    .bind(landmark.entry_aspects)
     .bind(&landmark.id)
     .bind(expected_version)
     .execute(&mut **tx)

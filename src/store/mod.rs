@@ -33,7 +33,7 @@ mod list;
 mod observations;
 mod sensors;
 
-pub use aspects::{AspectMeta, AspectRow};
+pub use aspects::{AspectMeta, AspectRow, Changes, NewEvent};
 pub use engine::{engine_of, ChangeFeed, Counts, Engine, Store};
 pub use index_records::IndexSeed;
 pub use keys::KeyRow;

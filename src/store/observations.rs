@@ -19,6 +19,8 @@ pub struct ObservationRow {
     pub yaw_source: YawSource,
     pub similarity: Option<f64>,
     pub points: u64,
+    pub in_entry: bool,
+    pub yaw_confidence: Option<f64>,
 }
 
 impl Store {
@@ -46,6 +48,8 @@ impl Store {
                 view_yaw_deg: c.get("view_yaw_deg")?,
                 similarity: c.get("similarity")?,
                 points: c.get::<i64>("points")? as u64,
+                in_entry: c.get::<i64>("in_entry")? != 0,
+                yaw_confidence: c.get("yaw_confidence")?,
                 observation_id: c.id,
             })
         })
@@ -56,7 +60,8 @@ impl Store {
 pub(super) async fn insert_observation(tx: &mut Tx<'_>, obs: &ObservationRow) -> Result<()> {
     sqlx::query(
         "INSERT INTO observations (robot_id, observation_id, request_hash, landmark_id, aspect_id, created, \
-         view_yaw_deg, yaw_source, similarity, points, created_at) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11)",
+         view_yaw_deg, yaw_source, similarity, points, created_at, in_entry, yaw_confidence) \
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13)",
     )
     .bind(&obs.robot_id)
     .bind(&obs.observation_id)
@@ -69,6 +74,8 @@ pub(super) async fn insert_observation(tx: &mut Tx<'_>, obs: &ObservationRow) ->
     .bind(obs.similarity)
     .bind(obs.points as i64)
     .bind(crate::domain::now_ms())
+    .bind(i64::from(obs.in_entry))
+    .bind(obs.yaw_confidence)
     .execute(&mut **tx)
     .await
     .map_err(unique_as(|| StoreError::DuplicateObservation))?;

@@ -52,6 +52,18 @@ pub struct ExportedAspect {
     /// The view's origin was on the landmark's axis (registration keeps it).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub anchored: bool,
+    /// The registration offset fusion placed the view with (landmark-frame x, z,
+    /// metres); absent: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub offset_m: Option<[f64; 2]>,
+    /// Held out of the fused entry (its estimated yaw ambiguous); absent: in it.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub held_out: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub yaw_confidence: Option<f64>,
+    /// Why `mode: auto` put the view in this landmark.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub join_reason: Option<String>,
     pub spatiogram: pb::Spatiogram,
 }
 
@@ -78,6 +90,10 @@ impl ExportedLandmark {
                 captured_at: at.into(),
                 observation_id: None,
                 anchored: false,
+                offset_m: None,
+                held_out: false,
+                yaw_confidence: None,
+                join_reason: None,
                 spatiogram,
             }],
             landmark_id,

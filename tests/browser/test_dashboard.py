@@ -355,6 +355,11 @@ def check_landmark(b, api, lid, admin=True, name="landmark"):
         check(b.css("svg.plot[aria-label='Map (world frame)'] circle"), "the map plot with the poses")
     has_actions = bool(b.css("#admin-actions #rebuild")) and bool(b.css("#admin-actions #delete"))
     check(has_actions == admin, f"admin actions shown: {has_actions}, expected {admin}")
+    curation = len(b.css("#aspects-table button.move-aspect")) == len(rows) == len(b.css("#aspects-table button.delete-aspect"))
+    check(curation == admin, f"per-aspect curation buttons shown: {curation}, expected {admin}")
+    entry = text(b.one("#lm-entry"))
+    want = "all" if lm["entry_aspects"] == lm["aspects"] else f"{lm['entry_aspects']} ("
+    check(entry == want if want == "all" else entry.startswith(want), f"the entry count: {entry}, API {lm['entry_aspects']}")
     # per-aspect view: its own spatiogram's three pictures
     rows[0].find_element(By.CSS_SELECTOR, "button.view-aspect").click()
     b.images_loaded("#aspect-view img.spatiogram", 3)
@@ -482,6 +487,37 @@ def check_feed(b, api, lid):
     b.screenshot("feed")
 
 
+def check_curation(b, api, lid):
+    step("curation buttons: move an aspect out, merge it back, delete one")
+    b.go(f"landmark/{lid}")
+    before = api.aspects(lid)
+    moving = before[-1]["aspect_id"]
+    b.one(f"tr.aspect-row[data-aspect='{moving}'] button.move-aspect").click()
+    b.one(f"tr.aspect-row[data-aspect='{moving}'] button.move-aspect-confirm").click()
+    b.wait(lambda: any("Moving the aspect done" in e.text for e in b.css("#banner .banner-entry.notice")), "the move notice")
+    after = api.aspects(lid)
+    check(len(after) == len(before) - 1 and moving not in [a["aspect_id"] for a in after], "the aspect left")
+    split = [l for l in api.landmarks() if l["aspects"] == 1 and moving in [a["aspect_id"] for a in api.aspects(l["landmark_id"])]]
+    check(len(split) == 1, f"a new landmark holds the moved aspect: {split}")
+    new_id = split[0]["landmark_id"]
+    b.go(f"landmark/{lid}")
+    b.one("#merge").click()
+    b.one("#merge-from").send_keys(new_id)
+    b.one("#merge-confirm").click()
+    b.wait(lambda: any("Merged" in e.text for e in b.css("#banner .banner-entry.notice")), "the merge notice")
+    check(len(api.aspects(lid)) == len(before), "the aspect is back after the merge")
+    status, _ = api.call("GET", f"/v1/landmarks/{new_id}")
+    check(status == 404, f"the merged landmark answers {status}")
+    b.go(f"landmark/{lid}")
+    gone = api.aspects(lid)[-1]["aspect_id"]
+    b.one(f"tr.aspect-row[data-aspect='{gone}'] button.delete-aspect").click()
+    b.one(f"tr.aspect-row[data-aspect='{gone}'] button.delete-aspect-confirm").click()
+    b.wait(lambda: any("Deleting the aspect done" in e.text for e in b.css("#banner .banner-entry.notice")), "the delete-aspect notice")
+    check(len(api.aspects(lid)) == len(before) - 1, "one aspect fewer")
+    check(not b.errors_in_banner(), f"errors while curating: {b.errors_in_banner()}")
+    b.console()
+
+
 def login(b, key):
     field = b.one("#api-key", "the login form")
     field.clear()
@@ -520,6 +556,7 @@ def check_keys_phase(b, api, args, landmarks):
     # rebuild through the page
     b.one("#rebuild").click()
     b.wait(lambda: any("Rebuilt" in e.text for e in b.css("#banner .banner-entry.notice")), "the rebuild notice")
+    check_curation(b, api, lid)
 
     b.go("keys")
     b.wait(lambda: len(b.css("#keys-rows tr.key-row")) == 2, "the two keys")

@@ -6,7 +6,6 @@ use std::process::{Command, Stdio};
 use std::sync::Arc;
 
 use landmark_registry::registry::{Registry, RegistryConfig};
-use landmark_registry::spatiogram::{fuse, Aspect};
 
 use crate::registry::{provenance, view};
 
@@ -141,20 +140,10 @@ fn acknowledged_ingests_survive_sigkill() {
                 );
                 present += 1;
             }
-            let aspects: Vec<Aspect> = stored
-                .iter()
-                .map(|a| Aspect {
-                    spatiogram: &a.spatiogram,
-                    yaw: a.info.view_yaw_deg.to_radians(),
-                    anchored: false,
-                })
-                .collect();
             let detail = reg.get_landmark(id).await.unwrap();
             assert_eq!(detail.summary.aspects as usize, stored.len());
-            assert_eq!(
-                detail.spatiogram,
-                fuse(&aspects, &reg.config().fusion).unwrap()
-            );
+            // the entry is what a rebuild from the stored aspects gives
+            assert_eq!(detail.spatiogram, reg.rebuild(id).await.unwrap().spatiogram);
         }
         assert_eq!(present, 60);
     });

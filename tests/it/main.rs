@@ -5,6 +5,7 @@ mod api;
 mod crash;
 mod dashboard;
 mod demo;
+mod fusion;
 mod fuzz;
 mod hardening;
 mod out_of_the_box;

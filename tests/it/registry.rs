@@ -8,7 +8,7 @@ use landmark_registry::registry::{
     AddAspectRequest, CreateLandmarkRequest, ListLandmarksRequest, Probe, ProvenanceInput,
     QueryRequest, Registry, RegistryConfig, RegistryError,
 };
-use landmark_registry::spatiogram::{fuse, Aspect, Spatiogram};
+use landmark_registry::spatiogram::Spatiogram;
 use synth::cloud::{CloudObject, ViewSampling, DEBRIS_PALETTE};
 
 pub fn view(object: u64, azimuth_deg: f64, seed: u64) -> Spatiogram {
@@ -213,18 +213,11 @@ async fn sixteen_concurrent_fusions_lose_nothing() {
     assert_eq!(detail.version, 17);
     let stored = reg.store().aspects_of(&made.landmark_id).await.unwrap();
     assert_eq!(stored.len(), 17);
-    let aspects: Vec<Aspect> = stored
-        .iter()
-        .map(|a| Aspect {
-            spatiogram: &a.spatiogram,
-            yaw: a.info.view_yaw_deg.to_radians(),
-            anchored: false,
-        })
-        .collect();
-    let expected = fuse(&aspects, &reg.config().fusion).unwrap();
+    // the entry is the fold of all its stored aspects in the order they came
+    let rebuilt = reg.rebuild(&made.landmark_id).await.unwrap();
     assert_eq!(
-        detail.spatiogram, expected,
-        "the entry is the fusion of all its stored aspects"
+        detail.spatiogram, rebuilt.spatiogram,
+        "the entry is what a rebuild from its stored aspects gives"
     );
 }
 

@@ -11,7 +11,7 @@ use landmark_registry::registry::{
 use crate::registry::open;
 use synth::{meadow_frame, Sensor, StereoFrame};
 
-fn png_rgb(frame: &StereoFrame) -> Vec<u8> {
+pub fn png_rgb(frame: &StereoFrame) -> Vec<u8> {
     let img =
         image::RgbImage::from_raw(frame.left.width, frame.left.height, frame.left.data.clone())
             .unwrap();
@@ -22,7 +22,7 @@ fn png_rgb(frame: &StereoFrame) -> Vec<u8> {
 }
 
 /// Disparity as a KITTI 16-bit PNG (d·256, 0 = invalid).
-fn png_disparity(frame: &StereoFrame) -> Vec<u8> {
+pub fn png_disparity(frame: &StereoFrame) -> Vec<u8> {
     let values: Vec<u16> = frame
         .disparity
         .iter()

@@ -247,22 +247,12 @@ async fn concurrent_fusions_from_two_replicas_lose_nothing() {
     for aspect in &aspect_ids {
         assert!(stored.contains(&aspect.as_str()), "aspect {aspect} lost");
     }
-    // the entry is the fusion of all of them, whichever replica fused last
+    // the entry is the fold of all of them in the order they committed, which
+    // is the order of their ids (a loser's retry makes its aspect anew), so a
+    // rebuild gives it again, whichever replica fused last
     let entry = a.server.registry.get_landmark(&id).await.unwrap();
-    let rows = a.server.registry.store().aspects_of(&id).await.unwrap();
-    let refused = landmark_registry::spatiogram::fuse(
-        &rows
-            .iter()
-            .map(|r| landmark_registry::spatiogram::Aspect {
-                spatiogram: &r.spatiogram,
-                yaw: r.info.view_yaw_deg.to_radians(),
-                anchored: r.info.anchored,
-            })
-            .collect::<Vec<_>>(),
-        &a.server.registry.config().fusion,
-    )
-    .unwrap();
-    assert_eq!(entry.spatiogram, refused);
+    let rebuilt = a.server.registry.rebuild(&id).await.unwrap();
+    assert_eq!(entry.spatiogram, rebuilt.spatiogram);
     a.server.shutdown().await.unwrap();
     b.server.shutdown().await.unwrap();
 }

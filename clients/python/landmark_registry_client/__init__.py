@@ -15,14 +15,14 @@ from ._pb.landmark.v1 import registry_pb2, registry_pb2_grpc, spatiogram_pb2
 from .client import Client, Watch, assign, spatiogram
 from .errors import RegistryError, field_violations, status_code
 from .frame import Camera, Frame, Pose, Window
-from .models import (Aspect, AspectResult, BuildResult, Comparison, CreateResult, Event,
+from .models import (Aspect, AspectResult, AutoCandidate, AutoDecision, BuildResult, Comparison, CreateResult, Event,
                      FieldWarning, IngestResult, Landmark, LandmarkSummary, Match, Matches)
 from .png import decode_png, encode_png, png_from_array
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "Aspect", "AspectResult", "BuildResult", "Camera", "Client", "Comparison", "CreateResult",
+    "Aspect", "AspectResult", "AutoCandidate", "AutoDecision", "BuildResult", "Camera", "Client", "Comparison", "CreateResult",
     "Event", "FieldWarning", "Frame", "IngestResult", "Landmark", "LandmarkSummary", "Match",
     "Matches", "Pose", "RegistryError", "Watch", "Window", "assign", "decode_png",
     "encode_png", "field_violations", "png_from_array", "registry_pb2", "registry_pb2_grpc",

@@ -466,6 +466,34 @@ class Client:
         self._call(self.stub.DeleteLandmark, pb.DeleteLandmarkRequest(landmark_id=landmark_id),
                    timeout)
 
+    # ---- curation (admin) -------------------------------------------------------
+    # Each rebuilds the entries it touches and answers a retry of a change already
+    # made with the state it left; the answer is a landmark.v1.CurationResponse
+    # (landmarks, deleted_landmark_ids, yaw_deg, yaw_confidence).
+
+    def delete_aspect(self, landmark_id: str, aspect_id: str, *,
+                      timeout: Optional[float] = None) -> Any:
+        return self._call(self.admin.DeleteAspect,
+                          pb.DeleteAspectRequest(landmark_id=landmark_id, aspect_id=aspect_id),
+                          timeout)
+
+    def move_aspect(self, landmark_id: str, aspect_id: str, to_landmark_id: str = "", *,
+                    label: Optional[str] = None, timeout: Optional[float] = None) -> Any:
+        """Into ``to_landmark_id`` (its yaw estimated there), or a new landmark if empty."""
+        request = pb.MoveAspectRequest(landmark_id=landmark_id, aspect_id=aspect_id,
+                                       to_landmark_id=to_landmark_id)
+        if label is not None:
+            request.label = label
+        return self._call(self.admin.MoveAspect, request, timeout)
+
+    def merge_landmarks(self, landmark_id: str, from_landmark_id: str, *,
+                        timeout: Optional[float] = None) -> Any:
+        """``from_landmark_id``'s aspects join ``landmark_id``; its id becomes an alias."""
+        return self._call(self.admin.MergeLandmarks,
+                          pb.MergeLandmarksRequest(landmark_id=landmark_id,
+                                                   from_landmark_id=from_landmark_id),
+                          timeout)
+
     # ---- the change feed --------------------------------------------------------
 
     def watch(self, after: Optional[int] = None, *, ready_timeout: float = 30.0) -> "Watch":

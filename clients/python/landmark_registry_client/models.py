@@ -56,12 +56,54 @@ class IngestResult:
     similarity: Optional[float]
     points: int
     warnings: Tuple[FieldWarning, ...] = ()
+    # an estimated yaw's confidence, else None
+    yaw_confidence: Optional[float] = None
+    # the estimated yaw was ambiguous: stored, held out of the fused entry
+    held_out: bool = False
+    # mode "auto": why it joined or created (AutoDecision), else None
+    decision: Optional["AutoDecision"] = None
     raw: Any = field(default=None, repr=False, compare=False)
 
     @classmethod
     def from_proto(cls, r: Any) -> "IngestResult":
+        decision = AutoDecision.from_proto(r.decision) if r.HasField("decision") else None
         return cls(r.landmark_id, r.aspect_id, r.created, r.view_yaw_deg, r.yaw_source,
-                   _opt(r, "similarity"), r.points, FieldWarning.all_of(r), r)
+                   _opt(r, "similarity"), r.points, FieldWarning.all_of(r),
+                   _opt(r, "yaw_confidence"), r.held_out, decision, r)
+
+
+@dataclass(frozen=True)
+class AutoCandidate:
+    landmark_id: str
+    label: str
+    similarity: float
+    # metres from the frame's map position, when both have one
+    distance_m: Optional[float]
+
+    @classmethod
+    def from_proto(cls, c: Any) -> "AutoCandidate":
+        return cls(c.landmark_id, c.label, c.similarity, _opt(c, "distance_m"))
+
+
+@dataclass(frozen=True)
+class AutoDecision:
+    """Why mode "auto" joined a view to a landmark or started a new one."""
+
+    best: Optional[AutoCandidate]
+    runner_up: Optional[AutoCandidate]
+    threshold: float
+    margin: float
+    max_distance_m: Optional[float]
+    joined: bool
+    reason: str
+
+    @classmethod
+    def from_proto(cls, d: Any) -> "AutoDecision":
+        def candidate(name: str) -> Optional[AutoCandidate]:
+            return AutoCandidate.from_proto(getattr(d, name)) if d.HasField(name) else None
+
+        return cls(candidate("best"), candidate("runner_up"), d.threshold, d.margin,
+                   _opt(d, "max_distance_m"), d.joined, d.reason)
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ use std::f64::consts::TAU;
 use super::builder::KMeansParams;
 use super::error::{Result, SpatiogramError};
 use super::model::{Bin, Channel, Component, Gaussian, Mixture, Spatiogram};
-use super::registration::{register, RegistrationParams};
+use super::registration::{register_set, RegistrationParams};
 use super::rng::SplitMix64;
 use super::sym3::{self, Vec3};
 
@@ -129,39 +129,30 @@ pub fn fuse_registered(
         }
     }
 
-    let mut ordered: Vec<(f64, u64, &Aspect<'_>, usize)> = aspects
-        .iter()
-        .enumerate()
-        .map(|(i, a)| (a.yaw.rem_euclid(TAU), a.spatiogram.fingerprint(), a, i))
-        .collect();
-    ordered.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
-
     let offsets = match &params.registration {
-        Some(r) => {
-            let canonical: Vec<Aspect<'_>> = ordered.iter().map(|(_, _, a, _)| **a).collect();
-            register(&canonical, r)?
-        }
-        None => vec![[0.0, 0.0]; ordered.len()],
+        Some(r) => register_set(aspects, r)?,
+        None => vec![[0.0, 0.0]; aspects.len()],
     };
-    let placed: Vec<Placed<'_>> = ordered
+    let mut placed: Vec<Placed<'_>> = aspects
         .iter()
         .zip(&offsets)
-        .map(|(&(yaw, _, aspect, _), offset)| Placed {
-            spatiogram: aspect.spatiogram,
-            yaw,
+        .map(|(a, offset)| Placed {
+            spatiogram: a.spatiogram,
+            yaw: a.yaw.rem_euclid(TAU),
             offset_m: *offset,
         })
         .collect();
+    placed.sort_by(|x, y| {
+        x.yaw
+            .total_cmp(&y.yaw)
+            .then(x.spatiogram.fingerprint().cmp(&y.spatiogram.fingerprint()))
+    });
     let scheme = first.spatiogram.scheme().clone();
     let mut pool = Pool::new(&scheme);
     for p in &placed {
         pool.add_aspect(p);
     }
-    let mut in_order = vec![[0.0, 0.0]; aspects.len()];
-    for (&(_, _, _, i), offset) in ordered.iter().zip(&offsets) {
-        in_order[i] = *offset;
-    }
-    Ok((pool.finish(scheme, params), in_order))
+    Ok((pool.finish(scheme, params), offsets))
 }
 
 /// An aspect as fusion places it in the landmark frame: turned by its yaw

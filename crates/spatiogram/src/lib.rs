@@ -44,7 +44,7 @@ pub use kernel::{kernel_path, KernelPath};
 pub use model::{Bin, Channel, Component, CovarianceFloor, Gaussian, Mixture, Spatiogram};
 pub use orientation::{estimate_yaw, Peak, YawCue, YawEstimate, YawSearch, YawSearchParams};
 pub use origin::{yaw_on_channels, GridBest, OriginMatch, OriginSearch, OriginSearchParams};
-pub use registration::{register, register_one, RegistrationParams};
+pub use registration::{register, register_one, register_set, RegistrationParams};
 pub use scheme::{rgy_of_rgb, ChannelSpec, Luma, Scheme, RELATIVE_LUMA_MAX};
 pub use screen::{screen_of, Screen, ScreenBin, ScreenParams, ScreenQuery, ScreenSet};
 pub use screened::{

@@ -224,6 +224,25 @@ pub fn register(aspects: &[Aspect<'_>], params: &RegistrationParams) -> Result<V
     Ok(solve(aspects, &pairs))
 }
 
+/// [`register`] over the set of `aspects`, whatever their order: they are
+/// registered in a canonical order (yaw, then content fingerprint), and the
+/// offsets come back in the order given.
+pub fn register_set(aspects: &[Aspect<'_>], params: &RegistrationParams) -> Result<Vec<[f64; 2]>> {
+    let mut order: Vec<usize> = (0..aspects.len()).collect();
+    let key = |a: &Aspect<'_>| (a.yaw.rem_euclid(TAU), a.spatiogram.fingerprint());
+    order.sort_by(|&i, &j| {
+        let (a, b) = (key(&aspects[i]), key(&aspects[j]));
+        a.0.total_cmp(&b.0).then(a.1.cmp(&b.1))
+    });
+    let canonical: Vec<Aspect<'_>> = order.iter().map(|&i| aspects[i]).collect();
+    let offsets = register(&canonical, params)?;
+    let mut in_order = vec![[0.0, 0.0]; aspects.len()];
+    for (&i, offset) in order.iter().zip(offsets) {
+        in_order[i] = offset;
+    }
+    Ok(in_order)
+}
+
 /// The offset of one more aspect against aspects already registered (their
 /// offsets fixed, e.g. an entry's nearest views by yaw): the least-squares
 /// placement of `new` alone, `Σ w (c_new − c_i − t_i,new)²`, so the cost does not

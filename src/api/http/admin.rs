@@ -1,7 +1,7 @@
-//! Administration over REST: rebuild, backup, export/import, API keys, and who
-//! the caller is.
+//! Administration over REST: rebuild and curation, backup, export/import, API
+//! keys, and who the caller is.
 
-use super::convert::{key_json, landmark_json, whoami_json};
+use super::convert::{curation_json, key_json, landmark_json, whoami_json};
 use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
@@ -15,6 +15,9 @@ use crate::auth::Principal;
 
 super::routes! {
     post "/v1/landmarks/{id}/rebuild" => rebuild_landmark,
+    delete "/v1/landmarks/{id}/aspects/{aspect_id}" => delete_aspect,
+    post "/v1/landmarks/{id}/aspects/{aspect_id}/move" => move_aspect,
+    post "/v1/landmarks/{id}/merge" => merge_landmarks,
     post "/v1/admin/backup" => backup,
     get "/v1/admin/export" => export,
     post "/v1/admin/import" => import,
@@ -33,6 +36,56 @@ async fn rebuild_landmark(
 ) -> ApiResult<Json<LandmarkJson>> {
     let d = s.registry.rebuild(&id).await?;
     Ok(Json(landmark_json(&d)))
+}
+
+#[utoipa::path(delete, path = "/v1/landmarks/{id}/aspects/{aspect_id}", tag = "admin",
+    params(("id" = String, Path), ("aspect_id" = String, Path)),
+    responses((status = 200, body = CurationJson), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+/// Remove one aspect and rebuild its entry; the last aspect takes the landmark
+/// with it. A retry answers as the first call did.
+async fn delete_aspect(
+    State(s): State<AppState>,
+    Path((id, aspect_id)): Path<(String, String)>,
+) -> ApiResult<Json<CurationJson>> {
+    let c = s.registry.delete_aspect(&id, &aspect_id).await?;
+    Ok(Json(curation_json(&c)))
+}
+
+#[utoipa::path(post, path = "/v1/landmarks/{id}/aspects/{aspect_id}/move", tag = "admin",
+    params(("id" = String, Path), ("aspect_id" = String, Path)), request_body = MoveAspectBody,
+    responses((status = 200, body = CurationJson), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
+/// Move one aspect into another landmark (its yaw estimated there) or a new one;
+/// both entries are rebuilt. A retry answers as the first call did.
+async fn move_aspect(
+    State(s): State<AppState>,
+    Path((id, aspect_id)): Path<(String, String)>,
+    ApiJson(b): ApiJson<MoveAspectBody>,
+) -> ApiResult<Json<CurationJson>> {
+    let c = s
+        .registry
+        .move_aspect(
+            &id,
+            &aspect_id,
+            b.to_landmark_id.as_deref().filter(|t| !t.is_empty()),
+            b.label.as_deref(),
+        )
+        .await?;
+    Ok(Json(curation_json(&c)))
+}
+
+#[utoipa::path(post, path = "/v1/landmarks/{id}/merge", tag = "admin",
+    params(("id" = String, Path)), request_body = MergeBody,
+    responses((status = 200, body = CurationJson), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+/// Merge `from_landmark_id` into this landmark: its aspects join with their yaws
+/// turned into this entry's frame, and its id becomes an alias. A retry
+/// answers as the first call did.
+async fn merge_landmarks(
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+    ApiJson(b): ApiJson<MergeBody>,
+) -> ApiResult<Json<CurationJson>> {
+    let c = s.registry.merge_landmarks(&id, &b.from_landmark_id).await?;
+    Ok(Json(curation_json(&c)))
 }
 
 #[utoipa::path(post, path = "/v1/admin/backup", tag = "admin", request_body = BackupBody,

@@ -25,6 +25,9 @@ pub(super) fn ingest_json(r: &IngestResult) -> IngestResponse {
         similarity: r.similarity,
         points: r.points,
         warnings: warnings_json(&r.warnings),
+        yaw_confidence: r.yaw_confidence,
+        held_out: !r.in_entry,
+        decision: r.decision.as_ref().map(crate::api::convert::decision),
     }
 }
 
@@ -105,7 +108,17 @@ pub(super) fn landmark_json(d: &crate::registry::LandmarkDetail) -> LandmarkJson
         created_at: summary.created_at,
         version: d.version,
         position: d.position,
+        entry_aspects: d.entry_aspects,
         spatiogram: spatiogram_to_pb(&d.spatiogram),
+    }
+}
+
+pub(super) fn curation_json(c: &crate::registry::Curated) -> CurationJson {
+    CurationJson {
+        landmarks: c.landmarks.iter().map(landmark_json).collect(),
+        deleted_landmark_ids: c.deleted_landmark_ids.clone(),
+        yaw_deg: c.yaw_deg,
+        yaw_confidence: c.yaw_confidence,
     }
 }
 
@@ -141,5 +154,8 @@ pub(super) fn aspect_json(a: &crate::registry::AspectInfo) -> AspectJson {
         captured_at: domain::format_time(a.provenance.captured_at_ms),
         points: a.points,
         observation_id: a.observation_id.clone(),
+        held_out: !a.placement.in_entry,
+        yaw_confidence: a.placement.yaw_confidence,
+        join_reason: a.join_reason.clone(),
     }
 }

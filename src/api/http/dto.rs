@@ -97,6 +97,15 @@ pub struct IngestResponse {
     /// e.g. a landmark nearer than the stereo range searched; absent when none.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub warnings: Vec<WarningJson>,
+    /// An estimated yaw's confidence (absent when given, from the pose, or new).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub yaw_confidence: Option<f64>,
+    /// The estimated yaw was ambiguous: stored, held out of the fused entry.
+    #[serde(default)]
+    pub held_out: bool,
+    /// `mode: auto`: the best and runner-up match, the threshold and the decision.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub decision: Option<pb::AutoDecision>,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
@@ -203,6 +212,8 @@ pub struct LandmarkJson {
     pub created_at: String,
     pub version: i64,
     pub position: Option<[f64; 3]>,
+    /// Aspects in the fused entry; the others are held out (ambiguous yaw).
+    pub entry_aspects: u32,
     pub spatiogram: pb::Spatiogram,
 }
 
@@ -217,6 +228,15 @@ pub struct AspectJson {
     pub captured_at: String,
     pub points: u64,
     pub observation_id: Option<String>,
+    /// Held out of the fused entry: its estimated yaw was ambiguous.
+    #[serde(default)]
+    pub held_out: bool,
+    /// An estimated yaw's confidence (absent for given and pose yaws).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub yaw_confidence: Option<f64>,
+    /// Why `mode: auto` put the view here (absent for other modes).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub join_reason: Option<String>,
 }
 
 /// One aspect with its own spatiogram (`GET /v1/landmarks/{id}/aspects/{aspect_id}`).
@@ -334,4 +354,38 @@ pub struct WhoAmIResponse {
     pub robot_id: Option<String>,
     /// False while the server has no keys (loopback callers are then trusted as admin).
     pub auth_required: bool,
+}
+
+/// What a curation left (`DELETE /v1/landmarks/{id}/aspects/{aspect_id}`,
+/// `POST …/move`, `POST /v1/landmarks/{id}/merge`).
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct CurationJson {
+    /// The entries it touched, as they are now.
+    pub landmarks: Vec<LandmarkJson>,
+    /// The landmarks it removed (emptied, or merged into another).
+    pub deleted_landmark_ids: Vec<String>,
+    /// A moved aspect's yaw in its new entry; a merged landmark's frame's yaw
+    /// in the other (absent when both follow the map's axes).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub yaw_deg: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub yaw_confidence: Option<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MoveAspectBody {
+    /// Absent: into a new landmark.
+    #[serde(default)]
+    pub to_landmark_id: Option<String>,
+    /// The label of the landmark it joins (a new one's default: the one it leaves).
+    #[serde(default)]
+    pub label: Option<String>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MergeBody {
+    /// The landmark whose aspects join this one; it is removed.
+    pub from_landmark_id: String,
 }

@@ -152,7 +152,7 @@ export async function allPages(path, field, { signal, limit = 1000, max = 20000 
 export const ROLE_ALLOWS = {
   viewer: 'read landmarks, query and compare, watch the feed',
   robot: 'read and query, and ingest frames (create and fuse) as its own robot',
-  admin: 'read, query, ingest, and also delete, rebuild, back up, export/import and manage API keys',
+  admin: 'read, query, ingest, and also delete, rebuild, curate (delete or move a view, merge landmarks), back up, export/import and manage API keys',
 };
 
 export const session = {

@@ -48,6 +48,11 @@ function poseText(p) {
 
 const YAW_SOURCE = { given: 'given by the robot', pose: 'from the pose and the landmark position', estimated: 'estimated against the entry' };
 
+// A decision's reason in a table cell; the whole of it is the cell's title.
+function shorten(text, max = 48) {
+  return text.length <= max ? text : `${text.slice(0, max - 1)}…`;
+}
+
 export async function render({ main, scope, feed, navigate }, id) {
   const signal = scope.signal;
   let lm;
@@ -107,7 +112,34 @@ export async function render({ main, scope, feed, navigate }, id) {
         }
       });
     });
-    actions.append(h('span', { class: 'muted small' }, 'admin:'), rebuild, remove);
+    const merge = h('button', { type: 'button', id: 'merge', class: 'secondary', title: 'merge another landmark (a duplicate of this one) into this entry' }, 'Merge…');
+    merge.addEventListener('click', () => {
+      const from = h('input', { type: 'text', id: 'merge-from', placeholder: 'id of the landmark to merge in', size: 38 });
+      const go = h('button', { type: 'button', id: 'merge-confirm' }, 'Merge into this one');
+      const no = h('button', { type: 'button', class: 'secondary', id: 'merge-cancel' }, 'Cancel');
+      const box = h('span', { class: 'confirm' }, from, go, no);
+      merge.replaceWith(box);
+      from.focus();
+      no.addEventListener('click', () => box.replaceWith(merge));
+      go.addEventListener('click', async () => {
+        const other = from.value.trim();
+        if (!other) return;
+        go.disabled = true;
+        acting = true;
+        try {
+          const r = await postJSON(`/v1/landmarks/${enc(id)}/merge`, { from_landmark_id: other });
+          const turned = r.yaw_deg == null ? '' : `, its frame turned by ${fmt.deg(r.yaw_deg)}`;
+          showNoticeAfterNavigation(`Merged ${other} into ${name}${turned}: ${r.landmarks[0].aspects} aspects.`);
+          navigate(location.hash);
+        } catch (e) {
+          showError(e, 'Merging');
+          go.disabled = false;
+        } finally {
+          acting = false;
+        }
+      });
+    });
+    actions.append(h('span', { class: 'muted small' }, 'admin:'), rebuild, merge, remove);
   }
   const dl = (pairs) => h('dl', { class: 'facts' }, ...pairs.flatMap(([k, v, attrs]) => [h('dt', {}, k), h('dd', attrs || {}, v)]));
   main.append(h('section', { class: 'card' },
@@ -117,6 +149,7 @@ export async function render({ main, scope, feed, navigate }, id) {
       h('span', { class: 'spacer' }), actions),
     dl([
       ['Aspects', String(lm.aspects), { id: 'lm-aspects', 'data-value': lm.aspects }],
+      ['In the entry', lm.entry_aspects === lm.aspects ? 'all' : `${lm.entry_aspects} (${lm.aspects - lm.entry_aspects} held out: ambiguous yaw)`, { id: 'lm-entry', 'data-value': lm.entry_aspects }],
       ['Version', String(lm.version)],
       ['Points', fmt.int(lm.spatiogram.points), { id: 'lm-points' }],
       ['Scheme', `${lm.spatiogram.scheme}, ${bins} occupied bins`],
@@ -141,16 +174,66 @@ export async function render({ main, scope, feed, navigate }, id) {
     h('td', { class: 'time', title: a.captured_at }, fmt.time(a.captured_at)),
     h('td', { class: 'num points' }, fmt.int(a.points)),
     h('td', { class: 'mono small', title: a.observation_id || '' }, a.observation_id || '—'),
-    h('td', {}, h('button', { type: 'button', class: 'small secondary view-aspect', 'data-aspect': a.aspect_id }, 'View'))));
+    h('td', { class: 'small entry', title: a.yaw_confidence == null ? '' : `yaw confidence ${a.yaw_confidence.toFixed(3)}` },
+      a.held_out ? h('span', { class: 'chip held-out' }, 'held out') : 'in'),
+    h('td', { class: 'small why', title: a.join_reason || '' }, a.join_reason ? shorten(a.join_reason) : '—'),
+    h('td', { class: 'row-actions' },
+      h('button', { type: 'button', class: 'small secondary view-aspect', 'data-aspect': a.aspect_id }, 'View'),
+      ...(isAdmin() ? [
+        h('button', { type: 'button', class: 'small secondary move-aspect', 'data-aspect': a.aspect_id, title: 'move this view to another landmark or a new one' }, 'Move…'),
+        h('button', { type: 'button', class: 'small danger delete-aspect', 'data-aspect': a.aspect_id, title: 'remove this view and rebuild the entry' }, 'Delete'),
+      ] : []))));
   const aspectPanel = h('div', { id: 'aspect-view', class: 'aspect-view' });
   main.append(section(`Aspects (${aspects.length})`,
     h('p', { class: 'muted small' }, 'Each aspect is one view that was fused into this entry, with where it came from. View yaw: the side the camera saw, in the landmark frame.'),
     h('div', { class: 'table-wrap' }, h('table', { class: 'data', id: 'aspects-table' },
-      h('thead', {}, h('tr', {}, ...['#', 'Robot', 'Sensor', 'Pose (map frame)', 'View yaw', 'Yaw source', 'Captured', 'Points', 'Observation', ''].map((t) => h('th', {}, t)))),
+      h('thead', {}, h('tr', {}, ...['#', 'Robot', 'Sensor', 'Pose (map frame)', 'View yaw', 'Yaw source', 'Captured', 'Points', 'Observation', 'Entry', 'Why here', ''].map((t) => h('th', {}, t)))),
       h('tbody', {}, ...aspectRows))),
     aspectPanel));
   for (const b of main.querySelectorAll('button.view-aspect')) {
     b.addEventListener('click', () => showAspect(b.dataset.aspect).catch((e) => showError(e, 'Showing the aspect')));
+  }
+  // curation: one aspect at a time; the page reloads with the rebuilt entry
+  async function curate(button, context, call) {
+    button.disabled = true;
+    acting = true;
+    try {
+      const r = await call();
+      const removed = r.deleted_landmark_ids.length ? ` Removed ${r.deleted_landmark_ids.join(', ')}.` : '';
+      showNoticeAfterNavigation(`${context} done.${removed}`);
+      navigate(r.deleted_landmark_ids.includes(id) ? '#/landmarks' : location.hash);
+    } catch (e) {
+      showError(e, context);
+      button.disabled = false;
+    } finally {
+      acting = false;
+    }
+  }
+  for (const b of main.querySelectorAll('button.delete-aspect')) {
+    b.addEventListener('click', () => {
+      const yes = h('button', { type: 'button', class: 'small danger delete-aspect-confirm' }, 'Delete it');
+      const no = h('button', { type: 'button', class: 'small secondary' }, 'Cancel');
+      const box = h('span', { class: 'confirm' }, yes, no);
+      b.replaceWith(box);
+      no.addEventListener('click', () => box.replaceWith(b));
+      yes.addEventListener('click', () => curate(yes, 'Deleting the aspect',
+        () => del(`/v1/landmarks/${enc(id)}/aspects/${enc(b.dataset.aspect)}`)));
+    });
+  }
+  for (const b of main.querySelectorAll('button.move-aspect')) {
+    b.addEventListener('click', () => {
+      const to = h('input', { type: 'text', class: 'move-to', placeholder: 'landmark id (empty: a new one)', size: 30 });
+      const go = h('button', { type: 'button', class: 'small move-aspect-confirm' }, 'Move');
+      const no = h('button', { type: 'button', class: 'small secondary' }, 'Cancel');
+      const box = h('span', { class: 'confirm' }, to, go, no);
+      b.replaceWith(box);
+      to.focus();
+      no.addEventListener('click', () => box.replaceWith(b));
+      go.addEventListener('click', () => curate(go, 'Moving the aspect', () => {
+        const target = to.value.trim();
+        return postJSON(`/v1/landmarks/${enc(id)}/aspects/${enc(b.dataset.aspect)}/move`, target ? { to_landmark_id: target } : {});
+      }));
+    });
   }
 
   async function showAspect(aspectId) {

@@ -217,7 +217,7 @@ class IngestFrameRequest(_message.Message):
     def __init__(self, frame: _Optional[_Union[Frame, _Mapping]] = ..., provenance: _Optional[_Union[Provenance, _Mapping]] = ..., mode: _Optional[str] = ..., landmark_id: _Optional[str] = ..., label: _Optional[str] = ..., view_yaw_deg: _Optional[float] = ..., observation_id: _Optional[str] = ...) -> None: ...
 
 class IngestFrameResponse(_message.Message):
-    __slots__ = ("landmark_id", "aspect_id", "created", "view_yaw_deg", "yaw_source", "similarity", "points", "warnings")
+    __slots__ = ("landmark_id", "aspect_id", "created", "view_yaw_deg", "yaw_source", "similarity", "points", "warnings", "yaw_confidence", "held_out", "decision")
     LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
     ASPECT_ID_FIELD_NUMBER: _ClassVar[int]
     CREATED_FIELD_NUMBER: _ClassVar[int]
@@ -226,6 +226,9 @@ class IngestFrameResponse(_message.Message):
     SIMILARITY_FIELD_NUMBER: _ClassVar[int]
     POINTS_FIELD_NUMBER: _ClassVar[int]
     WARNINGS_FIELD_NUMBER: _ClassVar[int]
+    YAW_CONFIDENCE_FIELD_NUMBER: _ClassVar[int]
+    HELD_OUT_FIELD_NUMBER: _ClassVar[int]
+    DECISION_FIELD_NUMBER: _ClassVar[int]
     landmark_id: str
     aspect_id: str
     created: bool
@@ -234,7 +237,40 @@ class IngestFrameResponse(_message.Message):
     similarity: float
     points: int
     warnings: _containers.RepeatedCompositeFieldContainer[Warning]
-    def __init__(self, landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ..., created: bool = ..., view_yaw_deg: _Optional[float] = ..., yaw_source: _Optional[str] = ..., similarity: _Optional[float] = ..., points: _Optional[int] = ..., warnings: _Optional[_Iterable[_Union[Warning, _Mapping]]] = ...) -> None: ...
+    yaw_confidence: float
+    held_out: bool
+    decision: AutoDecision
+    def __init__(self, landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ..., created: bool = ..., view_yaw_deg: _Optional[float] = ..., yaw_source: _Optional[str] = ..., similarity: _Optional[float] = ..., points: _Optional[int] = ..., warnings: _Optional[_Iterable[_Union[Warning, _Mapping]]] = ..., yaw_confidence: _Optional[float] = ..., held_out: bool = ..., decision: _Optional[_Union[AutoDecision, _Mapping]] = ...) -> None: ...
+
+class AutoDecision(_message.Message):
+    __slots__ = ("best", "runner_up", "threshold", "margin", "max_distance_m", "joined", "reason")
+    BEST_FIELD_NUMBER: _ClassVar[int]
+    RUNNER_UP_FIELD_NUMBER: _ClassVar[int]
+    THRESHOLD_FIELD_NUMBER: _ClassVar[int]
+    MARGIN_FIELD_NUMBER: _ClassVar[int]
+    MAX_DISTANCE_M_FIELD_NUMBER: _ClassVar[int]
+    JOINED_FIELD_NUMBER: _ClassVar[int]
+    REASON_FIELD_NUMBER: _ClassVar[int]
+    best: AutoCandidate
+    runner_up: AutoCandidate
+    threshold: float
+    margin: float
+    max_distance_m: float
+    joined: bool
+    reason: str
+    def __init__(self, best: _Optional[_Union[AutoCandidate, _Mapping]] = ..., runner_up: _Optional[_Union[AutoCandidate, _Mapping]] = ..., threshold: _Optional[float] = ..., margin: _Optional[float] = ..., max_distance_m: _Optional[float] = ..., joined: bool = ..., reason: _Optional[str] = ...) -> None: ...
+
+class AutoCandidate(_message.Message):
+    __slots__ = ("landmark_id", "label", "similarity", "distance_m")
+    LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
+    LABEL_FIELD_NUMBER: _ClassVar[int]
+    SIMILARITY_FIELD_NUMBER: _ClassVar[int]
+    DISTANCE_M_FIELD_NUMBER: _ClassVar[int]
+    landmark_id: str
+    label: str
+    similarity: float
+    distance_m: float
+    def __init__(self, landmark_id: _Optional[str] = ..., label: _Optional[str] = ..., similarity: _Optional[float] = ..., distance_m: _Optional[float] = ...) -> None: ...
 
 class IngestFramesResponse(_message.Message):
     __slots__ = ("results",)
@@ -304,16 +340,22 @@ class AddAspectRequest(_message.Message):
     def __init__(self, landmark_id: _Optional[str] = ..., spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ..., provenance: _Optional[_Union[Provenance, _Mapping]] = ..., view_yaw_deg: _Optional[float] = ..., observation_id: _Optional[str] = ...) -> None: ...
 
 class AddAspectResponse(_message.Message):
-    __slots__ = ("landmark_id", "aspect_id", "view_yaw_deg", "yaw_source")
+    __slots__ = ("landmark_id", "aspect_id", "view_yaw_deg", "yaw_source", "similarity", "yaw_confidence", "held_out")
     LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
     ASPECT_ID_FIELD_NUMBER: _ClassVar[int]
     VIEW_YAW_DEG_FIELD_NUMBER: _ClassVar[int]
     YAW_SOURCE_FIELD_NUMBER: _ClassVar[int]
+    SIMILARITY_FIELD_NUMBER: _ClassVar[int]
+    YAW_CONFIDENCE_FIELD_NUMBER: _ClassVar[int]
+    HELD_OUT_FIELD_NUMBER: _ClassVar[int]
     landmark_id: str
     aspect_id: str
     view_yaw_deg: float
     yaw_source: str
-    def __init__(self, landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ..., view_yaw_deg: _Optional[float] = ..., yaw_source: _Optional[str] = ...) -> None: ...
+    similarity: float
+    yaw_confidence: float
+    held_out: bool
+    def __init__(self, landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ..., view_yaw_deg: _Optional[float] = ..., yaw_source: _Optional[str] = ..., similarity: _Optional[float] = ..., yaw_confidence: _Optional[float] = ..., held_out: bool = ...) -> None: ...
 
 class QueryFilter(_message.Message):
     __slots__ = ("robot_id", "sensor_id", "label", "since", "until", "region")
@@ -444,7 +486,7 @@ class GetLandmarkRequest(_message.Message):
     def __init__(self, landmark_id: _Optional[str] = ...) -> None: ...
 
 class Landmark(_message.Message):
-    __slots__ = ("landmark_id", "label", "aspects", "updated_at", "spatiogram", "version", "created_at", "position", "robots", "sensors")
+    __slots__ = ("landmark_id", "label", "aspects", "updated_at", "spatiogram", "version", "created_at", "position", "robots", "sensors", "entry_aspects")
     LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
     LABEL_FIELD_NUMBER: _ClassVar[int]
     ASPECTS_FIELD_NUMBER: _ClassVar[int]
@@ -455,6 +497,7 @@ class Landmark(_message.Message):
     POSITION_FIELD_NUMBER: _ClassVar[int]
     ROBOTS_FIELD_NUMBER: _ClassVar[int]
     SENSORS_FIELD_NUMBER: _ClassVar[int]
+    ENTRY_ASPECTS_FIELD_NUMBER: _ClassVar[int]
     landmark_id: str
     label: str
     aspects: int
@@ -465,7 +508,8 @@ class Landmark(_message.Message):
     position: _containers.RepeatedScalarFieldContainer[float]
     robots: _containers.RepeatedScalarFieldContainer[str]
     sensors: _containers.RepeatedScalarFieldContainer[str]
-    def __init__(self, landmark_id: _Optional[str] = ..., label: _Optional[str] = ..., aspects: _Optional[int] = ..., updated_at: _Optional[str] = ..., spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ..., version: _Optional[int] = ..., created_at: _Optional[str] = ..., position: _Optional[_Iterable[float]] = ..., robots: _Optional[_Iterable[str]] = ..., sensors: _Optional[_Iterable[str]] = ...) -> None: ...
+    entry_aspects: int
+    def __init__(self, landmark_id: _Optional[str] = ..., label: _Optional[str] = ..., aspects: _Optional[int] = ..., updated_at: _Optional[str] = ..., spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ..., version: _Optional[int] = ..., created_at: _Optional[str] = ..., position: _Optional[_Iterable[float]] = ..., robots: _Optional[_Iterable[str]] = ..., sensors: _Optional[_Iterable[str]] = ..., entry_aspects: _Optional[int] = ...) -> None: ...
 
 class LandmarkSummary(_message.Message):
     __slots__ = ("landmark_id", "label", "aspects", "updated_at", "robots", "sensors", "created_at")
@@ -516,7 +560,7 @@ class ListLandmarksResponse(_message.Message):
     def __init__(self, landmarks: _Optional[_Iterable[_Union[LandmarkSummary, _Mapping]]] = ..., next_cursor: _Optional[str] = ...) -> None: ...
 
 class Aspect(_message.Message):
-    __slots__ = ("aspect_id", "robot_id", "sensor_id", "pose", "view_yaw_deg", "yaw_source", "captured_at", "points", "observation_id", "spatiogram")
+    __slots__ = ("aspect_id", "robot_id", "sensor_id", "pose", "view_yaw_deg", "yaw_source", "captured_at", "points", "observation_id", "spatiogram", "held_out", "yaw_confidence", "join_reason")
     ASPECT_ID_FIELD_NUMBER: _ClassVar[int]
     ROBOT_ID_FIELD_NUMBER: _ClassVar[int]
     SENSOR_ID_FIELD_NUMBER: _ClassVar[int]
@@ -527,6 +571,9 @@ class Aspect(_message.Message):
     POINTS_FIELD_NUMBER: _ClassVar[int]
     OBSERVATION_ID_FIELD_NUMBER: _ClassVar[int]
     SPATIOGRAM_FIELD_NUMBER: _ClassVar[int]
+    HELD_OUT_FIELD_NUMBER: _ClassVar[int]
+    YAW_CONFIDENCE_FIELD_NUMBER: _ClassVar[int]
+    JOIN_REASON_FIELD_NUMBER: _ClassVar[int]
     aspect_id: str
     robot_id: str
     sensor_id: str
@@ -537,7 +584,10 @@ class Aspect(_message.Message):
     points: int
     observation_id: str
     spatiogram: _spatiogram_pb2.Spatiogram
-    def __init__(self, aspect_id: _Optional[str] = ..., robot_id: _Optional[str] = ..., sensor_id: _Optional[str] = ..., pose: _Optional[_Union[Pose, _Mapping]] = ..., view_yaw_deg: _Optional[float] = ..., yaw_source: _Optional[str] = ..., captured_at: _Optional[str] = ..., points: _Optional[int] = ..., observation_id: _Optional[str] = ..., spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ...) -> None: ...
+    held_out: bool
+    yaw_confidence: float
+    join_reason: str
+    def __init__(self, aspect_id: _Optional[str] = ..., robot_id: _Optional[str] = ..., sensor_id: _Optional[str] = ..., pose: _Optional[_Union[Pose, _Mapping]] = ..., view_yaw_deg: _Optional[float] = ..., yaw_source: _Optional[str] = ..., captured_at: _Optional[str] = ..., points: _Optional[int] = ..., observation_id: _Optional[str] = ..., spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ..., held_out: bool = ..., yaw_confidence: _Optional[float] = ..., join_reason: _Optional[str] = ...) -> None: ...
 
 class GetAspectRequest(_message.Message):
     __slots__ = ("landmark_id", "aspect_id")
@@ -598,6 +648,46 @@ class LandmarkEvent(_message.Message):
     version: int
     at: str
     def __init__(self, sequence: _Optional[int] = ..., kind: _Optional[str] = ..., landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ..., version: _Optional[int] = ..., at: _Optional[str] = ...) -> None: ...
+
+class DeleteAspectRequest(_message.Message):
+    __slots__ = ("landmark_id", "aspect_id")
+    LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
+    ASPECT_ID_FIELD_NUMBER: _ClassVar[int]
+    landmark_id: str
+    aspect_id: str
+    def __init__(self, landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ...) -> None: ...
+
+class MoveAspectRequest(_message.Message):
+    __slots__ = ("landmark_id", "aspect_id", "to_landmark_id", "label")
+    LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
+    ASPECT_ID_FIELD_NUMBER: _ClassVar[int]
+    TO_LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
+    LABEL_FIELD_NUMBER: _ClassVar[int]
+    landmark_id: str
+    aspect_id: str
+    to_landmark_id: str
+    label: str
+    def __init__(self, landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ..., to_landmark_id: _Optional[str] = ..., label: _Optional[str] = ...) -> None: ...
+
+class MergeLandmarksRequest(_message.Message):
+    __slots__ = ("landmark_id", "from_landmark_id")
+    LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
+    FROM_LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
+    landmark_id: str
+    from_landmark_id: str
+    def __init__(self, landmark_id: _Optional[str] = ..., from_landmark_id: _Optional[str] = ...) -> None: ...
+
+class CurationResponse(_message.Message):
+    __slots__ = ("landmarks", "deleted_landmark_ids", "yaw_deg", "yaw_confidence")
+    LANDMARKS_FIELD_NUMBER: _ClassVar[int]
+    DELETED_LANDMARK_IDS_FIELD_NUMBER: _ClassVar[int]
+    YAW_DEG_FIELD_NUMBER: _ClassVar[int]
+    YAW_CONFIDENCE_FIELD_NUMBER: _ClassVar[int]
+    landmarks: _containers.RepeatedCompositeFieldContainer[Landmark]
+    deleted_landmark_ids: _containers.RepeatedScalarFieldContainer[str]
+    yaw_deg: float
+    yaw_confidence: float
+    def __init__(self, landmarks: _Optional[_Iterable[_Union[Landmark, _Mapping]]] = ..., deleted_landmark_ids: _Optional[_Iterable[str]] = ..., yaw_deg: _Optional[float] = ..., yaw_confidence: _Optional[float] = ...) -> None: ...
 
 class WhoAmIRequest(_message.Message):
     __slots__ = ()

@@ -769,6 +769,21 @@ class LandmarkAdminStub(object):
                 request_serializer=landmark_dot_v1_dot_registry__pb2.RebuildLandmarkRequest.SerializeToString,
                 response_deserializer=landmark_dot_v1_dot_registry__pb2.Landmark.FromString,
                 _registered_method=True)
+        self.DeleteAspect = channel.unary_unary(
+                '/landmark.v1.LandmarkAdmin/DeleteAspect',
+                request_serializer=landmark_dot_v1_dot_registry__pb2.DeleteAspectRequest.SerializeToString,
+                response_deserializer=landmark_dot_v1_dot_registry__pb2.CurationResponse.FromString,
+                _registered_method=True)
+        self.MoveAspect = channel.unary_unary(
+                '/landmark.v1.LandmarkAdmin/MoveAspect',
+                request_serializer=landmark_dot_v1_dot_registry__pb2.MoveAspectRequest.SerializeToString,
+                response_deserializer=landmark_dot_v1_dot_registry__pb2.CurationResponse.FromString,
+                _registered_method=True)
+        self.MergeLandmarks = channel.unary_unary(
+                '/landmark.v1.LandmarkAdmin/MergeLandmarks',
+                request_serializer=landmark_dot_v1_dot_registry__pb2.MergeLandmarksRequest.SerializeToString,
+                response_deserializer=landmark_dot_v1_dot_registry__pb2.CurationResponse.FromString,
+                _registered_method=True)
         self.Backup = channel.unary_unary(
                 '/landmark.v1.LandmarkAdmin/Backup',
                 request_serializer=landmark_dot_v1_dot_registry__pb2.BackupRequest.SerializeToString,
@@ -813,6 +828,30 @@ class LandmarkAdminServicer(object):
 
     def RebuildLandmark(self, request, context):
         """Recompute a landmark's entry from its stored aspects with the current fusion.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+    def DeleteAspect(self, request, context):
+        """Curation. Each rebuilds the entries it touches from their aspects, emits
+        feed events, and answers a retry of a change already made with the state
+        it left.
+        Remove one aspect; its landmark's last aspect takes the landmark with it.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+    def MoveAspect(self, request, context):
+        """Move one aspect into another landmark (its yaw estimated there) or a new one.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+    def MergeLandmarks(self, request, context):
+        """Merge one landmark into another; the merged id becomes an alias.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')
@@ -874,6 +913,21 @@ def add_LandmarkAdminServicer_to_server(servicer, server):
                     servicer.RebuildLandmark,
                     request_deserializer=landmark_dot_v1_dot_registry__pb2.RebuildLandmarkRequest.FromString,
                     response_serializer=landmark_dot_v1_dot_registry__pb2.Landmark.SerializeToString,
+            ),
+            'DeleteAspect': grpc.unary_unary_rpc_method_handler(
+                    servicer.DeleteAspect,
+                    request_deserializer=landmark_dot_v1_dot_registry__pb2.DeleteAspectRequest.FromString,
+                    response_serializer=landmark_dot_v1_dot_registry__pb2.CurationResponse.SerializeToString,
+            ),
+            'MoveAspect': grpc.unary_unary_rpc_method_handler(
+                    servicer.MoveAspect,
+                    request_deserializer=landmark_dot_v1_dot_registry__pb2.MoveAspectRequest.FromString,
+                    response_serializer=landmark_dot_v1_dot_registry__pb2.CurationResponse.SerializeToString,
+            ),
+            'MergeLandmarks': grpc.unary_unary_rpc_method_handler(
+                    servicer.MergeLandmarks,
+                    request_deserializer=landmark_dot_v1_dot_registry__pb2.MergeLandmarksRequest.FromString,
+                    response_serializer=landmark_dot_v1_dot_registry__pb2.CurationResponse.SerializeToString,
             ),
             'Backup': grpc.unary_unary_rpc_method_handler(
                     servicer.Backup,
@@ -940,6 +994,87 @@ class LandmarkAdmin(object):
             '/landmark.v1.LandmarkAdmin/RebuildLandmark',
             landmark_dot_v1_dot_registry__pb2.RebuildLandmarkRequest.SerializeToString,
             landmark_dot_v1_dot_registry__pb2.Landmark.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def DeleteAspect(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/landmark.v1.LandmarkAdmin/DeleteAspect',
+            landmark_dot_v1_dot_registry__pb2.DeleteAspectRequest.SerializeToString,
+            landmark_dot_v1_dot_registry__pb2.CurationResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def MoveAspect(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/landmark.v1.LandmarkAdmin/MoveAspect',
+            landmark_dot_v1_dot_registry__pb2.MoveAspectRequest.SerializeToString,
+            landmark_dot_v1_dot_registry__pb2.CurationResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def MergeLandmarks(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/landmark.v1.LandmarkAdmin/MergeLandmarks',
+            landmark_dot_v1_dot_registry__pb2.MergeLandmarksRequest.SerializeToString,
+            landmark_dot_v1_dot_registry__pb2.CurationResponse.FromString,
             options,
             channel_credentials,
             insecure,
