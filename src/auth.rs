@@ -251,6 +251,10 @@ pub struct Authenticator {
     required: AtomicBool,
     /// Ticks after every reload, so long-lived feeds re-check their caller's key.
     changed: tokio::sync::watch::Sender<()>,
+    /// When the last reload began reading (ms): what it read is at least that new.
+    loaded_at_ms: std::sync::atomic::AtomicI64,
+    /// One reload at a time for [`Authenticator::refresh_before`].
+    reloading: tokio::sync::Mutex<()>,
 }
 
 fn sha256(bytes: &[u8]) -> [u8; 32] {
@@ -283,6 +287,8 @@ impl Authenticator {
             keys: RwLock::new(HashMap::new()),
             required: AtomicBool::new(require_keys),
             changed: tokio::sync::watch::channel(()).0,
+            loaded_at_ms: std::sync::atomic::AtomicI64::new(i64::MIN),
+            reloading: tokio::sync::Mutex::new(()),
         });
         auth.reload().await?;
         Ok(auth)
@@ -291,6 +297,7 @@ impl Authenticator {
     /// Re-read the keys (picks up keys created or revoked by another process,
     /// e.g. `keys create --db`).
     pub async fn reload(&self) -> Result<(), RegistryError> {
+        let started = domain::now_ms();
         let rows = self.store.keys().await.map_err(store_error)?;
         let mut map = HashMap::with_capacity(rows.len());
         for row in &rows {
@@ -305,9 +312,31 @@ impl Authenticator {
         if !map.is_empty() {
             self.required.store(true, Ordering::SeqCst);
         }
-        *self.keys.write().unwrap_or_else(|p| p.into_inner()) = map;
+        {
+            // a slower reload that began earlier must not undo a newer one
+            let mut keys = self.keys.write().unwrap_or_else(|p| p.into_inner());
+            if started >= self.loaded_at_ms.load(Ordering::SeqCst) {
+                *keys = map;
+                self.loaded_at_ms.store(started, Ordering::SeqCst);
+            }
+        }
         self.changed.send_replace(());
         Ok(())
+    }
+
+    /// Re-read the keys unless the last reload began at or after `at_ms`: a feed
+    /// calls it before delivering an event written at `at_ms`, so a key revoked
+    /// before that write — by this process, another replica or `keys revoke
+    /// --db` — never receives it. Concurrent callers share one reload.
+    pub async fn refresh_before(&self, at_ms: i64) -> Result<(), RegistryError> {
+        if self.loaded_at_ms.load(Ordering::SeqCst) >= at_ms {
+            return Ok(());
+        }
+        let _one = self.reloading.lock().await;
+        if self.loaded_at_ms.load(Ordering::SeqCst) >= at_ms {
+            return Ok(());
+        }
+        self.reload().await
     }
 
     /// `Err` when the caller's key has stopped working since it was checked

@@ -212,9 +212,41 @@ fn return_large_buffers_to_the_os() {
 #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
 fn return_large_buffers_to_the_os() {}
 
+/// What a flag users reach for first is called here, when clap has no
+/// suggestion of its own.
+fn misspelt_flag_tip(e: &clap::Error) -> Option<&'static str> {
+    use clap::error::{ContextKind, ContextValue, ErrorKind};
+    if e.kind() != ErrorKind::UnknownArgument {
+        return None;
+    }
+    let Some(ContextValue::String(arg)) = e.get(ContextKind::InvalidArg) else {
+        return None;
+    };
+    match arg.split('=').next().unwrap_or_default() {
+        "--port" | "-p" => Some(
+            "the listen addresses are --http ADDR (REST, default 127.0.0.1:8080) and \
+             --grpc ADDR (gRPC, default 127.0.0.1:50051); port 0 picks a free one",
+        ),
+        "--url" | "--host" | "--addr" => {
+            Some("the server is --server URL (e.g. http://127.0.0.1:50051, or host:port)")
+        }
+        _ => None,
+    }
+}
+
 fn main() -> ExitCode {
     return_large_buffers_to_the_os();
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let tip = misspelt_flag_tip(&e);
+            let _ = e.print();
+            if let Some(tip) = tip {
+                eprintln!("\n  tip: {tip}");
+            }
+            return ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(2));
+        }
+    };
     let runtime = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()
@@ -230,13 +262,7 @@ fn main() -> ExitCode {
         Err(e) => {
             // The whole cause chain: "internal error" alone would not say that the
             // database file is damaged, or which row.
-            let mut message = e.to_string();
-            let mut cause = e.source();
-            while let Some(c) = cause {
-                message.push_str(&format!(": {c}"));
-                cause = c.source();
-            }
-            eprintln!("error: {message}");
+            eprintln!("error: {}", cli::chain(e.as_ref()));
             ExitCode::FAILURE
         }
     }

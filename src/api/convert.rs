@@ -186,6 +186,7 @@ pub fn created(r: &IngestResult) -> pb::CreateLandmarkResponse {
     pb::CreateLandmarkResponse {
         landmark_id: r.landmark_id.clone(),
         aspect_id: r.aspect_id.clone(),
+        replayed: r.replayed,
     }
 }
 
@@ -198,6 +199,7 @@ pub fn added(r: &IngestResult) -> pb::AddAspectResponse {
         similarity: r.similarity,
         yaw_confidence: r.yaw_confidence,
         held_out: !r.in_entry,
+        replayed: r.replayed,
     }
 }
 
@@ -241,6 +243,7 @@ pub fn ingest_result(r: &IngestResult) -> pb::IngestFrameResponse {
         yaw_confidence: r.yaw_confidence,
         held_out: !r.in_entry,
         decision: r.decision.as_ref().map(decision),
+        replayed: r.replayed,
     }
 }
 

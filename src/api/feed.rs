@@ -77,7 +77,27 @@ pub fn feed(
             Ok(e) => FeedItem::Event(e),
             Err(BroadcastStreamRecvError::Lagged(n)) => FeedItem::Lagged(n),
         });
-    let events = replay.chain(live).take_until(stop);
+    // Before each event, the keys as of its write: a key revoked before it was
+    // written (anywhere) ends the feed instead of receiving it.
+    let (checker, checked) = (Arc::clone(auth), caller.clone());
+    let events = replay
+        .chain(live)
+        .then(move |item| {
+            let (auth, caller) = (Arc::clone(&checker), checked.clone());
+            async move {
+                let FeedItem::Event(e) = &item else {
+                    return Some(item);
+                };
+                if caller.key_id.is_none() {
+                    return Some(item);
+                }
+                let fresh = auth.refresh_before(e.at_ms).await;
+                (fresh.is_ok() && auth.still_valid(&caller).is_ok()).then_some(item)
+            }
+        })
+        .take_while(|item| future::ready(item.is_some()))
+        .filter_map(future::ready)
+        .take_until(stop);
     let (auth, caller) = (Arc::clone(auth), caller.clone());
     let why = stream::once(async move { auth.still_valid(&caller).err() })
         .filter_map(|refused| future::ready(refused.map(FeedItem::Ended)));

@@ -5,7 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use super::frames::{
-    derive_observation_id, ingest_request, read_file, read_frame_dir, read_spatiogram,
+    derive_frame_observation_id, derive_observation_id, ingest_request, read_file, read_frame_dir,
+    read_spatiogram,
 };
 use super::progress::Progress;
 use super::table::Table;
@@ -114,6 +115,16 @@ pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
     let mut failures = 0usize;
     let mut warned = Vec::new();
     let mut decided = Vec::new();
+    let mut replays = 0usize;
+    // "yes" / "no", or "already" for a retry's answer (nothing added now)
+    let mut new_cell = |created: bool, replayed: bool| -> String {
+        replays += usize::from(replayed);
+        match (replayed, created) {
+            (true, _) => "already".into(),
+            (false, true) => "yes".into(),
+            (false, false) => "no".into(),
+        }
+    };
     let mut progress = Progress::new(items.len());
     for item in &items {
         let name = item
@@ -124,7 +135,7 @@ pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
             if item.is_dir() {
                 let (frame, meta) = read_frame_dir(item)?;
                 let mut request = ingest_request(frame, meta);
-                derive_observation_id(&mut request, |r| &mut r.observation_id, a.force);
+                derive_frame_observation_id(&mut request, a.force);
                 let r = rpc(c.registry.ingest_frame(request).await)?;
                 if !r.warnings.is_empty() {
                     warned.push((name.clone(), r.warnings.clone()));
@@ -135,7 +146,7 @@ pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
                 Ok(vec![
                     r.landmark_id,
                     r.aspect_id,
-                    if r.created { "yes" } else { "no" }.into(),
+                    new_cell(r.created, r.replayed),
                     format!("{:.1}", r.view_yaw_deg),
                     r.yaw_source,
                     r.points.to_string(),
@@ -163,7 +174,7 @@ pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
                         Ok(vec![
                             r.landmark_id,
                             r.aspect_id,
-                            "no".into(),
+                            new_cell(false, r.replayed),
                             format!("{:.1}", r.view_yaw_deg),
                             r.yaw_source,
                             points.to_string(),
@@ -188,7 +199,7 @@ pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
                         Ok(vec![
                             r.landmark_id,
                             r.aspect_id,
-                            "yes".into(),
+                            new_cell(true, r.replayed),
                             format!("{:.1}", a.view_yaw.unwrap_or(0.0)),
                             "given".into(),
                             points.to_string(),
@@ -210,6 +221,12 @@ pub async fn ingest(a: IngestArgs) -> Result<(), Error> {
         progress.step(&name);
     }
     print!("{}", table.render());
+    if replays > 0 {
+        println!(
+            "{replays} of {} already ingested (their observation ids were seen before): nothing added for them",
+            items.len()
+        );
+    }
     for (input, reason) in &decided {
         println!("auto: {input}: {reason}");
     }
@@ -230,7 +247,7 @@ pub struct QueryArgs {
     pub probe: PathBuf,
     /// How many matches, best first [default: the server's limits.default_k, 10
     /// unless configured].
-    #[arg(long, short)]
+    #[arg(long, short, visible_alias = "top")]
     pub k: Option<u32>,
     /// Skip the yaw search (faster; yaw columns stay empty).
     #[arg(long)]

@@ -65,6 +65,28 @@ pub(super) fn content_observation_id(request: &impl prost::Message) -> String {
     format!("content-{hex}")
 }
 
+/// A frame request's observation id when its meta names none (unless `force`):
+/// the one derivation the Python client and docs/API.md share, from its robot
+/// and its images' bytes ([`crate::wire::frame_observation_id`]).
+pub(super) fn derive_frame_observation_id(request: &mut pb::IngestFrameRequest, force: bool) {
+    use pb::frame::DepthSource;
+    if force || !request.observation_id.is_empty() {
+        return;
+    }
+    let Some(frame) = &request.frame else { return };
+    let (source, depth) = match &frame.depth_source {
+        Some(DepthSource::Right(b)) => ("right", b),
+        Some(DepthSource::Disparity(b)) => ("disparity", b),
+        Some(DepthSource::Depth(b)) => ("depth", b),
+        None => return,
+    };
+    let robot = request
+        .provenance
+        .as_ref()
+        .map_or("", |p| p.robot_id.as_str());
+    request.observation_id = crate::wire::frame_observation_id(robot, &frame.left, source, depth);
+}
+
 /// `request`'s observation id when it has one, else (unless `force`) the hash of
 /// its content.
 pub(super) fn derive_observation_id<M: prost::Message>(

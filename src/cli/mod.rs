@@ -86,8 +86,9 @@ fn read(what: &str, path: &PathBuf) -> Result<Vec<u8>, Error> {
     std::fs::read(path).map_err(|e| format!("{what} {}: {e}", path.display()).into())
 }
 
-/// An error and its causes, `: `-joined.
-fn chain(e: &dyn std::error::Error) -> String {
+/// An error and its causes, `: `-joined, each said once (an error that prints
+/// its source too would otherwise repeat it).
+pub fn chain(e: &dyn std::error::Error) -> String {
     let mut text = e.to_string();
     let mut source = e.source();
     while let Some(s) = source {
@@ -140,19 +141,23 @@ pub fn unreachable(server: &str, cause: &str) -> String {
 }
 
 impl ClientArgs {
-    pub async fn connect(&self) -> Result<Clients, Error> {
-        if !self.server.contains("://") {
-            return Err(format!(
-                "--server {}: give the scheme: http://{0} (plaintext) or https://{0} (TLS)",
-                self.server
-            )
-            .into());
+    /// `--server` as a URL: `host:port` alone means plaintext, or TLS when a CA
+    /// is given (as the Python client takes it).
+    pub fn server_url(&self) -> String {
+        match (self.server.contains("://"), &self.tls.ca) {
+            (true, _) => self.server.clone(),
+            (false, Some(_)) => format!("https://{}", self.server),
+            (false, None) => format!("http://{}", self.server),
         }
-        let mut endpoint = Endpoint::from_shared(self.server.clone())
+    }
+
+    pub async fn connect(&self) -> Result<Clients, Error> {
+        let server = self.server_url();
+        let mut endpoint = Endpoint::from_shared(server.clone())
             .map_err(|e| format!("--server {}: {e}", self.server))?
             .connect_timeout(Duration::from_secs(10))
             .timeout(Duration::from_secs(self.timeout_secs));
-        if self.server.starts_with("https://") {
+        if server.starts_with("https://") {
             let mut tls = ClientTlsConfig::new();
             if let Some(ca) = &self.tls.ca {
                 tls = tls.ca_certificate(Certificate::from_pem(read("--ca", ca)?));
@@ -171,7 +176,7 @@ impl ClientArgs {
         let channel = endpoint
             .connect()
             .await
-            .map_err(|e| unreachable(&self.server, &chain(&e)))?;
+            .map_err(|e| unreachable(&server, &chain(&e)))?;
         let key = match &self.api_key {
             Some(k) => Some(
                 format!("Bearer {}", k.trim())
@@ -224,8 +229,12 @@ pub fn status_line(s: &tonic::Status) -> String {
              serve` is running, and --server: the host, the gRPC port, and the scheme \
              (https:// and --ca for a TLS server, http:// for plaintext)",
         ),
+        // the server says "an API key is required" when none came
+        tonic::Code::Unauthenticated if s.message().contains("required") => {
+            Some("send an API key (--api-key or LANDMARK_API_KEY)")
+        }
         tonic::Code::Unauthenticated => {
-            Some("send an API key (--api-key or LANDMARK_API_KEY); it may be revoked or expired")
+            Some("the key sent was refused: check it, and whether it was revoked or has expired")
         }
         tonic::Code::DeadlineExceeded => {
             Some("the call took longer than --timeout-secs; raise it for large frames")
@@ -412,6 +421,47 @@ mod tests {
         ] {
             assert!(!status_line(&s).contains(check), "{}", status_line(&s));
         }
-        assert!(status_line(&tonic::Status::unauthenticated("no key")).contains("--api-key"));
+        let missing =
+            tonic::Status::unauthenticated("an API key is required (Authorization: Bearer <key>)");
+        assert!(status_line(&missing).contains("send an API key"));
+        let refused = tonic::Status::unauthenticated("API key revoked");
+        assert!(
+            status_line(&refused).contains("refused"),
+            "{}",
+            status_line(&refused)
+        );
+        assert!(!status_line(&refused).contains("send an API key"));
+    }
+
+    #[test]
+    fn a_server_without_a_scheme_is_plaintext_or_tls_with_a_ca() {
+        let args = |server: &str, ca: Option<&str>| {
+            let mut a = ClientArgs {
+                server: server.into(),
+                ..ClientArgs::default()
+            };
+            a.tls.ca = ca.map(PathBuf::from);
+            a.server_url()
+        };
+        assert_eq!(args("127.0.0.1:50051", None), "http://127.0.0.1:50051");
+        assert_eq!(
+            args("robots.lab:50051", Some("ca.pem")),
+            "https://robots.lab:50051"
+        );
+        assert_eq!(
+            args("https://robots.lab:50051", None),
+            "https://robots.lab:50051"
+        );
+    }
+
+    #[test]
+    fn a_cause_the_error_already_says_is_not_said_twice() {
+        let missing = std::fs::read("/no/such/config.toml").unwrap_err();
+        let e = crate::config::ConfigError::Read {
+            path: "/no/such/config.toml".into(),
+            source: missing,
+        };
+        let text = chain(&e);
+        assert_eq!(text.matches("No such file").count(), 1, "{text}");
     }
 }

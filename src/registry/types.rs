@@ -84,6 +84,9 @@ pub struct IngestResult {
     pub landmark_id: String,
     pub aspect_id: String,
     pub created: bool,
+    /// An earlier request with this observation id did it: this is its answer
+    /// again, and nothing was added now.
+    pub replayed: bool,
     pub view_yaw_deg: f64,
     pub yaw_source: YawSource,
     /// Similarity to the entry the aspect was fused into, when it was estimated.

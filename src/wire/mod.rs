@@ -14,9 +14,11 @@ mod convert;
 pub mod index_record;
 pub mod json;
 pub mod meta;
+mod observation;
 mod reader;
 mod spatiogram;
 
+pub use observation::frame_observation_id;
 pub use spatiogram::{
     decode_spatiogram_blob, encode_spatiogram_blob, protobuf_blob, spatiogram_from_pb,
     spatiogram_to_pb, BLOB_FORMAT,

@@ -10,6 +10,8 @@ usage: client.py plain ADDR DEMO_FRAMES    # no keys: loopback is admin
 from __future__ import annotations
 
 import math
+import os
+import subprocess
 import sys
 import time
 import warnings
@@ -217,6 +219,21 @@ def plain(addr: str, demo: Path) -> None:
           f"watch(after=...) {'replays and ' if resumed.replaying else 'falls back to now, '}"
           "sees new writes", late)
     resumed.close()
+
+    # one frame through the CLI, then through this client with its derived id: the
+    # same observation, answered without adding anything (docs/API.md, Idempotency)
+    binary = os.environ.get("INTEROP_BIN")
+    if binary:
+        shared = demo / "robot_a" / f"{name}_az180"
+        subprocess.run([binary, "ingest", "--server", addr, str(shared)], check=True,
+                       capture_output=True, timeout=120)
+        def total() -> int:
+            return sum(s.aspects for s in client.list_landmarks())
+        before = total()
+        again = Frame.from_dir(shared)
+        r = client.ingest_frame(again, observation_id=again.content_id(again.meta.get("robot_id", "")))
+        check(r.replayed, "the CLI's frame sent again from Python is the same observation", r)
+        check(total() == before, "nothing added", (before, total()))
     client.close()
 
 

@@ -106,7 +106,7 @@ fi
 
 step "no keys (loopback admin), tuned recipe, real frames"
 start_server plain --config docker/landmark-registry.toml
-run_client plain plain "$addr" "$demo/frames"
+INTEROP_BIN="$bin" run_client plain plain "$addr" "$demo/frames"
 
 step "API keys created before serve"
 secret() { "$bin" keys create --db "$work/keys.db" "$@" | grep -o 'lmk_[A-Za-z0-9_]*' | tail -n 1; }

@@ -1286,3 +1286,41 @@ async fn cli_ingest_twice_adds_nothing_the_second_time() {
     );
     app.server.shutdown().await.unwrap();
 }
+
+/// The API document declares bearer keys, and each operation the role it needs,
+/// so the Swagger page can authorise (issue 32, item 3).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_api_document_declares_keys_and_roles() {
+    let app = spawn_app().await;
+    let (status, doc) = get_json(&app, "/openapi.json").await;
+    assert_eq!(status, 200);
+    let scheme = &doc["components"]["securitySchemes"]["api_key"];
+    assert_eq!(
+        (&scheme["type"], &scheme["scheme"]),
+        (&json!("http"), &json!("bearer")),
+        "{scheme}"
+    );
+    let merge = &doc["paths"]["/v1/landmarks/{id}/merge"]["post"];
+    assert_eq!(merge["security"], json!([{"api_key": []}]), "{merge}");
+    assert!(
+        merge["description"]
+            .as_str()
+            .unwrap()
+            .contains("role `admin`"),
+        "{merge}"
+    );
+    let query = &doc["paths"]["/v1/query"]["post"];
+    assert!(
+        query["description"]
+            .as_str()
+            .unwrap()
+            .contains("role `viewer`"),
+        "{query}"
+    );
+    let health = &doc["paths"]["/healthz"]["get"];
+    assert!(
+        health.get("security").is_none(),
+        "open operations need no key: {health}"
+    );
+    app.server.shutdown().await.unwrap();
+}

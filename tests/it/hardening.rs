@@ -510,6 +510,37 @@ async fn open_sse(app: &App, key: &str) -> reqwest::Response {
     r
 }
 
+/// A key revoked behind the server's back (another replica, `keys revoke --db`)
+/// gets no event written after the revocation: the feed re-reads the keys as of
+/// each event's write before delivering it (issue 32, item 2).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_key_revoked_on_the_database_gets_no_later_event() {
+    let app = spawn_secured_app().await;
+    let (admin, viewer) = (app.keys().admin.clone(), app.keys().viewer.clone());
+    let viewer_id = viewer.split('_').nth(1).unwrap().to_string();
+    let sse = open_sse(&app, &viewer).await;
+    let pool = crate::support::raw_pool(&app.db).await;
+    sqlx::query("UPDATE api_keys SET revoked_at = $1 WHERE key_id = $2")
+        .bind(landmark_registry::domain::now_ms() - 1)
+        .bind(&viewer_id)
+        .execute(&pool)
+        .await
+        .unwrap();
+    let body = json!({"robot_id": "robot_a", "sensor_id": "s",
+        "spatiogram": crate::api::spatiogram_json(&synth::random::single_gaussian(3, 8))});
+    let (status, _) = app
+        .rest("POST", "/v1/landmarks", Some(&admin), Some(body))
+        .await;
+    assert_eq!(status, 201);
+    let text = read_to_end(sse, Duration::from_secs(10)).await;
+    assert!(!text.contains("event: created"), "{text}");
+    assert!(
+        text.contains("event: error") && text.contains("revoked"),
+        "{text}"
+    );
+    app.server.shutdown().await.unwrap();
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn feeds_end_when_their_key_is_revoked_or_expires() {
     use futures_util::StreamExt;

@@ -2,6 +2,7 @@
 //! tests live with them in `crates/*/tests`.
 
 mod api;
+mod cli;
 mod crash;
 mod dashboard;
 mod demo;

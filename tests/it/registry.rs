@@ -5,8 +5,8 @@ use std::sync::Arc;
 
 use landmark_registry::domain::{EventKind, YawSource};
 use landmark_registry::registry::{
-    AddAspectRequest, CreateLandmarkRequest, ListLandmarksRequest, Probe, ProvenanceInput,
-    QueryRequest, Registry, RegistryConfig, RegistryError,
+    AddAspectRequest, CreateLandmarkRequest, IngestResult, ListLandmarksRequest, Probe,
+    ProvenanceInput, QueryRequest, Registry, RegistryConfig, RegistryError,
 };
 use landmark_registry::spatiogram::Spatiogram;
 use synth::cloud::{CloudObject, ViewSampling, DEBRIS_PALETTE};
@@ -229,12 +229,28 @@ async fn retries_are_idempotent_and_reuse_is_a_conflict() {
     req.observation_id = Some("obs-1".into());
     let first = reg.create_landmark(req.clone()).await.unwrap();
     let again = reg.create_landmark(req.clone()).await.unwrap();
-    assert_eq!(first, again);
+    // the first answer again, saying it is a replay
+    assert!(!first.replayed && again.replayed);
+    assert_eq!(
+        IngestResult {
+            replayed: false,
+            ..again
+        },
+        first
+    );
     let mut add_req = add(&first.landmark_id, view(7, 90.0, 2), None, "r1");
     add_req.observation_id = Some("obs-2".into());
     let fused = reg.add_aspect(add_req.clone()).await.unwrap();
     assert_eq!(fused.yaw_source, YawSource::Estimated);
-    assert_eq!(reg.add_aspect(add_req.clone()).await.unwrap(), fused);
+    let replayed = reg.add_aspect(add_req.clone()).await.unwrap();
+    assert!(replayed.replayed);
+    assert_eq!(
+        IngestResult {
+            replayed: false,
+            ..replayed
+        },
+        fused
+    );
     let counts = reg.counts().await.unwrap();
     assert_eq!(
         (counts.landmarks, counts.aspects, counts.observations),

@@ -292,3 +292,30 @@ async fn frames_share_a_memory_budget() {
     }
     assert_eq!(one.counts().await.unwrap().aspects, 3);
 }
+
+/// A left image with no colour (a greyscale camera, a converted file) is built,
+/// with a warning naming `left`: the method bins colour (issue 32, item 4).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_colourless_left_image_is_warned_of() {
+    let dir = tempfile::tempdir().unwrap();
+    let reg = open(&dir).await;
+    let colour = frame_request("kiosk", 0.0, "create", false).frame;
+    let (_, _, warnings) = reg.build_spatiogram(colour.clone()).await.unwrap();
+    assert!(warnings.iter().all(|w| w.field != "left"), "{warnings:?}");
+    let decoded = image::load_from_memory(&colour.left).unwrap().to_luma8();
+    let mut grey = Vec::new();
+    image::DynamicImage::ImageLuma8(decoded)
+        .to_rgb8()
+        .write_to(&mut Cursor::new(&mut grey), image::ImageFormat::Png)
+        .unwrap();
+    let (_, _, warnings) = reg
+        .build_spatiogram(Frame {
+            left: grey,
+            ..colour
+        })
+        .await
+        .unwrap();
+    let left: Vec<_> = warnings.iter().filter(|w| w.field == "left").collect();
+    assert_eq!(left.len(), 1, "{warnings:?}");
+    assert!(left[0].message.contains("no colour"), "{}", left[0].message);
+}

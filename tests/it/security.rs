@@ -773,9 +773,10 @@ async fn connection_errors_say_what_to_check() {
         e.contains("https://"),
         "the scheme is among the checks: {e}"
     );
+    // without a scheme: plaintext, as the Python client takes it (issue 32, item 9)
     let e = refused(format!("127.0.0.1:{port}")).await;
     assert!(
-        e.contains(&format!("http://127.0.0.1:{port} (plaintext)")),
+        e.starts_with(&format!("cannot reach http://127.0.0.1:{port}: ")),
         "{e}"
     );
 }

@@ -315,9 +315,9 @@ class Client:
                      captured_at: Optional[str] = None, timeout: Optional[float] = None,
                      **fields: Any) -> IngestResult:
         """Ingest a frame (gRPC IngestFrame). ``mode``: ``"create"`` (a new
-        landmark), ``"fuse"`` (into ``landmark_id``) or ``"auto"`` (the best match at
-        or above the server's auto-fuse threshold, else create; the server's
-        default). ``observation_id`` (unique per robot) makes it idempotent: a retry
+        landmark), ``"fuse"`` (into ``landmark_id``) or ``"auto"`` (the best match
+        when the evidence is enough, else create; the server's default; the
+        result's ``decision`` says why). ``observation_id`` (unique per robot) makes it idempotent: a retry
         returns the first result. Arguments not given come from ``frame.meta``
         (a frame directory's meta.json); a robot key fills in ``robot_id``."""
         frame = _frame(frame)

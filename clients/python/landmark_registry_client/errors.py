@@ -15,7 +15,7 @@ _HINTS = {
         "check the address and port, that `landmark-registry serve` is running, and "
         "the scheme: https:// (or ca=...) for a TLS server, plain host:port otherwise"),
     grpc.StatusCode.UNAUTHENTICATED: (
-        "send an API key (api_key=... or LANDMARK_API_KEY); it may be revoked or expired"),
+        "send an API key (api_key=... or LANDMARK_API_KEY)"),
     grpc.StatusCode.DEADLINE_EXCEEDED: (
         "the call took longer than its timeout; raise timeout=... (raw stereo frames on "
         "a debug build are slow)"),
@@ -95,6 +95,9 @@ class RegistryError(Exception):
         if self.field:
             text += f" (field: {self.field})"
         hint = _HINTS.get(self.code)
+        if self.code == grpc.StatusCode.UNAUTHENTICATED and "required" not in self.message:
+            # a key was sent and refused: say so, not "send one"
+            hint = "the key sent was refused: check it, and whether it was revoked or has expired"
         if hint:
             text += f" [{hint}]"
         return text

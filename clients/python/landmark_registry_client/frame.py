@@ -156,11 +156,18 @@ class Frame:
                     assign(f.params, key, value)
         return f
 
-    def content_id(self, prefix: str = "frame-") -> str:
-        """A stable id from the frame's content (images, camera, window, params): a
-        good ``observation_id``, so that sending the same frame again is a no-op."""
-        digest = hashlib.sha256(self.to_proto().SerializeToString(deterministic=True))
-        return prefix + digest.hexdigest()[:40]
+    def content_id(self, robot_id: str = "") -> str:
+        """The frame's observation id when it names none, derived as the CLI derives
+        it (docs/API.md, "Idempotency"): ``frame-`` and 40 hex digits of SHA-256 over
+        ``landmark-registry/observation/1\\n``, the robot id, ``\\n``, the depth source
+        (``right`` | ``disparity`` | ``depth``), ``\\n``, then the left image's and
+        the depth source's bytes, each after its length as a little-endian u64. The
+        same frame sent by either is then one observation."""
+        h = hashlib.sha256(b"landmark-registry/observation/1\n")
+        h.update(robot_id.encode() + b"\n" + self.depth_source.encode() + b"\n")
+        for part in (self.left, getattr(self, self.depth_source)):
+            h.update(len(part).to_bytes(8, "little") + part)
+        return "frame-" + h.hexdigest()[:40]
 
     # ---- constructors -------------------------------------------------------------
 

@@ -62,6 +62,8 @@ class IngestResult:
     held_out: bool = False
     # mode "auto": why it joined or created (AutoDecision), else None
     decision: Optional["AutoDecision"] = None
+    # an earlier request with this observation_id did it: its answer again
+    replayed: bool = False
     raw: Any = field(default=None, repr=False, compare=False)
 
     @classmethod
@@ -69,7 +71,7 @@ class IngestResult:
         decision = AutoDecision.from_proto(r.decision) if r.HasField("decision") else None
         return cls(r.landmark_id, r.aspect_id, r.created, r.view_yaw_deg, r.yaw_source,
                    _opt(r, "similarity"), r.points, FieldWarning.all_of(r),
-                   _opt(r, "yaw_confidence"), r.held_out, decision, r)
+                   _opt(r, "yaw_confidence"), r.held_out, decision, r.replayed, r)
 
 
 @dataclass(frozen=True)

@@ -95,6 +95,17 @@ class FrameDirTest(unittest.TestCase):
         self.assertRegex(a.content_id(), r"^frame-[0-9a-f]{40}$")
         b.disparity = b"other"
         self.assertNotEqual(a.content_id(), b.content_id())
+        self.assertNotEqual(a.content_id("robot_a"), a.content_id("robot_b"))
+
+    def test_content_id_is_the_clis(self):
+        # the vectors src/wire/observation.rs checks: the CLI derives the same ids
+        frame = Frame(left=b"left image bytes", camera=Camera(fx=500, fy=500, cx=32, cy=24,
+                      width=64, height=48, baseline_m=0.1), window=(0, 0, 8, 8),
+                      disparity=b"disparity bytes")
+        self.assertEqual(frame.content_id("robot_a"), "frame-46e8e182ba698a2cd1d46db42a5ddcaf70d39d37")
+        pair = Frame(left=b"left image bytes", camera=frame.camera, window=(0, 0, 8, 8),
+                     right=b"right image bytes")
+        self.assertEqual(pair.content_id(), "frame-ca5acf99bb8fc81f933acf7aff84346ec7b8994c")
 
     def test_missing_parts_are_named(self):
         with tempfile.TemporaryDirectory() as tmp:

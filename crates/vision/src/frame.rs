@@ -48,13 +48,32 @@ pub struct FrameOutcome {
     pub spatiogram: Spatiogram,
     pub points: LandmarkPoints,
     pub stereo: Option<RangeReport>,
+    /// What the caller should know that did not stop the frame: the stereo
+    /// range's, and a left image without colour.
+    pub warnings: Vec<Warning>,
 }
 
 impl FrameOutcome {
     /// What the caller should know that did not stop the frame.
     pub fn warnings(&self) -> &[Warning] {
-        self.stereo.as_ref().map_or(&[], |s| &s.warnings)
+        &self.warnings
     }
+}
+
+/// A warning for a left image with no colour at all (every pixel R = G = B, as a
+/// greyscale camera or a converted file gives): the spatiogram bins colour, so
+/// every such frame lands in the few grey bins and matches the wrong landmark.
+fn colourless(left: &RgbImage) -> Option<Warning> {
+    let grey = left
+        .data
+        .chunks_exact(3)
+        .all(|p| p[0] == p[1] && p[1] == p[2]);
+    grey.then(|| Warning {
+        field: "left".into(),
+        message: "the image has no colour (every pixel is grey): the spatiogram bins \
+                  colour, so matches will be poor; send the camera's colour image"
+            .into(),
+    })
 }
 
 /// Semi-global matching of a rectified pair: the left image's disparity (NaN where
@@ -128,10 +147,13 @@ pub fn spatiogram_of_frame(
         roll_rad: frame.roll_rad,
     };
     let (spatiogram, points) = landmark_spatiogram(&input, params)?;
+    let mut warnings: Vec<Warning> = report.iter().flat_map(|r| r.warnings.clone()).collect();
+    warnings.extend(colourless(&left));
     Ok(FrameOutcome {
         spatiogram,
         points,
         stereo: report,
+        warnings,
     })
 }
 

@@ -28,6 +28,7 @@ pub(super) fn ingest_json(r: &IngestResult) -> IngestResponse {
         yaw_confidence: r.yaw_confidence,
         held_out: !r.in_entry,
         decision: r.decision.as_ref().map(crate::api::convert::decision),
+        replayed: r.replayed,
     }
 }
 

@@ -106,6 +106,9 @@ pub struct IngestResponse {
     /// `mode: auto`: the best and runner-up match, the threshold and the decision.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub decision: Option<pb::AutoDecision>,
+    /// An earlier request with this observation id did it: its answer again.
+    #[serde(default)]
+    pub replayed: bool,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize, ToSchema)]

@@ -61,6 +61,7 @@ pub fn router(state: AppState, config: &HttpConfig) -> Router {
 /// The OpenAPI document of this API, generated from the handlers and types.
 #[derive(OpenApi)]
 #[openapi(
+    modifiers(&Security),
     info(
         title = "landmark-registry",
         description = "A landmark registry for robot teams: mixture-of-Gaussians terrain spatiograms, fused views, top-k with yaw."
@@ -113,3 +114,57 @@ pub fn router(state: AppState, config: &HttpConfig) -> Router {
     ))
 )]
 pub struct ApiDoc;
+
+/// Bearer API keys in the document, and on every operation that needs one the
+/// role it needs (from [`Operation`]), so the API page can authorise and call.
+struct Security;
+
+impl utoipa::Modify for Security {
+    fn modify(&self, api: &mut utoipa::openapi::OpenApi) {
+        use utoipa::openapi::security::{
+            HttpAuthScheme, HttpBuilder, SecurityRequirement, SecurityScheme,
+        };
+        let components = api.components.get_or_insert_with(Default::default);
+        components.add_security_scheme(
+            "api_key",
+            SecurityScheme::Http(
+                HttpBuilder::new()
+                    .scheme(HttpAuthScheme::Bearer)
+                    .bearer_format("lmk_<key id>_<secret>")
+                    .description(Some(
+                        "An API key (`landmark-registry keys create`, or POST /v1/admin/keys) \
+                         as `Authorization: Bearer <key>`. A server without keys trusts \
+                         loopback callers as admin.",
+                    ))
+                    .build(),
+            ),
+        );
+        for item in api.paths.paths.values_mut() {
+            let operations = [
+                &mut item.get,
+                &mut item.post,
+                &mut item.put,
+                &mut item.delete,
+                &mut item.patch,
+            ];
+            for op in operations.into_iter().flatten() {
+                let role = op
+                    .operation_id
+                    .as_deref()
+                    .and_then(Operation::named)
+                    .and_then(Operation::required_role);
+                if let Some(role) = role {
+                    op.security = Some(vec![SecurityRequirement::new(
+                        "api_key",
+                        Vec::<String>::new(),
+                    )]);
+                    let needs = format!("Needs a key of role `{}` or above.", role.as_str());
+                    op.description = Some(match op.description.take() {
+                        Some(d) => format!("{d}\n\n{needs}"),
+                        None => needs,
+                    });
+                }
+            }
+        }
+    }
+}

@@ -217,7 +217,7 @@ class IngestFrameRequest(_message.Message):
     def __init__(self, frame: _Optional[_Union[Frame, _Mapping]] = ..., provenance: _Optional[_Union[Provenance, _Mapping]] = ..., mode: _Optional[str] = ..., landmark_id: _Optional[str] = ..., label: _Optional[str] = ..., view_yaw_deg: _Optional[float] = ..., observation_id: _Optional[str] = ...) -> None: ...
 
 class IngestFrameResponse(_message.Message):
-    __slots__ = ("landmark_id", "aspect_id", "created", "view_yaw_deg", "yaw_source", "similarity", "points", "warnings", "yaw_confidence", "held_out", "decision")
+    __slots__ = ("landmark_id", "aspect_id", "created", "view_yaw_deg", "yaw_source", "similarity", "points", "warnings", "yaw_confidence", "held_out", "decision", "replayed")
     LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
     ASPECT_ID_FIELD_NUMBER: _ClassVar[int]
     CREATED_FIELD_NUMBER: _ClassVar[int]
@@ -229,6 +229,7 @@ class IngestFrameResponse(_message.Message):
     YAW_CONFIDENCE_FIELD_NUMBER: _ClassVar[int]
     HELD_OUT_FIELD_NUMBER: _ClassVar[int]
     DECISION_FIELD_NUMBER: _ClassVar[int]
+    REPLAYED_FIELD_NUMBER: _ClassVar[int]
     landmark_id: str
     aspect_id: str
     created: bool
@@ -240,7 +241,8 @@ class IngestFrameResponse(_message.Message):
     yaw_confidence: float
     held_out: bool
     decision: AutoDecision
-    def __init__(self, landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ..., created: bool = ..., view_yaw_deg: _Optional[float] = ..., yaw_source: _Optional[str] = ..., similarity: _Optional[float] = ..., points: _Optional[int] = ..., warnings: _Optional[_Iterable[_Union[Warning, _Mapping]]] = ..., yaw_confidence: _Optional[float] = ..., held_out: bool = ..., decision: _Optional[_Union[AutoDecision, _Mapping]] = ...) -> None: ...
+    replayed: bool
+    def __init__(self, landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ..., created: bool = ..., view_yaw_deg: _Optional[float] = ..., yaw_source: _Optional[str] = ..., similarity: _Optional[float] = ..., points: _Optional[int] = ..., warnings: _Optional[_Iterable[_Union[Warning, _Mapping]]] = ..., yaw_confidence: _Optional[float] = ..., held_out: bool = ..., decision: _Optional[_Union[AutoDecision, _Mapping]] = ..., replayed: bool = ...) -> None: ...
 
 class AutoDecision(_message.Message):
     __slots__ = ("best", "runner_up", "threshold", "margin", "max_distance_m", "joined", "reason")
@@ -318,12 +320,14 @@ class CreateLandmarkRequest(_message.Message):
     def __init__(self, label: _Optional[str] = ..., spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ..., provenance: _Optional[_Union[Provenance, _Mapping]] = ..., view_yaw_deg: _Optional[float] = ..., observation_id: _Optional[str] = ...) -> None: ...
 
 class CreateLandmarkResponse(_message.Message):
-    __slots__ = ("landmark_id", "aspect_id")
+    __slots__ = ("landmark_id", "aspect_id", "replayed")
     LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
     ASPECT_ID_FIELD_NUMBER: _ClassVar[int]
+    REPLAYED_FIELD_NUMBER: _ClassVar[int]
     landmark_id: str
     aspect_id: str
-    def __init__(self, landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ...) -> None: ...
+    replayed: bool
+    def __init__(self, landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ..., replayed: bool = ...) -> None: ...
 
 class AddAspectRequest(_message.Message):
     __slots__ = ("landmark_id", "spatiogram", "provenance", "view_yaw_deg", "observation_id")
@@ -340,7 +344,7 @@ class AddAspectRequest(_message.Message):
     def __init__(self, landmark_id: _Optional[str] = ..., spatiogram: _Optional[_Union[_spatiogram_pb2.Spatiogram, _Mapping]] = ..., provenance: _Optional[_Union[Provenance, _Mapping]] = ..., view_yaw_deg: _Optional[float] = ..., observation_id: _Optional[str] = ...) -> None: ...
 
 class AddAspectResponse(_message.Message):
-    __slots__ = ("landmark_id", "aspect_id", "view_yaw_deg", "yaw_source", "similarity", "yaw_confidence", "held_out")
+    __slots__ = ("landmark_id", "aspect_id", "view_yaw_deg", "yaw_source", "similarity", "yaw_confidence", "held_out", "replayed")
     LANDMARK_ID_FIELD_NUMBER: _ClassVar[int]
     ASPECT_ID_FIELD_NUMBER: _ClassVar[int]
     VIEW_YAW_DEG_FIELD_NUMBER: _ClassVar[int]
@@ -348,6 +352,7 @@ class AddAspectResponse(_message.Message):
     SIMILARITY_FIELD_NUMBER: _ClassVar[int]
     YAW_CONFIDENCE_FIELD_NUMBER: _ClassVar[int]
     HELD_OUT_FIELD_NUMBER: _ClassVar[int]
+    REPLAYED_FIELD_NUMBER: _ClassVar[int]
     landmark_id: str
     aspect_id: str
     view_yaw_deg: float
@@ -355,7 +360,8 @@ class AddAspectResponse(_message.Message):
     similarity: float
     yaw_confidence: float
     held_out: bool
-    def __init__(self, landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ..., view_yaw_deg: _Optional[float] = ..., yaw_source: _Optional[str] = ..., similarity: _Optional[float] = ..., yaw_confidence: _Optional[float] = ..., held_out: bool = ...) -> None: ...
+    replayed: bool
+    def __init__(self, landmark_id: _Optional[str] = ..., aspect_id: _Optional[str] = ..., view_yaw_deg: _Optional[float] = ..., yaw_source: _Optional[str] = ..., similarity: _Optional[float] = ..., yaw_confidence: _Optional[float] = ..., held_out: bool = ..., replayed: bool = ...) -> None: ...
 
 class QueryFilter(_message.Message):
     __slots__ = ("robot_id", "sensor_id", "label", "since", "until", "region")
