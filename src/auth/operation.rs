@@ -52,6 +52,7 @@ operations! {
     GetAspect "get_aspect" VIEWER,
     DeleteLandmark "delete_landmark" ADMIN,
     WatchLandmarks "watch_landmarks" VIEWER,
+    RecentEvents "recent_events" VIEWER,
     RegisterSensor "register_sensor" ROBOT,
     GetSensor "get_sensor" VIEWER,
     ListSensors "list_sensors" VIEWER,

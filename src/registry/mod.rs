@@ -454,6 +454,12 @@ impl Registry {
     /// Live change feed from now on.
     /// The stored events after sequence number `after`, oldest first, at most
     /// `max` of them (the newest), and how many older ones that left out.
+    /// The newest `limit` stored events (*default* the page size), oldest first.
+    pub async fn recent_events(&self, limit: Option<u32>) -> Result<Vec<LandmarkEvent>> {
+        let limit = self.page_limit(limit)?;
+        Ok(self.events_after(0, limit as usize).await?.0)
+    }
+
     pub async fn events_after(&self, after: i64, max: usize) -> Result<(Vec<LandmarkEvent>, u64)> {
         if after < 0 {
             return Err(RegistryError::invalid(

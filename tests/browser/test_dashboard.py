@@ -486,6 +486,17 @@ def check_feed(b, api, lid):
     print(f"  reconnected with Last-Event-ID {sent}")
     b.screenshot("feed")
 
+    step("feed: a new tab shows the stored events, then the live ones")
+    b.d.refresh()
+    b.go("feed")
+    recent = api.ok("GET", "/v1/events/recent?limit=50")["events"]
+    b.wait(lambda: len(b.css("#feed-rows tr.stored")) == len(recent), f"the {len(recent)} stored events")
+    ids = [r.get_attribute("data-id") for r in b.css("#feed-rows tr.stored")]
+    check(ids == [str(e["sequence"]) for e in reversed(recent)], f"stored events, newest first: {ids}")
+    b.wait(lambda: "connected" in text(b.one("#feed-status")), "the feed to connect in the new tab")
+    api.ok("POST", f"/v1/landmarks/{lid}/rebuild")
+    b.wait(lambda: b.css("#feed-rows tr.kind-rebuilt:not(.stored)"), "a live event above the stored ones")
+
 
 def check_curation(b, api, lid):
     step("curation buttons: move an aspect out, merge it back, delete one")

@@ -1324,3 +1324,43 @@ async fn the_api_document_declares_keys_and_roles() {
     );
     app.server.shutdown().await.unwrap();
 }
+
+/// The newest stored events, oldest first, for a page to show before its live
+/// feed (issue 32, item 11).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn recent_events_are_the_newest_stored_ones() {
+    let app = spawn_app().await;
+    for obj in 0..3u64 {
+        let (status, _) = post_json(
+            &app,
+            "/v1/landmarks",
+            json!({
+            "label": format!("p{obj}"), "spatiogram": spatiogram_json(&view(obj, 0.0, 1)),
+            "robot_id": "r1", "sensor_id": "s1"}),
+        )
+        .await;
+        assert_eq!(status, 201);
+    }
+    let (status, all) = get_json(&app, "/v1/events/recent").await;
+    assert_eq!(status, 200, "{all}");
+    let (_, two) = get_json(&app, "/v1/events/recent?limit=2").await;
+    let seq = |v: &Value| -> Vec<u64> {
+        v["events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| e["sequence"].as_u64().unwrap())
+            .collect()
+    };
+    let (all, two) = (seq(&all), seq(&two));
+    assert_eq!(all.len(), 3);
+    assert!(all.windows(2).all(|w| w[0] < w[1]), "oldest first: {all:?}");
+    assert_eq!(two, all[1..], "the newest two");
+    let (status, e) = get_json(&app, "/v1/events/recent?limit=0").await;
+    assert_eq!(
+        (status, &e["error"]["details"]["field"]),
+        (400, &json!("limit")),
+        "{e}"
+    );
+    app.server.shutdown().await.unwrap();
+}

@@ -392,3 +392,9 @@ pub struct MergeBody {
     /// The landmark whose aspects join this one; it is removed.
     pub from_landmark_id: String,
 }
+
+/// `GET /v1/events/recent`: the newest stored events, oldest first.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct RecentEventsResponse {
+    pub events: Vec<EventJson>,
+}

@@ -44,6 +44,7 @@ super::routes! {
     post "/v1/query" => query,
     post "/v1/compare" => compare,
     get "/v1/events" => watch_landmarks,
+    get "/v1/events/recent" => recent_events,
     put "/v1/sensors/{id}" => register_sensor,
     get "/v1/sensors/{id}" => get_sensor,
     get "/v1/sensors" => list_sensors,
@@ -255,6 +256,25 @@ async fn delete_landmark(
 ) -> ApiResult<StatusCode> {
     s.registry.delete_landmark(&id).await?;
     Ok(StatusCode::NO_CONTENT)
+}
+
+#[utoipa::path(get, path = "/v1/events/recent", tag = "landmarks",
+    params(("limit" = Option<u32>, Query, description = "How many of the newest stored events (default limits.default_page)")),
+    responses((status = 200, body = RecentEventsResponse), (status = 400, body = ErrorBody)))]
+/// The newest stored events, oldest first: what a page shows before its feed
+/// (`/v1/events`, or gRPC `WatchLandmarks` with `after`) brings live ones.
+async fn recent_events(
+    State(s): State<AppState>,
+    RawQuery(query): RawQuery,
+) -> ApiResult<Json<RecentEventsResponse>> {
+    let (limit, cursor) = page_params(query.as_deref())?;
+    if cursor.is_some() {
+        return Err(RegistryError::invalid("cursor", "recent events have no pages").into());
+    }
+    let events = s.registry.recent_events(limit).await?;
+    Ok(Json(RecentEventsResponse {
+        events: events.iter().map(event_json).collect(),
+    }))
 }
 
 #[utoipa::path(get, path = "/v1/events", tag = "landmarks",

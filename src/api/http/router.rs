@@ -79,6 +79,7 @@ pub fn router(state: AppState, config: &HttpConfig) -> Router {
         resources::get_aspect,
         resources::delete_landmark,
         resources::watch_landmarks,
+        resources::recent_events,
         resources::register_sensor,
         resources::get_sensor,
         resources::list_sensors,

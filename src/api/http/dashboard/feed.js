@@ -1,6 +1,7 @@
-// The live change feed (/v1/events), as read since this tab opened.
+// The change feed: the newest stored events (/v1/events/recent), then the live
+// ones (/v1/events) as they come.
 
-import { enc, allPages } from './api.js';
+import { enc, allPages, getJSON } from './api.js';
 import { h, clear, fmt, showError, debounce } from './ui.js';
 
 // landmark id -> label, from the listing (the events carry ids only)
@@ -23,7 +24,7 @@ export async function render({ main, scope, feed }) {
   main.append(h('section', { class: 'card' },
     h('div', { class: 'title-row' }, h('h2', {}, 'Change feed'), status),
     h('p', { class: 'muted small' },
-      'Every change to the registry as it happens (server-sent events over GET /v1/events, read with the key of this tab). ' +
+      'Every change to the registry: the newest stored ones first (marked stored), then each as it happens (server-sent events over GET /v1/events, read with the key of this tab). ' +
       'When the connection drops, the page reconnects and sends Last-Event-ID with the last id seen, so a server that keeps its events can replay what was missed.'),
     h('p', { class: 'small' }, 'Last event id: ', lastId, ' · ', counts, ' ', clearBtn),
     h('div', { class: 'table-wrap' }, h('table', { class: 'data', id: 'feed-table' },
@@ -32,8 +33,9 @@ export async function render({ main, scope, feed }) {
 
   const row = (it) => {
     const d = typeof it.data === 'object' && it.data ? it.data : {};
-    return h('tr', { class: `feed-row kind-${it.event}`, 'data-id': it.id ?? '' },
-      h('td', { class: 'time' }, fmt.time(it.received)),
+    return h('tr', { class: `feed-row kind-${it.event}${it.stored ? ' stored' : ''}`, 'data-id': it.id ?? '' },
+      h('td', { class: 'time', title: it.stored ? 'from the stored log: before this tab connected' : '' },
+        it.stored ? 'stored' : fmt.time(it.received)),
       h('td', { class: 'num mono' }, it.id ?? '—'),
       h('td', { title: KIND_TEXT[it.event] || '' }, h('span', { class: `chip ev-${it.event}` }, it.event)),
       h('td', { class: 'feed-landmark', 'data-landmark': d.landmark_id || '' }, d.landmark_id ? landmarkCell(d.landmark_id, it.event === 'deleted') : (typeof it.data === 'string' ? it.data : '—')),
@@ -104,4 +106,23 @@ export async function render({ main, scope, feed }) {
       counts.textContent = Object.entries(by).map(([k, v]) => `${v} ${k}`).join(', ');
     }
   }));
+  // what happened before this tab connected: the newest stored events, once
+  if (!feed.storedRead) {
+    try {
+      const { events } = await getJSON('/v1/events/recent?limit=50', { signal: scope.signal });
+      const stored = [];
+      for (const e of events) {
+        const key = `${e.kind}:${e.sequence}`;
+        if (feed.seen.has(key)) continue;
+        feed.seen.add(key);
+        stored.push({ id: String(e.sequence), event: e.kind, data: e, received: e.at, stored: true });
+      }
+      feed.events.unshift(...stored);
+      feed.storedRead = true;
+      if (stored.length) draw();
+      if (stored.some((e) => e.data.landmark_id && !labels.has(e.data.landmark_id))) learn();
+    } catch (e) {
+      if (e.name !== 'AbortError') showError(e, 'Reading the stored events');
+    }
+  }
 }
