@@ -416,10 +416,14 @@ async fn curation_deletes_moves_and_merges_and_a_retry_changes_nothing() {
         .unwrap();
     assert_eq!(again.deleted_landmark_ids, removed.deleted_landmark_ids);
 
-    // the feed told watchers each change, in order
+    // the feed told watchers each change, in order (on PostgreSQL the follower
+    // publishes them from the log, a moment after the commit)
     let mut kinds = Vec::new();
-    while let Ok(e) = feed.try_recv() {
-        kinds.push(e.kind);
+    while kinds.len() < 16 {
+        match tokio::time::timeout(std::time::Duration::from_secs(10), feed.recv()).await {
+            Ok(Ok(e)) => kinds.push(e.kind),
+            _ => break,
+        }
     }
     // after the six writes that made A and B
     let after_writes = &kinds[6..];
