@@ -7,7 +7,7 @@
 //! - a moved aspect is found where it went;
 //! - a merged landmark's id is an alias of the entry it went into.
 
-use crate::domain::{self, AspectInfo, EventKind, YawSource};
+use crate::domain::{self, EventKind, YawSource};
 use crate::store::{AspectMeta, AspectRow, Changes, LandmarkRow, NewEvent};
 
 use super::error::{RegistryError, Result};
@@ -73,45 +73,39 @@ impl Registry {
             };
         };
         rows.remove(at);
-        let now = domain::now_ms();
-        let (rebuilt, mut changes_events) = if rows.is_empty() {
-            (None, vec![])
-        } else {
-            let rebuilt = self.rebuild_rows(&current, rows).await?;
-            let event = (EventKind::Rebuilt, rebuilt.0.landmark.version);
-            (Some(rebuilt), vec![event])
+        // the last aspect takes its landmark with it
+        let (rebuilt, compiled) = match rows.is_empty() {
+            true => (None, None),
+            false => {
+                let (r, c) = self.rebuild_rows(&current, rows).await?;
+                (Some(r), Some(c))
+            }
         };
-        let deleted_landmark = rebuilt.is_none().then_some((landmark_id, current.version));
-        if deleted_landmark.is_some() {
-            changes_events.push((EventKind::Deleted, current.version + 1));
-        }
-        let (rebuilt, compiled) = match rebuilt {
-            Some((r, c)) => (Some(r), Some(c)),
-            None => (None, None),
+        let (kind, version) = match &rebuilt {
+            Some(r) => (EventKind::Rebuilt, r.landmark.version),
+            None => (EventKind::Deleted, current.version + 1),
         };
-        let placed: Vec<&AspectInfo> = rebuilt
-            .iter()
-            .flat_map(|r| r.rows.iter().map(|a| &a.info))
-            .collect();
-        let events = changes_events
-            .iter()
-            .map(|&(kind, version)| NewEvent {
-                kind,
-                landmark_id,
-                aspect_id: Some(aspect_id),
-                version,
-                at_ms: now,
-            })
-            .collect();
         let changes = Changes {
             updated: rebuilt
                 .iter()
                 .map(|r| (&r.landmark, current.version))
                 .collect(),
-            placed,
+            placed: rebuilt
+                .iter()
+                .flat_map(|r| r.rows.iter().map(|a| &a.info))
+                .collect(),
             deleted_aspects: vec![(aspect_id, landmark_id)],
-            deleted: deleted_landmark.into_iter().collect(),
-            events,
+            deleted: match rebuilt {
+                Some(_) => vec![],
+                None => vec![(landmark_id, current.version)],
+            },
+            events: vec![NewEvent {
+                kind,
+                landmark_id,
+                aspect_id: Some(aspect_id),
+                version,
+                at_ms: domain::now_ms(),
+            }],
             ..Changes::default()
         };
         let touched = rebuilt.iter().zip(compiled).collect();

@@ -236,17 +236,21 @@ impl Registry {
             .store
             .held_aspects_due(&entry.id, entry.count, HELD_PER_FUSION)
             .await?;
+        // the entry compiled once, and again only after an admission changed it
+        let mut compiled = None;
         for mut held in due {
-            let compiled = {
+            if compiled.is_none() {
                 let (descriptor, screen) = (entry.descriptor.clone(), screen_params());
-                blocking(move || Ok(compile(&descriptor, &screen))).await?
-            };
-            let estimate = self.estimate_against_compiled(&held.spatiogram, &compiled)?;
+                compiled = Some(blocking(move || Ok(compile(&descriptor, &screen))).await?);
+            }
+            let against = compiled.as_ref().expect("compiled above");
+            let estimate = self.estimate_against_compiled(&held.spatiogram, against)?;
             held.info.placement.checked_entry_aspects = entry.count;
             held.info.placement.yaw_confidence = Some(estimate.confidence);
             if estimate.confidence >= self.config.hold_yaw_below {
                 held.info.view_yaw_deg = estimate.yaw_deg;
                 self.admit(entry, &mut held, placed).await?;
+                compiled = None;
             }
             placed.push(held.info);
         }

@@ -81,15 +81,40 @@ impl Registry {
         spatiogram: &Spatiogram,
         near: Option<([f64; 2], f64)>,
     ) -> Result<Vec<(Arc<IndexEntry>, Estimate)>> {
-        let params = TopKParams {
-            k: 2,
-            similarity: self.config.similarity,
-            yaw: Some(self.config.yaw),
-            min_similarity: None,
-        };
         let scope = match near {
             Some((at, radius_m)) => Scope::Near { at, radius_m },
             None => Scope::All,
+        };
+        self.estimates(spatiogram, 2, scope).await
+    }
+
+    /// The yaw a query of `spatiogram` would answer for landmark `id` as indexed
+    /// now (the same search, origin included, on that landmark alone); `None`
+    /// when it is not indexed (deleted meanwhile).
+    pub(super) async fn estimate_against(
+        &self,
+        spatiogram: &Spatiogram,
+        id: &str,
+    ) -> Result<Option<Estimate>> {
+        let found = self
+            .estimates(spatiogram, 1, Scope::One(id.to_string()))
+            .await?;
+        Ok(found.first().map(|(_, e)| *e))
+    }
+
+    /// The `k` best landmarks in `scope` by the default query's search (yaw and,
+    /// when configured, origin search), with their estimates.
+    async fn estimates(
+        &self,
+        spatiogram: &Spatiogram,
+        k: usize,
+        scope: Scope,
+    ) -> Result<Vec<(Arc<IndexEntry>, Estimate)>> {
+        let params = TopKParams {
+            k,
+            similarity: self.config.similarity,
+            yaw: Some(self.config.yaw),
+            min_similarity: None,
         };
         let found = self
             .search(
@@ -110,37 +135,6 @@ impl Registry {
             .into_iter()
             .map(|(entry, m)| (entry, Estimate::of(&m)))
             .collect())
-    }
-
-    /// The yaw a query of `spatiogram` would answer for landmark `id` as indexed
-    /// now (the same search, origin included, on that landmark alone); `None`
-    /// when it is not indexed (deleted meanwhile).
-    pub(super) async fn estimate_against(
-        &self,
-        spatiogram: &Spatiogram,
-        id: &str,
-    ) -> Result<Option<Estimate>> {
-        let params = TopKParams {
-            k: 1,
-            similarity: self.config.similarity,
-            yaw: Some(self.config.yaw),
-            min_similarity: None,
-        };
-        let found = self
-            .search(
-                spatiogram.clone(),
-                QueryFilter::default(),
-                None,
-                None,
-                params,
-                self.config
-                    .query_origin_search
-                    .then_some(self.config.origin_search),
-                false,
-                Scope::One(id.to_string()),
-            )
-            .await?;
-        Ok(found.matches.first().map(|(_, m)| Estimate::of(m)))
     }
 
     /// [`Registry::estimate_against`] for an entry not yet committed (its

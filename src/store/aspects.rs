@@ -407,32 +407,6 @@ impl Store {
         row.map(|r| Columns::new(&r, "landmark_aliases", "id")?.get("landmark_id"))
             .transpose()
     }
-
-    /// A new aspect and the landmark's recomputed entry, if the landmark is still at
-    /// `expected_version` (optimistic check: a concurrent change is never overwritten).
-    pub async fn append_aspect(
-        &self,
-        landmark: &LandmarkRow,
-        expected_version: i64,
-        aspect: &AspectRow,
-        observation: Option<&ObservationRow>,
-    ) -> Result<LandmarkEvent> {
-        let changes = Changes {
-            observation,
-            updated: vec![(landmark, expected_version)],
-            new_aspects: vec![aspect],
-            events: vec![NewEvent {
-                kind: EventKind::Fused,
-                landmark_id: &landmark.id,
-                aspect_id: Some(&aspect.info.id),
-                version: landmark.version,
-                at_ms: landmark.updated_at_ms,
-            }],
-            ..Changes::default()
-        };
-        let mut events = self.apply(&changes).await?;
-        Ok(events.remove(0))
-    }
 }
 
 /// Write an aspect's landmark, yaw and placement.

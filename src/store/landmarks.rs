@@ -193,27 +193,6 @@ impl Store {
         Ok(events)
     }
 
-    /// Replace a landmark's entry (rebuild from its aspects).
-    pub async fn replace_entry(
-        &self,
-        landmark: &LandmarkRow,
-        expected_version: i64,
-    ) -> Result<LandmarkEvent> {
-        let mut tx = self.pool.begin().await?;
-        update_landmark(&mut tx, landmark, expected_version).await?;
-        let event = insert_event(
-            &mut tx,
-            EventKind::Rebuilt,
-            &landmark.id,
-            None,
-            landmark.version,
-            landmark.updated_at_ms,
-        )
-        .await?;
-        tx.commit().await?;
-        Ok(event)
-    }
-
     /// Delete a landmark and its aspects; `None` if it does not exist.
     pub async fn delete_landmark(&self, id: &str, at_ms: i64) -> Result<Option<LandmarkEvent>> {
         let mut tx = self.pool.begin().await?;

@@ -5,8 +5,8 @@
 
 use landmark_registry::domain::{EventKind, Pose, YawSource};
 use landmark_registry::registry::{
-    AddAspectRequest, CreateLandmarkRequest, DepthSource, Frame, IngestFrameRequest,
-    ParamOverrides, ProvenanceInput, Registry, RegistryConfig, RegistryError,
+    AddAspectRequest, CreateLandmarkRequest, IngestFrameRequest, ProvenanceInput, Registry,
+    RegistryConfig, RegistryError,
 };
 use landmark_registry::spatiogram::Spatiogram;
 use landmark_registry::wire::pb;
@@ -148,36 +148,22 @@ async fn views_of_unknown_yaw_are_estimated_and_ambiguous_ones_held_out() {
     assert!((report[0].3 - 9.7).abs() < 0.05, "{report:?}");
 }
 
+/// A meadow frame of `name` from `azimuth_deg` in `mode: auto`, sent by `robot`
+/// with `pose` (or none).
 fn frame_request(
     name: &str,
     azimuth_deg: f64,
     pose: Option<Pose>,
     robot: &str,
 ) -> IngestFrameRequest {
-    let (frame, _) = meadow_frame(name, azimuth_deg, Sensor::default()).unwrap();
-    IngestFrameRequest {
-        frame: Frame {
-            left: crate::registry_frames::png_rgb(&frame),
-            depth: DepthSource::Disparity(crate::registry_frames::png_disparity(&frame)),
-            camera: Some(frame.rig.camera()),
-            sensor_id: None,
-            window: frame.window.unwrap(),
-            pitch_deg: frame.pitch_rad.to_degrees(),
-            roll_deg: 0.0,
-            params: ParamOverrides::default(),
-        },
-        provenance: ProvenanceInput {
-            robot_id: robot.into(),
-            sensor_id: format!("{robot}-stereo"),
-            pose,
-            captured_at: None,
-        },
-        mode: Some("auto".into()),
-        landmark_id: None,
-        label: Some(name.into()),
-        view_yaw_deg: None,
-        observation_id: None,
-    }
+    let mut request = crate::registry_frames::frame_request(name, azimuth_deg, "auto", false);
+    request.provenance = ProvenanceInput {
+        robot_id: robot.into(),
+        sensor_id: format!("{robot}-stereo"),
+        pose,
+        captured_at: None,
+    };
+    request
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

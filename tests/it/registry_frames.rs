@@ -11,7 +11,7 @@ use landmark_registry::registry::{
 use crate::registry::open;
 use synth::{meadow_frame, Sensor, StereoFrame};
 
-pub fn png_rgb(frame: &StereoFrame) -> Vec<u8> {
+fn png_rgb(frame: &StereoFrame) -> Vec<u8> {
     let img =
         image::RgbImage::from_raw(frame.left.width, frame.left.height, frame.left.data.clone())
             .unwrap();
@@ -22,7 +22,7 @@ pub fn png_rgb(frame: &StereoFrame) -> Vec<u8> {
 }
 
 /// Disparity as a KITTI 16-bit PNG (d·256, 0 = invalid).
-pub fn png_disparity(frame: &StereoFrame) -> Vec<u8> {
+fn png_disparity(frame: &StereoFrame) -> Vec<u8> {
     let values: Vec<u16> = frame
         .disparity
         .iter()
@@ -57,7 +57,12 @@ fn pose_at(azimuth_deg: f64, distance: f64) -> Pose {
     }
 }
 
-fn frame_request(name: &str, azimuth_deg: f64, mode: &str, with_pose: bool) -> IngestFrameRequest {
+pub fn frame_request(
+    name: &str,
+    azimuth_deg: f64,
+    mode: &str,
+    with_pose: bool,
+) -> IngestFrameRequest {
     let (frame, preset) = meadow_frame(name, azimuth_deg, Sensor::default()).unwrap();
     IngestFrameRequest {
         frame: Frame {
